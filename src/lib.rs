@@ -1,0 +1,12 @@
+//! rigscope: from sensor to fitted model of a shaker rig or a vehicle with
+//! electromagnetic energy harvesters.
+//!
+//! The library is the pure core: rig descriptions (`rig`), base excitations
+//! (`excitation`) and the linear electromechanical model with its frequency
+//! and time responses (`model`). It owns no files, sockets or clocks; the
+//! binary in `src/main.rs` and the `cli` module are the edges that read and
+//! write them.
+
+pub mod excitation;
+pub mod model;
+pub mod rig;

@@ -1,0 +1,1 @@
+//! The linear electromechanical model (in progress).
