@@ -310,7 +310,13 @@ fn power_peaks_sit_on_natural_frequencies() {
         }
         assert!(!peaks.is_empty(), "{}: no power peak", rig.name);
         for p in peaks {
-            let nearest = modes.iter().map(|m| (m.natural_freq_hz - p.freq_hz).abs() / m.natural_freq_hz).fold(f64::INFINITY, f64::min);
+            // A heavily damped mode (zeta 0.3) peaks near its damped
+            // frequency, a lightly damped one at either.
+            let nearest = modes
+                .iter()
+                .flat_map(|m| [m.natural_freq_hz, m.damped_freq_hz])
+                .map(|f| (f - p.freq_hz).abs() / f)
+                .fold(f64::INFINITY, f64::min);
             assert!(nearest < 0.03, "{}: power peak at {} Hz is {:.1} % from every mode {modes:?}", rig.name, p.freq_hz, nearest * 100.0);
         }
     }
