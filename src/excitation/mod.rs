@@ -1,31 +1,61 @@
 //! Base excitations: the `SPEC` strings users type (`sine:freq_hz=9.65,...`)
 //! and the road or shaker displacement they stand for.
 //!
-//! This module owns SPEC parsing and signal synthesis (sine, swept sine,
-//! step, band-limited random, ISO 8608 roads of thesis Table 2.6 and the
-//! shaping filter of eq 5.11-5.12). It is pure: values in, values out; it
-//! must not know about rigs, models or files.
+//! This module owns SPEC parsing (`spec.rs`) and signal synthesis: the
+//! analytic sine, swept sine and step (`analytic.rs`), and the periodic
+//! random signals synthesised by inverse FFT (`spectral.rs`): band-limited
+//! random, ISO 8608 roads of thesis eq 2.3 / Table 2.6 and the shaping
+//! filter of eq 5.11-5.12 / Table 5.8. It is pure: values in, values out;
+//! it must not know about rigs, models, files or clocks.
 //!
-//! CONTRACT STUB: implemented by the excitation work.
+//! Time convention: a run lasts from `t = 0` to `t = duration_s`. Negative
+//! times exist for the delayed rear wheels of a vehicle (the rear wheel at
+//! time `t` sees the road the front wheel saw at `t - wheelbase / V`).
+
+mod analytic;
+mod spec;
+mod spectral;
 
 use std::str::FromStr;
 
-/// A parsed excitation SPEC.
+/// A parsed excitation SPEC. `Display` prints the canonical SPEC string;
+/// parsing it gives back the same value.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExcitationSpec {
-    /// `sine:freq_hz=F,amplitude_m=A`: `A sin(2 pi F t)`.
+    /// `sine:freq_hz=F,amplitude_m=A`: `A sin(2 pi F t)` for every `t`
+    /// (negative times included: a steady-state shaker).
     Sine { freq_hz: f64, amplitude_m: f64 },
     /// `chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T]`: linear sweep
     /// of constant displacement amplitude over `sweep_s` (default: the whole
-    /// simulated duration).
-    Chirp { from_hz: f64, to_hz: f64, amplitude_m: f64, sweep_s: Option<f64> },
-    /// `step:height_m=H[,at_s=T]`: 0 before T (default 0), H after.
+    /// simulated duration), then the final frequency is kept. 0 for `t < 0`.
+    Chirp {
+        from_hz: f64,
+        to_hz: f64,
+        amplitude_m: f64,
+        sweep_s: Option<f64>,
+    },
+    /// `step:height_m=H[,at_s=T]`: 0 before T (default 0), H from T on.
     Step { height_m: f64, at_s: f64 },
-    /// `random:from_hz=F0,to_hz=F1,rms_m=R,seed=S`: flat displacement PSD
-    /// between F0 and F1, RMS R.
-    Random { from_hz: f64, to_hz: f64, rms_m: f64, seed: u64 },
-    /// `road:class=C,speed_kmh=V,seed=S[,model=iso8608|shaping]`.
-    Road { class: RoadClass, speed_kmh: f64, seed: u64, model: RoadModel },
+    /// `random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S]`: flat displacement PSD
+    /// between F0 and F1, RMS R. `seed` defaults to 0.
+    Random {
+        from_hz: f64,
+        to_hz: f64,
+        rms_m: f64,
+        seed: u64,
+    },
+    /// `road:class=C,speed_kmh=V[,seed=S][,model=iso8608|shaping]
+    /// [,from_hz=F0][,to_hz=F1]`. `seed` defaults to 0, `model` to
+    /// `iso8608`. `from_hz` / `to_hz` override the synthesised band (see
+    /// [`ExcitationSpec::band_hz`]); `None` means the model's default.
+    Road {
+        class: RoadClass,
+        speed_kmh: f64,
+        seed: u64,
+        model: RoadModel,
+        from_hz: Option<f64>,
+        to_hz: Option<f64>,
+    },
 }
 
 /// ISO 8608 road classes A to H (thesis Table 2.6).
@@ -50,15 +80,16 @@ pub enum RoadModel {
     Shaping,
 }
 
-/// A SPEC that does not parse; the message lists what is accepted.
+/// A SPEC that does not parse; the message says what is wrong and lists
+/// what is accepted.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct SpecError(pub String);
 
 impl FromStr for ExcitationSpec {
     type Err = SpecError;
-    fn from_str(_s: &str) -> Result<Self, SpecError> {
-        Err(SpecError("excitation parsing not written yet".into()))
+    fn from_str(s: &str) -> Result<Self, SpecError> {
+        spec::parse(s)
     }
 }
 
@@ -74,16 +105,103 @@ pub struct SampledMotion {
 
 impl ExcitationSpec {
     /// Sample the excitation at `rate_hz` from `start_s` (may be negative,
-    /// for the delayed rear wheels of a vehicle) for `count` samples.
-    /// `duration_s` is the length of the run the excitation belongs to
-    /// (the sweep length of a chirp; the period of random signals is at
-    /// least `duration_s - start_s`).
-    pub fn sample(&self, _start_s: f64, rate_hz: f64, count: usize, _duration_s: f64) -> SampledMotion {
+    /// for the delayed rear wheels of a vehicle) for `count` samples, at
+    /// `t_k = start_s + k / rate_hz`.
+    ///
+    /// `duration_s` is the length of the run the excitation belongs to (the
+    /// run spans `0 ..= duration_s`). It sets the default sweep length of a
+    /// chirp and the period of the random and road signals: those are one
+    /// realisation of a periodic signal, a fixed function of absolute time
+    /// for a given (SPEC, `duration_s`, `rate_hz`), whose grid starts at
+    /// `t = -duration_s` and whose period covers at least
+    /// `[-duration_s, duration_s]`. So every request with
+    /// `start_s >= -duration_s` whose last sample is at or before
+    /// `duration_s` sees the same signal at the same absolute times, whatever
+    /// its `start_s` and `count` (also between grid points: the signal is
+    /// evaluated exactly as a trigonometric sum). A request reaching outside
+    /// that window still gets a valid signal of the right statistics, but
+    /// from a longer grid, hence a different realisation.
+    ///
+    /// Velocities are exact derivatives of the displacement: analytic for
+    /// sine and chirp, spectral for random and road; a step's velocity is a
+    /// Dirac and is returned as 0 (the simulator sees a displacement step).
+    pub fn sample(&self, start_s: f64, rate_hz: f64, count: usize, duration_s: f64) -> SampledMotion {
+        let (displacement_m, velocity_m_per_s) = match *self {
+            ExcitationSpec::Sine { freq_hz, amplitude_m } => {
+                analytic::sine(freq_hz, amplitude_m, start_s, rate_hz, count)
+            }
+            ExcitationSpec::Chirp {
+                from_hz,
+                to_hz,
+                amplitude_m,
+                sweep_s,
+            } => {
+                let chirp = analytic::Chirp {
+                    from_hz,
+                    to_hz,
+                    amplitude_m,
+                    sweep_s: sweep_s.unwrap_or(duration_s),
+                };
+                chirp.sample(start_s, rate_hz, count)
+            }
+            ExcitationSpec::Step { height_m, at_s } => {
+                analytic::step(height_m, at_s, start_s, rate_hz, count)
+            }
+            ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. } => {
+                let plan = self.spectral_plan(rate_hz).expect("random and road have a spectral plan");
+                plan.sample(start_s, rate_hz, count, duration_s)
+            }
+        };
         SampledMotion {
-            start_s: 0.0,
+            start_s,
             rate_hz,
-            displacement_m: vec![0.0; count],
-            velocity_m_per_s: vec![0.0; count],
+            displacement_m,
+            velocity_m_per_s,
         }
+    }
+
+    /// The vehicle speed of a road excitation (km/h); `None` for the
+    /// shaker excitations, which do not travel.
+    pub fn speed_kmh(&self) -> Option<f64> {
+        match *self {
+            ExcitationSpec::Road { speed_kmh, .. } => Some(speed_kmh),
+            _ => None,
+        }
+    }
+
+    /// The fundamental frequency (Hz) if the excitation is periodic in the
+    /// steady state: only a sine is. (Random and road signals are periodic
+    /// only as an artefact of the synthesis grid.)
+    pub fn is_periodic(&self) -> Option<f64> {
+        match *self {
+            ExcitationSpec::Sine { freq_hz, .. } => Some(freq_hz),
+            _ => None,
+        }
+    }
+
+    /// The frequency band (Hz) a random or road signal is synthesised over
+    /// when sampled at `rate_hz`, before rounding to the FFT grid: the
+    /// SPEC's band, or for a road the model's default (ISO 8608: the spatial
+    /// band 0.011..2.83 cycles/m at the speed; shaping: 0 to Nyquist), with
+    /// the top clipped at the Nyquist frequency `rate_hz / 2`. The band is
+    /// empty (`from >= to`) if it lies wholly above Nyquist; the signal is
+    /// then 0. `None` for the analytic excitations.
+    pub fn band_hz(&self, rate_hz: f64) -> Option<(f64, f64)> {
+        self.spectral_plan(rate_hz).map(|plan| plan.band_hz)
+    }
+
+    /// The one-sided displacement PSD (m^2/Hz) a random or road signal is
+    /// synthesised to at `f_hz` when sampled at `rate_hz`: the model's PSD
+    /// inside [`ExcitationSpec::band_hz`], 0 outside. For a random SPEC
+    /// whose band reaches past Nyquist, the level is raised so that the RMS
+    /// is kept. `None` for the analytic excitations.
+    pub fn psd_m2_per_hz(&self, f_hz: f64, rate_hz: f64) -> Option<f64> {
+        let plan = self.spectral_plan(rate_hz)?;
+        let (lo, hi) = plan.band_hz;
+        if !(lo..=hi).contains(&f_hz) || lo >= hi {
+            return Some(0.0);
+        }
+        let scale = plan.mean_square_m2.map_or(1.0, |target| target / plan.psd.integral(lo, hi));
+        Some(plan.psd.value(f_hz) * scale)
     }
 }

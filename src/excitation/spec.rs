@@ -1,0 +1,300 @@
+//! The SPEC grammar `KIND:key=value,key=value,...`: parsing with errors
+//! that say what is wrong and what is accepted, and the canonical
+//! `Display` (parsing it gives the same value back).
+//!
+//! This file owns the names users' scripts depend on: kinds, keys, road
+//! classes and models. It must not synthesise signals.
+
+use super::spectral::road_psd;
+use super::{ExcitationSpec, RoadClass, RoadModel, SpecError};
+use std::fmt;
+
+/// The grammar, quoted in every error message.
+pub(super) const ACCEPTED: &str = "sine:freq_hz=F,amplitude_m=A \
+    | chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T] \
+    | step:height_m=H[,at_s=T] \
+    | random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S] \
+    | road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]";
+
+/// Each kind with its keys (required and optional).
+const KINDS: [(&str, &[&str]); 5] = [
+    ("sine", &["freq_hz", "amplitude_m"]),
+    ("chirp", &["from_hz", "to_hz", "amplitude_m", "sweep_s"]),
+    ("step", &["height_m", "at_s"]),
+    ("random", &["from_hz", "to_hz", "rms_m", "seed"]),
+    ("road", &["class", "speed_kmh", "seed", "model", "from_hz", "to_hz"]),
+];
+
+const CLASSES: [(&str, RoadClass); 8] = [
+    ("A", RoadClass::A),
+    ("B", RoadClass::B),
+    ("C", RoadClass::C),
+    ("D", RoadClass::D),
+    ("E", RoadClass::E),
+    ("F", RoadClass::F),
+    ("G", RoadClass::G),
+    ("H", RoadClass::H),
+];
+
+const MODELS: [(&str, RoadModel); 2] = [("iso8608", RoadModel::Iso8608), ("shaping", RoadModel::Shaping)];
+
+/// Parse a SPEC; every error names the SPEC, the problem and the grammar.
+pub(super) fn parse(spec: &str) -> Result<ExcitationSpec, SpecError> {
+    parse_inner(spec).map_err(|what| SpecError(format!("bad excitation \"{spec}\": {what}. Accepted: {ACCEPTED}")))
+}
+
+fn parse_inner(spec: &str) -> Result<ExcitationSpec, String> {
+    let (kind, rest) = spec.trim().split_once(':').unwrap_or((spec.trim(), ""));
+    let kind = kind.trim().to_ascii_lowercase();
+    let names: Vec<&str> = KINDS.iter().map(|(name, _)| *name).collect();
+    let Some((kind, keys)) = KINDS.iter().find(|(name, _)| *name == kind) else {
+        return Err(format!("unknown kind \"{kind}\"{}", did_you_mean(&kind, &names)));
+    };
+    let fields = Fields::split(kind, keys, rest)?;
+    match *kind {
+        "sine" => Ok(ExcitationSpec::Sine {
+            freq_hz: fields.positive("freq_hz")?,
+            amplitude_m: fields.positive("amplitude_m")?,
+        }),
+        "chirp" => {
+            let (from_hz, to_hz) = fields.band()?;
+            Ok(ExcitationSpec::Chirp {
+                from_hz,
+                to_hz,
+                amplitude_m: fields.positive("amplitude_m")?,
+                sweep_s: fields.optional_positive("sweep_s")?,
+            })
+        }
+        "step" => Ok(ExcitationSpec::Step {
+            height_m: fields.number("height_m")?,
+            at_s: fields.optional_number("at_s")?.unwrap_or(0.0),
+        }),
+        "random" => {
+            let (from_hz, to_hz) = fields.band()?;
+            Ok(ExcitationSpec::Random {
+                from_hz,
+                to_hz,
+                rms_m: fields.positive("rms_m")?,
+                seed: fields.seed()?,
+            })
+        }
+        _ => parse_road(&fields),
+    }
+}
+
+fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
+    let class = fields.choice("class", "road class", &CLASSES, |s| s.to_ascii_uppercase())?;
+    let class = class.ok_or_else(|| fields.missing("class"))?;
+    let model = fields.choice("model", "road model", &MODELS, |s| s.to_ascii_lowercase())?;
+    let model = model.unwrap_or(RoadModel::Iso8608);
+    let speed_kmh = fields.positive("speed_kmh")?;
+    let from_hz = fields.optional_positive("from_hz")?;
+    let to_hz = fields.optional_positive("to_hz")?;
+    // The band must be non-empty with the model's defaults filled in
+    // (ISO 8608: 0.011..2.83 cycles/m at the speed; shaping: 0..Nyquist).
+    let (_, default_band) = road_psd(class, model, speed_kmh / 3.6);
+    let (lo, hi) = (from_hz.unwrap_or(default_band.0), to_hz.unwrap_or(default_band.1));
+    if lo >= hi {
+        return Err(format!(
+            "from_hz={lo} must be below to_hz={hi} (the {} default band at speed_kmh={speed_kmh} is {}..{} Hz)",
+            model_name(model),
+            default_band.0,
+            default_band.1
+        ));
+    }
+    Ok(ExcitationSpec::Road {
+        class,
+        speed_kmh,
+        seed: fields.seed()?,
+        model,
+        from_hz,
+        to_hz,
+    })
+}
+
+/// ` (did you mean "x"?)` for the candidate nearest `word`, if any is near.
+fn did_you_mean(word: &str, candidates: &[&str]) -> String {
+    candidates
+        .iter()
+        .map(|c| (strsim::jaro_winkler(word, c), *c))
+        .filter(|(score, _)| *score > 0.7)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, c)| format!(" (did you mean \"{c}\"?)"))
+        .unwrap_or_default()
+}
+
+/// The `key=value` pairs of one SPEC, checked against its kind's keys.
+struct Fields<'a> {
+    kind: &'a str,
+    pairs: Vec<(&'a str, &'a str)>,
+}
+
+impl<'a> Fields<'a> {
+    fn split(kind: &'a str, keys: &[&str], rest: &'a str) -> Result<Fields<'a>, String> {
+        let mut pairs: Vec<(&str, &str)> = Vec::new();
+        for token in rest.split(',').map(str::trim).filter(|t| !t.is_empty()) {
+            let Some((key, value)) = token.split_once('=') else {
+                return Err(format!("\"{token}\" is not key=value"));
+            };
+            let (key, value) = (key.trim(), value.trim());
+            if !keys.contains(&key) {
+                return Err(unknown_key(kind, key, keys));
+            }
+            if pairs.iter().any(|(k, _)| *k == key) {
+                return Err(format!("key \"{key}\" given twice"));
+            }
+            pairs.push((key, value));
+        }
+        Ok(Fields { kind, pairs })
+    }
+
+    fn raw(&self, key: &str) -> Option<&'a str> {
+        self.pairs.iter().find(|(k, _)| *k == key).map(|(_, v)| *v)
+    }
+
+    fn missing(&self, key: &str) -> String {
+        format!("missing key \"{key}\" for {}", self.kind)
+    }
+
+    fn optional_number(&self, key: &str) -> Result<Option<f64>, String> {
+        let Some(text) = self.raw(key) else { return Ok(None) };
+        let value: f64 = text.parse().map_err(|_| format!("{key}=\"{text}\" is not a number"))?;
+        if !value.is_finite() {
+            return Err(format!("{key}=\"{text}\" is not a finite number"));
+        }
+        Ok(Some(value))
+    }
+
+    fn number(&self, key: &str) -> Result<f64, String> {
+        self.optional_number(key)?.ok_or_else(|| self.missing(key))
+    }
+
+    fn optional_positive(&self, key: &str) -> Result<Option<f64>, String> {
+        match self.optional_number(key)? {
+            Some(value) if value <= 0.0 => Err(format!("{key}={value} must be positive")),
+            other => Ok(other),
+        }
+    }
+
+    fn positive(&self, key: &str) -> Result<f64, String> {
+        self.optional_positive(key)?.ok_or_else(|| self.missing(key))
+    }
+
+    /// `from_hz` and `to_hz`, both positive, `from_hz < to_hz`.
+    fn band(&self) -> Result<(f64, f64), String> {
+        let (from_hz, to_hz) = (self.positive("from_hz")?, self.positive("to_hz")?);
+        if from_hz >= to_hz {
+            return Err(format!("from_hz={from_hz} must be below to_hz={to_hz}"));
+        }
+        Ok((from_hz, to_hz))
+    }
+
+    /// `seed`, a non-negative integer; 0 when absent.
+    fn seed(&self) -> Result<u64, String> {
+        let Some(text) = self.raw("seed") else { return Ok(0) };
+        text.parse()
+            .map_err(|_| format!("seed=\"{text}\" is not a non-negative integer"))
+    }
+
+    /// One of named `choices`, matched after `normalise`.
+    fn choice<T: Copy>(
+        &self,
+        key: &str,
+        what: &str,
+        choices: &[(&str, T)],
+        normalise: fn(&str) -> String,
+    ) -> Result<Option<T>, String> {
+        let Some(text) = self.raw(key) else { return Ok(None) };
+        let wanted = normalise(text);
+        if let Some((_, value)) = choices.iter().find(|(name, _)| *name == wanted) {
+            return Ok(Some(*value));
+        }
+        let names: Vec<&str> = choices.iter().map(|(name, _)| *name).collect();
+        Err(format!(
+            "unknown {what} \"{text}\"{} (one of {})",
+            did_you_mean(&wanted, &names),
+            names.join(", ")
+        ))
+    }
+}
+
+/// Unknown key: the nearest key of this kind, and which kinds do take it.
+fn unknown_key(kind: &str, key: &str, keys: &[&str]) -> String {
+    let owners: Vec<&str> = KINDS
+        .iter()
+        .filter(|(_, ks)| ks.contains(&key))
+        .map(|(name, _)| *name)
+        .collect();
+    let owners = if owners.is_empty() {
+        String::new()
+    } else {
+        format!("; only {} take it", owners.join(", "))
+    };
+    format!("unknown key \"{key}\" for {kind}{}{owners}", did_you_mean(key, keys))
+}
+
+fn model_name(model: RoadModel) -> &'static str {
+    MODELS.iter().find(|(_, m)| *m == model).map(|(name, _)| *name).unwrap_or("?")
+}
+
+impl fmt::Display for RoadClass {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = CLASSES.iter().find(|(_, c)| c == self).map(|(name, _)| *name);
+        f.write_str(name.unwrap_or("?"))
+    }
+}
+
+impl fmt::Display for RoadModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(model_name(*self))
+    }
+}
+
+/// The canonical SPEC: every key of the kind in grammar order, defaults
+/// written out (`at_s`, `seed`, `model`); `sweep_s` and a road's band only
+/// when given. f64 `Display` is the shortest string that parses back to
+/// the same value, so `parse(display(x)) == x`.
+impl fmt::Display for ExcitationSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ExcitationSpec::Sine { freq_hz, amplitude_m } => {
+                write!(f, "sine:freq_hz={freq_hz},amplitude_m={amplitude_m}")
+            }
+            ExcitationSpec::Chirp {
+                from_hz,
+                to_hz,
+                amplitude_m,
+                sweep_s,
+            } => {
+                write!(f, "chirp:from_hz={from_hz},to_hz={to_hz},amplitude_m={amplitude_m}")?;
+                optional(f, "sweep_s", *sweep_s)
+            }
+            ExcitationSpec::Step { height_m, at_s } => write!(f, "step:height_m={height_m},at_s={at_s}"),
+            ExcitationSpec::Random {
+                from_hz,
+                to_hz,
+                rms_m,
+                seed,
+            } => write!(f, "random:from_hz={from_hz},to_hz={to_hz},rms_m={rms_m},seed={seed}"),
+            ExcitationSpec::Road {
+                class,
+                speed_kmh,
+                seed,
+                model,
+                from_hz,
+                to_hz,
+            } => {
+                write!(f, "road:class={class},speed_kmh={speed_kmh},seed={seed},model={model}")?;
+                optional(f, "from_hz", *from_hz)?;
+                optional(f, "to_hz", *to_hz)
+            }
+        }
+    }
+}
+
+fn optional(f: &mut fmt::Formatter<'_>, key: &str, value: Option<f64>) -> fmt::Result {
+    match value {
+        Some(value) => write!(f, ",{key}={value}"),
+        None => Ok(()),
+    }
+}
