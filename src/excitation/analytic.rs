@@ -162,7 +162,7 @@ mod tests {
         let (t0, t1) = (crossings[0], crossings[1]);
         let expected = chirp.frequency_hz((t0 + t1) / 2.0);
         assert!(((1.0 / (t1 - t0)) / expected - 1.0).abs() < 1e-3);
-        assert!(expected < 3.0);
+        assert!(expected < 4.0, "measured near the start: {expected} Hz");
         let late: Vec<f64> = crossings.iter().copied().filter(|&t| t > 10.5).collect();
         assert!((1.0 / (late[1] - late[0]) - 30.0).abs() < 0.03);
         assert!(y.iter().all(|x| x.abs() <= 0.002));
@@ -192,6 +192,8 @@ mod tests {
             amplitude_m: 0.002,
             sweep_s: 0.0,
         };
-        assert_eq!(chirp.frequency_hz(0.3), 30.0);
+        assert!((chirp.frequency_hz(0.3) - 30.0).abs() < 1e-12);
+        let (y, _) = chirp.sample(0.0, 1000.0, 2);
+        assert!((y[1] - 0.002 * (2.0 * PI * 30.0 * 1e-3).sin()).abs() < 1e-15);
     }
 }

@@ -96,10 +96,12 @@ fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
     let (lo, hi) = (from_hz.unwrap_or(default_band.0), to_hz.unwrap_or(default_band.1));
     if lo >= hi {
         return Err(format!(
-            "from_hz={lo} must be below to_hz={hi} (the {} default band at speed_kmh={speed_kmh} is {}..{} Hz)",
+            "from_hz={} must be below to_hz={} (the {} default band at speed_kmh={speed_kmh} is {}..{} Hz)",
+            short(lo),
+            short(hi),
             model_name(model),
-            default_band.0,
-            default_band.1
+            short(default_band.0),
+            short(default_band.1)
         ));
     }
     Ok(ExcitationSpec::Road {
@@ -110,6 +112,12 @@ fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
         from_hz,
         to_hz,
     })
+}
+
+/// A number for a message, to 6 decimals (defaults computed from the
+/// speed would print as 0.10999999999999999).
+fn short(x: f64) -> String {
+    if x.is_finite() { format!("{}", (x * 1e6).round() / 1e6) } else { format!("{x}") }
 }
 
 /// ` (did you mean "x"?)` for the candidate nearest `word`, if any is near.
@@ -296,5 +304,219 @@ fn optional(f: &mut fmt::Formatter<'_>, key: &str, value: Option<f64>) -> fmt::R
     match value {
         Some(value) => write!(f, ",{key}={value}"),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parsed(spec: &str) -> ExcitationSpec {
+        spec.parse().unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn error(spec: &str) -> String {
+        match spec.parse::<ExcitationSpec>() {
+            Ok(x) => panic!("{spec} parsed as {x:?}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    /// The message names the SPEC, contains `what` and quotes the grammar.
+    fn assert_error(spec: &str, what: &str) {
+        let message = error(spec);
+        assert!(message.starts_with(&format!("bad excitation \"{spec}\": ")), "{message}");
+        assert!(message.contains(what), "{message:?} lacks {what:?}");
+        assert!(message.ends_with(&format!(". Accepted: {ACCEPTED}")), "{message}");
+    }
+
+    #[test]
+    fn parses_every_kind() {
+        assert_eq!(
+            parsed("sine:freq_hz=9.65,amplitude_m=0.035"),
+            ExcitationSpec::Sine {
+                freq_hz: 9.65,
+                amplitude_m: 0.035
+            }
+        );
+        assert_eq!(
+            parsed("chirp:from_hz=1,to_hz=30,amplitude_m=0.002"),
+            ExcitationSpec::Chirp {
+                from_hz: 1.0,
+                to_hz: 30.0,
+                amplitude_m: 0.002,
+                sweep_s: None
+            }
+        );
+        assert_eq!(
+            parsed("chirp:from_hz=1,to_hz=30,amplitude_m=0.002,sweep_s=12.5"),
+            ExcitationSpec::Chirp {
+                from_hz: 1.0,
+                to_hz: 30.0,
+                amplitude_m: 0.002,
+                sweep_s: Some(12.5)
+            }
+        );
+        assert_eq!(
+            parsed("step:height_m=0.01"),
+            ExcitationSpec::Step {
+                height_m: 0.01,
+                at_s: 0.0
+            }
+        );
+        assert_eq!(
+            parsed("step:height_m=-0.01,at_s=0.5"),
+            ExcitationSpec::Step {
+                height_m: -0.01,
+                at_s: 0.5
+            }
+        );
+        assert_eq!(
+            parsed("random:from_hz=1,to_hz=30,rms_m=0.002,seed=7"),
+            ExcitationSpec::Random {
+                from_hz: 1.0,
+                to_hz: 30.0,
+                rms_m: 0.002,
+                seed: 7
+            }
+        );
+        assert_eq!(
+            parsed("road:class=C,speed_kmh=20,seed=7"),
+            ExcitationSpec::Road {
+                class: RoadClass::C,
+                speed_kmh: 20.0,
+                seed: 7,
+                model: RoadModel::Iso8608,
+                from_hz: None,
+                to_hz: None
+            }
+        );
+        assert_eq!(
+            parsed("road:class=h,speed_kmh=90,model=Shaping,from_hz=0.5,to_hz=40"),
+            ExcitationSpec::Road {
+                class: RoadClass::H,
+                speed_kmh: 90.0,
+                seed: 0,
+                model: RoadModel::Shaping,
+                from_hz: Some(0.5),
+                to_hz: Some(40.0)
+            }
+        );
+    }
+
+    #[test]
+    fn seeds_default_to_zero_and_whitespace_is_ignored() {
+        let x = parsed(" random: from_hz = 1 , to_hz=30, rms_m=0.002 ");
+        assert_eq!(
+            x,
+            ExcitationSpec::Random {
+                from_hz: 1.0,
+                to_hz: 30.0,
+                rms_m: 0.002,
+                seed: 0
+            }
+        );
+    }
+
+    #[test]
+    fn canonical_round_trip() {
+        let specs = [
+            "sine:freq_hz=9.65,amplitude_m=0.035",
+            "chirp:from_hz=1,to_hz=30,amplitude_m=0.002",
+            "chirp:from_hz=0.1,to_hz=3e1,amplitude_m=2e-3,sweep_s=7.25",
+            "step:height_m=0.01",
+            "step:height_m=-0.3333333333333333,at_s=-1.5",
+            "random:from_hz=1,to_hz=30,rms_m=0.002,seed=18446744073709551615",
+            "random:from_hz=1,to_hz=30,rms_m=0.002",
+            "road:class=C,speed_kmh=20,seed=7",
+            "road:class=A,speed_kmh=0.1,model=shaping,to_hz=12",
+            "road:class=G,speed_kmh=130,seed=3,model=iso8608,from_hz=0.7,to_hz=45",
+        ];
+        for spec in specs {
+            let x = parsed(spec);
+            let canonical = x.to_string();
+            assert_eq!(parsed(&canonical), x, "{spec} -> {canonical}");
+            // Canonical text is a fixed point.
+            assert_eq!(parsed(&canonical).to_string(), canonical);
+        }
+        assert_eq!(
+            parsed("road:class=c,speed_kmh=20").to_string(),
+            "road:class=C,speed_kmh=20,seed=0,model=iso8608"
+        );
+        assert_eq!(parsed("step:height_m=1e-2").to_string(), "step:height_m=0.01,at_s=0");
+    }
+
+    #[test]
+    fn unknown_key_gives_nearest_key() {
+        let spec = "sine:freq=9";
+        let message = error(spec);
+        assert_eq!(
+            message,
+            format!("bad excitation \"{spec}\": unknown key \"freq\" for sine (did you mean \"freq_hz\"?). Accepted: {ACCEPTED}")
+        );
+        assert_error("chirp:from_hz=1,to_hz=30,amplitude=1", "(did you mean \"amplitude_m\"?)");
+        assert_error("sine:freq_hz=1,amplitude_m=1,speed_kmh=20", "only road take it");
+        assert_error("sine:freq_hz=1,amplitude_m=1,rms_m=2", "only random take it");
+    }
+
+    #[test]
+    fn unknown_kind_gives_nearest_kind() {
+        assert_error("sin:freq_hz=1,amplitude_m=1", "unknown kind \"sin\" (did you mean \"sine\"?)");
+        assert_error("", "unknown kind \"\"");
+        assert_error("impulse:height_m=1", "unknown kind \"impulse\"");
+    }
+
+    #[test]
+    fn missing_keys() {
+        assert_error("sine:freq_hz=9", "missing key \"amplitude_m\" for sine");
+        assert_error("sine", "missing key \"freq_hz\" for sine");
+        assert_error("road:speed_kmh=20", "missing key \"class\" for road");
+        assert_error("road:class=B", "missing key \"speed_kmh\" for road");
+        assert_error("random:from_hz=1,to_hz=2", "missing key \"rms_m\" for random");
+    }
+
+    #[test]
+    fn bad_numbers() {
+        assert_error("sine:freq_hz=abc,amplitude_m=1", "freq_hz=\"abc\" is not a number");
+        assert_error("sine:freq_hz=inf,amplitude_m=1", "freq_hz=\"inf\" is not a finite number");
+        assert_error("sine:freq_hz=NaN,amplitude_m=1", "is not a finite number");
+        assert_error("sine:freq_hz=,amplitude_m=1", "freq_hz=\"\" is not a number");
+        assert_error("sine:freq_hz", "\"freq_hz\" is not key=value");
+        assert_error("random:from_hz=1,to_hz=2,rms_m=1,seed=-1", "seed=\"-1\" is not a non-negative integer");
+        assert_error("sine:freq_hz=1,freq_hz=2,amplitude_m=1", "key \"freq_hz\" given twice");
+    }
+
+    #[test]
+    fn non_positive_values() {
+        assert_error("sine:freq_hz=0,amplitude_m=1", "freq_hz=0 must be positive");
+        assert_error("sine:freq_hz=1,amplitude_m=-1", "amplitude_m=-1 must be positive");
+        assert_error("random:from_hz=1,to_hz=2,rms_m=0", "rms_m=0 must be positive");
+        assert_error("road:class=A,speed_kmh=-5", "speed_kmh=-5 must be positive");
+        assert_error("chirp:from_hz=1,to_hz=2,amplitude_m=1,sweep_s=0", "sweep_s=0 must be positive");
+        assert_error("road:class=A,speed_kmh=5,from_hz=0", "from_hz=0 must be positive");
+    }
+
+    #[test]
+    fn empty_bands() {
+        assert_error("chirp:from_hz=30,to_hz=1,amplitude_m=1", "from_hz=30 must be below to_hz=1");
+        assert_error("random:from_hz=5,to_hz=5,rms_m=1", "from_hz=5 must be below to_hz=5");
+        // 36 km/h = 10 m/s: the ISO band is 0.11..28.3 Hz.
+        assert_error(
+            "road:class=A,speed_kmh=36,from_hz=30",
+            "from_hz=30 must be below to_hz=28.3 (the iso8608 default band at speed_kmh=36 is 0.11..28.3 Hz)",
+        );
+        assert_error("road:class=A,speed_kmh=36,to_hz=0.1", "from_hz=0.11 must be below to_hz=0.1");
+    }
+
+    #[test]
+    fn unknown_class_and_model() {
+        assert_error(
+            "road:class=Z,speed_kmh=20",
+            "unknown road class \"Z\" (one of A, B, C, D, E, F, G, H)",
+        );
+        assert_error(
+            "road:class=A,speed_kmh=20,model=shape",
+            "unknown road model \"shape\" (did you mean \"shaping\"?) (one of iso8608, shaping)",
+        );
     }
 }
