@@ -12,7 +12,13 @@ fn times(start_s: f64, rate_hz: f64, count: usize) -> impl Iterator<Item = f64> 
 }
 
 /// `y = A sin(2 pi f t)`, `v = 2 pi f A cos(2 pi f t)`, for every t.
-pub(super) fn sine(freq_hz: f64, amplitude_m: f64, start_s: f64, rate_hz: f64, count: usize) -> (Vec<f64>, Vec<f64>) {
+pub(super) fn sine(
+    freq_hz: f64,
+    amplitude_m: f64,
+    start_s: f64,
+    rate_hz: f64,
+    count: usize,
+) -> (Vec<f64>, Vec<f64>) {
     let w = 2.0 * PI * freq_hz;
     times(start_s, rate_hz, count)
         .map(|t| (amplitude_m * (w * t).sin(), amplitude_m * w * (w * t).cos()))
@@ -22,7 +28,13 @@ pub(super) fn sine(freq_hz: f64, amplitude_m: f64, start_s: f64, rate_hz: f64, c
 /// `y = H` for `t >= at_s`, else 0. The velocity of a step is a Dirac at
 /// `at_s`; it is returned as 0 everywhere: the simulator sees a
 /// displacement step (the tyre spring carries it).
-pub(super) fn step(height_m: f64, at_s: f64, start_s: f64, rate_hz: f64, count: usize) -> (Vec<f64>, Vec<f64>) {
+pub(super) fn step(
+    height_m: f64,
+    at_s: f64,
+    start_s: f64,
+    rate_hz: f64,
+    count: usize,
+) -> (Vec<f64>, Vec<f64>) {
     times(start_s, rate_hz, count)
         .map(|t| (if t >= at_s { height_m } else { 0.0 }, 0.0))
         .unzip()
@@ -52,7 +64,10 @@ impl Chirp {
         }
         if t <= sweep {
             let rate = (f1 - f0) / sweep;
-            (2.0 * PI * (f0 * t + rate * t * t / 2.0), 2.0 * PI * (f0 + rate * t))
+            (
+                2.0 * PI * (f0 * t + rate * t * t / 2.0),
+                2.0 * PI * (f0 + rate * t),
+            )
         } else {
             let at_end = 2.0 * PI * (f0 + f1) * sweep / 2.0;
             (at_end + 2.0 * PI * f1 * (t - sweep), 2.0 * PI * f1)

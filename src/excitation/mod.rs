@@ -125,11 +125,18 @@ impl ExcitationSpec {
     /// Velocities are exact derivatives of the displacement: analytic for
     /// sine and chirp, spectral for random and road; a step's velocity is a
     /// Dirac and is returned as 0 (the simulator sees a displacement step).
-    pub fn sample(&self, start_s: f64, rate_hz: f64, count: usize, duration_s: f64) -> SampledMotion {
+    pub fn sample(
+        &self,
+        start_s: f64,
+        rate_hz: f64,
+        count: usize,
+        duration_s: f64,
+    ) -> SampledMotion {
         let (displacement_m, velocity_m_per_s) = match *self {
-            ExcitationSpec::Sine { freq_hz, amplitude_m } => {
-                analytic::sine(freq_hz, amplitude_m, start_s, rate_hz, count)
-            }
+            ExcitationSpec::Sine {
+                freq_hz,
+                amplitude_m,
+            } => analytic::sine(freq_hz, amplitude_m, start_s, rate_hz, count),
             ExcitationSpec::Chirp {
                 from_hz,
                 to_hz,
@@ -148,7 +155,9 @@ impl ExcitationSpec {
                 analytic::step(height_m, at_s, start_s, rate_hz, count)
             }
             ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. } => {
-                let plan = self.spectral_plan(rate_hz).expect("random and road have a spectral plan");
+                let plan = self
+                    .spectral_plan(rate_hz)
+                    .expect("random and road have a spectral plan");
                 plan.sample(start_s, rate_hz, count, duration_s)
             }
         };
@@ -201,7 +210,98 @@ impl ExcitationSpec {
         if !(lo..=hi).contains(&f_hz) || lo >= hi {
             return Some(0.0);
         }
-        let scale = plan.mean_square_m2.map_or(1.0, |target| target / plan.psd.integral(lo, hi));
+        let scale = plan
+            .mean_square_m2
+            .map_or(1.0, |target| target / plan.psd.integral(lo, hi));
         Some(plan.psd.value(f_hz) * scale)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(text: &str) -> ExcitationSpec {
+        text.parse().unwrap()
+    }
+
+    #[test]
+    fn sample_reports_its_grid_and_length() {
+        for text in [
+            "sine:freq_hz=2,amplitude_m=0.01",
+            "chirp:from_hz=1,to_hz=5,amplitude_m=0.01",
+            "step:height_m=0.01",
+            "random:from_hz=1,to_hz=5,rms_m=0.01",
+            "road:class=A,speed_kmh=10",
+        ] {
+            let motion = spec(text).sample(-0.25, 50.0, 37, 2.0);
+            assert_eq!((motion.start_s, motion.rate_hz), (-0.25, 50.0), "{text}");
+            assert_eq!(motion.displacement_m.len(), 37, "{text}");
+            assert_eq!(motion.velocity_m_per_s.len(), 37, "{text}");
+            assert!(motion.displacement_m.iter().any(|&y| y != 0.0), "{text}");
+            assert!(
+                spec(text)
+                    .sample(0.0, 50.0, 0, 2.0)
+                    .displacement_m
+                    .is_empty()
+            );
+        }
+    }
+
+    #[test]
+    fn chirp_sweeps_over_the_duration_unless_told() {
+        // Without sweep_s, T is the run's duration_s: the same samples as
+        // an explicit sweep_s = duration_s, and duration_s is then ignored.
+        let implicit = spec("chirp:from_hz=1,to_hz=30,amplitude_m=0.002");
+        let explicit = spec("chirp:from_hz=1,to_hz=30,amplitude_m=0.002,sweep_s=8");
+        let other = spec("chirp:from_hz=1,to_hz=30,amplitude_m=0.002,sweep_s=4");
+        assert_eq!(
+            implicit.sample(0.0, 100.0, 900, 8.0),
+            explicit.sample(0.0, 100.0, 900, 8.0)
+        );
+        assert_ne!(
+            implicit.sample(0.0, 100.0, 900, 8.0),
+            other.sample(0.0, 100.0, 900, 8.0)
+        );
+        assert_eq!(
+            explicit.sample(0.0, 100.0, 900, 8.0),
+            explicit.sample(0.0, 100.0, 900, 3.0)
+        );
+    }
+
+    #[test]
+    fn speed_and_periodicity() {
+        assert_eq!(
+            spec("road:class=B,speed_kmh=72,seed=1").speed_kmh(),
+            Some(72.0)
+        );
+        assert_eq!(
+            spec("sine:freq_hz=9.65,amplitude_m=0.035").speed_kmh(),
+            None
+        );
+        assert_eq!(
+            spec("sine:freq_hz=9.65,amplitude_m=0.035").is_periodic(),
+            Some(9.65)
+        );
+        assert_eq!(
+            spec("chirp:from_hz=1,to_hz=5,amplitude_m=0.01").is_periodic(),
+            None
+        );
+        assert_eq!(spec("road:class=B,speed_kmh=72").is_periodic(), None);
+        assert_eq!(spec("step:height_m=0.01").band_hz(100.0), None);
+        assert_eq!(
+            spec("random:from_hz=1,to_hz=5,rms_m=0.01").band_hz(100.0),
+            Some((1.0, 5.0))
+        );
+    }
+
+    #[test]
+    fn random_psd_level_is_rms_squared_over_bandwidth() {
+        let x = spec("random:from_hz=10,to_hz=30,rms_m=0.002");
+        assert!((x.psd_m2_per_hz(20.0, 1000.0).unwrap() - 4e-6 / 20.0).abs() < 1e-18);
+        assert_eq!(x.psd_m2_per_hz(5.0, 1000.0), Some(0.0));
+        // Clipped at Nyquist (25 Hz): the level rises to keep the RMS.
+        assert!((x.psd_m2_per_hz(20.0, 50.0).unwrap() - 4e-6 / 15.0).abs() < 1e-18);
+        assert_eq!(spec("step:height_m=1").psd_m2_per_hz(1.0, 100.0), None);
     }
 }

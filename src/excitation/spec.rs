@@ -22,7 +22,10 @@ const KINDS: [(&str, &[&str]); 5] = [
     ("chirp", &["from_hz", "to_hz", "amplitude_m", "sweep_s"]),
     ("step", &["height_m", "at_s"]),
     ("random", &["from_hz", "to_hz", "rms_m", "seed"]),
-    ("road", &["class", "speed_kmh", "seed", "model", "from_hz", "to_hz"]),
+    (
+        "road",
+        &["class", "speed_kmh", "seed", "model", "from_hz", "to_hz"],
+    ),
 ];
 
 const CLASSES: [(&str, RoadClass); 8] = [
@@ -36,11 +39,18 @@ const CLASSES: [(&str, RoadClass); 8] = [
     ("H", RoadClass::H),
 ];
 
-const MODELS: [(&str, RoadModel); 2] = [("iso8608", RoadModel::Iso8608), ("shaping", RoadModel::Shaping)];
+const MODELS: [(&str, RoadModel); 2] = [
+    ("iso8608", RoadModel::Iso8608),
+    ("shaping", RoadModel::Shaping),
+];
 
 /// Parse a SPEC; every error names the SPEC, the problem and the grammar.
 pub(super) fn parse(spec: &str) -> Result<ExcitationSpec, SpecError> {
-    parse_inner(spec).map_err(|what| SpecError(format!("bad excitation \"{spec}\": {what}. Accepted: {ACCEPTED}")))
+    parse_inner(spec).map_err(|what| {
+        SpecError(format!(
+            "bad excitation \"{spec}\": {what}. Accepted: {ACCEPTED}"
+        ))
+    })
 }
 
 fn parse_inner(spec: &str) -> Result<ExcitationSpec, String> {
@@ -48,7 +58,10 @@ fn parse_inner(spec: &str) -> Result<ExcitationSpec, String> {
     let kind = kind.trim().to_ascii_lowercase();
     let names: Vec<&str> = KINDS.iter().map(|(name, _)| *name).collect();
     let Some((kind, keys)) = KINDS.iter().find(|(name, _)| *name == kind) else {
-        return Err(format!("unknown kind \"{kind}\"{}", did_you_mean(&kind, &names)));
+        return Err(format!(
+            "unknown kind \"{kind}\"{}",
+            did_you_mean(&kind, &names)
+        ));
     };
     let fields = Fields::split(kind, keys, rest)?;
     match *kind {
@@ -93,7 +106,10 @@ fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
     // The band must be non-empty with the model's defaults filled in
     // (ISO 8608: 0.011..2.83 cycles/m at the speed; shaping: 0..Nyquist).
     let (_, default_band) = road_psd(class, model, speed_kmh / 3.6);
-    let (lo, hi) = (from_hz.unwrap_or(default_band.0), to_hz.unwrap_or(default_band.1));
+    let (lo, hi) = (
+        from_hz.unwrap_or(default_band.0),
+        to_hz.unwrap_or(default_band.1),
+    );
     if lo >= hi {
         return Err(format!(
             "from_hz={} must be below to_hz={} (the {} default band at speed_kmh={speed_kmh} is {}..{} Hz)",
@@ -117,7 +133,11 @@ fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
 /// A number for a message, to 6 decimals (defaults computed from the
 /// speed would print as 0.10999999999999999).
 fn short(x: f64) -> String {
-    if x.is_finite() { format!("{}", (x * 1e6).round() / 1e6) } else { format!("{x}") }
+    if x.is_finite() {
+        format!("{}", (x * 1e6).round() / 1e6)
+    } else {
+        format!("{x}")
+    }
 }
 
 /// ` (did you mean "x"?)` for the candidate nearest `word`, if any is near.
@@ -165,8 +185,12 @@ impl<'a> Fields<'a> {
     }
 
     fn optional_number(&self, key: &str) -> Result<Option<f64>, String> {
-        let Some(text) = self.raw(key) else { return Ok(None) };
-        let value: f64 = text.parse().map_err(|_| format!("{key}=\"{text}\" is not a number"))?;
+        let Some(text) = self.raw(key) else {
+            return Ok(None);
+        };
+        let value: f64 = text
+            .parse()
+            .map_err(|_| format!("{key}=\"{text}\" is not a number"))?;
         if !value.is_finite() {
             return Err(format!("{key}=\"{text}\" is not a finite number"));
         }
@@ -185,7 +209,8 @@ impl<'a> Fields<'a> {
     }
 
     fn positive(&self, key: &str) -> Result<f64, String> {
-        self.optional_positive(key)?.ok_or_else(|| self.missing(key))
+        self.optional_positive(key)?
+            .ok_or_else(|| self.missing(key))
     }
 
     /// `from_hz` and `to_hz`, both positive, `from_hz < to_hz`.
@@ -199,7 +224,9 @@ impl<'a> Fields<'a> {
 
     /// `seed`, a non-negative integer; 0 when absent.
     fn seed(&self) -> Result<u64, String> {
-        let Some(text) = self.raw("seed") else { return Ok(0) };
+        let Some(text) = self.raw("seed") else {
+            return Ok(0);
+        };
         text.parse()
             .map_err(|_| format!("seed=\"{text}\" is not a non-negative integer"))
     }
@@ -212,7 +239,9 @@ impl<'a> Fields<'a> {
         choices: &[(&str, T)],
         normalise: fn(&str) -> String,
     ) -> Result<Option<T>, String> {
-        let Some(text) = self.raw(key) else { return Ok(None) };
+        let Some(text) = self.raw(key) else {
+            return Ok(None);
+        };
         let wanted = normalise(text);
         if let Some((_, value)) = choices.iter().find(|(name, _)| *name == wanted) {
             return Ok(Some(*value));
@@ -238,16 +267,26 @@ fn unknown_key(kind: &str, key: &str, keys: &[&str]) -> String {
     } else {
         format!("; only {} take it", owners.join(", "))
     };
-    format!("unknown key \"{key}\" for {kind}{}{owners}", did_you_mean(key, keys))
+    format!(
+        "unknown key \"{key}\" for {kind}{}{owners}",
+        did_you_mean(key, keys)
+    )
 }
 
 fn model_name(model: RoadModel) -> &'static str {
-    MODELS.iter().find(|(_, m)| *m == model).map(|(name, _)| *name).unwrap_or("?")
+    MODELS
+        .iter()
+        .find(|(_, m)| *m == model)
+        .map(|(name, _)| *name)
+        .unwrap_or("?")
 }
 
 impl fmt::Display for RoadClass {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = CLASSES.iter().find(|(_, c)| c == self).map(|(name, _)| *name);
+        let name = CLASSES
+            .iter()
+            .find(|(_, c)| c == self)
+            .map(|(name, _)| *name);
         f.write_str(name.unwrap_or("?"))
     }
 }
@@ -265,7 +304,10 @@ impl fmt::Display for RoadModel {
 impl fmt::Display for ExcitationSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ExcitationSpec::Sine { freq_hz, amplitude_m } => {
+            ExcitationSpec::Sine {
+                freq_hz,
+                amplitude_m,
+            } => {
                 write!(f, "sine:freq_hz={freq_hz},amplitude_m={amplitude_m}")
             }
             ExcitationSpec::Chirp {
@@ -274,16 +316,24 @@ impl fmt::Display for ExcitationSpec {
                 amplitude_m,
                 sweep_s,
             } => {
-                write!(f, "chirp:from_hz={from_hz},to_hz={to_hz},amplitude_m={amplitude_m}")?;
+                write!(
+                    f,
+                    "chirp:from_hz={from_hz},to_hz={to_hz},amplitude_m={amplitude_m}"
+                )?;
                 optional(f, "sweep_s", *sweep_s)
             }
-            ExcitationSpec::Step { height_m, at_s } => write!(f, "step:height_m={height_m},at_s={at_s}"),
+            ExcitationSpec::Step { height_m, at_s } => {
+                write!(f, "step:height_m={height_m},at_s={at_s}")
+            }
             ExcitationSpec::Random {
                 from_hz,
                 to_hz,
                 rms_m,
                 seed,
-            } => write!(f, "random:from_hz={from_hz},to_hz={to_hz},rms_m={rms_m},seed={seed}"),
+            } => write!(
+                f,
+                "random:from_hz={from_hz},to_hz={to_hz},rms_m={rms_m},seed={seed}"
+            ),
             ExcitationSpec::Road {
                 class,
                 speed_kmh,
@@ -292,7 +342,10 @@ impl fmt::Display for ExcitationSpec {
                 from_hz,
                 to_hz,
             } => {
-                write!(f, "road:class={class},speed_kmh={speed_kmh},seed={seed},model={model}")?;
+                write!(
+                    f,
+                    "road:class={class},speed_kmh={speed_kmh},seed={seed},model={model}"
+                )?;
                 optional(f, "from_hz", *from_hz)?;
                 optional(f, "to_hz", *to_hz)
             }
@@ -325,9 +378,15 @@ mod tests {
     /// The message names the SPEC, contains `what` and quotes the grammar.
     fn assert_error(spec: &str, what: &str) {
         let message = error(spec);
-        assert!(message.starts_with(&format!("bad excitation \"{spec}\": ")), "{message}");
+        assert!(
+            message.starts_with(&format!("bad excitation \"{spec}\": ")),
+            "{message}"
+        );
         assert!(message.contains(what), "{message:?} lacks {what:?}");
-        assert!(message.ends_with(&format!(". Accepted: {ACCEPTED}")), "{message}");
+        assert!(
+            message.ends_with(&format!(". Accepted: {ACCEPTED}")),
+            "{message}"
+        );
     }
 
     #[test]
@@ -443,7 +502,10 @@ mod tests {
             parsed("road:class=c,speed_kmh=20").to_string(),
             "road:class=C,speed_kmh=20,seed=0,model=iso8608"
         );
-        assert_eq!(parsed("step:height_m=1e-2").to_string(), "step:height_m=0.01,at_s=0");
+        assert_eq!(
+            parsed("step:height_m=1e-2").to_string(),
+            "step:height_m=0.01,at_s=0"
+        );
     }
 
     #[test]
@@ -452,16 +514,30 @@ mod tests {
         let message = error(spec);
         assert_eq!(
             message,
-            format!("bad excitation \"{spec}\": unknown key \"freq\" for sine (did you mean \"freq_hz\"?). Accepted: {ACCEPTED}")
+            format!(
+                "bad excitation \"{spec}\": unknown key \"freq\" for sine (did you mean \"freq_hz\"?). Accepted: {ACCEPTED}"
+            )
         );
-        assert_error("chirp:from_hz=1,to_hz=30,amplitude=1", "(did you mean \"amplitude_m\"?)");
-        assert_error("sine:freq_hz=1,amplitude_m=1,speed_kmh=20", "only road take it");
-        assert_error("sine:freq_hz=1,amplitude_m=1,rms_m=2", "only random take it");
+        assert_error(
+            "chirp:from_hz=1,to_hz=30,amplitude=1",
+            "(did you mean \"amplitude_m\"?)",
+        );
+        assert_error(
+            "sine:freq_hz=1,amplitude_m=1,speed_kmh=20",
+            "only road take it",
+        );
+        assert_error(
+            "sine:freq_hz=1,amplitude_m=1,rms_m=2",
+            "only random take it",
+        );
     }
 
     #[test]
     fn unknown_kind_gives_nearest_kind() {
-        assert_error("sin:freq_hz=1,amplitude_m=1", "unknown kind \"sin\" (did you mean \"sine\"?)");
+        assert_error(
+            "sin:freq_hz=1,amplitude_m=1",
+            "unknown kind \"sin\" (did you mean \"sine\"?)",
+        );
         assert_error("", "unknown kind \"\"");
         assert_error("impulse:height_m=1", "unknown kind \"impulse\"");
     }
@@ -472,40 +548,79 @@ mod tests {
         assert_error("sine", "missing key \"freq_hz\" for sine");
         assert_error("road:speed_kmh=20", "missing key \"class\" for road");
         assert_error("road:class=B", "missing key \"speed_kmh\" for road");
-        assert_error("random:from_hz=1,to_hz=2", "missing key \"rms_m\" for random");
+        assert_error(
+            "random:from_hz=1,to_hz=2",
+            "missing key \"rms_m\" for random",
+        );
     }
 
     #[test]
     fn bad_numbers() {
-        assert_error("sine:freq_hz=abc,amplitude_m=1", "freq_hz=\"abc\" is not a number");
-        assert_error("sine:freq_hz=inf,amplitude_m=1", "freq_hz=\"inf\" is not a finite number");
+        assert_error(
+            "sine:freq_hz=abc,amplitude_m=1",
+            "freq_hz=\"abc\" is not a number",
+        );
+        assert_error(
+            "sine:freq_hz=inf,amplitude_m=1",
+            "freq_hz=\"inf\" is not a finite number",
+        );
         assert_error("sine:freq_hz=NaN,amplitude_m=1", "is not a finite number");
-        assert_error("sine:freq_hz=,amplitude_m=1", "freq_hz=\"\" is not a number");
+        assert_error(
+            "sine:freq_hz=,amplitude_m=1",
+            "freq_hz=\"\" is not a number",
+        );
         assert_error("sine:freq_hz", "\"freq_hz\" is not key=value");
-        assert_error("random:from_hz=1,to_hz=2,rms_m=1,seed=-1", "seed=\"-1\" is not a non-negative integer");
-        assert_error("sine:freq_hz=1,freq_hz=2,amplitude_m=1", "key \"freq_hz\" given twice");
+        assert_error(
+            "random:from_hz=1,to_hz=2,rms_m=1,seed=-1",
+            "seed=\"-1\" is not a non-negative integer",
+        );
+        assert_error(
+            "sine:freq_hz=1,freq_hz=2,amplitude_m=1",
+            "key \"freq_hz\" given twice",
+        );
     }
 
     #[test]
     fn non_positive_values() {
         assert_error("sine:freq_hz=0,amplitude_m=1", "freq_hz=0 must be positive");
-        assert_error("sine:freq_hz=1,amplitude_m=-1", "amplitude_m=-1 must be positive");
-        assert_error("random:from_hz=1,to_hz=2,rms_m=0", "rms_m=0 must be positive");
+        assert_error(
+            "sine:freq_hz=1,amplitude_m=-1",
+            "amplitude_m=-1 must be positive",
+        );
+        assert_error(
+            "random:from_hz=1,to_hz=2,rms_m=0",
+            "rms_m=0 must be positive",
+        );
         assert_error("road:class=A,speed_kmh=-5", "speed_kmh=-5 must be positive");
-        assert_error("chirp:from_hz=1,to_hz=2,amplitude_m=1,sweep_s=0", "sweep_s=0 must be positive");
-        assert_error("road:class=A,speed_kmh=5,from_hz=0", "from_hz=0 must be positive");
+        assert_error(
+            "chirp:from_hz=1,to_hz=2,amplitude_m=1,sweep_s=0",
+            "sweep_s=0 must be positive",
+        );
+        assert_error(
+            "road:class=A,speed_kmh=5,from_hz=0",
+            "from_hz=0 must be positive",
+        );
     }
 
     #[test]
     fn empty_bands() {
-        assert_error("chirp:from_hz=30,to_hz=1,amplitude_m=1", "from_hz=30 must be below to_hz=1");
-        assert_error("random:from_hz=5,to_hz=5,rms_m=1", "from_hz=5 must be below to_hz=5");
+        assert_error(
+            "chirp:from_hz=30,to_hz=1,amplitude_m=1",
+            "from_hz=30 must be below to_hz=1",
+        );
+        assert_error(
+            "random:from_hz=5,to_hz=5,rms_m=1",
+            "from_hz=5 must be below to_hz=5",
+        );
         // 36 km/h = 10 m/s: the ISO band is 0.11..28.3 Hz.
         assert_error(
             "road:class=A,speed_kmh=36,from_hz=30",
             "from_hz=30 must be below to_hz=28.3 (the iso8608 default band at speed_kmh=36 is 0.11..28.3 Hz)",
         );
-        assert_error("road:class=A,speed_kmh=36,to_hz=0.1", "from_hz=0.11 must be below to_hz=0.1");
+        assert_error(
+            "road:class=A,speed_kmh=36,to_hz=0.1",
+            "from_hz=0.11 must be below to_hz=0.1",
+        );
     }
 
     #[test]

@@ -158,7 +158,11 @@ fn class_index(class: RoadClass) -> i32 {
 
 /// The temporal PSD of a road at `speed_m_per_s` and its default band (Hz,
 /// top unbounded before the Nyquist clip).
-pub(super) fn road_psd(class: RoadClass, model: RoadModel, speed_m_per_s: f64) -> (Psd, (f64, f64)) {
+pub(super) fn road_psd(
+    class: RoadClass,
+    model: RoadModel,
+    speed_m_per_s: f64,
+) -> (Psd, (f64, f64)) {
     let v = speed_m_per_s;
     match model {
         RoadModel::Iso8608 => {
@@ -229,13 +233,15 @@ impl Grid {
 fn fast_even_len(n: usize) -> usize {
     let smooth = |mut m: usize| {
         for p in [2, 3, 5] {
-            while m % p == 0 {
+            while m.is_multiple_of(p) {
                 m /= p;
             }
         }
         m == 1
     };
-    (n..).find(|&m| m % 2 == 0 && smooth(m)).expect("smooth numbers are unbounded")
+    (n..)
+        .find(|&m| m.is_multiple_of(2) && smooth(m))
+        .expect("smooth numbers are unbounded")
 }
 
 /// One-sided spectrum of the periodic signal: `x(tau) = sum_k c_k cos(2 pi
@@ -249,7 +255,13 @@ pub(super) struct Spectrum {
 
 impl Plan {
     /// Displacement and velocity at `start_s + k / rate_hz`, k < count.
-    pub(super) fn sample(&self, start_s: f64, rate_hz: f64, count: usize, duration_s: f64) -> (Vec<f64>, Vec<f64>) {
+    pub(super) fn sample(
+        &self,
+        start_s: f64,
+        rate_hz: f64,
+        count: usize,
+        duration_s: f64,
+    ) -> (Vec<f64>, Vec<f64>) {
         if count == 0 {
             return (Vec::new(), Vec::new());
         }
@@ -290,7 +302,9 @@ impl Plan {
         // One phase per bin in bin order, whatever the band, so that the
         // same seed on the same grid always pairs a bin with the same phase.
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let mut phase_rad: Vec<f64> = (0..powers.len()).map(|_| 2.0 * PI * rng.random::<f64>()).collect();
+        let mut phase_rad: Vec<f64> = (0..powers.len())
+            .map(|_| 2.0 * PI * rng.random::<f64>())
+            .collect();
         // DC is real: a random sign instead of a phase.
         phase_rad[0] = if phase_rad[0] < PI { 0.0 } else { PI };
         let amplitude_m = powers
@@ -317,7 +331,12 @@ pub(super) fn render(spectrum: &Spectrum, grid: &Grid, count: usize) -> (Vec<f64
     let c2r = planner.plan_fft_inverse(n);
     let mut disp_bins = c2r.make_input_vec();
     let mut vel_bins = c2r.make_input_vec();
-    for (k, (&c, &phi)) in spectrum.amplitude_m.iter().zip(&spectrum.phase_rad).enumerate() {
+    for (k, (&c, &phi)) in spectrum
+        .amplitude_m
+        .iter()
+        .zip(&spectrum.phase_rad)
+        .enumerate()
+    {
         let shift = 2.0 * PI * k as f64 * grid.frac / n as f64;
         // The unnormalised c2r sums X_0 + 2 Re(sum X_k e^{j 2 pi k j / N}):
         // half amplitude for k >= 1, full real value at DC.
@@ -328,12 +347,18 @@ pub(super) fn render(spectrum: &Spectrum, grid: &Grid, count: usize) -> (Vec<f64
         };
         let w = 2.0 * PI * k as f64 * spectrum.df_hz;
         disp_bins[k] = x;
-        vel_bins[k] = if k == 0 { Complex::new(0.0, 0.0) } else { x * Complex::new(0.0, w) };
+        vel_bins[k] = if k == 0 {
+            Complex::new(0.0, 0.0)
+        } else {
+            x * Complex::new(0.0, w)
+        };
     }
     let mut disp = c2r.make_output_vec();
     let mut vel = c2r.make_output_vec();
-    c2r.process(&mut disp_bins, &mut disp).expect("DC and Nyquist bins are real");
-    c2r.process(&mut vel_bins, &mut vel).expect("DC and Nyquist bins are real");
+    c2r.process(&mut disp_bins, &mut disp)
+        .expect("DC and Nyquist bins are real");
+    c2r.process(&mut vel_bins, &mut vel)
+        .expect("DC and Nyquist bins are real");
     let window = grid.first..grid.first + count;
     (disp[window.clone()].to_vec(), vel[window].to_vec())
 }
@@ -358,6 +383,9 @@ mod tests {
         assert_eq!(Grid::new(-duration_s, rate_hz, len, duration_s).len, len);
         (motion.displacement_m, motion.velocity_m_per_s)
     }
+
+    /// (bin index, power) pairs.
+    type Bins = Vec<(usize, f64)>;
 
     /// |X_k|^2 of a real signal, k = 0..=N/2.
     fn power_spectrum(x: &[f64]) -> Vec<f64> {
@@ -406,7 +434,12 @@ mod tests {
         for k in [0, 17, 49] {
             let tau = start + k as f64 / rate - grid.origin_s;
             let (mut y, mut v) = (0.0, 0.0);
-            for (i, (&c, &phi)) in spectrum.amplitude_m.iter().zip(&spectrum.phase_rad).enumerate() {
+            for (i, (&c, &phi)) in spectrum
+                .amplitude_m
+                .iter()
+                .zip(&spectrum.phase_rad)
+                .enumerate()
+            {
                 let w = 2.0 * PI * i as f64 * spectrum.df_hz;
                 y += c * (w * tau + phi).cos();
                 v -= c * w * (w * tau + phi).sin();
@@ -436,7 +469,7 @@ mod tests {
         let power = power_spectrum(&disp);
         let df = rate / disp.len() as f64;
         let total: f64 = power.iter().sum();
-        let (inside, outside): (Vec<(usize, f64)>, Vec<(usize, f64)>) = power
+        let (inside, outside): (Bins, Bins) = power
             .iter()
             .copied()
             .enumerate()
@@ -444,8 +477,15 @@ mod tests {
         // Only bins overlapping the band carry power: at most df/2 outside.
         assert!(outside.iter().map(|(_, p)| p).sum::<f64>() < 1e-20 * total);
         // Deterministic amplitudes: every bin strictly inside has the same power.
-        let interior: Vec<f64> = inside.iter().skip(1).take(inside.len() - 2).map(|(_, p)| *p).collect();
-        let (lo, hi) = interior.iter().fold((f64::MAX, 0.0f64), |(a, b), &p| (a.min(p), b.max(p)));
+        let interior: Vec<f64> = inside
+            .iter()
+            .skip(1)
+            .take(inside.len() - 2)
+            .map(|(_, p)| *p)
+            .collect();
+        let (lo, hi) = interior
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), &p| (a.min(p), b.max(p)));
         assert!(hi / lo - 1.0 < 1e-9);
     }
 
@@ -478,7 +518,11 @@ mod tests {
         let first = a.sample(0.0, 100.0, 1000, 10.0);
         assert_eq!(first, a.sample(0.0, 100.0, 1000, 10.0));
         let other = b.sample(0.0, 100.0, 1000, 10.0);
-        let diff = first.displacement_m.iter().zip(&other.displacement_m).map(|(p, q)| (p - q).powi(2));
+        let diff = first
+            .displacement_m
+            .iter()
+            .zip(&other.displacement_m)
+            .map(|(p, q)| (p - q).powi(2));
         assert!(diff.sum::<f64>() > 0.1 * mean_square(&first.displacement_m) * 1000.0);
     }
 
@@ -536,7 +580,10 @@ mod tests {
             let x = spec(&format!("road:class={class},speed_kmh=20,seed=7"));
             let (disp, _) = full_period(&x, rate, duration);
             let expected = iso_variance_m2(gd);
-            assert!((mean_square(&disp) / expected - 1.0).abs() < 1e-9, "{class}");
+            assert!(
+                (mean_square(&disp) / expected - 1.0).abs() < 1e-9,
+                "{class}"
+            );
         }
         // A long run (half the period): the 1/f^2 PSD puts most variance
         // at the lowest frequencies, so it scatters more (seeds 0..19: std
@@ -566,18 +613,27 @@ mod tests {
             .sum::<f64>()
             / (k1 - k0) as f64;
         assert!((estimate - 1.0).abs() < 0.01, "{estimate}");
-        assert!((x.psd_m2_per_hz(2.0, rate).unwrap() / (64e-6 * 0.01 * v / 4.0) - 1.0).abs() < 1e-12);
+        assert!(
+            (x.psd_m2_per_hz(2.0, rate).unwrap() / (64e-6 * 0.01 * v / 4.0) - 1.0).abs() < 1e-12
+        );
     }
 
     #[test]
     fn one_class_up_is_twice_the_rms_for_the_same_seed() {
         let b = spec("road:class=B,speed_kmh=30,seed=9");
         let c = spec("road:class=C,speed_kmh=30,seed=9");
-        let (yb, yc) = (b.sample(-1.0, 200.0, 2000, 10.0), c.sample(-1.0, 200.0, 2000, 10.0));
+        let (yb, yc) = (
+            b.sample(-1.0, 200.0, 2000, 10.0),
+            c.sample(-1.0, 200.0, 2000, 10.0),
+        );
         for (p, q) in yb.displacement_m.iter().zip(&yc.displacement_m) {
             assert!((q - 2.0 * p).abs() < 1e-12);
         }
-        assert!((c.psd_m2_per_hz(3.0, 200.0).unwrap() / b.psd_m2_per_hz(3.0, 200.0).unwrap() - 4.0).abs() < 1e-12);
+        assert!(
+            (c.psd_m2_per_hz(3.0, 200.0).unwrap() / b.psd_m2_per_hz(3.0, 200.0).unwrap() - 4.0)
+                .abs()
+                < 1e-12
+        );
     }
 
     #[test]
@@ -627,7 +683,11 @@ mod tests {
             let lag = (multiple / beta * rate).round() as usize;
             let tau = lag as f64 / rate;
             let expected = (-beta * tau).exp();
-            assert!((r(lag) / r0 - expected).abs() < 0.03, "{} vs {expected}", r(lag) / r0);
+            assert!(
+                (r(lag) / r0 - expected).abs() < 0.03,
+                "{} vs {expected}",
+                r(lag) / r0
+            );
         }
     }
 }
