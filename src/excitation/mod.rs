@@ -125,6 +125,13 @@ impl ExcitationSpec {
     /// Velocities are exact derivatives of the displacement: analytic for
     /// sine and chirp, spectral for random and road; a step's velocity is a
     /// Dirac and is returned as 0 (the simulator sees a displacement step).
+    /// The ideal shaping filter's velocity is white (unbounded variance); the
+    /// synthesis band-limits it, like everything spectral, below the Nyquist
+    /// frequency `rate_hz / 2`, so its velocity RMS grows with `rate_hz`.
+    ///
+    /// Preconditions: `rate_hz` positive and finite. Memory for random and
+    /// road signals is about 50 bytes per grid point (`2 duration_s rate_hz`
+    /// points, e.g. 360 MB for an hour at 1 kHz); time O(N log N).
     pub fn sample(
         &self,
         start_s: f64,

@@ -262,10 +262,10 @@ fn unknown_key(kind: &str, key: &str, keys: &[&str]) -> String {
         .filter(|(_, ks)| ks.contains(&key))
         .map(|(name, _)| *name)
         .collect();
-    let owners = if owners.is_empty() {
-        String::new()
-    } else {
-        format!("; only {} take it", owners.join(", "))
+    let owners = match owners.len() {
+        0 => String::new(),
+        1 => format!("; only {} takes it", owners[0]),
+        _ => format!("; only {} take it", owners.join(", ")),
     };
     format!(
         "unknown key \"{key}\" for {kind}{}{owners}",
@@ -524,11 +524,11 @@ mod tests {
         );
         assert_error(
             "sine:freq_hz=1,amplitude_m=1,speed_kmh=20",
-            "only road take it",
+            "only road takes it",
         );
         assert_error(
             "sine:freq_hz=1,amplitude_m=1,rms_m=2",
-            "only random take it",
+            "only random takes it",
         );
     }
 

@@ -498,6 +498,14 @@ mod tests {
     }
 
     #[test]
+    fn band_above_nyquist_gives_silence() {
+        let x = spec("random:from_hz=60,to_hz=80,rms_m=0.001,seed=1");
+        let motion = x.sample(0.0, 100.0, 500, 5.0);
+        assert!(motion.displacement_m.iter().all(|&y| y == 0.0));
+        assert!(motion.velocity_m_per_s.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
     fn velocity_is_the_derivative() {
         // A smooth band so a central difference is accurate to ~(w dt)^2/6.
         let x = spec("random:from_hz=1,to_hz=5,rms_m=0.002,seed=5");
