@@ -10,3 +10,4 @@
 pub mod excitation;
 pub mod model;
 pub mod rig;
+pub mod simulation;

@@ -7,7 +7,7 @@
 //! It stays pure: blocks in memory go to a caller-supplied closure; files
 //! and progress bars belong to the binary.
 
-use crate::excitation::ExcitationSpec;
+use crate::excitation::{ExcitationSpec, SampledMotion};
 use crate::model::{Discrete, Hold, InputBlock, InputPattern, Simulator, StateSpace};
 use nalgebra::DMatrix;
 
@@ -86,50 +86,107 @@ impl Run {
         (self.duration_s * self.rate_hz).round() as usize + 1
     }
 
-    /// Sampled base motion under every wheel for samples `first..first+count`.
-    pub fn input_block(&self, ss: &StateSpace, first: usize, count: usize) -> InputBlock {
-        let m = ss.inputs();
-        let delays = self.pattern.delays_s(ss);
-        let mut block = InputBlock {
-            displacement: DMatrix::zeros(m, count),
-            velocity: DMatrix::zeros(m, count),
-            acceleration: DMatrix::zeros(m, count),
-        };
-        let t0 = first as f64 / self.rate_hz;
-        for i in 0..m {
-            let active = match self.pattern {
-                InputPattern::Single(k) => i == k,
-                InputPattern::Road { .. } => true,
-            };
-            if !active {
-                continue;
-            }
-            // One sample either side for the central-difference acceleration.
-            let start = t0 - delays[i] - 1.0 / self.rate_hz;
-            let s = self.excitation.sample(start, self.rate_hz, count + 2, self.duration_s);
-            for k in 0..count {
-                block.displacement[(i, k)] = s.displacement_m[k + 1];
-                block.velocity[(i, k)] = s.velocity_m_per_s[k + 1];
-                block.acceleration[(i, k)] = (s.velocity_m_per_s[k + 2] - s.velocity_m_per_s[k]) * 0.5 * self.rate_hz;
-            }
-        }
-        block
-    }
-
     /// Simulate the whole run in blocks of `block` samples, handing each
     /// block's first sample index and outputs (one row per model output,
-    /// one column per sample) to `sink`. Memory stays bounded by `block`.
+    /// one column per sample) to `sink`. Memory stays bounded by `block`
+    /// for analytic excitations; random and road excitations are
+    /// synthesised once for the whole run (16 bytes a sample a wheel).
     pub fn simulate<E>(&self, ss: &StateSpace, block: usize, mut sink: impl FnMut(usize, &DMatrix<f64>) -> Result<(), E>) -> Result<(), E> {
         let mut sim = Simulator::new(Discrete::new(ss, self.rate_hz, self.hold));
+        let inputs = Inputs::new(self, ss);
         let total = self.samples();
         let mut first = 0;
         while first < total {
-            let count = block.min(total - first);
-            let input = self.input_block(ss, first, count);
+            let count = block.max(1).min(total - first);
+            let input = inputs.block(first, count);
             let y = sim.run(&input);
             sink(first, &y)?;
             first += count;
         }
         Ok(())
+    }
+
+    /// Sampled base motion under every wheel for samples `first..first+count`.
+    pub fn input_block(&self, ss: &StateSpace, first: usize, count: usize) -> InputBlock {
+        Inputs::new(self, ss).block(first, count)
+    }
+}
+
+/// The base motion of each wheel: sampled per block for analytic
+/// excitations, or once for the whole run for synthesised (random, road)
+/// ones, whose every `sample` call is an inverse FFT over the whole run.
+struct Inputs<'a> {
+    run: &'a Run,
+    /// Per input: None when not driven, else its delay in seconds.
+    delays: Vec<Option<f64>>,
+    /// Per input, the whole run's motion when synthesised up front.
+    whole: Vec<Option<SampledMotion>>,
+    /// `duration_s` passed to the excitation: long enough that the
+    /// delayed rear wheels see the same random road as the front ones.
+    duration_s: f64,
+}
+
+impl<'a> Inputs<'a> {
+    fn new(run: &'a Run, ss: &StateSpace) -> Inputs<'a> {
+        let all = run.pattern.delays_s(ss);
+        let delays: Vec<Option<f64>> = all
+            .iter()
+            .enumerate()
+            .map(|(i, d)| match run.pattern {
+                InputPattern::Single(k) if i != k => None,
+                _ => Some(*d),
+            })
+            .collect();
+        let synthesised = matches!(run.excitation, ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. });
+        let longest = delays.iter().flatten().fold(0.0, |a: f64, d| a.max(*d));
+        let duration_s = if synthesised { run.duration_s.max(longest + 2.0 / run.rate_hz) } else { run.duration_s };
+        let mut inputs = Inputs { run, delays, whole: Vec::new(), duration_s };
+        let total = run.samples();
+        inputs.whole = (0..ss.inputs())
+            .map(|i| match (synthesised, inputs.delays[i]) {
+                (true, Some(_)) => Some(inputs.sample(i, 0, total)),
+                _ => None,
+            })
+            .collect();
+        inputs
+    }
+
+    /// Samples `first-1 ..= first+count` of input `i` (one either side for
+    /// the central-difference acceleration).
+    fn sample(&self, i: usize, first: usize, count: usize) -> SampledMotion {
+        let rate = self.run.rate_hz;
+        let start = first as f64 / rate - self.delays[i].unwrap_or(0.0) - 1.0 / rate;
+        self.run.excitation.sample(start, rate, count + 2, self.duration_s)
+    }
+
+    fn block(&self, first: usize, count: usize) -> InputBlock {
+        let m = self.delays.len();
+        let mut block = InputBlock {
+            displacement: DMatrix::zeros(m, count),
+            velocity: DMatrix::zeros(m, count),
+            acceleration: DMatrix::zeros(m, count),
+        };
+        let half_rate = 0.5 * self.run.rate_hz;
+        for i in 0..m {
+            if self.delays[i].is_none() {
+                continue;
+            }
+            let local;
+            let (s, offset) = match &self.whole[i] {
+                Some(w) => (w, first),
+                None => {
+                    local = self.sample(i, first, count);
+                    (&local, 0)
+                }
+            };
+            let (d, v) = (&s.displacement_m, &s.velocity_m_per_s);
+            for k in 0..count {
+                let j = offset + k + 1;
+                block.displacement[(i, k)] = d[j];
+                block.velocity[(i, k)] = v[j];
+                block.acceleration[(i, k)] = (v[j + 1] - v[j - 1]) * half_rate;
+            }
+        }
+        block
     }
 }

@@ -26,10 +26,6 @@ impl OutputFile {
         Ok(OutputFile { path: path.to_path_buf(), temp, writer: Some(BufWriter::with_capacity(1 << 20, file)), bytes: 0 })
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     pub fn write_all(&mut self, data: &[u8]) -> Result<()> {
         let w = self.writer.as_mut().expect("not finished");
         w.write_all(data).with_context(|| {

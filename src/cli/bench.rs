@@ -1,0 +1,69 @@
+//! `rigscope bench`: throughput figures, measured in-process on one core.
+//! Speed targets are checked here, never by timed assertions in tests.
+
+use super::builtin_rig;
+use anyhow::Result;
+use clap::Args;
+use rigscope::excitation::ExcitationSpec;
+use rigscope::model::{Discrete, Hold, InputPattern, Model, Simulator};
+use rigscope::simulation::Run;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope bench
+  rigscope bench --samples 4000000 --repeats 7")]
+pub struct BenchArgs {
+    /// Samples per timed simulation run.
+    #[arg(long, default_value_t = 2_000_000)]
+    pub samples: usize,
+    /// Timed runs (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let rig = builtin_rig("thesis-2dof-halbach")?;
+    let model = Model::from_rig(&rig)?;
+    let ss = &model.ss;
+    let rate = 2000.0;
+    let spec: ExcitationSpec = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002".parse()?;
+    let duration = args.samples as f64 / rate;
+    let run = Run { excitation: spec, duration_s: duration, rate_hz: rate, hold: Hold::First, pattern: InputPattern::Single(0) };
+    let input = run.input_block(ss, 0, args.samples);
+    let disc = Discrete::new(ss, rate, Hold::First);
+    println!("simulation, 2-DOF rig (thesis Table 3.1), {} states, {} outputs, {} Hz, first-order hold", ss.states(), ss.outputs.len(), rate);
+    let mut rates = Vec::new();
+    for _ in 0..args.repeats.max(1) {
+        let mut sim = Simulator::new(disc.clone());
+        let t = Instant::now();
+        // 64 Ki-sample blocks, as a streaming caller would.
+        let mut first = 0;
+        let mut check = 0.0;
+        while first < args.samples {
+            let n = (1 << 16).min(args.samples - first);
+            let block = rigscope::model::InputBlock {
+                displacement: input.displacement.columns(first, n).into_owned(),
+                velocity: input.velocity.columns(first, n).into_owned(),
+                acceleration: input.acceleration.columns(first, n).into_owned(),
+            };
+            let y = sim.run(&block);
+            check += y[(0, n - 1)];
+            first += n;
+        }
+        let secs = t.elapsed().as_secs_f64();
+        std::hint::black_box(check);
+        rates.push(args.samples as f64 / secs);
+    }
+    rates.sort_by(f64::total_cmp);
+    let median = rates[rates.len() / 2];
+    println!(
+        "  {:.1} million samples/s (median of {}; min {:.1}, max {:.1}), every output computed; target >= 20",
+        median / 1e6,
+        rates.len(),
+        rates[0] / 1e6,
+        rates[rates.len() - 1] / 1e6
+    );
+    Ok(())
+}

@@ -1,0 +1,95 @@
+//! `rigscope demo`: the newcomer's first command. Simulates the built-in
+//! 2-DOF thesis rig on a swept sine, records it under `recordings/`, and
+//! ends with a summary of what the sweep showed.
+
+use super::simulate::{self, Written};
+use super::{builtin_rig, load_rig};
+use anyhow::{Context, Result};
+use clap::Args;
+use rigscope::excitation::ExcitationSpec;
+use rigscope::model::frf::{self, InputPattern};
+use rigscope::model::{Hold, Model};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope demo
+  rigscope demo --duration-s 60 --excitation road:class=C,speed_kmh=20,seed=7
+  rigscope demo --rig rigs/quarter-car-double-speed.toml --excitation chirp:from_hz=1,to_hz=20,amplitude_m=0.01")]
+pub struct DemoArgs {
+    /// Rig file or built-in rig name (default: the built-in 2-DOF Halbach
+    /// rig of thesis Table 3.1).
+    #[arg(long, value_name = "FILE")]
+    pub rig: Option<PathBuf>,
+    /// Override one rig key; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The base excitation SPEC (see `rigscope simulate --help`).
+    #[arg(long, value_name = "SPEC", default_value = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002")]
+    pub excitation: String,
+    #[arg(long, default_value_t = 30.0, value_name = "T")]
+    pub duration_s: f64,
+    #[arg(long, default_value_t = 1000.0, value_name = "FS")]
+    pub rate_hz: f64,
+    /// Where the recording goes.
+    #[arg(long, default_value = "recordings", value_name = "DIR")]
+    pub out_dir: PathBuf,
+}
+
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let rig = match &args.rig {
+        Some(path) => load_rig(path, &args.set)?,
+        None if args.set.is_empty() => builtin_rig("thesis-2dof-halbach")?,
+        None => load_rig(std::path::Path::new("thesis-2dof-halbach"), &args.set)?,
+    };
+    let model = Model::from_rig(&rig)?;
+    let spec: ExcitationSpec = args.excitation.parse()?;
+    let run = simulate::plan(&model.ss, spec.clone(), args.duration_s, args.rate_hz, Hold::First, None, 20.0)?;
+    std::fs::create_dir_all(&args.out_dir).with_context(|| format!("cannot create {}", args.out_dir.display()))?;
+    let path = args.out_dir.join(format!("demo-{}.csv", timestamp()));
+    println!("rigscope demo: {} ({})", rig.name, rig.description);
+    println!("excitation {spec}, {} s at {} Hz", args.duration_s, args.rate_hz);
+    let written = simulate::write_csv(&model.ss, &run, &path, false)?;
+    summary(&model, &spec, args, &written);
+    println!("recording: {} ({} samples, {} columns)", path.display(), written.samples, written.columns);
+    println!("live view in Rerun and MCAP recordings: coming with the viewer and recording work (see README)");
+    Ok(())
+}
+
+fn summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Written) {
+    let pattern = InputPattern::Road { speed_m_per_s: spec.speed_kmh().unwrap_or(20.0) / 3.6 };
+    println!("model resonances (harvested power):");
+    let amplitude = match spec {
+        ExcitationSpec::Sine { amplitude_m, .. } | ExcitationSpec::Chirp { amplitude_m, .. } => *amplitude_m,
+        _ => 0.002,
+    };
+    for r in frf::resonances(&model.ss, &pattern, 0, amplitude, 0.5, 30.0) {
+        println!("  {:>7.2} Hz  {:.4e} W peak at {amplitude} m", r.freq_hz, r.power_w);
+    }
+    if let ExcitationSpec::Chirp { from_hz, to_hz, sweep_s, .. } = spec {
+        let sweep = sweep_s.unwrap_or(args.duration_s);
+        let f = from_hz + (to_hz - from_hz) * (w.peak_time_s / sweep).min(1.0);
+        println!("sweep: highest power {:.4e} W at t = {:.2} s, where the sweep was at {f:.2} Hz", w.peak_power_w, w.peak_time_s);
+    } else {
+        println!("highest power {:.4e} W at t = {:.2} s", w.peak_power_w, w.peak_time_s);
+    }
+    println!("harvested energy: {:.4e} J over {} s (mean {:.4e} W)", w.energy_j, args.duration_s, w.energy_j / args.duration_s);
+}
+
+/// UTC `YYYYMMDDTHHMMSS` from the system clock.
+pub fn timestamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}{month:02}{day:02}T{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}

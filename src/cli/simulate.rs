@@ -1,0 +1,199 @@
+//! `rigscope simulate`: the time response of a rig to an excitation,
+//! written to CSV with a progress bar.
+
+use super::RigArgs;
+use super::frf::pattern;
+use super::output::OutputFile;
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use rigscope::excitation::ExcitationSpec;
+use rigscope::model::{Hold, Model, StateSpace};
+use rigscope::simulation::{self, Column, Run};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope simulate --rig rigs/thesis-2dof-halbach.toml --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
+      --duration-s 10 --rate-hz 2000 --out sine.csv
+  rigscope simulate --rig rigs/quarter-car-direct.toml --excitation road:class=C,speed_kmh=20,seed=7 \\
+      --duration-s 60 --rate-hz 1000 --out road.csv
+  rigscope simulate --rig rigs/half-car-indirect.toml --excitation chirp:from_hz=1,to_hz=30,amplitude_m=0.002 \\
+      --duration-s 30 --rate-hz 1000 --out chirp.csv
+
+SPEC is one of:
+  sine:freq_hz=F,amplitude_m=A
+  chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T]
+  step:height_m=H[,at_s=T]
+  random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S]
+  road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]
+
+The CSV has time_s and then the columns of `rigscope frf` as instantaneous values
+(power_w = voltage^2 / load). Vehicles: rear wheels see the road delayed by
+wheelbase / speed (the road SPEC's speed_kmh, else --speed-kmh).")]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// The base excitation (see SPEC below).
+    #[arg(long, value_name = "SPEC")]
+    pub excitation: String,
+    #[arg(long, value_name = "T")]
+    pub duration_s: f64,
+    #[arg(long, value_name = "FS")]
+    pub rate_hz: f64,
+    /// Output file (.csv).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+    /// How the input behaves between samples.
+    #[arg(long, value_enum, default_value_t = HoldArg::First)]
+    pub hold: HoldArg,
+    /// Vehicles: speed for the front-to-rear delay when the SPEC has none.
+    #[arg(long, default_value_t = 20.0, value_name = "KMH")]
+    pub speed_kmh: f64,
+    /// Vehicles: drive this wheel alone (front, rear, fl, fr, rl, rr).
+    #[arg(long, value_name = "WHEEL")]
+    pub wheel: Option<String>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum HoldArg {
+    /// Input linear between samples (exact for smooth signals).
+    First,
+    /// Input constant between samples.
+    Zero,
+}
+
+impl From<HoldArg> for Hold {
+    fn from(h: HoldArg) -> Hold {
+        match h {
+            HoldArg::First => Hold::First,
+            HoldArg::Zero => Hold::Zero,
+        }
+    }
+}
+
+/// Check duration and rate, and build the run.
+pub fn plan(ss: &StateSpace, spec: ExcitationSpec, duration_s: f64, rate_hz: f64, hold: Hold, wheel: Option<&str>, speed_kmh: f64) -> Result<Run> {
+    if !(duration_s > 0.0 && duration_s.is_finite()) {
+        bail!("--duration-s must be > 0, got {duration_s}");
+    }
+    if !(rate_hz > 0.0 && rate_hz.is_finite()) {
+        bail!("--rate-hz must be > 0, got {rate_hz}");
+    }
+    let speed = spec.speed_kmh().unwrap_or(speed_kmh);
+    let pattern = pattern(ss, wheel, speed)?;
+    Ok(Run { excitation: spec, duration_s, rate_hz, hold, pattern })
+}
+
+pub fn run(args: &SimulateArgs) -> Result<()> {
+    let rig = args.rig.load()?;
+    let model = Model::from_rig(&rig)?;
+    let spec: ExcitationSpec = args.excitation.parse()?;
+    let run = plan(&model.ss, spec, args.duration_s, args.rate_hz, args.hold.into(), args.wheel.as_deref(), args.speed_kmh)?;
+    match args.out.extension().and_then(|e| e.to_str()) {
+        Some("csv") => {}
+        _ => bail!("--out {}: only .csv output is written so far", args.out.display()),
+    }
+    let summary = write_csv(&model.ss, &run, &args.out, args.force)?;
+    eprintln!("wrote {} samples x {} columns to {} ({:.3} J harvested)", summary.samples, summary.columns, args.out.display(), summary.energy_j);
+    Ok(())
+}
+
+/// What a finished run wrote.
+pub struct Written {
+    pub samples: usize,
+    pub columns: usize,
+    /// Harvested energy, integral of the total power (trapezoids), J.
+    pub energy_j: f64,
+    /// Peak of the first harvester's power and when it happened.
+    pub peak_power_w: f64,
+    pub peak_time_s: f64,
+}
+
+pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result<Written> {
+    let cols = simulation::columns(ss);
+    let mut file = OutputFile::create(path, force)?;
+    file.write_all(header(&cols).as_bytes())?;
+    let total = run.samples();
+    let bar = progress(total as u64, "simulating");
+    let mut acc = Accumulator::new(ss, run.rate_hz);
+    let mut values = Vec::new();
+    let mut text = String::new();
+    run.simulate(ss, 8192, |first, y| -> Result<()> {
+        text.clear();
+        for k in 0..y.ncols() {
+            let t = (first + k) as f64 / run.rate_hz;
+            simulation::column_values(ss, &cols, y.column(k).as_slice(), &mut values);
+            acc.add(t, &values);
+            let _ = write!(text, "{t}");
+            for v in &values {
+                let _ = write!(text, ",{v}");
+            }
+            text.push('\n');
+        }
+        file.write_all(text.as_bytes())?;
+        bar.inc(y.ncols() as u64);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    file.finish().with_context(|| format!("finishing {}", path.display()))?;
+    Ok(Written { samples: total, columns: cols.len() + 1, energy_j: acc.energy_j, peak_power_w: acc.peak_w, peak_time_s: acc.peak_t })
+}
+
+fn header(cols: &[Column]) -> String {
+    let mut s = String::from("time_s");
+    for c in cols {
+        s.push(',');
+        s.push_str(&c.name);
+    }
+    s.push('\n');
+    s
+}
+
+/// Running energy and peak power over the written samples.
+struct Accumulator {
+    total_col: usize,
+    first_col: usize,
+    dt: f64,
+    last: Option<f64>,
+    energy_j: f64,
+    peak_w: f64,
+    peak_t: f64,
+}
+
+impl Accumulator {
+    fn new(ss: &StateSpace, rate_hz: f64) -> Accumulator {
+        let cols = simulation::columns(ss);
+        let total = cols.iter().position(|c| c.name == "power_total_w").unwrap_or(1);
+        Accumulator { total_col: total, first_col: 1, dt: 1.0 / rate_hz, last: None, energy_j: 0.0, peak_w: 0.0, peak_t: 0.0 }
+    }
+
+    fn add(&mut self, t: f64, values: &[f64]) {
+        let p = values[self.total_col];
+        if let Some(prev) = self.last {
+            self.energy_j += 0.5 * (prev + p) * self.dt;
+        }
+        self.last = Some(p);
+        if values[self.first_col] > self.peak_w {
+            self.peak_w = values[self.first_col];
+            self.peak_t = t;
+        }
+    }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub fn progress(total: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {percent}% {pos}/{len} samples, eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
