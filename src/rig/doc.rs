@@ -1,7 +1,16 @@
 //! The raw rig document: TOML values with the origin of each, and `--set`
 //! overrides. Owned by the rig parser; nothing here knows key meanings.
+//!
+//! [`Document::read`] turns TOML text into a small tree of [`Node`]s, each
+//! carrying the [`Origin`] (file, 1-based line and column) it came from;
+//! [`Document::apply`] lays an [`Override`] on top, so values from `--set`
+//! carry their argument as origin. Key meanings, defaults and checks live in
+//! `parse`.
 
+use super::parse::RigError;
 use std::fmt;
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
 /// Where a value came from, for error messages.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -26,6 +35,14 @@ impl fmt::Display for Origin {
             } => write!(f, "{origin}:{line}:{column}"),
             Origin::Override { argument } => write!(f, "--set {argument}"),
         }
+    }
+}
+
+impl Origin {
+    /// True for values given with `--set` (they win over derived forms in
+    /// the file, see `parse`).
+    pub fn is_override(&self) -> bool {
+        matches!(self, Origin::Override { .. })
     }
 }
 
@@ -61,5 +78,396 @@ impl Override {
             key: key.to_string(),
             value: format!("{value:?}"),
         }
+    }
+
+    /// The argument as the user would have typed it, for [`Origin`].
+    pub fn argument(&self) -> String {
+        format!("{}={}", self.key, self.value)
+    }
+}
+
+/// A value with where it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Node {
+    pub origin: Origin,
+    pub value: Value,
+}
+
+/// A TOML value, reduced to what the rig parser needs.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Value {
+    String(String),
+    Integer(f64),
+    Float(f64),
+    Boolean(bool),
+    Datetime(String),
+    Array(Vec<Node>),
+    Table(Table),
+}
+
+impl Value {
+    /// The TOML type name, for "expected X, found Y" messages.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Value::String(_) => "string",
+            Value::Integer(_) => "integer",
+            Value::Float(_) => "float",
+            Value::Boolean(_) => "boolean",
+            Value::Datetime(_) => "datetime",
+            Value::Array(_) => "array",
+            Value::Table(_) => "table",
+        }
+    }
+
+    /// A short description for error messages, e.g. `string "heavy"`.
+    pub fn describe(&self) -> String {
+        match self {
+            Value::String(s) => format!("string {s:?}"),
+            Value::Integer(v) | Value::Float(v) => format!("{} {v}", self.type_name()),
+            Value::Boolean(b) => format!("boolean {b}"),
+            Value::Datetime(d) => format!("datetime {d}"),
+            Value::Array(_) | Value::Table(_) => self.type_name().to_string(),
+        }
+    }
+}
+
+/// One `key = value` of a table, in file order.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Entry {
+    pub key: String,
+    /// Where the key itself is written (for unknown-key errors).
+    pub key_origin: Origin,
+    pub node: Node,
+}
+
+/// A TOML table: its entries in the order they appear in the file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(super) struct Table {
+    pub entries: Vec<Entry>,
+}
+
+impl Table {
+    pub fn get(&self, key: &str) -> Option<&Entry> {
+        self.entries.iter().find(|e| e.key == key)
+    }
+
+    fn get_mut(&mut self, key: &str) -> Option<&mut Entry> {
+        self.entries.iter_mut().find(|e| e.key == key)
+    }
+}
+
+/// A parsed rig file with overrides applied.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Document {
+    /// The file's name in messages (usually its path).
+    pub origin: String,
+    pub root: Table,
+}
+
+impl Document {
+    /// Parse TOML text; a syntax error names file, line and column.
+    pub fn read(text: &str, origin: &str) -> Result<Document, RigError> {
+        let locator = Locator::File(Lines::new(text, origin));
+        match DeTable::parse(text) {
+            Ok(root) => Ok(Document {
+                origin: origin.to_string(),
+                root: locator.table(root.get_ref()),
+            }),
+            Err(error) => Err(RigError::Syntax {
+                origin: locator.at(error.span().map_or(0, |s| s.start)),
+                message: error.message().trim().to_string(),
+            }),
+        }
+    }
+
+    /// Lay one `--set` override on top: intermediate tables are created as
+    /// needed, an existing value is replaced.
+    pub fn apply(&mut self, set: &Override) -> Result<(), RigError> {
+        let origin = Origin::Override {
+            argument: set.argument(),
+        };
+        let path: Vec<&str> = set.key.split('.').map(str::trim).collect();
+        if path.iter().any(|p| p.is_empty()) {
+            return Err(RigError::BadOverride {
+                origin,
+                problem: format!("the key `{}` has an empty part", set.key),
+            });
+        }
+        let node = override_value(&set.value, &origin);
+        insert(&mut self.root, &path, node, &origin)
+    }
+}
+
+/// Parse an override's value text; a bare word is a string. `NaN` (what
+/// `Override::number` writes for a NaN) is kept a number so the range check,
+/// not the type check, reports it.
+fn override_value(text: &str, origin: &Origin) -> Node {
+    let fixed = Locator::Fixed(origin.clone());
+    match DeValue::parse(text) {
+        Ok(value) => fixed.node(&value),
+        Err(_) if text == "NaN" => Node {
+            origin: origin.clone(),
+            value: Value::Float(f64::NAN),
+        },
+        Err(_) => Node {
+            origin: origin.clone(),
+            value: Value::String(text.to_string()),
+        },
+    }
+}
+
+fn insert(table: &mut Table, path: &[&str], node: Node, origin: &Origin) -> Result<(), RigError> {
+    let (first, rest) = path.split_first().expect("split('.') yields one part");
+    if rest.is_empty() {
+        match table.get_mut(first) {
+            Some(entry) => {
+                entry.key_origin = origin.clone();
+                entry.node = node;
+            }
+            None => table.entries.push(Entry {
+                key: first.to_string(),
+                key_origin: origin.clone(),
+                node,
+            }),
+        }
+        return Ok(());
+    }
+    if table.get(first).is_none() {
+        table.entries.push(Entry {
+            key: first.to_string(),
+            key_origin: origin.clone(),
+            node: Node {
+                origin: origin.clone(),
+                value: Value::Table(Table::default()),
+            },
+        });
+    }
+    let entry = table.get_mut(first).expect("just ensured");
+    match &mut entry.node.value {
+        Value::Table(inner) => insert(inner, rest, node, origin),
+        other => Err(RigError::BadOverride {
+            origin: origin.clone(),
+            problem: format!(
+                "`{first}` is a {} ({}), not a table",
+                other.type_name(),
+                entry.node.origin
+            ),
+        }),
+    }
+}
+
+/// Byte offsets to 1-based line and column (in characters).
+#[derive(Debug)]
+struct Lines<'t> {
+    text: &'t str,
+    origin: &'t str,
+    /// Byte offset of the start of each line.
+    starts: Vec<usize>,
+}
+
+impl<'t> Lines<'t> {
+    fn new(text: &'t str, origin: &'t str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Lines {
+            text,
+            origin,
+            starts,
+        }
+    }
+
+    fn at(&self, offset: usize) -> Origin {
+        let offset = offset.min(self.text.len());
+        let line = self.starts.partition_point(|&s| s <= offset) - 1;
+        let start = self.starts[line];
+        let column = self
+            .text
+            .get(start..offset)
+            .map_or(offset - start, |s| s.chars().count());
+        Origin::File {
+            origin: self.origin.to_string(),
+            line: line + 1,
+            column: column + 1,
+        }
+    }
+}
+
+/// Gives every converted value its origin: a file position, or one fixed
+/// origin for everything inside an override's value.
+enum Locator<'t> {
+    File(Lines<'t>),
+    Fixed(Origin),
+}
+
+impl Locator<'_> {
+    fn at(&self, offset: usize) -> Origin {
+        match self {
+            Locator::File(lines) => lines.at(offset),
+            Locator::Fixed(origin) => origin.clone(),
+        }
+    }
+
+    fn table(&self, table: &DeTable<'_>) -> Table {
+        let mut entries: Vec<Entry> = table
+            .iter()
+            .map(|(key, value)| Entry {
+                key: key.get_ref().to_string(),
+                key_origin: self.at(key.span().start),
+                node: self.node(value),
+            })
+            .collect();
+        // The TOML map is sorted by key; errors read better in file order.
+        let position = |e: &Entry| match &e.key_origin {
+            Origin::File { line, column, .. } => (*line, *column),
+            Origin::Override { .. } => (usize::MAX, 0),
+        };
+        entries.sort_by_key(position);
+        Table { entries }
+    }
+
+    fn node(&self, value: &Spanned<DeValue<'_>>) -> Node {
+        let converted = match value.get_ref() {
+            DeValue::String(s) => Value::String(s.to_string()),
+            DeValue::Integer(i) => Value::Integer(integer(i.as_str(), i.radix())),
+            DeValue::Float(f) => Value::Float(float(f.as_str())),
+            DeValue::Boolean(b) => Value::Boolean(*b),
+            DeValue::Datetime(d) => Value::Datetime(d.to_string()),
+            DeValue::Array(items) => Value::Array(items.iter().map(|v| self.node(v)).collect()),
+            DeValue::Table(t) => Value::Table(self.table(t)),
+        };
+        Node {
+            origin: self.at(value.span().start),
+            value: converted,
+        }
+    }
+}
+
+/// A TOML integer as f64 (every rig quantity is a real number).
+fn integer(digits: &str, radix: u32) -> f64 {
+    let (negative, digits) = match digits.strip_prefix('-') {
+        Some(rest) => (true, rest),
+        None => (false, digits.strip_prefix('+').unwrap_or(digits)),
+    };
+    let digits = digits.replace('_', "");
+    let magnitude = u128::from_str_radix(&digits, radix).map_or(f64::NAN, |m| m as f64);
+    if negative { -magnitude } else { magnitude }
+}
+
+/// A TOML float (`1_000.5`, `inf`, `-nan`, ...) as f64.
+fn float(text: &str) -> f64 {
+    text.replace('_', "").parse().unwrap_or(f64::NAN)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn doc(text: &str) -> Document {
+        Document::read(text, "t.toml").unwrap()
+    }
+
+    fn position(origin: &Origin) -> (usize, usize) {
+        match origin {
+            Origin::File { line, column, .. } => (*line, *column),
+            Origin::Override { .. } => panic!("expected a file origin, got {origin}"),
+        }
+    }
+
+    #[test]
+    fn keys_and_values_carry_line_and_column() {
+        let d = doc("name = \"x\"\n\n[model]\n  m1_kg = 3.99\n");
+        let model = d.root.get("model").unwrap();
+        assert_eq!(position(&model.node.origin), (3, 1));
+        let Value::Table(t) = &model.node.value else {
+            panic!("model is not a table")
+        };
+        let m1 = t.get("m1_kg").unwrap();
+        assert_eq!(position(&m1.key_origin), (4, 3));
+        assert_eq!(position(&m1.node.origin), (4, 11));
+        assert_eq!(m1.node.value, Value::Float(3.99));
+    }
+
+    #[test]
+    fn columns_count_characters_not_bytes() {
+        let text = "a = 1\nx = \"µµ\" # c\n";
+        let hash = text.find('#').unwrap();
+        let Origin::File { line, column, .. } = Lines::new(text, "t").at(hash) else {
+            panic!()
+        };
+        assert_eq!((line, column), (2, 10));
+    }
+
+    #[test]
+    fn entries_keep_file_order() {
+        let d = doc("zeta = 1\nalpha = 2\n");
+        let keys: Vec<&str> = d.root.entries.iter().map(|e| e.key.as_str()).collect();
+        assert_eq!(keys, ["zeta", "alpha"]);
+    }
+
+    #[test]
+    fn numbers_in_every_toml_spelling() {
+        assert_eq!(integer("f_f", 16), 255.0);
+        assert_eq!(integer("-1_000", 10), -1000.0);
+        assert_eq!(float("1_000.5"), 1000.5);
+        assert_eq!(float("-inf"), f64::NEG_INFINITY);
+        assert!(float("nan").is_nan());
+        let d = doc("a = 0x10\nb = 1e3\nc = +inf\n");
+        let get = |k: &str| d.root.get(k).unwrap().node.value.clone();
+        assert_eq!(get("a"), Value::Integer(16.0));
+        assert_eq!(get("b"), Value::Float(1000.0));
+        assert_eq!(get("c"), Value::Float(f64::INFINITY));
+    }
+
+    #[test]
+    fn syntax_error_names_line_and_column() {
+        let err = Document::read("name = \"x\"\n[model\n", "t.toml").unwrap_err();
+        let RigError::Syntax { origin, .. } = &err else {
+            panic!("not a syntax error: {err}")
+        };
+        assert_eq!(position(origin).0, 2);
+        assert!(err.to_string().starts_with("t.toml:2:"), "{err}");
+    }
+
+    #[test]
+    fn override_creates_tables_and_replaces_values() {
+        let mut d = doc("[harvester]\nbl_tm = 2.8\n");
+        d.apply(&Override::parse("harvester.bl_tm=86.8").unwrap())
+            .unwrap();
+        d.apply(&Override::parse("model.drive=direct").unwrap())
+            .unwrap();
+        let Value::Table(h) = &d.root.get("harvester").unwrap().node.value else {
+            panic!()
+        };
+        let bl = &h.get("bl_tm").unwrap().node;
+        assert_eq!(bl.value, Value::Float(86.8));
+        assert_eq!(bl.origin.to_string(), "--set harvester.bl_tm=86.8");
+        let Value::Table(m) = &d.root.get("model").unwrap().node.value else {
+            panic!()
+        };
+        let drive = &m.get("drive").unwrap().node.value;
+        assert_eq!(drive, &Value::String("direct".into()));
+    }
+
+    #[test]
+    fn override_through_a_value_is_an_error() {
+        let mut d = doc("name = \"x\"\n");
+        let err = d
+            .apply(&Override::parse("name.first=1").unwrap())
+            .unwrap_err();
+        let text = err.to_string();
+        assert!(text.starts_with("--set name.first=1: "), "{text}");
+        assert!(text.contains("t.toml:1:8"), "{text}");
+    }
+
+    #[test]
+    fn nan_override_stays_a_number() {
+        let node = override_value(
+            &Override::number("k", f64::NAN).value,
+            &Origin::Override {
+                argument: "k=NaN".into(),
+            },
+        );
+        assert!(matches!(node.value, Value::Float(v) if v.is_nan()));
     }
 }
