@@ -33,8 +33,8 @@ pub enum RigError {
     #[error("{origin}: {problem}")]
     BadOverride { origin: Origin, problem: String },
     /// A key the table does not accept (or only accepts for another layout
-    /// or drive, then `needs` says which).
-    #[error("{origin}: unknown key `{key}`{}", unknown_hint(.suggestion, .accepted, .needs))]
+    /// or drive, or it belongs in another table: `note` says so).
+    #[error("{origin}: unknown key `{key}`{}", unknown_hint(.suggestion, .accepted, .note))]
     UnknownKey {
         origin: Origin,
         key: String,
@@ -43,7 +43,7 @@ pub enum RigError {
         /// Every key the table accepts.
         accepted: &'static [&'static str],
         /// E.g. `drive = "indirect"`, when another choice accepts the key.
-        needs: Option<String>,
+        note: Option<String>,
     },
     /// `location` is the table's header, or the file when it has none.
     #[error("{location}: missing required key `{key}`{} in {table}", or_key(.alternative))]
@@ -104,9 +104,9 @@ pub enum RigError {
     },
 }
 
-fn unknown_hint(suggestion: &Option<&str>, accepted: &[&str], needs: &Option<String>) -> String {
-    match (needs, suggestion) {
-        (Some(needs), _) => format!(": it needs {needs}"),
+fn unknown_hint(suggestion: &Option<&str>, accepted: &[&str], note: &Option<String>) -> String {
+    match (note, suggestion) {
+        (Some(note), _) => format!(": {note}"),
         (None, Some(_)) => did_you_mean(suggestion),
         (None, None) => format!("; accepted keys here: {}", accepted.join(", ")),
     }

@@ -84,7 +84,12 @@ pub(super) struct Reader<'a> {
     entries: &'a [Entry],
     taken: Vec<bool>,
     accepted: &'static [&'static str],
+    /// The table where a key belongs, for keys written in the wrong one.
+    home: Home,
 }
+
+/// Which table (dotted, "" for the top level) accepts a key, if any.
+pub(super) type Home = fn(&str) -> Option<&'static str>;
 
 impl<'a> Reader<'a> {
     /// The top-level table of a document.
@@ -92,8 +97,9 @@ impl<'a> Reader<'a> {
         file: &'a str,
         table: &'a Table,
         accepted: &'static [&'static str],
+        home: Home,
     ) -> Result<Self, RigError> {
-        Reader::open(file, String::new(), None, table, accepted)
+        Reader::open(file, String::new(), None, table, (accepted, home))
     }
 
     fn open(
@@ -101,7 +107,7 @@ impl<'a> Reader<'a> {
         path: String,
         header: Option<&'a Origin>,
         table: &'a Table,
-        accepted: &'static [&'static str],
+        (accepted, home): (&'static [&'static str], Home),
     ) -> Result<Self, RigError> {
         let reader = Reader {
             file,
@@ -110,6 +116,7 @@ impl<'a> Reader<'a> {
             entries: &table.entries,
             taken: vec![false; table.entries.len()],
             accepted,
+            home,
         };
         match reader
             .entries
@@ -130,6 +137,7 @@ impl<'a> Reader<'a> {
             entries: &[],
             taken: Vec::new(),
             accepted,
+            home: self.home,
         }
     }
 
@@ -155,8 +163,8 @@ impl<'a> Reader<'a> {
             .filter(|(_, keys)| keys.contains(&entry.key.as_str()))
             .map(|(name, _)| format!("{selector} = \"{name}\""))
             .collect();
-        let needs = (!needed_by.is_empty()).then(|| needed_by.join(" or "));
-        Err(self.unknown(entry, needs))
+        let note = (!needed_by.is_empty()).then(|| format!("it needs {}", needed_by.join(" or ")));
+        Err(self.unknown(entry, note))
     }
 
     /// Report the first key nobody took.
@@ -276,7 +284,8 @@ impl<'a> Reader<'a> {
             return Err(self.wrong_type(key, node, "a table"));
         };
         let path = self.dotted(key);
-        Reader::open(self.file, path, Some(&node.origin), table, accepted).map(Some)
+        let keys = (accepted, self.home);
+        Reader::open(self.file, path, Some(&node.origin), table, keys).map(Some)
     }
 
     pub fn required_table(
@@ -322,8 +331,11 @@ impl<'a> Reader<'a> {
         }
     }
 
-    fn unknown(&self, entry: &Entry, needs: Option<String>) -> RigError {
-        let suggestion = match needs {
+    fn unknown(&self, entry: &Entry, note: Option<String>) -> RigError {
+        // A key that is spelled right but in the wrong table is the likelier
+        // slip than a near miss of a key of this table.
+        let note = note.or_else(|| self.elsewhere(&entry.key));
+        let suggestion = match note {
             Some(_) => None,
             None => nearest(&entry.key, self.accepted),
         };
@@ -332,7 +344,16 @@ impl<'a> Reader<'a> {
             key: self.dotted(&entry.key),
             suggestion,
             accepted: self.accepted,
-            needs,
+            note,
+        }
+    }
+
+    /// "it belongs in [harvester]" for a known key in the wrong table.
+    fn elsewhere(&self, key: &str) -> Option<String> {
+        match (self.home)(key)? {
+            home if home == self.path => None,
+            "" => Some("it belongs at the top level".to_string()),
+            home => Some(format!("it belongs in [{home}]")),
         }
     }
 }

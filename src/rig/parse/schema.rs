@@ -222,23 +222,26 @@ pub(super) struct Parts {
 
 /// The one step from raw document to typed, checked values.
 pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
-    let mut root = Reader::root(&doc.origin, &doc.root, ROOT)?;
+    let mut root = Reader::root(&doc.origin, &doc.root, ROOT, home)?;
     let name = root.required_string("name")?.to_string();
     let description = root.string("description")?.map_or("", |(s, _)| s);
-    let (layout, drive_kind) = read_model(&mut root)?;
-    // Tables open with the keys of every drive, so that a key of another
-    // drive is reported as such (`Reader::only`).
-    let mut harvester = root
-        .table("harvester", HARVESTER_INDIRECT)?
-        .ok_or_else(|| root.missing_table("harvester", harvester_keys(drive_kind)))?;
-    let coupling = read_harvester(&mut harvester, drive_kind)?;
-    harvester.finish()?;
-    let mut table = match root.table("drive", ANY_DRIVE) {
+    // Open every table first, so that a key in the wrong table is reported
+    // as such before the table it belongs to reports it missing. Tables open
+    // with the keys of every layout or drive; `Reader::only` then narrows.
+    let model = root.required_table("model", ANY_LAYOUT)?;
+    let harvester = root.table("harvester", HARVESTER_INDIRECT)?;
+    let drive_table = match root.table("drive", ANY_DRIVE) {
         Err(RigError::WrongType { .. }) if root_drive_is_a_word(doc) => {
             return Err(misplaced_drive(doc));
         }
-        other => other?.unwrap_or_else(|| root.absent("drive", drive_keys(drive_kind))),
+        other => other?,
     };
+    let (layout, drive_kind) = read_model(model)?;
+    let mut harvester =
+        harvester.ok_or_else(|| root.missing_table("harvester", harvester_keys(drive_kind)))?;
+    let coupling = read_harvester(&mut harvester, drive_kind)?;
+    harvester.finish()?;
+    let mut table = drive_table.unwrap_or_else(|| root.absent("drive", drive_keys(drive_kind)));
     let (drive, harvester) = read_drive(&mut table, drive_kind, coupling)?;
     table.finish()?;
     root.finish()?;
@@ -249,6 +252,20 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
         drive,
         harvester,
     })
+}
+
+/// The table that accepts `key` (for "it belongs in [harvester]").
+fn home(key: &str) -> Option<&'static str> {
+    let tables: [(&str, &[&str]); 4] = [
+        ("", ROOT),
+        ("model", ANY_LAYOUT),
+        ("harvester", HARVESTER_INDIRECT),
+        ("drive", ANY_DRIVE),
+    ];
+    tables
+        .into_iter()
+        .find(|(_, keys)| keys.contains(&key))
+        .map(|(table, _)| table)
 }
 
 fn harvester_keys(kind: DriveKind) -> &'static [&'static str] {
@@ -290,8 +307,7 @@ fn misplaced_drive(doc: &Document) -> RigError {
     }
 }
 
-fn read_model(root: &mut Reader<'_>) -> Result<(Layout, DriveKind), RigError> {
-    let mut model = root.required_table("model", ANY_LAYOUT)?;
+fn read_model(mut model: Reader<'_>) -> Result<(Layout, DriveKind), RigError> {
     let kind = model.choice("layout", LAYOUT_NAMES, LAYOUTS)?;
     let drive = model.choice("drive", DRIVE_NAMES, DRIVES)?;
     let valid = match kind {

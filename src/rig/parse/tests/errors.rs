@@ -320,3 +320,24 @@ fn toml_syntax_error_names_line() {
         "{message}"
     );
 }
+
+#[test]
+fn key_in_the_wrong_table_says_where_it_belongs() {
+    let text = QUARTER_CAR
+        .replace("m2_kg = 1.59\n", "")
+        .replace("bl_tm = 2.8", "bl_tm = 2.8\nm2_kg = 1.59");
+    assert_eq!(
+        error(&text).to_string(),
+        "rigs/t.toml:15:1: unknown key `harvester.m2_kg`: it belongs in [model]"
+    );
+    let text = QUARTER_CAR.replace("m2_kg = 1.59", "m2_kg = 1.59\nname = \"x\"");
+    assert_eq!(
+        error(&text).to_string(),
+        "rigs/t.toml:9:1: unknown key `model.name`: it belongs at the top level"
+    );
+    let message = error_with(QUARTER_CAR, &["bl_tm=3"]);
+    assert_eq!(
+        message,
+        "--set bl_tm=3: unknown key `bl_tm`: it belongs in [harvester]"
+    );
+}
