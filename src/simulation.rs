@@ -36,20 +36,40 @@ pub fn columns(ss: &StateSpace) -> Vec<Column> {
     let several = ss.harvesters() > 1;
     let v0 = ss.voltage_index(0);
     let mut cols = vec![
-        Column { name: "voltage_v".into(), unit: "V", kind: ColumnKind::Output(v0) },
-        Column { name: "power_w".into(), unit: "W", kind: ColumnKind::Power(0) },
+        Column {
+            name: "voltage_v".into(),
+            unit: "V",
+            kind: ColumnKind::Output(v0),
+        },
+        Column {
+            name: "power_w".into(),
+            unit: "W",
+            kind: ColumnKind::Power(0),
+        },
     ];
     if several {
-        cols.push(Column { name: "power_total_w".into(), unit: "W", kind: ColumnKind::TotalPower });
+        cols.push(Column {
+            name: "power_total_w".into(),
+            unit: "W",
+            kind: ColumnKind::TotalPower,
+        });
     }
     for (i, o) in ss.outputs.iter().enumerate() {
         if !several && i == v0 {
             continue;
         }
-        cols.push(Column { name: o.name.clone(), unit: o.unit, kind: ColumnKind::Output(i) });
+        cols.push(Column {
+            name: o.name.clone(),
+            unit: o.unit,
+            kind: ColumnKind::Output(i),
+        });
         if let (true, "voltage", Some(h)) = (several, o.quantity, o.harvester) {
             let corner = ss.corner_names[h];
-            cols.push(Column { name: format!("power_w_{corner}"), unit: "W", kind: ColumnKind::Power(h) });
+            cols.push(Column {
+                name: format!("power_w_{corner}"),
+                unit: "W",
+                kind: ColumnKind::Power(h),
+            });
         }
     }
     cols
@@ -91,7 +111,12 @@ impl Run {
     /// one column per sample) to `sink`. Memory stays bounded by `block`
     /// for analytic excitations; random and road excitations are
     /// synthesised once for the whole run (16 bytes a sample a wheel).
-    pub fn simulate<E>(&self, ss: &StateSpace, block: usize, mut sink: impl FnMut(usize, &DMatrix<f64>) -> Result<(), E>) -> Result<(), E> {
+    pub fn simulate<E>(
+        &self,
+        ss: &StateSpace,
+        block: usize,
+        mut sink: impl FnMut(usize, &DMatrix<f64>) -> Result<(), E>,
+    ) -> Result<(), E> {
         let mut sim = Simulator::new(Discrete::new(ss, self.rate_hz, self.hold));
         let inputs = Inputs::new(self, ss);
         let total = self.samples();
@@ -137,10 +162,22 @@ impl<'a> Inputs<'a> {
                 _ => Some(*d),
             })
             .collect();
-        let synthesised = matches!(run.excitation, ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. });
+        let synthesised = matches!(
+            run.excitation,
+            ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. }
+        );
         let longest = delays.iter().flatten().fold(0.0, |a: f64, d| a.max(*d));
-        let duration_s = if synthesised { run.duration_s.max(longest + 2.0 / run.rate_hz) } else { run.duration_s };
-        let mut inputs = Inputs { run, delays, whole: Vec::new(), duration_s };
+        let duration_s = if synthesised {
+            run.duration_s.max(longest + 2.0 / run.rate_hz)
+        } else {
+            run.duration_s
+        };
+        let mut inputs = Inputs {
+            run,
+            delays,
+            whole: Vec::new(),
+            duration_s,
+        };
         let total = run.samples();
         inputs.whole = (0..ss.inputs())
             .map(|i| match (synthesised, inputs.delays[i]) {
@@ -156,7 +193,9 @@ impl<'a> Inputs<'a> {
     fn sample(&self, i: usize, first: usize, count: usize) -> SampledMotion {
         let rate = self.run.rate_hz;
         let start = first as f64 / rate - self.delays[i].unwrap_or(0.0) - 1.0 / rate;
-        self.run.excitation.sample(start, rate, count + 2, self.duration_s)
+        self.run
+            .excitation
+            .sample(start, rate, count + 2, self.duration_s)
     }
 
     fn block(&self, first: usize, count: usize) -> InputBlock {

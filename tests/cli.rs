@@ -4,7 +4,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn rigscope(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rigscope")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().expect("run rigscope")
+    Command::new(env!("CARGO_BIN_EXE_rigscope"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run rigscope")
 }
 
 fn stdout(o: &Output) -> String {
@@ -29,21 +33,47 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn frf_csv_columns_start_as_documented() {
-    let o = rigscope(&["frf", "--rig", "rigs/thesis-2dof-halbach.toml", "--amplitude-m", "0.002", "--format", "csv", "--points", "50"]);
+    let o = rigscope(&[
+        "frf",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--amplitude-m",
+        "0.002",
+        "--format",
+        "csv",
+        "--points",
+        "50",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     assert!(header.starts_with("freq_hz,voltage_v,power_w,"), "{header}");
     assert_eq!(lines.count(), 50);
-    for col in ["current_a", "relative_displacement_m", "top_acceleration_m_per_s2", "bottom_acceleration_m_per_s2", "force_n"] {
+    for col in [
+        "current_a",
+        "relative_displacement_m",
+        "top_acceleration_m_per_s2",
+        "bottom_acceleration_m_per_s2",
+        "force_n",
+    ] {
         assert!(header.split(',').any(|c| c == col), "no {col} in {header}");
     }
 }
 
 #[test]
 fn frf_json_has_resonances_and_column_arrays() {
-    let o = rigscope(&["frf", "--rig", "rigs/thesis-2dof-halbach.toml", "--amplitude-m", "0.002", "--format", "json", "--points", "40"]);
+    let o = rigscope(&[
+        "frf",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--amplitude-m",
+        "0.002",
+        "--format",
+        "json",
+        "--points",
+        "40",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let res = v["resonances"].as_array().unwrap();
@@ -58,16 +88,50 @@ fn frf_json_has_resonances_and_column_arrays() {
 
 #[test]
 fn frf_table_and_set_override() {
-    let base = rigscope(&["frf", "--rig", "rigs/thesis-2dof-halbach.toml", "--amplitude-m", "0.002", "--format", "json", "--points", "2"]);
+    let base = rigscope(&[
+        "frf",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--amplitude-m",
+        "0.002",
+        "--format",
+        "json",
+        "--points",
+        "2",
+    ]);
     let strong = rigscope(&[
-        "frf", "--rig", "rigs/thesis-2dof-halbach.toml", "--amplitude-m", "0.002", "--format", "json", "--points", "2", "--set",
+        "frf",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--amplitude-m",
+        "0.002",
+        "--format",
+        "json",
+        "--points",
+        "2",
+        "--set",
         "harvester.bl_tm=28",
     ]);
     assert!(strong.status.success(), "{}", stderr(&strong));
-    let p = |o: &Output| serde_json::from_str::<serde_json::Value>(&stdout(o)).unwrap()["resonances"][0]["power_w"].as_f64().unwrap();
+    let p = |o: &Output| {
+        serde_json::from_str::<serde_json::Value>(&stdout(o)).unwrap()["resonances"][0]["power_w"]
+            .as_f64()
+            .unwrap()
+    };
     // Ten times Bl: more power at the first peak (Fig 3.12: 585 -> 5850 turns).
-    assert!(p(&strong) > 5.0 * p(&base), "{} vs {}", p(&strong), p(&base));
-    let table = rigscope(&["frf", "--rig", "thesis-2dof-halbach", "--amplitude-m", "0.002"]);
+    assert!(
+        p(&strong) > 5.0 * p(&base),
+        "{} vs {}",
+        p(&strong),
+        p(&base)
+    );
+    let table = rigscope(&[
+        "frf",
+        "--rig",
+        "thesis-2dof-halbach",
+        "--amplitude-m",
+        "0.002",
+    ]);
     assert!(table.status.success(), "{}", stderr(&table));
     assert!(stdout(&table).contains("resonances"), "{}", stdout(&table));
 }
@@ -76,7 +140,9 @@ fn frf_table_and_set_override() {
 fn bad_rig_key_names_file_line_and_hint() {
     let dir = scratch("badkey");
     let path = dir.join("bad.toml");
-    let text = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap().replace("bl_tm = 2.8", "bl_t = 2.8");
+    let text = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml")
+        .unwrap()
+        .replace("bl_tm = 2.8", "bl_t = 2.8");
     std::fs::write(&path, text).unwrap();
     let o = rigscope(&["frf", "--rig", s(&path), "--amplitude-m", "0.002"]);
     assert_eq!(o.status.code(), Some(1));
@@ -88,18 +154,42 @@ fn bad_rig_key_names_file_line_and_hint() {
 
 #[test]
 fn bad_override_and_bad_spec_say_what_is_accepted() {
-    let o = rigscope(&["frf", "--rig", "rigs/thesis-2dof-halbach.toml", "--amplitude-m", "0.002", "--set", "harvester.load_resistance_ohm=0"]);
+    let o = rigscope(&[
+        "frf",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--amplitude-m",
+        "0.002",
+        "--set",
+        "harvester.load_resistance_ohm=0",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("--set harvester.load_resistance_ohm=0"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--set harvester.load_resistance_ohm=0"),
+        "{}",
+        stderr(&o)
+    );
     let dir = scratch("badspec");
     let out = dir.join("x.csv");
     let o = rigscope(&[
-        "simulate", "--rig", "rigs/thesis-2dof-halbach.toml", "--excitation", "sine:freq=9", "--duration-s", "1", "--rate-hz", "100", "--out",
+        "simulate",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--excitation",
+        "sine:freq=9",
+        "--duration-s",
+        "1",
+        "--rate-hz",
+        "100",
+        "--out",
         s(&out),
     ]);
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(&o);
-    assert!(err.contains("freq_hz") && err.contains("chirp:") && err.contains("road:"), "{err}");
+    assert!(
+        err.contains("freq_hz") && err.contains("chirp:") && err.contains("road:"),
+        "{err}"
+    );
     assert!(!out.exists());
 }
 
@@ -108,14 +198,28 @@ fn simulate_writes_csv_and_refuses_to_overwrite() {
     let dir = scratch("simulate");
     let out = dir.join("sine.csv");
     let args = [
-        "simulate", "--rig", "rigs/quarter-car-direct.toml", "--excitation", "sine:freq_hz=9.65,amplitude_m=0.035", "--duration-s", "2",
-        "--rate-hz", "500", "--out", s(&out),
+        "simulate",
+        "--rig",
+        "rigs/quarter-car-direct.toml",
+        "--excitation",
+        "sine:freq_hz=9.65,amplitude_m=0.035",
+        "--duration-s",
+        "2",
+        "--rate-hz",
+        "500",
+        "--out",
+        s(&out),
     ];
     let o = rigscope(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();
-    assert!(lines.next().unwrap().starts_with("time_s,voltage_v,power_w,"));
+    assert!(
+        lines
+            .next()
+            .unwrap()
+            .starts_with("time_s,voltage_v,power_w,")
+    );
     assert_eq!(lines.count(), 1001);
     let again = rigscope(&args);
     assert_eq!(again.status.code(), Some(1));
@@ -130,13 +234,29 @@ fn simulate_vehicle_on_a_road() {
     let dir = scratch("road");
     let out = dir.join("road.csv");
     let o = rigscope(&[
-        "simulate", "--rig", "rigs/full-car-indirect.toml", "--excitation", "road:class=C,speed_kmh=20,seed=7", "--duration-s", "3",
-        "--rate-hz", "200", "--out", s(&out),
+        "simulate",
+        "--rig",
+        "rigs/full-car-indirect.toml",
+        "--excitation",
+        "road:class=C,speed_kmh=20,seed=7",
+        "--duration-s",
+        "3",
+        "--rate-hz",
+        "200",
+        "--out",
+        s(&out),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&out).unwrap();
     let header = text.lines().next().unwrap();
-    for col in ["power_total_w", "voltage_v_fl", "power_w_rr", "base_displacement_m_rl", "pitch_rad", "roll_rad"] {
+    for col in [
+        "power_total_w",
+        "voltage_v_fl",
+        "power_w_rr",
+        "base_displacement_m_rl",
+        "pitch_rad",
+        "roll_rad",
+    ] {
         assert!(header.split(',').any(|c| c == col), "no {col} in {header}");
     }
 }
@@ -144,12 +264,28 @@ fn simulate_vehicle_on_a_road() {
 #[test]
 fn demo_records_and_summarises() {
     let dir = scratch("demo");
-    let o = rigscope(&["demo", "--duration-s", "3", "--rate-hz", "500", "--out-dir", s(&dir)]);
+    let o = rigscope(&[
+        "demo",
+        "--duration-s",
+        "3",
+        "--rate-hz",
+        "500",
+        "--out-dir",
+        s(&dir),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("harvested energy"), "{text}");
-    let files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    assert!(files.iter().any(|f| f.starts_with("demo-") && f.ends_with(".csv")), "{files:?}");
+    let files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(
+        files
+            .iter()
+            .any(|f| f.starts_with("demo-") && f.ends_with(".csv")),
+        "{files:?}"
+    );
 }
 
 #[test]
@@ -157,6 +293,9 @@ fn help_has_examples() {
     for cmd in ["frf", "simulate", "demo", "bench"] {
         let o = rigscope(&[cmd, "--help"]);
         assert!(o.status.success());
-        assert!(stdout(&o).contains("Examples:"), "{cmd} --help has no examples");
+        assert!(
+            stdout(&o).contains("Examples:"),
+            "{cmd} --help has no examples"
+        );
     }
 }

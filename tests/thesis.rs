@@ -7,7 +7,9 @@ use rigscope::rig::Rig;
 use std::path::Path;
 
 fn rig(name: &str) -> Rig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("rigs").join(format!("{name}.toml"));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("rigs")
+        .join(format!("{name}.toml"));
     Rig::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -29,10 +31,25 @@ fn table_3_1_rig_power_peaks_at_2_mm() {
     let m = model("thesis-2dof-halbach");
     let p = peaks(&m.ss, 0.002);
     assert_eq!(p.len(), 2, "{p:?}");
-    assert!(near(p[0].freq_hz, 6.2, 0.03), "first peak {} Hz", p[0].freq_hz);
-    assert!(near(p[1].freq_hz, 14.0, 0.03), "second peak {} Hz", p[1].freq_hz);
-    assert!(near(p[0].power_w, 0.025, 0.05), "first peak {} W", p[0].power_w);
-    assert!(p[1].power_w < 0.25 * p[0].power_w, "the first peak dominates (section 3.7.1)");
+    assert!(
+        near(p[0].freq_hz, 6.2, 0.03),
+        "first peak {} Hz",
+        p[0].freq_hz
+    );
+    assert!(
+        near(p[1].freq_hz, 14.0, 0.03),
+        "second peak {} Hz",
+        p[1].freq_hz
+    );
+    assert!(
+        near(p[0].power_w, 0.025, 0.05),
+        "first peak {} W",
+        p[0].power_w
+    );
+    assert!(
+        p[1].power_w < 0.25 * p[0].power_w,
+        "the first peak dominates (section 3.7.1)"
+    );
 }
 
 #[test]
@@ -40,12 +57,17 @@ fn table_3_1_rig_best_load_at_12_hz_is_the_coil_resistance() {
     // Fig 3.11: at 12 Hz and 2 mm the power peaks when R equals R_e = 10 ohm.
     let base = rig("thesis-2dof-halbach");
     let power = |r: f64| {
-        let m = Model::from_rig(&base.with_value("harvester.load_resistance_ohm", r).unwrap()).unwrap();
+        let m =
+            Model::from_rig(&base.with_value("harvester.load_resistance_ohm", r).unwrap()).unwrap();
         let y = frf::response(&m.ss, &InputPattern::Single(0), 12.0);
         frf::harvester_peak(&m.ss, 0, &y, 0.002).1
     };
     let loads: Vec<f64> = (0..=490).map(|k| 1.0 + 0.1 * k as f64).collect();
-    let best = loads.iter().copied().max_by(|a, b| power(*a).total_cmp(&power(*b))).unwrap();
+    let best = loads
+        .iter()
+        .copied()
+        .max_by(|a, b| power(*a).total_cmp(&power(*b)))
+        .unwrap();
     assert!(near(best, 10.0, 0.02), "best load {best} ohm");
 }
 
@@ -57,16 +79,31 @@ fn table_4_2_quarter_car_wheel_hop_and_double_speed_voltage() {
     let double = peaks(&model("quarter-car-double-speed").ss, 0.002);
     let hop_d = direct.last().unwrap();
     let hop_2 = double.last().unwrap();
-    assert!(near(hop_d.freq_hz, 9.7, 0.02), "direct hop {} Hz", hop_d.freq_hz);
-    assert!(near(hop_d.voltage_v, 1.0, 0.15), "direct {} V", hop_d.voltage_v);
-    assert!(near(hop_2.voltage_v, 2.0, 0.15), "double speed {} V", hop_2.voltage_v);
+    assert!(
+        near(hop_d.freq_hz, 9.7, 0.02),
+        "direct hop {} Hz",
+        hop_d.freq_hz
+    );
+    assert!(
+        near(hop_d.voltage_v, 1.0, 0.15),
+        "direct {} V",
+        hop_d.voltage_v
+    );
+    assert!(
+        near(hop_2.voltage_v, 2.0, 0.15),
+        "double speed {} V",
+        hop_2.voltage_v
+    );
     let ratio = hop_2.voltage_v / hop_d.voltage_v;
     // Twice the coil speed, less a little for the added coil and pinion
     // inertia and the 32 N s/m friction of the racks.
     assert!(near(ratio, 2.0, 0.1), "double-speed voltage ratio {ratio}");
     // Fig 4.33b: power over squared amplitude about 2500 W/m^2 (direct).
     let ratio_w_per_m2 = hop_d.power_w / 0.002f64.powi(2);
-    assert!(near(ratio_w_per_m2, 2500.0, 0.1), "direct power ratio {ratio_w_per_m2} W/m^2");
+    assert!(
+        near(ratio_w_per_m2, 2500.0, 0.1),
+        "direct power ratio {ratio_w_per_m2} W/m^2"
+    );
 }
 
 #[test]
@@ -78,12 +115,19 @@ fn indirect_drive_voltage_gain_is_about_seven_times_direct() {
     let indirect = peaks(&model("quarter-car-indirect").ss, 1.0);
     let (d, i) = (direct.last().unwrap(), indirect.last().unwrap());
     let ratio = i.voltage_v / d.voltage_v;
-    assert!((6.3..=7.7).contains(&ratio), "indirect/direct voltage {ratio}");
+    assert!(
+        (6.3..=7.7).contains(&ratio),
+        "indirect/direct voltage {ratio}"
+    );
     assert!(near(i.freq_hz, 8.6, 0.03), "indirect hop {} Hz", i.freq_hz);
     // Fig 4.33b gives 1.3e5 W/m^2 for the indirect drive; this model gives
     // about 1.2e5: the thesis's own c_L (printed 100 N s/m, 18.3 by its
     // eq 4.26) is replaced by the efficiency loss, see the rig file.
-    assert!(near(i.power_w, 1.3e5, 0.15), "indirect power ratio {} W/m^2", i.power_w);
+    assert!(
+        near(i.power_w, 1.3e5, 0.15),
+        "indirect power ratio {} W/m^2",
+        i.power_w
+    );
 }
 
 #[test]
@@ -93,10 +137,16 @@ fn full_car_modes_against_table_6_2() {
     // the body modes are held to 12 %: the model's bounce is 1.43 Hz, 10 %
     // above the thesis's 1.3 Hz.
     let m = model("full-car-indirect");
-    let f: Vec<f64> = frf::modes(&m.ss).iter().map(|m| m.natural_freq_hz).collect();
+    let f: Vec<f64> = frf::modes(&m.ss)
+        .iter()
+        .map(|m| m.natural_freq_hz)
+        .collect();
     assert_eq!(f.len(), 7, "{f:?}");
     for (got, want) in f.iter().zip([0.8, 1.3, 1.8]) {
-        assert!(near(*got, want, 0.12), "body mode {got} Hz, thesis {want} Hz");
+        assert!(
+            near(*got, want, 0.12),
+            "body mode {got} Hz, thesis {want} Hz"
+        );
     }
     for got in &f[3..] {
         assert!(near(*got, 8.6, 0.03), "hop mode {got} Hz");
@@ -104,11 +154,31 @@ fn full_car_modes_against_table_6_2() {
 }
 
 #[test]
-fn half_car_has_two_body_modes_and_two_hop_modes() {
+fn half_car_system_8_wheel_hop_is_overdamped() {
+    // The optimised System 8 (Table 5.7) pairs 2000 N s/m struts with a
+    // k_e = 0.2 V s/rad generator geared 30:1 into 20 ohm: G = k_e j / r_e
+    // = 182 V s/m, an electrical damping G^2 / (R + R_e) = 1650 N s/m. That
+    // is what broadens its harvesting band (Table 5.3: 5.6 Hz); it also
+    // leaves only the two body modes oscillating, the wheel hop overdamped.
     let m = model("half-car-indirect");
-    let f: Vec<f64> = frf::modes(&m.ss).iter().map(|m| m.natural_freq_hz).collect();
-    assert_eq!(f.len(), 4, "{f:?}");
-    assert!(f[0] < 3.0 && f[1] < 3.0 && f[2] > 5.0, "{f:?}");
-    let total = frf::resonances(&m.ss, &InputPattern::Road { speed_m_per_s: 20.0 / 3.6 }, 0, 1.0, 0.5, 30.0);
-    assert!(!total.is_empty());
+    let t = &m.mechanics.transducers[0];
+    let c_e = t.gain_v_s_per_m.powi(2) / t.circuit_resistance_ohm();
+    assert!(near(c_e, 1650.0, 0.01), "electrical damping {c_e} N s/m");
+    let f: Vec<f64> = frf::modes(&m.ss)
+        .iter()
+        .map(|m| m.natural_freq_hz)
+        .collect();
+    assert_eq!(f.len(), 2, "oscillatory modes {f:?}");
+    assert!(f.iter().all(|f| *f < 5.0), "{f:?}");
+    let peaks = frf::resonances(
+        &m.ss,
+        &InputPattern::Road {
+            speed_m_per_s: 20.0 / 3.6,
+        },
+        0,
+        1.0,
+        0.5,
+        30.0,
+    );
+    assert!(!peaks.is_empty());
 }

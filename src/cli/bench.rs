@@ -30,10 +30,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let rate = 2000.0;
     let spec: ExcitationSpec = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002".parse()?;
     let duration = args.samples as f64 / rate;
-    let run = Run { excitation: spec, duration_s: duration, rate_hz: rate, hold: Hold::First, pattern: InputPattern::Single(0) };
+    let run = Run {
+        excitation: spec,
+        duration_s: duration,
+        rate_hz: rate,
+        hold: Hold::First,
+        pattern: InputPattern::Single(0),
+    };
     let input = run.input_block(ss, 0, args.samples);
     let disc = Discrete::new(ss, rate, Hold::First);
-    println!("simulation, 2-DOF rig (thesis Table 3.1), {} states, {} outputs, {} Hz, first-order hold", ss.states(), ss.outputs.len(), rate);
+    println!(
+        "simulation, 2-DOF rig (thesis Table 3.1), {} states, {} outputs, {} Hz, first-order hold",
+        ss.states(),
+        ss.outputs.len(),
+        rate
+    );
     let mut rates = Vec::new();
     for _ in 0..args.repeats.max(1) {
         let mut sim = Simulator::new(disc.clone());

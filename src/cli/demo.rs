@@ -26,7 +26,11 @@ pub struct DemoArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// The base excitation SPEC (see `rigscope simulate --help`).
-    #[arg(long, value_name = "SPEC", default_value = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002")]
+    #[arg(
+        long,
+        value_name = "SPEC",
+        default_value = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002"
+    )]
     pub excitation: String,
     #[arg(long, default_value_t = 30.0, value_name = "T")]
     pub duration_s: f64,
@@ -45,41 +49,87 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     };
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
-    let run = simulate::plan(&model.ss, spec.clone(), args.duration_s, args.rate_hz, Hold::First, None, 20.0)?;
-    std::fs::create_dir_all(&args.out_dir).with_context(|| format!("cannot create {}", args.out_dir.display()))?;
+    let run = simulate::plan(
+        &model.ss,
+        spec.clone(),
+        args.duration_s,
+        args.rate_hz,
+        Hold::First,
+        None,
+        20.0,
+    )?;
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
     let path = args.out_dir.join(format!("demo-{}.csv", timestamp()));
     println!("rigscope demo: {} ({})", rig.name, rig.description);
-    println!("excitation {spec}, {} s at {} Hz", args.duration_s, args.rate_hz);
+    println!(
+        "excitation {spec}, {} s at {} Hz",
+        args.duration_s, args.rate_hz
+    );
     let written = simulate::write_csv(&model.ss, &run, &path, false)?;
     summary(&model, &spec, args, &written);
-    println!("recording: {} ({} samples, {} columns)", path.display(), written.samples, written.columns);
-    println!("live view in Rerun and MCAP recordings: coming with the viewer and recording work (see README)");
+    println!(
+        "recording: {} ({} samples, {} columns)",
+        path.display(),
+        written.samples,
+        written.columns
+    );
+    println!(
+        "live view in Rerun and MCAP recordings: coming with the viewer and recording work (see README)"
+    );
     Ok(())
 }
 
 fn summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Written) {
-    let pattern = InputPattern::Road { speed_m_per_s: spec.speed_kmh().unwrap_or(20.0) / 3.6 };
+    let pattern = InputPattern::Road {
+        speed_m_per_s: spec.speed_kmh().unwrap_or(20.0) / 3.6,
+    };
     println!("model resonances (harvested power):");
     let amplitude = match spec {
-        ExcitationSpec::Sine { amplitude_m, .. } | ExcitationSpec::Chirp { amplitude_m, .. } => *amplitude_m,
+        ExcitationSpec::Sine { amplitude_m, .. } | ExcitationSpec::Chirp { amplitude_m, .. } => {
+            *amplitude_m
+        }
         _ => 0.002,
     };
     for r in frf::resonances(&model.ss, &pattern, 0, amplitude, 0.5, 30.0) {
-        println!("  {:>7.2} Hz  {:.4e} W peak at {amplitude} m", r.freq_hz, r.power_w);
+        println!(
+            "  {:>7.2} Hz  {:.4e} W peak at {amplitude} m",
+            r.freq_hz, r.power_w
+        );
     }
-    if let ExcitationSpec::Chirp { from_hz, to_hz, sweep_s, .. } = spec {
+    if let ExcitationSpec::Chirp {
+        from_hz,
+        to_hz,
+        sweep_s,
+        ..
+    } = spec
+    {
         let sweep = sweep_s.unwrap_or(args.duration_s);
         let f = from_hz + (to_hz - from_hz) * (w.peak_time_s / sweep).min(1.0);
-        println!("sweep: highest power {:.4e} W at t = {:.2} s, where the sweep was at {f:.2} Hz", w.peak_power_w, w.peak_time_s);
+        println!(
+            "sweep: highest power {:.4e} W at t = {:.2} s, where the sweep was at {f:.2} Hz",
+            w.peak_power_w, w.peak_time_s
+        );
     } else {
-        println!("highest power {:.4e} W at t = {:.2} s", w.peak_power_w, w.peak_time_s);
+        println!(
+            "highest power {:.4e} W at t = {:.2} s",
+            w.peak_power_w, w.peak_time_s
+        );
     }
-    println!("harvested energy: {:.4e} J over {} s (mean {:.4e} W)", w.energy_j, args.duration_s, w.energy_j / args.duration_s);
+    println!(
+        "harvested energy: {:.4e} J over {} s (mean {:.4e} W)",
+        w.energy_j,
+        args.duration_s,
+        w.energy_j / args.duration_s
+    );
 }
 
 /// UTC `YYYYMMDDTHHMMSS` from the system clock.
 pub fn timestamp() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
     let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
     // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
     let z = days + 719468;
@@ -91,5 +141,10 @@ pub fn timestamp() -> String {
     let day = doy - (153 * mp + 2) / 5 + 1;
     let month = if mp < 10 { mp + 3 } else { mp - 9 };
     let year = yoe + era * 400 + i64::from(month <= 2);
-    format!("{year:04}{month:02}{day:02}T{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }

@@ -63,10 +63,15 @@ pub fn pattern(ss: &StateSpace, wheel: Option<&str>, speed_kmh: f64) -> Result<I
         bail!("--speed-kmh must be > 0, got {speed_kmh}");
     }
     match wheel {
-        None => Ok(InputPattern::Road { speed_m_per_s: speed_kmh / 3.6 }),
+        None => Ok(InputPattern::Road {
+            speed_m_per_s: speed_kmh / 3.6,
+        }),
         Some(w) => match ss.input_names.iter().position(|n| *n == w) {
             Some(k) => Ok(InputPattern::Single(k)),
-            None => bail!("--wheel {w}: this rig's wheels are {}", ss.input_names.join(", ")),
+            None => bail!(
+                "--wheel {w}: this rig's wheels are {}",
+                ss.input_names.join(", ")
+            ),
         },
     }
 }
@@ -83,8 +88,15 @@ pub fn run(args: &FrfArgs) -> Result<()> {
         Format::Table => table(&rig.name, &model, &pattern, args, &res, &cols),
         Format::Csv | Format::Json => {
             let freqs = frf::log_grid(args.from_hz, args.to_hz, args.points);
-            let rows: Vec<Vec<f64>> = freqs.iter().map(|&f| row(ss, &pattern, &cols, f, args.amplitude_m)).collect();
-            if args.format == Format::Csv { csv(&cols, &freqs, &rows) } else { json(&cols, &freqs, &rows, &res)? }
+            let rows: Vec<Vec<f64>> = freqs
+                .iter()
+                .map(|&f| row(ss, &pattern, &cols, f, args.amplitude_m))
+                .collect();
+            if args.format == Format::Csv {
+                csv(&cols, &freqs, &rows)
+            } else {
+                json(&cols, &freqs, &rows, &res)?
+            }
         }
     };
     print!("{text}");
@@ -96,7 +108,11 @@ fn check_band(args: &FrfArgs) -> Result<()> {
         bail!("--amplitude-m must be > 0, got {}", args.amplitude_m);
     }
     if !(args.from_hz >= 0.0 && args.to_hz > args.from_hz && args.to_hz.is_finite()) {
-        bail!("need 0 <= --from-hz < --to-hz, got {} and {}", args.from_hz, args.to_hz);
+        bail!(
+            "need 0 <= --from-hz < --to-hz, got {} and {}",
+            args.from_hz,
+            args.to_hz
+        );
     }
     if args.points < 2 {
         bail!("--points must be at least 2");
@@ -105,7 +121,13 @@ fn check_band(args: &FrfArgs) -> Result<()> {
 }
 
 /// Peak amplitudes of every column at `f`.
-pub fn row(ss: &StateSpace, pattern: &InputPattern, cols: &[Column], f: f64, amplitude_m: f64) -> Vec<f64> {
+pub fn row(
+    ss: &StateSpace,
+    pattern: &InputPattern,
+    cols: &[Column],
+    f: f64,
+    amplitude_m: f64,
+) -> Vec<f64> {
     let y = frf::response(ss, pattern, f);
     let power = |h: usize| frf::harvester_peak(ss, h, &y, amplitude_m).1;
     cols.iter()
@@ -141,29 +163,71 @@ fn json(cols: &[Column], freqs: &[f64], rows: &[Vec<f64>], res: &[Resonance]) ->
     obj.insert("resonances".into(), resonances.into());
     obj.insert("freq_hz".into(), freqs.to_vec().into());
     for (i, c) in cols.iter().enumerate() {
-        obj.insert(c.name.clone(), rows.iter().map(|r| r[i]).collect::<Vec<f64>>().into());
+        obj.insert(
+            c.name.clone(),
+            rows.iter().map(|r| r[i]).collect::<Vec<f64>>().into(),
+        );
     }
     Ok(serde_json::to_string_pretty(&serde_json::Value::Object(obj))? + "\n")
 }
 
-fn table(name: &str, model: &Model, pattern: &InputPattern, args: &FrfArgs, res: &[Resonance], cols: &[Column]) -> String {
+fn table(
+    name: &str,
+    model: &Model,
+    pattern: &InputPattern,
+    args: &FrfArgs,
+    res: &[Resonance],
+    cols: &[Column],
+) -> String {
     let ss = &model.ss;
     let mut s = String::new();
-    let _ = writeln!(s, "{name}: response to a {:.4} m base sine, {}-{} Hz", args.amplitude_m, args.from_hz, args.to_hz);
+    let _ = writeln!(
+        s,
+        "{name}: response to a {:.4} m base sine, {}-{} Hz",
+        args.amplitude_m, args.from_hz, args.to_hz
+    );
     let _ = writeln!(s, "\nresonances of the harvested power (first harvester):");
-    let _ = writeln!(s, "  {:>10}  {:>12}  {:>12}", "freq_hz", "power_w", "voltage_v");
+    let _ = writeln!(
+        s,
+        "  {:>10}  {:>12}  {:>12}",
+        "freq_hz", "power_w", "voltage_v"
+    );
     for r in res {
-        let _ = writeln!(s, "  {:>10.3}  {:>12.5e}  {:>12.5e}", r.freq_hz, r.power_w, r.voltage_v);
+        let _ = writeln!(
+            s,
+            "  {:>10.3}  {:>12}  {:>12}",
+            r.freq_hz,
+            sig(r.power_w),
+            sig(r.voltage_v)
+        );
     }
     let _ = writeln!(s, "\nmodes (eigenvalues of the model):");
     for m in frf::modes(ss) {
-        let _ = writeln!(s, "  {:>8.3} Hz  damping ratio {:.4}", m.natural_freq_hz, m.damping_ratio);
+        let _ = writeln!(
+            s,
+            "  {:>8.3} Hz  damping ratio {:.4}",
+            m.natural_freq_hz, m.damping_ratio
+        );
     }
-    let shown = ["voltage_v", "power_w", "power_total_w", "relative_displacement_m", "top_acceleration_m_per_s2"];
-    let picked: Vec<(usize, &Column)> = cols.iter().enumerate().filter(|(_, c)| shown.contains(&c.name.as_str())).collect();
+    let shown = [
+        "voltage_v",
+        "power_w",
+        "power_total_w",
+        "relative_displacement_m",
+        "top_acceleration_m_per_s2",
+    ];
+    let picked: Vec<(usize, &Column)> = cols
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| shown.contains(&c.name.as_str()))
+        .collect();
     let _ = write!(s, "\n{:>8}", "freq_hz");
     for (_, c) in &picked {
-        let _ = write!(s, "  {:>14}", c.name.trim_end_matches("_m_per_s2").trim_end_matches("_m"));
+        let _ = write!(
+            s,
+            "  {:>14}",
+            c.name.trim_end_matches("_m_per_s2").trim_end_matches("_m")
+        );
     }
     let _ = writeln!(s);
     let steps = ((args.to_hz - args.from_hz) / 1.0).round().clamp(1.0, 40.0) as usize;
@@ -173,10 +237,28 @@ fn table(name: &str, model: &Model, pattern: &InputPattern, args: &FrfArgs, res:
         let r = row(ss, pattern, cols, f, args.amplitude_m);
         let _ = write!(s, "{f:>8.2}");
         for (i, _) in &picked {
-            let _ = write!(s, "  {:>14.5e}", r[*i]);
+            let _ = write!(s, "  {:>14}", sig(r[*i]));
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "\n(units: V, W, m, m/s^2; peak amplitudes. --format csv or json for every output)");
+    let _ = writeln!(
+        s,
+        "\n(units: V, W, m, m/s^2; peak amplitudes. --format csv or json for every output)"
+    );
     s
+}
+
+/// Four significant figures, fixed where readable, else scientific.
+pub fn sig(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-3..1e5).contains(&a) {
+        let decimals = if a == 0.0 {
+            4
+        } else {
+            (3 - a.log10().floor() as i32).max(0) as usize
+        };
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.3e}")
+    }
 }

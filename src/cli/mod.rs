@@ -16,12 +16,30 @@ use std::path::{Path, PathBuf};
 /// The rig files shipped in `rigs/`, built into the binary so that `--rig
 /// NAME` works from any directory.
 pub const BUILTIN_RIGS: &[(&str, &str)] = &[
-    ("thesis-2dof-halbach", include_str!("../../rigs/thesis-2dof-halbach.toml")),
-    ("quarter-car-direct", include_str!("../../rigs/quarter-car-direct.toml")),
-    ("quarter-car-double-speed", include_str!("../../rigs/quarter-car-double-speed.toml")),
-    ("quarter-car-indirect", include_str!("../../rigs/quarter-car-indirect.toml")),
-    ("half-car-indirect", include_str!("../../rigs/half-car-indirect.toml")),
-    ("full-car-indirect", include_str!("../../rigs/full-car-indirect.toml")),
+    (
+        "thesis-2dof-halbach",
+        include_str!("../../rigs/thesis-2dof-halbach.toml"),
+    ),
+    (
+        "quarter-car-direct",
+        include_str!("../../rigs/quarter-car-direct.toml"),
+    ),
+    (
+        "quarter-car-double-speed",
+        include_str!("../../rigs/quarter-car-double-speed.toml"),
+    ),
+    (
+        "quarter-car-indirect",
+        include_str!("../../rigs/quarter-car-indirect.toml"),
+    ),
+    (
+        "half-car-indirect",
+        include_str!("../../rigs/half-car-indirect.toml"),
+    ),
+    (
+        "full-car-indirect",
+        include_str!("../../rigs/full-car-indirect.toml"),
+    ),
 ];
 
 /// `--rig` and `--set`, shared by every command that takes a rig.
@@ -52,20 +70,31 @@ pub fn load_rig(path: &Path, set: &[String]) -> Result<Rig> {
     let name = path.to_string_lossy();
     let name = name.trim_end_matches(".toml").trim_start_matches("rigs/");
     match BUILTIN_RIGS.iter().find(|(n, _)| *n == name) {
-        Some((n, text)) => Rig::parse(text, &format!("<built-in {n}>"), &overrides).map_err(anyhow::Error::new),
+        Some((n, text)) => {
+            Rig::parse(text, &format!("<built-in {n}>"), &overrides).map_err(anyhow::Error::new)
+        }
         None => {
             let names: Vec<_> = BUILTIN_RIGS.iter().map(|(n, _)| *n).collect();
-            bail!("rig file {} does not exist (built-in rigs: {})", path.display(), names.join(", "))
+            bail!(
+                "rig file {} does not exist (built-in rigs: {})",
+                path.display(),
+                names.join(", ")
+            )
         }
     }
 }
 
 pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>> {
-    set.iter().map(|s| Override::parse(s).map_err(anyhow::Error::msg)).collect()
+    set.iter()
+        .map(|s| Override::parse(s).map_err(anyhow::Error::msg))
+        .collect()
 }
 
 /// Parse a rig's built-in text (for the demo).
 pub fn builtin_rig(name: &str) -> Result<Rig> {
-    let (_, text) = BUILTIN_RIGS.iter().find(|(n, _)| *n == name).with_context(|| format!("no built-in rig {name}"))?;
+    let (_, text) = BUILTIN_RIGS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .with_context(|| format!("no built-in rig {name}"))?;
     Ok(Rig::parse(text, &format!("<built-in {name}>"), &[])?)
 }

@@ -78,7 +78,15 @@ impl From<HoldArg> for Hold {
 }
 
 /// Check duration and rate, and build the run.
-pub fn plan(ss: &StateSpace, spec: ExcitationSpec, duration_s: f64, rate_hz: f64, hold: Hold, wheel: Option<&str>, speed_kmh: f64) -> Result<Run> {
+pub fn plan(
+    ss: &StateSpace,
+    spec: ExcitationSpec,
+    duration_s: f64,
+    rate_hz: f64,
+    hold: Hold,
+    wheel: Option<&str>,
+    speed_kmh: f64,
+) -> Result<Run> {
     if !(duration_s > 0.0 && duration_s.is_finite()) {
         bail!("--duration-s must be > 0, got {duration_s}");
     }
@@ -87,20 +95,43 @@ pub fn plan(ss: &StateSpace, spec: ExcitationSpec, duration_s: f64, rate_hz: f64
     }
     let speed = spec.speed_kmh().unwrap_or(speed_kmh);
     let pattern = pattern(ss, wheel, speed)?;
-    Ok(Run { excitation: spec, duration_s, rate_hz, hold, pattern })
+    Ok(Run {
+        excitation: spec,
+        duration_s,
+        rate_hz,
+        hold,
+        pattern,
+    })
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let rig = args.rig.load()?;
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
-    let run = plan(&model.ss, spec, args.duration_s, args.rate_hz, args.hold.into(), args.wheel.as_deref(), args.speed_kmh)?;
+    let run = plan(
+        &model.ss,
+        spec,
+        args.duration_s,
+        args.rate_hz,
+        args.hold.into(),
+        args.wheel.as_deref(),
+        args.speed_kmh,
+    )?;
     match args.out.extension().and_then(|e| e.to_str()) {
         Some("csv") => {}
-        _ => bail!("--out {}: only .csv output is written so far", args.out.display()),
+        _ => bail!(
+            "--out {}: only .csv output is written so far",
+            args.out.display()
+        ),
     }
     let summary = write_csv(&model.ss, &run, &args.out, args.force)?;
-    eprintln!("wrote {} samples x {} columns to {} ({:.3} J harvested)", summary.samples, summary.columns, args.out.display(), summary.energy_j);
+    eprintln!(
+        "wrote {} samples x {} columns to {} ({:.3} J harvested)",
+        summary.samples,
+        summary.columns,
+        args.out.display(),
+        summary.energy_j
+    );
     Ok(())
 }
 
@@ -141,8 +172,15 @@ pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result
         Ok(())
     })?;
     bar.finish_and_clear();
-    file.finish().with_context(|| format!("finishing {}", path.display()))?;
-    Ok(Written { samples: total, columns: cols.len() + 1, energy_j: acc.energy_j, peak_power_w: acc.peak_w, peak_time_s: acc.peak_t })
+    file.finish()
+        .with_context(|| format!("finishing {}", path.display()))?;
+    Ok(Written {
+        samples: total,
+        columns: cols.len() + 1,
+        energy_j: acc.energy_j,
+        peak_power_w: acc.peak_w,
+        peak_time_s: acc.peak_t,
+    })
 }
 
 fn header(cols: &[Column]) -> String {
@@ -169,8 +207,19 @@ struct Accumulator {
 impl Accumulator {
     fn new(ss: &StateSpace, rate_hz: f64) -> Accumulator {
         let cols = simulation::columns(ss);
-        let total = cols.iter().position(|c| c.name == "power_total_w").unwrap_or(1);
-        Accumulator { total_col: total, first_col: 1, dt: 1.0 / rate_hz, last: None, energy_j: 0.0, peak_w: 0.0, peak_t: 0.0 }
+        let total = cols
+            .iter()
+            .position(|c| c.name == "power_total_w")
+            .unwrap_or(1);
+        Accumulator {
+            total_col: total,
+            first_col: 1,
+            dt: 1.0 / rate_hz,
+            last: None,
+            energy_j: 0.0,
+            peak_w: 0.0,
+            peak_t: 0.0,
+        }
     }
 
     fn add(&mut self, t: f64, values: &[f64]) {

@@ -63,7 +63,17 @@ impl Discrete {
         // x[k+1] = Phi x + (G0 - G1) u[k] + G1 u[k+1]; xi = x - G1 u.
         let bd = &phi * &g1 + &g0 - &g1;
         let d = &ss.d + &ss.c * &g1;
-        Discrete { dt_s: h, hold, phi, bd, g1, c: ss.c.clone(), d, d1: ss.d1.clone(), d2: ss.d2.clone() }
+        Discrete {
+            dt_s: h,
+            hold,
+            phi,
+            bd,
+            g1,
+            c: ss.c.clone(),
+            d,
+            d1: ss.d1.clone(),
+            d2: ss.d2.clone(),
+        }
     }
 
     pub fn states(&self) -> usize {
@@ -108,7 +118,11 @@ impl Simulator {
     /// Start from state `x0` (in the realisation of `StateSpace`).
     pub fn with_state(disc: Discrete, x0: DVector<f64>) -> Simulator {
         let n = disc.states();
-        Simulator { disc, xi: DVector::zeros(n), fresh: Some(x0) }
+        Simulator {
+            disc,
+            xi: DVector::zeros(n),
+            fresh: Some(x0),
+        }
     }
 
     /// Simulate one block; returns outputs (one row per output, one column

@@ -29,23 +29,39 @@ impl InputPattern {
         match *self {
             InputPattern::Road { speed_m_per_s } => DVector::from_iterator(
                 m,
-                ss.input_offset_m.iter().map(|x| C64::from_polar(1.0, -w * x / speed_m_per_s)),
+                ss.input_offset_m
+                    .iter()
+                    .map(|x| C64::from_polar(1.0, -w * x / speed_m_per_s)),
             ),
-            InputPattern::Single(k) => DVector::from_fn(m, |i, _| if i == k { C64::new(1.0, 0.0) } else { C64::new(0.0, 0.0) }),
+            InputPattern::Single(k) => DVector::from_fn(m, |i, _| {
+                if i == k {
+                    C64::new(1.0, 0.0)
+                } else {
+                    C64::new(0.0, 0.0)
+                }
+            }),
         }
     }
 
     /// Delay of each input in seconds.
     pub fn delays_s(&self, ss: &StateSpace) -> Vec<f64> {
         match *self {
-            InputPattern::Road { speed_m_per_s } => ss.input_offset_m.iter().map(|x| x / speed_m_per_s).collect(),
+            InputPattern::Road { speed_m_per_s } => ss
+                .input_offset_m
+                .iter()
+                .map(|x| x / speed_m_per_s)
+                .collect(),
             InputPattern::Single(_) => vec![0.0; ss.inputs()],
         }
     }
 }
 
 /// Steady-state phasors of the state and of the inputs at `freq_hz`.
-pub fn state_response(ss: &StateSpace, pattern: &InputPattern, freq_hz: f64) -> (DVector<C64>, DVector<C64>) {
+pub fn state_response(
+    ss: &StateSpace,
+    pattern: &InputPattern,
+    freq_hz: f64,
+) -> (DVector<C64>, DVector<C64>) {
     let w = 2.0 * PI * freq_hz;
     let u = pattern.weights(ss, w);
     let nx = ss.states();
@@ -54,7 +70,10 @@ pub fn state_response(ss: &StateSpace, pattern: &InputPattern, freq_hz: f64) -> 
         lhs[(i, i)] += C64::new(0.0, w);
     }
     let bu: DVector<C64> = ss.b.map(|v| C64::new(v, 0.0)) * &u;
-    let x = lhs.lu().solve(&bu).unwrap_or_else(|| DVector::from_element(nx, C64::new(f64::NAN, f64::NAN)));
+    let x = lhs
+        .lu()
+        .solve(&bu)
+        .unwrap_or_else(|| DVector::from_element(nx, C64::new(f64::NAN, f64::NAN)));
     (x, u)
 }
 
@@ -64,12 +83,19 @@ pub fn response(ss: &StateSpace, pattern: &InputPattern, freq_hz: f64) -> DVecto
     let jw = C64::new(0.0, w);
     let (x, u) = state_response(ss, pattern, freq_hz);
     let c = ss.c.map(|v| C64::new(v, 0.0));
-    let d = ss.d.map(|v| C64::new(v, 0.0)) + ss.d1.map(|v| jw * v) + ss.d2.map(|v| C64::new(-w * w * v, 0.0));
+    let d = ss.d.map(|v| C64::new(v, 0.0))
+        + ss.d1.map(|v| jw * v)
+        + ss.d2.map(|v| C64::new(-w * w * v, 0.0));
     c * x + d * u
 }
 
 /// Peak voltage and power of harvester `h` for base amplitude `amplitude_m`.
-pub fn harvester_peak(ss: &StateSpace, h: usize, resp: &DVector<C64>, amplitude_m: f64) -> (f64, f64) {
+pub fn harvester_peak(
+    ss: &StateSpace,
+    h: usize,
+    resp: &DVector<C64>,
+    amplitude_m: f64,
+) -> (f64, f64) {
     let v = resp[ss.voltage_index(h)].norm() * amplitude_m;
     (v, v * v / ss.load_resistance_ohm[h])
 }
@@ -87,7 +113,14 @@ pub struct Resonance {
 /// on the exact response. Peaks below `1e-4` of the highest are left out:
 /// they are interference ripples between modes (a full car excited at one
 /// wheel has one at 0.35 Hz, 4e-6 of its hop peak), not resonances.
-pub fn resonances(ss: &StateSpace, pattern: &InputPattern, h: usize, amplitude_m: f64, from_hz: f64, to_hz: f64) -> Vec<Resonance> {
+pub fn resonances(
+    ss: &StateSpace,
+    pattern: &InputPattern,
+    h: usize,
+    amplitude_m: f64,
+    from_hz: f64,
+    to_hz: f64,
+) -> Vec<Resonance> {
     let power = |f: f64| harvester_peak(ss, h, &response(ss, pattern, f), amplitude_m).1;
     let points = 2000;
     let grid: Vec<f64> = log_grid(from_hz, to_hz, points);
@@ -96,8 +129,13 @@ pub fn resonances(ss: &StateSpace, pattern: &InputPattern, h: usize, amplitude_m
     for i in 1..points - 1 {
         if values[i] > values[i - 1] && values[i] >= values[i + 1] {
             let f = golden_max(&power, grid[i - 1], grid[i + 1]);
-            let (voltage_v, power_w) = harvester_peak(ss, h, &response(ss, pattern, f), amplitude_m);
-            found.push(Resonance { freq_hz: f, power_w, voltage_v });
+            let (voltage_v, power_w) =
+                harvester_peak(ss, h, &response(ss, pattern, f), amplitude_m);
+            found.push(Resonance {
+                freq_hz: f,
+                power_w,
+                voltage_v,
+            });
         }
     }
     let highest = found.iter().map(|r| r.power_w).fold(0.0, f64::max);
@@ -114,9 +152,13 @@ pub fn log_grid(from_hz: f64, to_hz: f64, points: usize) -> Vec<f64> {
     let last = (points - 1) as f64;
     if from_hz > 0.0 {
         let ratio = (to_hz / from_hz).ln();
-        (0..points).map(|i| from_hz * (ratio * i as f64 / last).exp()).collect()
+        (0..points)
+            .map(|i| from_hz * (ratio * i as f64 / last).exp())
+            .collect()
     } else {
-        (0..points).map(|i| from_hz + (to_hz - from_hz) * i as f64 / last).collect()
+        (0..points)
+            .map(|i| from_hz + (to_hz - from_hz) * i as f64 / last)
+            .collect()
     }
 }
 
@@ -177,10 +219,18 @@ pub fn undamped_frequencies_hz(mass: &DMatrix<f64>, stiffness: &DMatrix<f64>) ->
     let Some(chol) = mass.clone().cholesky() else {
         return Vec::new();
     };
-    let l_inv = chol.l().try_inverse().unwrap_or_else(|| DMatrix::zeros(mass.nrows(), mass.ncols()));
+    let l_inv = chol
+        .l()
+        .try_inverse()
+        .unwrap_or_else(|| DMatrix::zeros(mass.nrows(), mass.ncols()));
     let sym = &l_inv * stiffness * l_inv.transpose();
     let sym = (&sym + sym.transpose()) * 0.5;
-    let mut f: Vec<f64> = sym.symmetric_eigen().eigenvalues.iter().map(|w2| w2.max(0.0).sqrt() / (2.0 * PI)).collect();
+    let mut f: Vec<f64> = sym
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .map(|w2| w2.max(0.0).sqrt() / (2.0 * PI))
+        .collect();
     f.sort_by(f64::total_cmp);
     f
 }

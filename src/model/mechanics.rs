@@ -137,7 +137,11 @@ impl Assembly {
 
     fn add_damper(&mut self, c: f64, p: &DVector<f64>, input: Option<usize>) {
         if c != 0.0 {
-            self.mech.dampers.push(Damper { p: p.clone(), input, c_ns_per_m: c });
+            self.mech.dampers.push(Damper {
+                p: p.clone(),
+                input,
+                c_ns_per_m: c,
+            });
         }
     }
 
@@ -162,9 +166,15 @@ impl Assembly {
 /// Build the second-order system of a rig.
 pub fn assemble(rig: &Rig) -> Mechanics {
     match &rig.layout {
-        Layout::QuarterCar { corner, m2_kg } => quarter_car(corner, *m2_kg, &rig.drive, &rig.harvester),
-        Layout::HalfCar { body, front, rear } => half_car(body, front, rear, &rig.drive, &rig.harvester),
-        Layout::FullCar { body, front, rear } => full_car(body, front, rear, &rig.drive, &rig.harvester),
+        Layout::QuarterCar { corner, m2_kg } => {
+            quarter_car(corner, *m2_kg, &rig.drive, &rig.harvester)
+        }
+        Layout::HalfCar { body, front, rear } => {
+            half_car(body, front, rear, &rig.drive, &rig.harvester)
+        }
+        Layout::FullCar { body, front, rear } => {
+            full_car(body, front, rear, &rig.drive, &rig.harvester)
+        }
     }
 }
 
@@ -177,7 +187,10 @@ fn quarter_car(corner: &Corner, m2_kg: f64, drive: &Drive, h: &Harvester) -> Mec
 }
 
 fn half_car(b: &Body, front: &Corner, rear: &Corner, drive: &Drive, h: &Harvester) -> Mechanics {
-    let mut asm = Assembly::new(vec!["z", "pitch", "x_front", "x_rear"], vec!["front", "rear"]);
+    let mut asm = Assembly::new(
+        vec!["z", "pitch", "x_front", "x_rear"],
+        vec!["front", "rear"],
+    );
     let (heave, pitch) = (asm.unit(0), asm.unit(1));
     asm.mass_along(b.mass_kg, &heave);
     asm.mass_along(b.pitch_inertia_kg_m2, &pitch);
@@ -254,9 +267,19 @@ fn add_corner(
 
 /// Add the drive's masses and losses; return the coil-to-magnet speed per
 /// unit strut speed (times Bl, the transducer gain).
-fn add_drive(asm: &mut Assembly, drive: &Drive, wheel: &DVector<f64>, body: &DVector<f64>, strut: &DVector<f64>) -> f64 {
+fn add_drive(
+    asm: &mut Assembly,
+    drive: &Drive,
+    wheel: &DVector<f64>,
+    body: &DVector<f64>,
+    strut: &DVector<f64>,
+) -> f64 {
     match *drive {
-        Drive::Direct { magnet_mass_kg, coil_mass_kg, mechanical_damping_ns_per_m } => {
+        Drive::Direct {
+            magnet_mass_kg,
+            coil_mass_kg,
+            mechanical_damping_ns_per_m,
+        } => {
             // Eq 4.10: magnets ride on the wheel, the coil on the body.
             asm.mass_along(magnet_mass_kg, wheel);
             asm.mass_along(coil_mass_kg, body);
@@ -287,7 +310,13 @@ fn add_drive(asm: &mut Assembly, drive: &Drive, wheel: &DVector<f64>, body: &DVe
             asm.spring_damper(0.0, mechanical_damping_ns_per_m, strut);
             1.0 + amplification
         }
-        Drive::Indirect { gear_ratio, rotor_radius_m, equivalent_radius_m, equivalent_mass_kg, loss_damping_ns_per_m } => {
+        Drive::Indirect {
+            gear_ratio,
+            rotor_radius_m,
+            equivalent_radius_m,
+            equivalent_mass_kg,
+            loss_damping_ns_per_m,
+        } => {
             // Eq 4.17: the mechanism's equivalent mass m_s and loss damping
             // c_L act across the strut (an inerter and a damper); the
             // generator turns at j v / r_e (eq 4.23) with EMF k_e omega_g

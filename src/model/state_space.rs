@@ -9,8 +9,8 @@
 //! the tyre damper into wheel accelerations and the base acceleration).
 //! This module owns the realisation; it must not discretise.
 
-use super::mechanics::Mechanics;
 use super::ModelError;
+use super::mechanics::Mechanics;
 use nalgebra::{DMatrix, DVector};
 
 /// A named output of the model.
@@ -96,7 +96,11 @@ impl StateSpace {
             d1: DMatrix::zeros(0, 0),
             d2: DMatrix::zeros(0, 0),
             outputs: Vec::new(),
-            load_resistance_ohm: mech.transducers.iter().map(|t| t.load_resistance_ohm).collect(),
+            load_resistance_ohm: mech
+                .transducers
+                .iter()
+                .map(|t| t.load_resistance_ohm)
+                .collect(),
             input_offset_m: mech.input_offset_m.clone(),
             input_names: mech.inputs.clone(),
             corner_names: mech.corners.iter().map(|c| c.name).collect(),
@@ -146,7 +150,11 @@ impl StateSpace {
 
 impl<'a> Parts<'a> {
     fn new(mech: &'a Mechanics) -> Result<Parts<'a>, ModelError> {
-        let m_inv = mech.mass.clone().try_inverse().ok_or(ModelError::SingularMass)?;
+        let m_inv = mech
+            .mass
+            .clone()
+            .try_inverse()
+            .ok_or(ModelError::SingularMass)?;
         let mut c_eff = mech.damping.clone();
         let mut dynamic = Vec::new();
         for (k, t) in mech.transducers.iter().enumerate() {
@@ -158,7 +166,13 @@ impl<'a> Parts<'a> {
             }
         }
         let e = &m_inv * &mech.input_damping;
-        Ok(Parts { mech, m_inv, c_eff, e, dynamic })
+        Ok(Parts {
+            mech,
+            m_inv,
+            c_eff,
+            e,
+            dynamic,
+        })
     }
 
     fn n(&self) -> usize {
@@ -189,7 +203,8 @@ impl<'a> Parts<'a> {
         // v' = M^-1 (-K q - C (v + E u) + K_u u - H i)
         a.view_mut((n, 0), (n, n)).copy_from(&(-&mk));
         a.view_mut((n, n), (n, n)).copy_from(&(-&mc));
-        a.view_mut((n, 2 * n), (n, nh)).copy_from(&(-(&self.m_inv * &hc)));
+        a.view_mut((n, 2 * n), (n, nh))
+            .copy_from(&(-(&self.m_inv * &hc)));
         let bv = &self.m_inv * &self.mech.input_stiffness - &mc * &self.e;
         b.view_mut((n, 0), (n, m)).copy_from(&bv);
         // L i' = G s^T (v + E u) - (R_e + R) i
@@ -243,14 +258,23 @@ fn output_functionals(mech: &Mechanics) -> Vec<(OutputDef, Functional)> {
     let (n, h, m) = (mech.dof(), mech.transducers.len(), mech.inputs.len());
     let several = h > 1;
     let mut out = Vec::new();
-    let mut push = |quantity: &'static str, unit: &'static str, harvester: Option<usize>, f: Functional| {
-        let suffix = unit_suffix(unit);
-        let name = match harvester {
-            Some(k) if several => format!("{quantity}_{suffix}_{}", mech.corners[k].name),
-            _ => format!("{quantity}_{suffix}"),
+    let mut push =
+        |quantity: &'static str, unit: &'static str, harvester: Option<usize>, f: Functional| {
+            let suffix = unit_suffix(unit);
+            let name = match harvester {
+                Some(k) if several => format!("{quantity}_{suffix}_{}", mech.corners[k].name),
+                _ => format!("{quantity}_{suffix}"),
+            };
+            out.push((
+                OutputDef {
+                    name,
+                    quantity,
+                    unit,
+                    harvester,
+                },
+                f,
+            ));
         };
-        out.push((OutputDef { name, quantity, unit, harvester }, f));
-    };
     for (k, t) in mech.transducers.iter().enumerate() {
         let corner = &mech.corners[k];
         let base = Functional::zero(n, h, m);
@@ -263,17 +287,65 @@ fn output_functionals(mech: &Mechanics) -> Vec<(OutputDef, Functional)> {
         let mut f = Functional::zero(n, h, m);
         f.i[k] = t.gain_v_s_per_m;
         push("force", "N", Some(k), f);
-        push("relative_displacement", "m", Some(k), Functional { q: t.strut.clone(), ..base });
+        push(
+            "relative_displacement",
+            "m",
+            Some(k),
+            Functional {
+                q: t.strut.clone(),
+                ..base
+            },
+        );
         let base = Functional::zero(n, h, m);
-        push("relative_velocity", "m/s", Some(k), Functional { qd: t.strut.clone(), ..base });
+        push(
+            "relative_velocity",
+            "m/s",
+            Some(k),
+            Functional {
+                qd: t.strut.clone(),
+                ..base
+            },
+        );
         let base = Functional::zero(n, h, m);
-        push("top_displacement", "m", Some(k), Functional { q: corner.body.clone(), ..base });
+        push(
+            "top_displacement",
+            "m",
+            Some(k),
+            Functional {
+                q: corner.body.clone(),
+                ..base
+            },
+        );
         let base = Functional::zero(n, h, m);
-        push("top_acceleration", "m/s^2", Some(k), Functional { qdd: corner.body.clone(), ..base });
+        push(
+            "top_acceleration",
+            "m/s^2",
+            Some(k),
+            Functional {
+                qdd: corner.body.clone(),
+                ..base
+            },
+        );
         let base = Functional::zero(n, h, m);
-        push("bottom_displacement", "m", Some(k), Functional { q: corner.wheel.clone(), ..base });
+        push(
+            "bottom_displacement",
+            "m",
+            Some(k),
+            Functional {
+                q: corner.wheel.clone(),
+                ..base
+            },
+        );
         let base = Functional::zero(n, h, m);
-        push("bottom_acceleration", "m/s^2", Some(k), Functional { qdd: corner.wheel.clone(), ..base });
+        push(
+            "bottom_acceleration",
+            "m/s^2",
+            Some(k),
+            Functional {
+                qdd: corner.wheel.clone(),
+                ..base
+            },
+        );
         let mut f = Functional::zero(n, h, m);
         f.u[corner.input] = 1.0;
         push("base_displacement", "m", Some(k), f);
@@ -290,7 +362,12 @@ fn output_functionals(mech: &Mechanics) -> Vec<(OutputDef, Functional)> {
     }
     // Rigid-body coordinates of a vehicle body.
     for (c, name) in mech.coordinates.iter().enumerate() {
-        let (quantity, acc, unit, acc_unit): (&'static str, &'static str, &'static str, &'static str) = match *name {
+        let (quantity, acc, unit, acc_unit): (
+            &'static str,
+            &'static str,
+            &'static str,
+            &'static str,
+        ) = match *name {
             "z" => ("body_displacement", "body_acceleration", "m", "m/s^2"),
             "pitch" => ("pitch", "pitch_acceleration", "rad", "rad/s^2"),
             "roll" => ("roll", "roll_acceleration", "rad", "rad/s^2"),
@@ -308,5 +385,7 @@ fn output_functionals(mech: &Mechanics) -> Vec<(OutputDef, Functional)> {
 
 /// Unit as it appears in a column name: `m/s^2` -> `m_per_s2`.
 pub fn unit_suffix(unit: &str) -> String {
-    unit.replace("/s^2", "_per_s2").replace("/s", "_per_s").to_lowercase()
+    unit.replace("/s^2", "_per_s2")
+        .replace("/s", "_per_s")
+        .to_lowercase()
 }

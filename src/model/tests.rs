@@ -15,19 +15,45 @@ pub(crate) fn table_3_1() -> Rig {
         name: "thesis-2dof-halbach".into(),
         description: String::new(),
         layout: Layout::QuarterCar {
-            corner: Corner { m1_kg: 3.99, k1_n_per_m: 9188.0, c1_ns_per_m: 12.0, k2_n_per_m: 8666.0, c2_ns_per_m: 50.0 },
+            corner: Corner {
+                m1_kg: 3.99,
+                k1_n_per_m: 9188.0,
+                c1_ns_per_m: 12.0,
+                k2_n_per_m: 8666.0,
+                c2_ns_per_m: 50.0,
+            },
             m2_kg: 1.59,
         },
-        drive: Drive::Direct { magnet_mass_kg: 0.0, coil_mass_kg: 0.0, mechanical_damping_ns_per_m: 0.0 },
-        harvester: Harvester { bl_tm: 2.8, coil_resistance_ohm: 10.0, coil_inductance_h: 0.00415, load_resistance_ohm: 10.0 },
+        drive: Drive::Direct {
+            magnet_mass_kg: 0.0,
+            coil_mass_kg: 0.0,
+            mechanical_damping_ns_per_m: 0.0,
+        },
+        harvester: Harvester {
+            bl_tm: 2.8,
+            coil_resistance_ohm: 10.0,
+            coil_inductance_h: 0.00415,
+            load_resistance_ohm: 10.0,
+        },
         text: String::new(),
         origin: "<test>".into(),
         overrides: Vec::new(),
     }
 }
 
-const CAR_CORNER: Corner = Corner { m1_kg: 40.0, k1_n_per_m: 130000.0, c1_ns_per_m: 264.7, k2_n_per_m: 26000.0, c2_ns_per_m: 520.0 };
-const CAR_HARVESTER: Harvester = Harvester { bl_tm: 6.5, coil_resistance_ohm: 113.0, coil_inductance_h: 0.000094, load_resistance_ohm: 113.0 };
+const CAR_CORNER: Corner = Corner {
+    m1_kg: 40.0,
+    k1_n_per_m: 130000.0,
+    c1_ns_per_m: 264.7,
+    k2_n_per_m: 26000.0,
+    c2_ns_per_m: 520.0,
+};
+const CAR_HARVESTER: Harvester = Harvester {
+    bl_tm: 6.5,
+    coil_resistance_ohm: 113.0,
+    coil_inductance_h: 0.000094,
+    load_resistance_ohm: 113.0,
+};
 
 fn double_speed() -> Drive {
     Drive::DoubleSpeed {
@@ -42,12 +68,26 @@ fn double_speed() -> Drive {
 }
 
 fn indirect() -> Drive {
-    Drive::Indirect { gear_ratio: 22.6, rotor_radius_m: 0.01, equivalent_radius_m: 0.033, equivalent_mass_kg: 12.8, loss_damping_ns_per_m: 9.6 }
+    Drive::Indirect {
+        gear_ratio: 22.6,
+        rotor_radius_m: 0.01,
+        equivalent_radius_m: 0.033,
+        equivalent_mass_kg: 12.8,
+        loss_damping_ns_per_m: 9.6,
+    }
 }
 
 fn quarter_car(drive: Drive) -> Rig {
     Rig {
-        name: format!("quarter-car {drive:?}"), layout: Layout::QuarterCar { corner: CAR_CORNER, m2_kg: 260.0 }, drive, harvester: CAR_HARVESTER, ..table_3_1() }
+        name: format!("quarter-car {drive:?}"),
+        layout: Layout::QuarterCar {
+            corner: CAR_CORNER,
+            m2_kg: 260.0,
+        },
+        drive,
+        harvester: CAR_HARVESTER,
+        ..table_3_1()
+    }
 }
 
 fn body(roll: bool) -> Body {
@@ -64,20 +104,46 @@ fn body(roll: bool) -> Body {
 
 fn half_car() -> Rig {
     Rig {
-        name: "half-car".into(), layout: Layout::HalfCar { body: body(false), front: CAR_CORNER, rear: CAR_CORNER }, drive: indirect(), harvester: CAR_HARVESTER, ..table_3_1() }
+        name: "half-car".into(),
+        layout: Layout::HalfCar {
+            body: body(false),
+            front: CAR_CORNER,
+            rear: CAR_CORNER,
+        },
+        drive: indirect(),
+        harvester: CAR_HARVESTER,
+        ..table_3_1()
+    }
 }
 
 fn full_car() -> Rig {
     Rig {
-        name: "full-car".into(), layout: Layout::FullCar { body: body(true), front: CAR_CORNER, rear: CAR_CORNER }, drive: indirect(), harvester: CAR_HARVESTER, ..table_3_1() }
+        name: "full-car".into(),
+        layout: Layout::FullCar {
+            body: body(true),
+            front: CAR_CORNER,
+            rear: CAR_CORNER,
+        },
+        drive: indirect(),
+        harvester: CAR_HARVESTER,
+        ..table_3_1()
+    }
 }
 
 fn all_rigs() -> Vec<Rig> {
-    vec![table_3_1(), quarter_car(double_speed()), quarter_car(indirect()), half_car(), full_car()]
+    vec![
+        table_3_1(),
+        quarter_car(double_speed()),
+        quarter_car(indirect()),
+        half_car(),
+        full_car(),
+    ]
 }
 
 fn road() -> InputPattern {
-    InputPattern::Road { speed_m_per_s: 20.0 / 3.6 }
+    InputPattern::Road {
+        speed_m_per_s: 20.0 / 3.6,
+    }
 }
 
 #[test]
@@ -96,7 +162,13 @@ fn stored_energy(model: &Model, x: &DVector<f64>) -> f64 {
     let n = model.mechanics.dof();
     let q = x.rows(0, n).into_owned();
     let v = x.rows(n, n).into_owned();
-    let coils: f64 = model.mechanics.transducers.iter().enumerate().map(|(j, t)| 0.5 * t.coil_inductance_h * x[2 * n + j].powi(2)).sum();
+    let coils: f64 = model
+        .mechanics
+        .transducers
+        .iter()
+        .enumerate()
+        .map(|(j, t)| 0.5 * t.coil_inductance_h * x[2 * n + j].powi(2))
+        .sum();
     model.mechanics.energy_j(&q, &v) + coils
 }
 
@@ -116,11 +188,19 @@ fn free_decay_only_loses_energy() {
             // One step of the exact recurrence with the input at rest.
             x = &disc.phi * &x + &disc.bd * &zeros;
             let e = stored_energy(&model, &x);
-            assert!(e <= e_prev * (1.0 + 1e-12) + 1e-18, "{}: energy rose from {e_prev} to {e}", rig.name);
+            assert!(
+                e <= e_prev * (1.0 + 1e-12) + 1e-18,
+                "{}: energy rose from {e_prev} to {e}",
+                rig.name
+            );
             e_prev = e;
         }
         let e0 = stored_energy(&model, &DVector::from_element(nx, 1e-2));
-        assert!(e_prev < 0.5 * e0, "{}: did not decay ({e_prev} J of {e0} J left)", rig.name);
+        assert!(
+            e_prev < 0.5 * e0,
+            "{}: did not decay ({e_prev} J of {e0} J left)",
+            rig.name
+        );
     }
 }
 
@@ -147,7 +227,15 @@ fn steady_sine_energy_balance() {
                 let input: f64 = (0..ss.harvesters())
                     .map(|h| {
                         let k = mech.corners[h].input;
-                        let force = y[ss.output_index(&ss.outputs.iter().find(|o| o.quantity == "base_force" && o.harvester == Some(h)).unwrap().name).unwrap()];
+                        let force = y[ss
+                            .output_index(
+                                &ss.outputs
+                                    .iter()
+                                    .find(|o| o.quantity == "base_force" && o.harvester == Some(h))
+                                    .unwrap()
+                                    .name,
+                            )
+                            .unwrap()];
                         mean_product(force, u[k] * jw)
                     })
                     .sum();
@@ -164,7 +252,11 @@ fn steady_sine_energy_balance() {
                     lost += t.circuit_resistance_ohm() * mean_product(i, i);
                 }
                 let scale = input.abs().max(lost.abs()).max(1e-30);
-                assert!((input - lost).abs() / scale < 1e-8, "{} at {f} Hz: input {input} W, dissipated {lost} W", rig.name);
+                assert!(
+                    (input - lost).abs() / scale < 1e-8,
+                    "{} at {f} Hz: input {input} W, dissipated {lost} W",
+                    rig.name
+                );
                 assert!(input > 0.0, "{} at {f} Hz: base takes power out", rig.name);
             }
         }
@@ -191,7 +283,13 @@ fn fit_phasor(y: &[f64], t0: f64, rate: f64, f: f64) -> C64 {
     C64::new(a_cos, -b_sin)
 }
 
-fn sine_input(ss: &StateSpace, pattern: &InputPattern, f: f64, rate: f64, count: usize) -> InputBlock {
+fn sine_input(
+    ss: &StateSpace,
+    pattern: &InputPattern,
+    f: f64,
+    rate: f64,
+    count: usize,
+) -> InputBlock {
     let m = ss.inputs();
     let delays = pattern.delays_s(ss);
     let w = 2.0 * PI * f;
@@ -213,7 +311,11 @@ fn sine_input(ss: &StateSpace, pattern: &InputPattern, f: f64, rate: f64, count:
             }
         })
     };
-    InputBlock { displacement: wave(0), velocity: wave(1), acceleration: wave(2) }
+    InputBlock {
+        displacement: wave(0),
+        velocity: wave(1),
+        acceleration: wave(2),
+    }
 }
 
 #[test]
@@ -221,7 +323,10 @@ fn time_domain_steady_state_equals_frequency_response() {
     for rig in [table_3_1(), quarter_car(double_speed()), half_car()] {
         let model = Model::from_rig(&rig).unwrap();
         let ss = &model.ss;
-        let slowest = frf::modes(ss).iter().map(|m| m.damping_ratio * m.natural_freq_hz * 2.0 * PI).fold(f64::INFINITY, f64::min);
+        let slowest = frf::modes(ss)
+            .iter()
+            .map(|m| m.damping_ratio * m.natural_freq_hz * 2.0 * PI)
+            .fold(f64::INFINITY, f64::min);
         let settle_s = 30.0 / slowest;
         for f in [3.0, 6.2, 14.0] {
             let rate = 2000.0;
@@ -250,9 +355,19 @@ fn time_domain_steady_state_equals_frequency_response() {
             for (o, def) in ss.outputs.iter().enumerate() {
                 let row: Vec<f64> = (start..y.ncols()).map(|k| y[(o, k)]).collect();
                 let got = fit_phasor(&row, t0, rate, f);
-                let scale = expect.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1e-300);
+                let scale = expect
+                    .iter()
+                    .map(|v| v.norm())
+                    .fold(0.0, f64::max)
+                    .max(1e-300);
                 let tol = 2e-4 * expect[o].norm().max(1e-6 * scale);
-                assert!((got - expect[o]).norm() <= tol, "{} {} at {f} Hz: time domain {got}, frequency domain {}", rig.name, def.name, expect[o]);
+                assert!(
+                    (got - expect[o]).norm() <= tol,
+                    "{} {} at {f} Hz: time domain {got}, frequency domain {}",
+                    rig.name,
+                    def.name,
+                    expect[o]
+                );
             }
         }
     }
@@ -276,7 +391,10 @@ fn zero_order_hold_lags_half_a_sample() {
     let expected = PI * f / rate;
     // Images of the held input alias back onto the fundamental, so the lag
     // is half a sample to within a few percent, not exactly.
-    assert!((lag - expected).abs() < 0.05 * expected, "zero-order hold lags {lag} rad, expected {expected}");
+    assert!(
+        (lag - expected).abs() < 0.05 * expected,
+        "zero-order hold lags {lag} rad, expected {expected}"
+    );
 }
 
 #[test]
@@ -317,7 +435,13 @@ fn power_peaks_sit_on_natural_frequencies() {
                 .flat_map(|m| [m.natural_freq_hz, m.damped_freq_hz])
                 .map(|f| (f - p.freq_hz).abs() / f)
                 .fold(f64::INFINITY, f64::min);
-            assert!(nearest < 0.03, "{}: power peak at {} Hz is {:.1} % from every mode {modes:?}", rig.name, p.freq_hz, nearest * 100.0);
+            assert!(
+                nearest < 0.03,
+                "{}: power peak at {} Hz is {:.1} % from every mode {modes:?}",
+                rig.name,
+                p.freq_hz,
+                nearest * 100.0
+            );
         }
     }
 }
@@ -327,7 +451,10 @@ fn undamped_frequencies_match_the_thesis_eigen_analysis() {
     // Section 3.6: "the calculated natural frequencies are 6.1 Hz and 14.6 Hz".
     let model = Model::from_rig(&table_3_1()).unwrap();
     let f = frf::undamped_frequencies_hz(&model.mechanics.mass, &model.mechanics.stiffness);
-    assert!((f[0] - 6.1).abs() < 0.06 && (f[1] - 14.6).abs() < 0.06, "{f:?}");
+    assert!(
+        (f[0] - 6.1).abs() < 0.06 && (f[1] - 14.6).abs() < 0.06,
+        "{f:?}"
+    );
 }
 
 #[test]
@@ -341,7 +468,10 @@ fn zero_inductance_coil_is_a_damper() {
     let v = y[model.ss.output_index("voltage_v").unwrap()];
     let rel = y[model.ss.output_index("relative_velocity_m_per_s").unwrap()];
     let expect = rel * (10.0 * 2.8 / 20.0);
-    assert!((v - expect).norm() < 1e-12 * expect.norm(), "{v} vs {expect}");
+    assert!(
+        (v - expect).norm() < 1e-12 * expect.norm(),
+        "{v} vs {expect}"
+    );
 }
 
 #[test]
