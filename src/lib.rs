@@ -9,4 +9,5 @@
 
 pub mod excitation;
 pub mod model;
+pub mod recording;
 pub mod rig;

@@ -18,14 +18,29 @@ pub enum ExcitationSpec {
     /// `chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T]`: linear sweep
     /// of constant displacement amplitude over `sweep_s` (default: the whole
     /// simulated duration).
-    Chirp { from_hz: f64, to_hz: f64, amplitude_m: f64, sweep_s: Option<f64> },
+    Chirp {
+        from_hz: f64,
+        to_hz: f64,
+        amplitude_m: f64,
+        sweep_s: Option<f64>,
+    },
     /// `step:height_m=H[,at_s=T]`: 0 before T (default 0), H after.
     Step { height_m: f64, at_s: f64 },
     /// `random:from_hz=F0,to_hz=F1,rms_m=R,seed=S`: flat displacement PSD
     /// between F0 and F1, RMS R.
-    Random { from_hz: f64, to_hz: f64, rms_m: f64, seed: u64 },
+    Random {
+        from_hz: f64,
+        to_hz: f64,
+        rms_m: f64,
+        seed: u64,
+    },
     /// `road:class=C,speed_kmh=V,seed=S[,model=iso8608|shaping]`.
-    Road { class: RoadClass, speed_kmh: f64, seed: u64, model: RoadModel },
+    Road {
+        class: RoadClass,
+        speed_kmh: f64,
+        seed: u64,
+        model: RoadModel,
+    },
 }
 
 /// ISO 8608 road classes A to H (thesis Table 2.6).
@@ -78,7 +93,13 @@ impl ExcitationSpec {
     /// `duration_s` is the length of the run the excitation belongs to
     /// (the sweep length of a chirp; the period of random signals is at
     /// least `duration_s - start_s`).
-    pub fn sample(&self, _start_s: f64, rate_hz: f64, count: usize, _duration_s: f64) -> SampledMotion {
+    pub fn sample(
+        &self,
+        _start_s: f64,
+        rate_hz: f64,
+        count: usize,
+        _duration_s: f64,
+    ) -> SampledMotion {
         SampledMotion {
             start_s: 0.0,
             rate_hz,

@@ -7,7 +7,11 @@ use std::fmt;
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Origin {
     /// A position in a rig file (1-based line and column).
-    File { origin: String, line: usize, column: usize },
+    File {
+        origin: String,
+        line: usize,
+        column: usize,
+    },
     /// A `--set key=value` command-line argument.
     Override { argument: String },
 }
@@ -15,7 +19,11 @@ pub enum Origin {
 impl fmt::Display for Origin {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Origin::File { origin, line, column } => write!(f, "{origin}:{line}:{column}"),
+            Origin::File {
+                origin,
+                line,
+                column,
+            } => write!(f, "{origin}:{line}:{column}"),
             Origin::Override { argument } => write!(f, "--set {argument}"),
         }
     }
@@ -34,18 +42,24 @@ impl Override {
     /// Parse `key=value` as given on the command line. A value that is not
     /// valid TOML (a bare word such as `direct`) is taken as a string.
     pub fn parse(argument: &str) -> Result<Override, String> {
-        let (key, value) = argument
-            .split_once('=')
-            .ok_or_else(|| format!("--set {argument}: expected key=value, e.g. harvester.bl_tm=86.8"))?;
+        let (key, value) = argument.split_once('=').ok_or_else(|| {
+            format!("--set {argument}: expected key=value, e.g. harvester.bl_tm=86.8")
+        })?;
         let key = key.trim();
         if key.is_empty() {
             return Err(format!("--set {argument}: the key before '=' is empty"));
         }
-        Ok(Override { key: key.to_string(), value: value.trim().to_string() })
+        Ok(Override {
+            key: key.to_string(),
+            value: value.trim().to_string(),
+        })
     }
 
     /// A numeric override, as identification uses.
     pub fn number(key: &str, value: f64) -> Override {
-        Override { key: key.to_string(), value: format!("{value:?}") }
+        Override {
+            key: key.to_string(),
+            value: format!("{value:?}"),
+        }
     }
 }

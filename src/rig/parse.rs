@@ -7,12 +7,19 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
     #[error("cannot read rig file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{0}")]
     Todo(String),
 }
 
-pub(super) fn parse_rig(_text: &str, _origin: &str, _overrides: &[Override]) -> Result<Rig, RigError> {
+pub(super) fn parse_rig(
+    _text: &str,
+    _origin: &str,
+    _overrides: &[Override],
+) -> Result<Rig, RigError> {
     Err(RigError::Todo("rig parsing not written yet".into()))
 }
 

@@ -1,0 +1,125 @@
+//! The one error type of the `recording` module. Variants carry the facts a
+//! person needs to act: the byte offset of a damaged record, the saved and
+//! calculated CRC, the path and how much was written before a disk filled.
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RecordingError {
+    #[error("not an MCAP file: bad magic at byte offset {offset}")]
+    BadMagic { offset: u64 },
+
+    #[error(
+        "file is truncated at byte offset {offset}: the record there needs {needed} bytes, \
+         {available} are left (an unfinished recording; `rigscope recover` can rebuild it)"
+    )]
+    Truncated {
+        offset: u64,
+        needed: u64,
+        available: u64,
+    },
+
+    #[error(
+        "bad chunk CRC in the chunk at byte offset {offset}: saved {saved:08x}, calculated {calculated:08x}"
+    )]
+    BadChunkCrc {
+        offset: u64,
+        saved: u32,
+        calculated: u32,
+    },
+
+    #[error(
+        "bad data section CRC (data end record at byte offset {offset}): saved {saved:08x}, calculated {calculated:08x}"
+    )]
+    BadDataCrc {
+        offset: u64,
+        saved: u32,
+        calculated: u32,
+    },
+
+    #[error("bad record (opcode {opcode:#04x}) at byte offset {offset}: {reason}")]
+    BadRecord {
+        offset: u64,
+        opcode: u8,
+        reason: String,
+    },
+
+    #[error(
+        "chunk at byte offset {offset} claims {uncompressed_size} uncompressed bytes, more than the {limit} this reader accepts"
+    )]
+    ChunkTooLarge {
+        offset: u64,
+        uncompressed_size: u64,
+        limit: u64,
+    },
+
+    #[error("bytes after the end magic at byte offset {offset}")]
+    TrailingBytes { offset: u64 },
+
+    #[error("not a rigscope recording: {reason}")]
+    NotRigscope { reason: String },
+
+    #[error("bad message on topic {topic} (sequence {sequence}): {reason}")]
+    BadMessage {
+        topic: String,
+        sequence: u32,
+        reason: String,
+    },
+
+    #[error("bad metadata record {name:?}, key {key:?}: {reason}")]
+    BadMetadata {
+        name: String,
+        key: String,
+        reason: String,
+    },
+
+    #[error("sample block for group {group}, but the recording has {groups} group(s)")]
+    UnknownGroup { group: u16, groups: usize },
+
+    #[error(
+        "sample block for group {group} has {rows} rows and {values} values, not a multiple of its {channels} channel(s)"
+    )]
+    BlockShape {
+        group: u16,
+        rows: usize,
+        channels: usize,
+        values: usize,
+    },
+
+    #[error("channel group {group:?}, channel {channel:?}: {reason}")]
+    InvalidChannel {
+        group: String,
+        channel: String,
+        reason: String,
+    },
+
+    #[error("memory sink is full: it holds at most {limit_rows} sample rows")]
+    SinkFull { limit_rows: u64 },
+
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+
+    #[error("{path} already exists; pass --force to overwrite it")]
+    Exists { path: PathBuf },
+
+    #[error(
+        "{path}: {source} ({bytes_written} bytes and {samples_written} samples written; \
+         the partial file is kept, `rigscope recover` can rebuild it)"
+    )]
+    File {
+        path: PathBuf,
+        bytes_written: u64,
+        samples_written: u64,
+        #[source]
+        source: Box<RecordingError>,
+    },
+
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}

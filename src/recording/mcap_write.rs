@@ -1,0 +1,500 @@
+//! The MCAP writer: turns channel groups, recording metadata, sample blocks
+//! and events into a chunked, compressed, indexed MCAP stream on any
+//! `Write + Seek`. It owns the file layout (topics, schemas, metadata names;
+//! see [`RecordingWriter::new`]) and the chunking policy; it must not open
+//! files (that is `file`) or read clocks (times come in with the data).
+
+use std::collections::BTreeMap;
+use std::io::{self, Seek, SeekFrom, Write};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use mcap::records::{MessageHeader, Metadata};
+
+use super::error::RecordingError;
+use super::proto;
+use super::sample::{ChannelGroup, Event, SampleBlock};
+use super::sink::SampleSink;
+
+/// The topic of the events channel.
+pub const EVENTS_TOPIC: &str = "/rigscope/events";
+/// Name of the metadata record describing the recording.
+pub const META_RECORDING: &str = "rigscope.recording";
+/// Name of the metadata record describing every group and channel (JSON).
+pub const META_CHANNELS: &str = "rigscope.channels";
+/// Name of the rig description attachment.
+pub const RIG_ATTACHMENT: &str = "rig.toml";
+/// Value of the `format` key of [`META_RECORDING`].
+pub const FORMAT: &str = "rigscope-recording";
+pub const FORMAT_VERSION: &str = "1";
+
+/// The topic of a channel group's sample blocks.
+pub fn group_topic(group_name: &str) -> String {
+    format!("/rigscope/{group_name}")
+}
+
+/// What a recording is of and how it was made.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RecordingMeta {
+    /// The rig file as read; stored as the `rig.toml` attachment.
+    pub rig_toml: String,
+    pub rig_name: String,
+    pub rigscope_version: String,
+    pub command_line: Vec<String>,
+    /// Wall-clock start time (ns since the Unix epoch), from the caller.
+    pub start_time_ns: i64,
+    /// Free-form extra keys, stored as `extra.<key>`.
+    pub extra: BTreeMap<String, String>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    /// zstd at the given level (1 is fast and still shrinks sensor data).
+    Zstd {
+        level: u32,
+    },
+    Lz4,
+    None,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecordingOptions {
+    /// Close a chunk once it holds this much data time (per group). A crash
+    /// loses at most about this much data. At least [`Self::MIN_CHUNK_INTERVAL_NS`].
+    pub chunk_interval_ns: i64,
+    /// Close a chunk once its uncompressed messages exceed this many bytes,
+    /// whatever the data time (a bound on memory and on loss).
+    pub max_chunk_bytes: u64,
+    pub compression: Compression,
+}
+
+impl RecordingOptions {
+    pub const MIN_CHUNK_INTERVAL_NS: i64 = 10_000_000;
+}
+
+impl Default for RecordingOptions {
+    fn default() -> Self {
+        RecordingOptions {
+            chunk_interval_ns: 100_000_000,
+            max_chunk_bytes: 8 << 20,
+            compression: Compression::Zstd { level: 1 },
+        }
+    }
+}
+
+/// Running totals of a writer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WriteStats {
+    /// Values written: rows times channels, summed over blocks.
+    pub samples_written: u64,
+    pub rows_written: u64,
+    pub blocks: u64,
+    pub events: u64,
+    /// Chunks closed so far.
+    pub chunks: u64,
+    /// Bytes handed to the underlying writer (the file size so far).
+    pub bytes: u64,
+}
+
+/// Counts the bytes that reach the underlying writer.
+/// The end position is shared so that `stats()` can read it while the MCAP
+/// writer owns the stream.
+pub(crate) struct Counting<W> {
+    inner: W,
+    pos: u64,
+    end: Arc<AtomicU64>,
+}
+
+impl<W: Write> Write for Counting<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.pos += n as u64;
+        self.end.fetch_max(self.pos, Ordering::Relaxed);
+        Ok(n)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl<W: Seek> Seek for Counting<W> {
+    fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
+        self.pos = self.inner.seek(to)?;
+        Ok(self.pos)
+    }
+}
+
+struct GroupChannel {
+    id: u16,
+    name: String,
+    n_channels: usize,
+    sequence: u32,
+}
+
+/// Writes one recording. Call [`finish`](Self::finish): dropping an
+/// unfinished writer still tries to write the summary, but can only report
+/// a failure on stderr.
+pub struct RecordingWriter<W: Write + Seek> {
+    mcap: Option<mcap::Writer<Counting<W>>>,
+    groups: Vec<GroupChannel>,
+    events_channel: u16,
+    events_sequence: u32,
+    options: RecordingOptions,
+    /// Data time at which the open chunk started, per group.
+    chunk_start_ns: Vec<Option<i64>>,
+    chunk_bytes: u64,
+    buf: Vec<u8>,
+    stats: WriteStats,
+    bytes: Arc<AtomicU64>,
+}
+
+fn write_options(options: &RecordingOptions, meta: &RecordingMeta) -> mcap::WriteOptions {
+    let (compression, level) = match options.compression {
+        Compression::Zstd { level } => (Some(mcap::Compression::Zstd), level),
+        Compression::Lz4 => (Some(mcap::Compression::Lz4), 0),
+        Compression::None => (None, 0),
+    };
+    mcap::WriteOptions::new()
+        .profile("")
+        .library(format!(
+            "rigscope {} (mcap-rust {})",
+            meta.rigscope_version,
+            mcap::VERSION
+        ))
+        .compression(compression)
+        .compression_level(level)
+        // One core for compression: predictable, and the other core is the
+        // acquisition's.
+        .compression_threads(0)
+        // We close chunks ourselves, by data time (see `after_block`).
+        .chunk_size(None)
+}
+
+fn validate_groups(groups: &[ChannelGroup]) -> Result<(), RecordingError> {
+    let invalid = |g: &ChannelGroup, c: &str, reason: &str| RecordingError::InvalidChannel {
+        group: g.name.clone(),
+        channel: c.to_string(),
+        reason: reason.to_string(),
+    };
+    if groups.len() > usize::from(u16::MAX) {
+        return Err(RecordingError::UnknownGroup {
+            group: u16::MAX,
+            groups: groups.len(),
+        });
+    }
+    for (i, g) in groups.iter().enumerate() {
+        if g.name.is_empty() || groups[..i].iter().any(|o| o.name == g.name) {
+            return Err(invalid(g, "", "group names must be non-empty and unique"));
+        }
+        if g.channels.is_empty() {
+            return Err(invalid(g, "", "a group needs at least one channel"));
+        }
+        for c in &g.channels {
+            if !c.scale.is_finite() || !c.offset.is_finite() {
+                return Err(invalid(g, &c.name, "scale and offset must be finite"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The channel metadata map of a group's MCAP channel.
+fn channel_metadata(index: usize, g: &ChannelGroup) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("group_index".to_string(), index.to_string());
+    m.insert("group".to_string(), g.name.clone());
+    m.insert("n_channels".to_string(), g.channels.len().to_string());
+    for (i, c) in g.channels.iter().enumerate() {
+        let key = |k: &str| format!("channel.{i}.{k}");
+        m.insert(key("name"), c.name.clone());
+        m.insert(key("quantity"), c.quantity.clone());
+        m.insert(key("unit"), c.unit.clone());
+        // Rust's float Display is the shortest string that parses back exactly.
+        m.insert(key("scale"), c.scale.to_string());
+        m.insert(key("offset"), c.offset.to_string());
+        m.insert(key("description"), c.description.clone());
+    }
+    m
+}
+
+fn recording_metadata(meta: &RecordingMeta) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("format".into(), FORMAT.into());
+    m.insert("format_version".into(), FORMAT_VERSION.into());
+    m.insert("rig_name".into(), meta.rig_name.clone());
+    m.insert("rigscope_version".into(), meta.rigscope_version.clone());
+    m.insert(
+        "command_line".into(),
+        serde_json::Value::from(meta.command_line.clone()).to_string(),
+    );
+    m.insert("start_time_ns".into(), meta.start_time_ns.to_string());
+    for (k, v) in &meta.extra {
+        m.insert(format!("extra.{k}"), v.clone());
+    }
+    m
+}
+
+/// MCAP times are unsigned; negative source times index as 0 (the message
+/// itself keeps the exact signed value).
+fn log_time(t_ns: i64) -> u64 {
+    u64::try_from(t_ns).unwrap_or(0)
+}
+
+impl<W: Write + Seek> RecordingWriter<W> {
+    /// Starts a recording on `w`. Layout:
+    /// - schemas `rigscope.SampleBlock` and `rigscope.Event` (encoding
+    ///   `protobuf`, data a `FileDescriptorSet`; see `proto`);
+    /// - one channel per group, topic `/rigscope/<group>`, message encoding
+    ///   `protobuf`, metadata `group_index`, `group`, `n_channels` and
+    ///   `channel.<i>.{name,quantity,unit,scale,offset,description}`;
+    /// - channel [`EVENTS_TOPIC`] for events;
+    /// - metadata records `rigscope.recording` (format, rig name, version,
+    ///   command line as JSON, start time, `extra.*`) and
+    ///   `rigscope.channels` (key `groups`: the groups as JSON);
+    /// - attachment `rig.toml` (`application/toml`).
+    pub fn new(
+        w: W,
+        groups: &[ChannelGroup],
+        meta: &RecordingMeta,
+        options: RecordingOptions,
+    ) -> Result<Self, RecordingError> {
+        validate_groups(groups)?;
+        let mut options = options;
+        options.chunk_interval_ns = options
+            .chunk_interval_ns
+            .max(RecordingOptions::MIN_CHUNK_INTERVAL_NS);
+        let bytes = Arc::new(AtomicU64::new(0));
+        let counting = Counting {
+            inner: w,
+            pos: 0,
+            end: Arc::clone(&bytes),
+        };
+        let mut mcap = write_options(&options, meta).create(counting)?;
+        let descriptor = proto::descriptor_set();
+        let block_schema = mcap.add_schema(
+            proto::SAMPLE_BLOCK_SCHEMA,
+            proto::SCHEMA_ENCODING,
+            &descriptor,
+        )?;
+        let event_schema =
+            mcap.add_schema(proto::EVENT_SCHEMA, proto::SCHEMA_ENCODING, &descriptor)?;
+        let mut channels = Vec::with_capacity(groups.len());
+        for (i, g) in groups.iter().enumerate() {
+            let id = mcap.add_channel(
+                block_schema,
+                &group_topic(&g.name),
+                proto::MESSAGE_ENCODING,
+                &channel_metadata(i, g),
+            )?;
+            channels.push(GroupChannel {
+                id,
+                name: g.name.clone(),
+                n_channels: g.channels.len(),
+                sequence: 0,
+            });
+        }
+        let events_channel = mcap.add_channel(
+            event_schema,
+            EVENTS_TOPIC,
+            proto::MESSAGE_ENCODING,
+            &BTreeMap::new(),
+        )?;
+        write_header_records(&mut mcap, groups, meta)?;
+        Ok(RecordingWriter {
+            mcap: Some(mcap),
+            chunk_start_ns: vec![None; channels.len()],
+            groups: channels,
+            events_channel,
+            events_sequence: 0,
+            options,
+            chunk_bytes: 0,
+            buf: Vec::new(),
+            stats: WriteStats::default(),
+            bytes,
+        })
+    }
+
+    fn mcap(&mut self) -> &mut mcap::Writer<Counting<W>> {
+        // Only `finish_with_stats` and `drop` take the writer, and both
+        // consume self, so it is always there.
+        self.mcap
+            .as_mut()
+            .expect("RecordingWriter used after finish")
+    }
+
+    pub fn stats(&self) -> WriteStats {
+        WriteStats {
+            bytes: self.bytes.load(Ordering::Relaxed),
+            ..self.stats
+        }
+    }
+
+    /// Writes one block as one message on its group's topic: log time = the
+    /// first source timestamp, publish time = host time.
+    pub fn write_block(&mut self, b: &SampleBlock) -> Result<(), RecordingError> {
+        let groups = self.groups.len();
+        let g = self
+            .groups
+            .get_mut(usize::from(b.group))
+            .ok_or(RecordingError::UnknownGroup {
+                group: b.group,
+                groups,
+            })?;
+        let rows = b.rows();
+        if rows.checked_mul(g.n_channels) != Some(b.values.len()) {
+            return Err(RecordingError::BlockShape {
+                group: b.group,
+                rows,
+                channels: g.n_channels,
+                values: b.values.len(),
+            });
+        }
+        let first = b.t_source_ns.first().copied().unwrap_or(b.t_host_ns);
+        let last = b.t_source_ns.last().copied().unwrap_or(b.t_host_ns);
+        // Close the open chunk before a block that starts past its interval,
+        // so chunks hold whole blocks and at most one interval of data.
+        if let Some(start) = self.chunk_start_ns[usize::from(b.group)]
+            && first.saturating_sub(start) >= self.options.chunk_interval_ns
+        {
+            self.close_chunk()?;
+        }
+        let g = &mut self.groups[usize::from(b.group)];
+        proto::encode_block(
+            &mut self.buf,
+            &g.name,
+            b.first_seq,
+            b.t_host_ns,
+            &b.t_source_ns,
+            g.n_channels as u32,
+            &b.values,
+        );
+        let header = MessageHeader {
+            channel_id: g.id,
+            sequence: g.sequence,
+            log_time: log_time(first),
+            publish_time: log_time(b.t_host_ns),
+        };
+        g.sequence = g.sequence.wrapping_add(1);
+        let mcap = self
+            .mcap
+            .as_mut()
+            .expect("RecordingWriter used after finish");
+        mcap.write_to_known_channel(&header, &self.buf)?;
+        self.chunk_bytes += self.buf.len() as u64;
+        self.stats.blocks += 1;
+        self.stats.rows_written += rows as u64;
+        self.stats.samples_written += b.values.len() as u64;
+        let start = *self.chunk_start_ns[usize::from(b.group)].get_or_insert(first);
+        if last.saturating_sub(start) >= self.options.chunk_interval_ns
+            || self.chunk_bytes >= self.options.max_chunk_bytes
+        {
+            self.close_chunk()?;
+        }
+        Ok(())
+    }
+
+    /// Writes one event on [`EVENTS_TOPIC`] (log time = event time).
+    pub fn write_event(&mut self, e: &Event) -> Result<(), RecordingError> {
+        proto::encode_event(&mut self.buf, e);
+        let header = MessageHeader {
+            channel_id: self.events_channel,
+            sequence: self.events_sequence,
+            log_time: log_time(e.t_ns),
+            publish_time: log_time(e.t_ns),
+        };
+        self.events_sequence = self.events_sequence.wrapping_add(1);
+        let mcap = self
+            .mcap
+            .as_mut()
+            .expect("RecordingWriter used after finish");
+        mcap.write_to_known_channel(&header, &self.buf)?;
+        self.chunk_bytes += self.buf.len() as u64;
+        self.stats.events += 1;
+        Ok(())
+    }
+
+    /// Closes the open chunk (if any) and flushes the underlying writer, so
+    /// everything written so far survives a crash. Call it when a source
+    /// goes quiet; blocks close chunks by data time on their own.
+    pub fn close_chunk(&mut self) -> Result<(), RecordingError> {
+        if self.chunk_bytes > 0 {
+            self.stats.chunks += 1;
+        }
+        self.mcap().flush()?;
+        self.chunk_bytes = 0;
+        self.chunk_start_ns.iter_mut().for_each(|s| *s = None);
+        Ok(())
+    }
+
+    /// Closes the last chunk, writes the summary (indexes, statistics) and
+    /// footer, and hands back the underlying writer.
+    pub fn finish(self) -> Result<W, RecordingError> {
+        self.finish_with_stats().map(|(w, _)| w)
+    }
+
+    /// Like [`finish`](Self::finish), also returning the final totals.
+    pub fn finish_with_stats(mut self) -> Result<(W, WriteStats), RecordingError> {
+        if self.chunk_bytes > 0 {
+            self.stats.chunks += 1;
+        }
+        let mut mcap = self.mcap.take().expect("finish consumes the writer");
+        mcap.finish()?;
+        let mut counting = mcap.into_inner();
+        counting
+            .flush()
+            .map_err(|e| RecordingError::Mcap(mcap::McapError::Io(e)))?;
+        let stats = self.stats();
+        Ok((counting.inner, stats))
+    }
+}
+
+fn write_header_records<W: Write + Seek>(
+    mcap: &mut mcap::Writer<W>,
+    groups: &[ChannelGroup],
+    meta: &RecordingMeta,
+) -> Result<(), RecordingError> {
+    mcap.write_metadata(&Metadata {
+        name: META_RECORDING.into(),
+        metadata: recording_metadata(meta),
+    })?;
+    let groups_json =
+        serde_json::to_string(groups).map_err(|e| RecordingError::InvalidChannel {
+            group: String::new(),
+            channel: String::new(),
+            reason: format!("cannot serialise channel groups: {e}"),
+        })?;
+    mcap.write_metadata(&Metadata {
+        name: META_CHANNELS.into(),
+        metadata: BTreeMap::from([("groups".to_string(), groups_json)]),
+    })?;
+    let t = log_time(meta.start_time_ns);
+    mcap.attach(&mcap::Attachment {
+        log_time: t,
+        create_time: t,
+        name: RIG_ATTACHMENT.into(),
+        media_type: "application/toml".into(),
+        data: std::borrow::Cow::Borrowed(meta.rig_toml.as_bytes()),
+    })?;
+    Ok(())
+}
+
+impl<W: Write + Seek> SampleSink for RecordingWriter<W> {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        RecordingWriter::write_block(self, block)
+    }
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        RecordingWriter::write_event(self, event)
+    }
+}
+
+impl<W: Write + Seek> Drop for RecordingWriter<W> {
+    fn drop(&mut self) {
+        // Last resort: an unfinished writer (early return, panic) still gets
+        // a summary so the file is complete, and a failure is at least said.
+        if let Some(mut mcap) = self.mcap.take()
+            && let Err(e) = mcap.finish()
+        {
+            eprintln!("rigscope: recording dropped without finish(), and finishing it failed: {e}");
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Recordings: the sample model and the MCAP files rigscope writes and reads.
+//!
+//! This module owns the in-memory shape of logged data ([`SampleBlock`],
+//! [`Event`], [`ChannelGroup`]), the sink boundary that blocks leave through
+//! ([`SampleSink`], with [`MemorySink`] for tests), the MCAP encoding of a
+//! recording (writer, reader, summary for `rigscope info`, and `recover` for
+//! truncated files) and the one path-level helper that creates a file
+//! safely. Everything except `file` works on `Write + Seek` values and byte
+//! slices; only `file` touches paths. It must not talk to devices, own a
+//! clock or know about rig physics: sources hand it timestamps and values.
+
+mod bench;
+mod error;
+mod file;
+mod info;
+mod mcap_read;
+mod mcap_write;
+mod proto;
+mod recover;
+mod sample;
+mod scan;
+mod sink;
+
+pub use error::RecordingError;
+pub use mcap_read::{Recording, read_recording};
+pub use mcap_write::{
+    Compression, EVENTS_TOPIC, RecordingMeta, RecordingOptions, RecordingWriter, WriteStats,
+    group_topic,
+};
+pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
+pub use sink::{MemorySink, SampleSink};
