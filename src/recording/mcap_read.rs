@@ -267,3 +267,164 @@ pub fn read_recording(bytes: &[u8]) -> Result<Recording, RecordingError> {
         events,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+    use std::io::Cursor;
+
+    use super::*;
+    use crate::recording::mcap_write::{RecordingOptions, RecordingWriter};
+    use crate::recording::sample::{EventKind, SampleBlock};
+    use crate::recording::testutil;
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn round_trip_is_bit_for_bit() {
+        let mut blocks = testutil::sim_blocks(0.2, 16, -5_000_000);
+        // Awkward values: a NaN with a payload, -0.0, infinities, subnormals.
+        blocks[0].values[0] = f64::from_bits(0x7ff4_0000_dead_beef);
+        blocks[0].values[1] = -0.0;
+        blocks[0].values[2] = f64::INFINITY;
+        blocks[1].values[0] = f64::MIN_POSITIVE / 3.0;
+        blocks[1].t_source_ns[0] = i64::MIN + 1;
+        let mut serial = SampleBlock::new(1, 1 << 40, i64::MAX);
+        serial.push_row(123_456_789_012, &[-1e300]);
+        blocks.push(serial);
+        let events = testutil::events();
+        let bytes = testutil::write(&blocks, &events, RecordingOptions::default());
+
+        let r = read_recording(&bytes).unwrap();
+        assert_eq!(r.groups, testutil::groups());
+        assert_eq!(r.meta, testutil::meta());
+        assert_eq!(r.blocks.len(), blocks.len());
+        for (got, want) in r.blocks.iter().zip(&blocks) {
+            assert_eq!(got.group, want.group);
+            assert_eq!(got.first_seq, want.first_seq);
+            assert_eq!(got.t_host_ns, want.t_host_ns);
+            assert_eq!(got.t_source_ns, want.t_source_ns);
+            assert_eq!(bits(&got.values), bits(&want.values));
+        }
+        assert_eq!(r.events, events);
+        assert_eq!(r.events[0].kind, EventKind::Drop);
+    }
+
+    #[test]
+    fn every_compression_reads_back() {
+        use crate::recording::mcap_write::Compression;
+        let blocks = testutil::sim_blocks(0.3, 50, 0);
+        for compression in [Compression::None, Compression::Lz4, Compression::Zstd { level: 3 }] {
+            let options = RecordingOptions {
+                compression,
+                ..Default::default()
+            };
+            let bytes = testutil::write(&blocks, &[], options);
+            let r = read_recording(&bytes).unwrap();
+            assert_eq!(r.blocks, blocks, "{compression:?}");
+        }
+    }
+
+    #[test]
+    fn writer_rejects_bad_blocks() {
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            &testutil::groups(),
+            &testutil::meta(),
+            RecordingOptions::default(),
+        )
+        .unwrap();
+        let mut b = SampleBlock::new(2, 0, 0);
+        b.push_row(0, &[1.0]);
+        assert!(matches!(
+            w.write_block(&b),
+            Err(RecordingError::UnknownGroup { group: 2, groups: 2 })
+        ));
+        b.group = 0; // group 0 has three channels
+        assert!(matches!(
+            w.write_block(&b),
+            Err(RecordingError::BlockShape { channels: 3, values: 1, .. })
+        ));
+        assert_eq!(w.stats().blocks, 0);
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn foreign_mcap_is_not_a_rigscope_recording() {
+        let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+        let ch = w
+            .add_channel(0, "/imu", "json", &BTreeMap::new())
+            .unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&header, b"{}").unwrap();
+        w.finish().unwrap();
+        let bytes = w.into_inner().into_inner();
+        let err = read_recording(&bytes).unwrap_err();
+        assert!(matches!(err, RecordingError::NotRigscope { .. }), "{err}");
+        assert!(err.to_string().contains("not a rigscope recording"));
+
+        // No channels at all, just no metadata: still foreign.
+        let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+        w.finish().unwrap();
+        let err = read_recording(&w.into_inner().into_inner()).unwrap_err();
+        assert!(matches!(err, RecordingError::NotRigscope { .. }), "{err}");
+    }
+
+    #[test]
+    fn bad_magic_names_offset_zero() {
+        let mut bytes = testutil::write(&[], &[], RecordingOptions::default());
+        bytes[1] = b'X';
+        let err = read_recording(&bytes).unwrap_err();
+        assert!(matches!(err, RecordingError::BadMagic { offset: 0 }), "{err}");
+        assert!(matches!(
+            read_recording(b"hello world"),
+            Err(RecordingError::BadMagic { offset: 0 })
+        ));
+    }
+
+    #[test]
+    fn truncation_and_bad_crc_name_offsets() {
+        let blocks = testutil::sim_blocks(0.5, 20, 0);
+        let bytes = testutil::write(&blocks, &[], RecordingOptions::default());
+        let cut = bytes.len() - 100;
+        match read_recording(&bytes[..cut]) {
+            Err(RecordingError::Truncated { offset, available, .. }) => {
+                assert!(offset < cut as u64);
+                assert_eq!(offset + available, cut as u64);
+            }
+            other => panic!("expected Truncated, got {other:?}"),
+        }
+        // Flip one byte inside the first chunk's compressed data: the zstd
+        // stream or the CRC catches it, at the chunk's offset.
+        let mut damaged = bytes.clone();
+        let chunk = find_opcode(&bytes, mcap::records::op::CHUNK).unwrap();
+        damaged[chunk + 80] ^= 0x10;
+        let err = read_recording(&damaged).unwrap_err();
+        match err {
+            RecordingError::BadChunkCrc { offset, .. } | RecordingError::BadRecord { offset, .. } => {
+                assert_eq!(offset, chunk as u64)
+            }
+            other => panic!("expected a chunk error, got {other:?}"),
+        }
+    }
+
+    /// Offset of the first top-level record with `opcode`.
+    fn find_opcode(bytes: &[u8], opcode: u8) -> Option<usize> {
+        let mut pos = 8;
+        while pos + 9 <= bytes.len() {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().ok()?) as usize;
+            if bytes[pos] == opcode {
+                return Some(pos);
+            }
+            pos += 9 + len;
+        }
+        None
+    }
+}

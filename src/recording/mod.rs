@@ -20,6 +20,8 @@ mod recover;
 mod sample;
 mod scan;
 mod sink;
+#[cfg(test)]
+mod testutil;
 
 pub use error::RecordingError;
 pub use mcap_read::{Recording, read_recording};
