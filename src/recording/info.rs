@@ -1,1 +1,356 @@
-//! placeholder
+//! `rigscope info`: a summary of a recording from its bytes: per channel
+//! quantity, unit, sample count, rate, time span and gaps; drop events; the
+//! rig; and whether the file is complete. It reads leniently, so a file cut
+//! short still gets a summary of what it holds, with a note that
+//! `rigscope recover` can rebuild it. It prints nothing itself: the CLI
+//! shows [`RecordingInfo`] through `Display` or as JSON.
+
+use std::collections::HashMap;
+use std::fmt;
+
+use serde::Serialize;
+
+use super::error::RecordingError;
+use super::mcap_read::{Assembler, Decoded, parse_groups, parse_meta};
+use super::sample::{EventKind, SampleBlock};
+use super::scan;
+
+/// Gap detection uses the median of the first this many time steps of a
+/// group, so memory stays bounded however long the recording.
+const MEDIAN_STEPS: usize = 1 << 16;
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelSummary {
+    pub name: String,
+    pub quantity: String,
+    pub unit: String,
+    pub samples: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GroupSummary {
+    pub name: String,
+    pub topic: String,
+    /// Sample rows (each row holds one sample of every channel).
+    pub rows: u64,
+    pub first_time_ns: Option<i64>,
+    pub last_time_ns: Option<i64>,
+    pub duration_s: f64,
+    /// Rows per second over the span, `None` with fewer than two rows.
+    pub mean_rate_hz: Option<f64>,
+    pub median_step_ns: Option<i64>,
+    /// Time steps longer than 1.5 times the median step.
+    pub gaps: u64,
+    pub longest_step_ns: Option<i64>,
+    /// Samples reported dropped by `Drop` events for this group.
+    pub dropped_samples: u64,
+    pub channels: Vec<ChannelSummary>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RecordingInfo {
+    pub rig_name: String,
+    pub rigscope_version: String,
+    pub command_line: Vec<String>,
+    pub start_time_ns: i64,
+    pub bytes: u64,
+    pub chunks: u64,
+    /// The file has a valid data end, summary, footer and end magic.
+    pub complete: bool,
+    /// For an incomplete file: what stopped the reader.
+    pub incomplete_reason: Option<String>,
+    pub groups: Vec<GroupSummary>,
+    pub events: u64,
+    pub drop_events: u64,
+    /// Sum of `count` over all `Drop` events.
+    pub dropped_samples: u64,
+}
+
+#[derive(Default)]
+struct GroupStats {
+    rows: u64,
+    first: Option<i64>,
+    last: Option<i64>,
+    steps: Vec<i64>,
+    median: Option<i64>,
+    gaps: u64,
+    longest: Option<i64>,
+}
+
+impl GroupStats {
+    fn add(&mut self, b: &SampleBlock) {
+        self.rows += b.rows() as u64;
+        for &t in &b.t_source_ns {
+            if let Some(prev) = self.last {
+                self.step(t.saturating_sub(prev));
+            }
+            self.first.get_or_insert(t);
+            self.last = Some(t);
+        }
+    }
+
+    fn step(&mut self, step: i64) {
+        self.longest = self.longest.max(Some(step));
+        match self.median {
+            Some(m) => self.gaps += u64::from(is_gap(step, m)),
+            None => {
+                self.steps.push(step);
+                if self.steps.len() == MEDIAN_STEPS {
+                    self.settle();
+                }
+            }
+        }
+    }
+
+    /// Fixes the median from the buffered steps and counts their gaps.
+    fn settle(&mut self) {
+        if self.steps.is_empty() {
+            return;
+        }
+        let mid = self.steps.len() / 2;
+        let (_, &mut m, _) = self.steps.select_nth_unstable(mid);
+        self.median = Some(m);
+        self.gaps += self.steps.iter().filter(|&&s| is_gap(s, m)).count() as u64;
+        self.steps = Vec::new();
+    }
+}
+
+fn is_gap(step: i64, median: i64) -> bool {
+    median > 0 && step as f64 > 1.5 * median as f64
+}
+
+/// Summarises a recording, complete or not. Errors only for bytes that are
+/// not a rigscope recording at all (bad magic, no rigscope metadata).
+pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
+    let mut stats: HashMap<u16, GroupStats> = HashMap::new();
+    let mut drops: HashMap<Option<u16>, u64> = HashMap::new();
+    let (mut events, mut drop_events) = (0u64, 0u64);
+    let mut asm = Assembler::new(|d| {
+        match d {
+            Decoded::Block(b) => stats.entry(b.group).or_default().add(&b),
+            Decoded::Event(e) => {
+                events += 1;
+                if e.kind == EventKind::Drop {
+                    drop_events += 1;
+                    *drops.entry(e.group).or_default() += e.count;
+                }
+            }
+        }
+        Ok(())
+    });
+    let walk = scan::walk(bytes, &mut asm)?;
+    if walk.good_end <= 8
+        && let Some(stop) = walk.stop
+    {
+        return Err(stop);
+    }
+    let meta = parse_meta(&asm.metadata, asm.rig_toml.take())?;
+    let groups = parse_groups(&asm.metadata)?;
+    drop(asm);
+    let summaries = groups
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let mut s = stats.remove(&(i as u16)).unwrap_or_default();
+            s.settle();
+            let dropped = drops.get(&Some(i as u16)).copied().unwrap_or(0);
+            group_summary(g, s, dropped)
+        })
+        .collect();
+    Ok(RecordingInfo {
+        rig_name: meta.rig_name,
+        rigscope_version: meta.rigscope_version,
+        command_line: meta.command_line,
+        start_time_ns: meta.start_time_ns,
+        bytes: bytes.len() as u64,
+        chunks: walk.chunks,
+        complete: walk.complete,
+        incomplete_reason: walk.stop.map(|e| e.to_string()),
+        groups: summaries,
+        events,
+        drop_events,
+        dropped_samples: drops.values().sum(),
+    })
+}
+
+fn group_summary(g: &super::sample::ChannelGroup, s: GroupStats, dropped: u64) -> GroupSummary {
+    let span_ns = match (s.first, s.last) {
+        (Some(a), Some(b)) => b.saturating_sub(a),
+        _ => 0,
+    };
+    let duration_s = span_ns as f64 * 1e-9;
+    GroupSummary {
+        name: g.name.clone(),
+        topic: super::mcap_write::group_topic(&g.name),
+        rows: s.rows,
+        first_time_ns: s.first,
+        last_time_ns: s.last,
+        duration_s,
+        mean_rate_hz: (s.rows >= 2 && span_ns > 0).then(|| (s.rows - 1) as f64 / duration_s),
+        median_step_ns: s.median,
+        gaps: s.gaps,
+        longest_step_ns: s.longest,
+        dropped_samples: dropped,
+        channels: g
+            .channels
+            .iter()
+            .map(|c| ChannelSummary {
+                name: c.name.clone(),
+                quantity: c.quantity.clone(),
+                unit: c.unit.clone(),
+                samples: s.rows,
+            })
+            .collect(),
+    }
+}
+
+/// `YYYY-MM-DDTHH:MM:SS.fffZ` for ns since the Unix epoch (proleptic
+/// Gregorian; H. Hinnant's `civil_from_days`).
+fn utc(t_ns: i64) -> String {
+    let secs = t_ns.div_euclid(1_000_000_000);
+    let ms = t_ns.rem_euclid(1_000_000_000) / 1_000_000;
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let (h, mi, s) = (sod / 3600, sod / 60 % 60, sod % 60);
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{ms:03}Z")
+}
+
+fn seconds(t: Option<i64>) -> String {
+    t.map_or("-".into(), |t| format!("{:.6}", t as f64 * 1e-9))
+}
+
+impl fmt::Display for RecordingInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "rig:       {}", self.rig_name)?;
+        writeln!(
+            f,
+            "recorded:  {} by rigscope {}",
+            utc(self.start_time_ns),
+            self.rigscope_version
+        )?;
+        writeln!(f, "command:   {}", self.command_line.join(" "))?;
+        if self.complete {
+            writeln!(
+                f,
+                "file:      complete, {} bytes, {} chunks",
+                self.bytes, self.chunks
+            )?;
+        } else {
+            writeln!(
+                f,
+                "file:      INCOMPLETE ({} bytes, {} whole chunks): {}\n           \
+                 `rigscope recover` can rebuild a complete file from it",
+                self.bytes,
+                self.chunks,
+                self.incomplete_reason.as_deref().unwrap_or("no summary")
+            )?;
+        }
+        writeln!(
+            f,
+            "{:<24} {:<20} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10} {:>5}",
+            "channel",
+            "quantity",
+            "unit",
+            "samples",
+            "rate_hz",
+            "first_s",
+            "last_s",
+            "span_s",
+            "gaps"
+        )?;
+        for g in &self.groups {
+            let rate = g.mean_rate_hz.map_or("-".into(), |r| format!("{r:.3}"));
+            for c in &g.channels {
+                writeln!(
+                    f,
+                    "{:<24} {:<20} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10.3} {:>5}",
+                    format!("{}/{}", g.name, c.name),
+                    c.quantity,
+                    c.unit,
+                    c.samples,
+                    rate,
+                    seconds(g.first_time_ns),
+                    seconds(g.last_time_ns),
+                    g.duration_s,
+                    g.gaps
+                )?;
+            }
+        }
+        write!(
+            f,
+            "events:    {} ({} drop events, {} samples dropped)",
+            self.events, self.drop_events, self.dropped_samples
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::mcap_write::RecordingOptions;
+    use crate::recording::testutil;
+
+    #[test]
+    fn summary_counts_rows_rate_gaps_and_drops() {
+        let mut blocks = testutil::sim_blocks(1.0, 10, 0);
+        // A 5 ms hole: one gap of six periods.
+        for b in &mut blocks[50..] {
+            b.t_source_ns.iter_mut().for_each(|t| *t += 5_000_000);
+        }
+        let bytes = testutil::write(&blocks, &testutil::events(), RecordingOptions::default());
+        let info = recording_info(&bytes).unwrap();
+        assert!(info.complete);
+        assert_eq!(info.rig_name, "quarter");
+        let sim = &info.groups[0];
+        assert_eq!(sim.rows, 1000);
+        assert_eq!(sim.channels.len(), 3);
+        assert_eq!(sim.channels[1].quantity, "top_acceleration");
+        assert_eq!(sim.median_step_ns, Some(1_000_000));
+        assert_eq!(sim.gaps, 1);
+        assert_eq!(sim.longest_step_ns, Some(6_000_000));
+        assert_eq!(sim.last_time_ns, Some(1_004_000_000));
+        let rate = sim.mean_rate_hz.unwrap();
+        assert!((rate - 999.0 / 1.004).abs() < 1e-9, "{rate}");
+        assert_eq!(info.groups[1].rows, 0);
+        assert_eq!(info.groups[1].dropped_samples, 10);
+        assert_eq!(
+            (info.events, info.drop_events, info.dropped_samples),
+            (2, 1, 10)
+        );
+
+        let text = info.to_string();
+        assert!(text.contains("sim/a_top"), "{text}");
+        assert!(text.contains("2023-11-14T22:13:20.123Z"), "{text}");
+        let json = serde_json::to_value(&info).unwrap();
+        assert_eq!(json["groups"][0]["gaps"], 1);
+    }
+
+    #[test]
+    fn truncated_file_is_summarised_as_incomplete() {
+        let blocks = testutil::sim_blocks(1.0, 10, 0);
+        let options = RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        };
+        let bytes = testutil::write(&blocks, &[], options);
+        let info = recording_info(&bytes[..bytes.len() * 2 / 3]).unwrap();
+        assert!(!info.complete);
+        assert!(info.groups[0].rows > 100 && info.groups[0].rows < 1000);
+        assert!(info.to_string().contains("rigscope recover"));
+    }
+
+    #[test]
+    fn utc_formats_known_instants() {
+        assert_eq!(utc(0), "1970-01-01T00:00:00.000Z");
+        assert_eq!(utc(951_782_400_000_000_000), "2000-02-29T00:00:00.000Z");
+        assert_eq!(utc(-1_000_000), "1969-12-31T23:59:59.999Z");
+    }
+}

@@ -316,7 +316,11 @@ mod tests {
     fn every_compression_reads_back() {
         use crate::recording::mcap_write::Compression;
         let blocks = testutil::sim_blocks(0.3, 50, 0);
-        for compression in [Compression::None, Compression::Lz4, Compression::Zstd { level: 3 }] {
+        for compression in [
+            Compression::None,
+            Compression::Lz4,
+            Compression::Zstd { level: 3 },
+        ] {
             let options = RecordingOptions {
                 compression,
                 ..Default::default()
@@ -340,12 +344,19 @@ mod tests {
         b.push_row(0, &[1.0]);
         assert!(matches!(
             w.write_block(&b),
-            Err(RecordingError::UnknownGroup { group: 2, groups: 2 })
+            Err(RecordingError::UnknownGroup {
+                group: 2,
+                groups: 2
+            })
         ));
         b.group = 0; // group 0 has three channels
         assert!(matches!(
             w.write_block(&b),
-            Err(RecordingError::BlockShape { channels: 3, values: 1, .. })
+            Err(RecordingError::BlockShape {
+                channels: 3,
+                values: 1,
+                ..
+            })
         ));
         assert_eq!(w.stats().blocks, 0);
         w.finish().unwrap();
@@ -354,9 +365,7 @@ mod tests {
     #[test]
     fn foreign_mcap_is_not_a_rigscope_recording() {
         let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
-        let ch = w
-            .add_channel(0, "/imu", "json", &BTreeMap::new())
-            .unwrap();
+        let ch = w.add_channel(0, "/imu", "json", &BTreeMap::new()).unwrap();
         let header = mcap::records::MessageHeader {
             channel_id: ch,
             sequence: 0,
@@ -382,7 +391,10 @@ mod tests {
         let mut bytes = testutil::write(&[], &[], RecordingOptions::default());
         bytes[1] = b'X';
         let err = read_recording(&bytes).unwrap_err();
-        assert!(matches!(err, RecordingError::BadMagic { offset: 0 }), "{err}");
+        assert!(
+            matches!(err, RecordingError::BadMagic { offset: 0 }),
+            "{err}"
+        );
         assert!(matches!(
             read_recording(b"hello world"),
             Err(RecordingError::BadMagic { offset: 0 })
@@ -395,7 +407,9 @@ mod tests {
         let bytes = testutil::write(&blocks, &[], RecordingOptions::default());
         let cut = bytes.len() - 100;
         match read_recording(&bytes[..cut]) {
-            Err(RecordingError::Truncated { offset, available, .. }) => {
+            Err(RecordingError::Truncated {
+                offset, available, ..
+            }) => {
                 assert!(offset < cut as u64);
                 assert_eq!(offset + available, cut as u64);
             }
@@ -408,7 +422,8 @@ mod tests {
         damaged[chunk + 80] ^= 0x10;
         let err = read_recording(&damaged).unwrap_err();
         match err {
-            RecordingError::BadChunkCrc { offset, .. } | RecordingError::BadRecord { offset, .. } => {
+            RecordingError::BadChunkCrc { offset, .. }
+            | RecordingError::BadRecord { offset, .. } => {
                 assert_eq!(offset, chunk as u64)
             }
             other => panic!("expected a chunk error, got {other:?}"),

@@ -24,10 +24,12 @@ mod sink;
 mod testutil;
 
 pub use error::RecordingError;
+pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info};
 pub use mcap_read::{Recording, read_recording};
 pub use mcap_write::{
     Compression, EVENTS_TOPIC, RecordingMeta, RecordingOptions, RecordingWriter, WriteStats,
     group_topic,
 };
+pub use recover::{RecoverReport, recover};
 pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
 pub use sink::{MemorySink, SampleSink};

@@ -1,1 +1,331 @@
-//! placeholder
+//! `rigscope recover`: rebuilds a readable, indexed MCAP file from one that
+//! was cut short (killed process, full disk) or damaged. It keeps every
+//! whole, CRC-valid chunk and every whole record outside chunks up to the
+//! first damage, drops the rest, and writes a new file with a fresh summary.
+//! Chunk boundaries are kept as they were. It works on bytes and a
+//! `Write + Seek`; choosing file names is the caller's job.
+
+use std::collections::{HashMap, HashSet};
+use std::io::{Seek, Write};
+
+use mcap::records::{Record, op};
+use serde::Serialize;
+
+use super::error::RecordingError;
+use super::proto;
+use super::scan::{self, Visitor};
+
+/// What `recover` kept and dropped.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct RecoverReport {
+    pub chunks_kept: u64,
+    pub messages_kept: u64,
+    /// Values (rows times channels) in the kept sample blocks.
+    pub samples_kept: u64,
+    pub bytes_dropped: u64,
+    /// Offset just past the last record kept.
+    pub last_good_offset: u64,
+    /// The latest source timestamp kept (or message log time, for messages
+    /// that are not sample blocks).
+    pub last_time_ns: Option<i64>,
+    /// The input was already a complete file.
+    pub input_complete: bool,
+    /// Why reading stopped before the end, if it did.
+    pub stop_reason: Option<String>,
+}
+
+struct Rewriter<W: Write + Seek> {
+    out: Option<W>,
+    writer: Option<mcap::Writer<W>>,
+    schemas: HashMap<u16, u16>,
+    channels: HashMap<u16, u16>,
+    block_channels: HashSet<u16>,
+    block_schemas: HashSet<u16>,
+    report: RecoverReport,
+}
+
+impl<W: Write + Seek> Rewriter<W> {
+    fn writer(&mut self, offset: u64, opcode: u8) -> Result<&mut mcap::Writer<W>, RecordingError> {
+        self.writer.as_mut().ok_or(RecordingError::BadRecord {
+            offset,
+            opcode,
+            reason: "record before the header".into(),
+        })
+    }
+
+    fn start(&mut self, header: mcap::records::Header) -> Result<(), RecordingError> {
+        let out = self.out.take().ok_or(RecordingError::BadRecord {
+            offset: 8,
+            opcode: op::HEADER,
+            reason: "second header record".into(),
+        })?;
+        let options = mcap::WriteOptions::new()
+            .profile(header.profile)
+            .library(format!("{} (recovered by rigscope)", header.library))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
+            .chunk_size(Some(8 << 20));
+        self.writer = Some(options.create(out)?);
+        Ok(())
+    }
+
+    fn message(
+        &mut self,
+        offset: u64,
+        mut header: mcap::records::MessageHeader,
+        data: &[u8],
+    ) -> Result<(), RecordingError> {
+        let old = header.channel_id;
+        // A message whose channel record was lost cannot be linked; skip it.
+        let Some(&id) = self.channels.get(&old) else {
+            return Ok(());
+        };
+        header.channel_id = id;
+        self.writer(offset, op::MESSAGE)?
+            .write_to_known_channel(&header, data)?;
+        let r = &mut self.report;
+        r.messages_kept += 1;
+        let mut last = i64::try_from(header.log_time).ok();
+        if self.block_channels.contains(&old)
+            && let Ok(b) = proto::decode_block(data)
+        {
+            r.samples_kept += b.values.len() as u64;
+            last = b.t_ns.last().copied().or(last);
+        }
+        r.last_time_ns = r.last_time_ns.max(last);
+        Ok(())
+    }
+}
+
+impl<W: Write + Seek> Visitor for Rewriter<W> {
+    fn record(&mut self, offset: u64, record: Record<'_>) -> Result<(), RecordingError> {
+        match record {
+            Record::Header(h) => self.start(h)?,
+            Record::Schema { header, data } => {
+                let id = self.writer(offset, op::SCHEMA)?.add_schema(
+                    &header.name,
+                    &header.encoding,
+                    &data,
+                )?;
+                self.schemas.insert(header.id, id);
+                if header.name == proto::SAMPLE_BLOCK_SCHEMA {
+                    self.block_schemas.insert(header.id);
+                }
+            }
+            Record::Channel(c) => {
+                let schema = self.schemas.get(&c.schema_id).copied().unwrap_or(0);
+                let id = self.writer(offset, op::CHANNEL)?.add_channel(
+                    schema,
+                    &c.topic,
+                    &c.message_encoding,
+                    &c.metadata,
+                )?;
+                self.channels.insert(c.id, id);
+                if self.block_schemas.contains(&c.schema_id) {
+                    self.block_channels.insert(c.id);
+                }
+            }
+            Record::Message { header, data } => self.message(offset, header, &data)?,
+            Record::Metadata(m) => self.writer(offset, op::METADATA)?.write_metadata(&m)?,
+            Record::Attachment { header, data, .. } => self
+                .writer(offset, op::ATTACHMENT)?
+                .attach(&mcap::Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data,
+                })?,
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn chunk_end(&mut self, offset: u64) -> Result<(), RecordingError> {
+        // Close the rebuilt chunk where the original one ended.
+        self.writer(offset, op::CHUNK)?.flush()?;
+        self.report.chunks_kept += 1;
+        Ok(())
+    }
+}
+
+/// Rebuilds `broken` into `out`. Fails only when nothing can be kept (no
+/// MCAP magic or header) or `out` cannot be written.
+pub fn recover<W: Write + Seek>(broken: &[u8], out: W) -> Result<RecoverReport, RecordingError> {
+    let mut rw = Rewriter {
+        out: Some(out),
+        writer: None,
+        schemas: HashMap::new(),
+        channels: HashMap::new(),
+        block_channels: HashSet::new(),
+        block_schemas: HashSet::new(),
+        report: RecoverReport::default(),
+    };
+    let walk = scan::walk(broken, &mut rw)?;
+    let Some(mut writer) = rw.writer.take() else {
+        return Err(walk.stop.unwrap_or(RecordingError::BadRecord {
+            offset: 8,
+            opcode: op::HEADER,
+            reason: "no header record".into(),
+        }));
+    };
+    writer.finish()?;
+    let mut out = writer.into_inner();
+    out.flush()
+        .map_err(|e| RecordingError::Mcap(mcap::McapError::Io(e)))?;
+    let mut report = rw.report;
+    report.input_complete = walk.complete;
+    report.last_good_offset = walk.good_end;
+    report.bytes_dropped = if walk.complete {
+        0
+    } else {
+        (broken.len() as u64).saturating_sub(walk.good_end)
+    };
+    report.stop_reason = walk.stop.map(|e| e.to_string());
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Cursor;
+
+    use super::*;
+    use crate::recording::mcap_read::read_recording;
+    use crate::recording::mcap_write::RecordingOptions;
+    use crate::recording::testutil;
+
+    fn ten_ms() -> RecordingOptions {
+        RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        }
+    }
+
+    fn recovered(bytes: &[u8]) -> (RecoverReport, Vec<u8>) {
+        let mut out = Cursor::new(Vec::new());
+        let report = recover(bytes, &mut out).unwrap();
+        (report, out.into_inner())
+    }
+
+    #[test]
+    fn complete_file_recovers_to_the_same_recording() {
+        let blocks = testutil::sim_blocks(0.5, 10, 0);
+        let bytes = testutil::write(&blocks, &testutil::events(), ten_ms());
+        let (report, out) = recovered(&bytes);
+        assert!(report.input_complete);
+        assert_eq!(report.bytes_dropped, 0);
+        assert_eq!(report.samples_kept, 500 * 3);
+        assert_eq!(report.last_time_ns, Some(499_000_000));
+        assert_eq!(
+            read_recording(&out).unwrap(),
+            read_recording(&bytes).unwrap()
+        );
+    }
+
+    #[test]
+    fn ten_ms_chunks_and_truncation_keep_everything_before_the_cut() {
+        // 1 s of 1 kHz data in 5-row blocks, chunks of 10 ms of data time.
+        let blocks = testutil::sim_blocks(1.0, 5, 0);
+        let bytes = testutil::write(&blocks, &[], ten_ms());
+        let full = read_recording(&bytes).unwrap();
+        let (whole, _) = recovered(&bytes);
+        assert!(whole.chunks_kept >= 90, "{} chunks", whole.chunks_kept);
+        assert_eq!(whole.messages_kept, blocks.len() as u64);
+
+        let chunk_ends = chunk_ends(&bytes);
+        assert_eq!(chunk_ends.len() as u64, whole.chunks_kept);
+        for cut in (0..bytes.len()).step_by(997).skip(1) {
+            let (report, out) = recovered(&bytes[..cut]);
+            let expected_chunks = chunk_ends.iter().filter(|&&e| e <= cut).count() as u64;
+            assert_eq!(report.chunks_kept, expected_chunks, "cut at {cut}");
+            assert_eq!(report.bytes_dropped, cut as u64 - report.last_good_offset);
+            // The mcap writer puts the schema and channel records in a chunk
+            // of their own, before the metadata; data chunks follow.
+            if report.messages_kept == 0 {
+                // Cut inside the header records: the rebuilt file may lack
+                // the metadata that makes it a rigscope recording.
+                match read_recording(&out) {
+                    Ok(r) => assert!(r.blocks.is_empty()),
+                    Err(e) => assert!(matches!(e, RecordingError::NotRigscope { .. }), "{e}"),
+                }
+                continue;
+            }
+            let r = read_recording(&out).unwrap_or_else(|e| panic!("cut at {cut}: {e} {report:?}"));
+            // Every row kept is the original row, in order.
+            let rows: usize = r.blocks.iter().map(|b| b.rows()).sum();
+            assert_eq!(r.blocks[..], full.blocks[..r.blocks.len()], "cut at {cut}");
+            // Each chunk holds exactly 10 ms of data (two 5-row blocks), so
+            // the cut loses only the chunk it falls in: at most one interval.
+            assert_eq!(rows as u64, (report.chunks_kept - 1) * 10, "cut at {cut}");
+            if cut >= *chunk_ends.last().unwrap() {
+                assert_eq!(rows, 1000);
+            }
+            assert_eq!(r.meta, full.meta);
+        }
+    }
+
+    /// Ends of the chunk records of a file.
+    fn chunk_ends(bytes: &[u8]) -> Vec<usize> {
+        let mut ends = Vec::new();
+        let mut pos = 8;
+        while pos + 9 <= bytes.len() {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            if bytes[pos] == op::CHUNK {
+                ends.push(pos + 9 + len);
+            }
+            if bytes[pos] == op::DATA_END {
+                break;
+            }
+            pos += 9 + len;
+        }
+        ends
+    }
+
+    #[test]
+    fn nothing_to_keep_is_an_error() {
+        let mut out = Cursor::new(Vec::new());
+        assert!(matches!(
+            recover(b"not an mcap", &mut out),
+            Err(RecordingError::BadMagic { offset: 0 })
+        ));
+        assert!(matches!(
+            recover(&mcap::MAGIC[..5], &mut out),
+            Err(RecordingError::Truncated { offset: 0, .. })
+        ));
+    }
+
+    #[test]
+    fn damaged_and_truncated_files_never_panic() {
+        let blocks = testutil::sim_blocks(0.3, 7, 0);
+        let bytes = testutil::write(&blocks, &testutil::events(), ten_ms());
+        let mut rng = testutil::XorShift(0x5eed_1234_abcd_0001);
+        let mut errors = 0;
+        for variant in 0..500 {
+            let mut v = bytes.clone();
+            if variant % 2 == 0 {
+                v.truncate(rng.below(bytes.len() as u64) as usize);
+            }
+            for _ in 0..=rng.below(4) {
+                if v.is_empty() {
+                    break;
+                }
+                let i = rng.below(v.len() as u64) as usize;
+                v[i] ^= 1 << rng.below(8);
+            }
+            let outcome = std::panic::catch_unwind(|| {
+                let read = read_recording(&v).is_ok();
+                let rec = recover(&v, Cursor::new(Vec::new())).is_ok();
+                let info = crate::recording::info::recording_info(&v).is_ok();
+                (read, rec, info)
+            });
+            let (read, _, _) = outcome.unwrap_or_else(|_| panic!("variant {variant} panicked"));
+            errors += usize::from(!read);
+        }
+        // The damage must actually have been noticed most of the time.
+        assert!(
+            errors > 400,
+            "only {errors} of 500 damaged files were refused"
+        );
+    }
+}

@@ -61,8 +61,8 @@ pub fn sim_blocks(seconds: f64, block_rows: usize, t0_ns: i64) -> Vec<SampleBloc
 }
 
 pub fn write(blocks: &[SampleBlock], events: &[Event], options: RecordingOptions) -> Vec<u8> {
-    let mut w = RecordingWriter::new(Cursor::new(Vec::new()), &groups(), &meta(), options)
-        .expect("writer");
+    let mut w =
+        RecordingWriter::new(Cursor::new(Vec::new()), &groups(), &meta(), options).expect("writer");
     for b in blocks {
         w.write_block(b).expect("block");
     }
