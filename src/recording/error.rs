@@ -99,7 +99,11 @@ pub enum RecordingError {
     SinkFull { limit_rows: u64 },
 
     #[error("MCAP: {0}")]
-    Mcap(#[from] mcap::McapError),
+    Mcap(#[source] mcap::McapError),
+
+    /// Writing failed (e.g. `ENOSPC`: no space left on device).
+    #[error("write failed: {0}")]
+    Write(#[source] std::io::Error),
 
     #[error("{path} already exists; pass --force to overwrite it")]
     Exists { path: PathBuf },
@@ -122,4 +126,15 @@ pub enum RecordingError {
         #[source]
         source: std::io::Error,
     },
+}
+
+impl From<mcap::McapError> for RecordingError {
+    /// I/O errors keep their OS message (the `mcap` crate's own text for
+    /// them does not include it).
+    fn from(e: mcap::McapError) -> Self {
+        match e {
+            mcap::McapError::Io(io) => RecordingError::Write(io),
+            e => RecordingError::Mcap(e),
+        }
+    }
 }

@@ -440,9 +440,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         let mut mcap = self.mcap.take().expect("finish consumes the writer");
         mcap.finish()?;
         let mut counting = mcap.into_inner();
-        counting
-            .flush()
-            .map_err(|e| RecordingError::Mcap(mcap::McapError::Io(e)))?;
+        counting.flush().map_err(RecordingError::Write)?;
         let stats = self.stats();
         Ok((counting.inner, stats))
     }
@@ -496,5 +494,130 @@ impl<W: Write + Seek> Drop for RecordingWriter<W> {
         {
             eprintln!("rigscope: recording dropped without finish(), and finishing it failed: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Cursor;
+
+    use super::*;
+    use crate::recording::testutil;
+
+    /// A disk that fills up after `room` bytes.
+    struct FullDisk {
+        inner: Cursor<Vec<u8>>,
+        room: u64,
+    }
+
+    impl Write for FullDisk {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            if self.inner.position() + buf.len() as u64 > self.room {
+                return Err(io::Error::from_raw_os_error(28)); // ENOSPC
+            }
+            self.inner.write(buf)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for FullDisk {
+        fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
+            self.inner.seek(to)
+        }
+    }
+
+    #[test]
+    fn ten_ms_interval_closes_a_chunk_per_ten_ms_of_data() {
+        let options = RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        };
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            &testutil::groups(),
+            &testutil::meta(),
+            options,
+        )
+        .unwrap();
+        for b in testutil::sim_blocks(1.0, 5, 0) {
+            w.write_block(&b).unwrap();
+        }
+        let (_, stats) = w.finish_with_stats().unwrap();
+        assert_eq!(stats.chunks, 100);
+        assert_eq!(stats.rows_written, 1000);
+        assert_eq!(stats.samples_written, 3000);
+
+        // Below the minimum, the interval is raised to 10 ms.
+        let options = RecordingOptions {
+            chunk_interval_ns: 1,
+            ..options
+        };
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            &testutil::groups(),
+            &testutil::meta(),
+            options,
+        )
+        .unwrap();
+        for b in testutil::sim_blocks(0.1, 5, 0) {
+            w.write_block(&b).unwrap();
+        }
+        assert_eq!(w.finish_with_stats().unwrap().1.chunks, 10);
+    }
+
+    #[test]
+    fn full_disk_is_reported_with_the_os_error() {
+        let disk = FullDisk {
+            inner: Cursor::new(Vec::new()),
+            room: 20_000,
+        };
+        let options = RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        };
+        let mut w =
+            RecordingWriter::new(disk, &testutil::groups(), &testutil::meta(), options).unwrap();
+        let err = testutil::sim_blocks(5.0, 10, 0)
+            .iter()
+            .find_map(|b| w.write_block(b).err())
+            .expect("the disk fills up");
+        match &err {
+            RecordingError::Write(e) => assert_eq!(e.raw_os_error(), Some(28)),
+            other => panic!("expected a write error, got {other:?}"),
+        }
+        let stats = w.stats();
+        assert!(stats.bytes > 0 && stats.bytes <= 20_000, "{stats:?}");
+        assert!(w.finish().is_err(), "finishing on a full disk fails too");
+    }
+
+    #[test]
+    fn invalid_groups_are_refused() {
+        let mut groups = testutil::groups();
+        groups[0].channels[0].scale = f64::NAN;
+        let err = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            &groups,
+            &testutil::meta(),
+            RecordingOptions::default(),
+        )
+        .err()
+        .unwrap();
+        assert!(
+            matches!(err, RecordingError::InvalidChannel { .. }),
+            "{err}"
+        );
+        let mut groups = testutil::groups();
+        groups[1].name = "sim".into();
+        assert!(
+            RecordingWriter::new(
+                Cursor::new(Vec::new()),
+                &groups,
+                &testutil::meta(),
+                RecordingOptions::default()
+            )
+            .is_err()
+        );
     }
 }

@@ -24,6 +24,7 @@ mod sink;
 mod testutil;
 
 pub use error::RecordingError;
+pub use file::{FinishedFile, RecordingFile, create_recording, partial_path};
 pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info};
 pub use mcap_read::{Recording, read_recording};
 pub use mcap_write::{

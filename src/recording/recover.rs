@@ -172,8 +172,7 @@ pub fn recover<W: Write + Seek>(broken: &[u8], out: W) -> Result<RecoverReport, 
     };
     writer.finish()?;
     let mut out = writer.into_inner();
-    out.flush()
-        .map_err(|e| RecordingError::Mcap(mcap::McapError::Io(e)))?;
+    out.flush().map_err(RecordingError::Write)?;
     let mut report = rw.report;
     report.input_complete = walk.complete;
     report.last_good_offset = walk.good_end;
