@@ -23,6 +23,7 @@ mod sink;
 #[cfg(test)]
 mod testutil;
 
+pub use bench::{BenchFigures, bench_write, bench_write_with};
 pub use error::RecordingError;
 pub use file::{FinishedFile, RecordingFile, create_recording, partial_path};
 pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info};
