@@ -443,3 +443,35 @@ mod tests {
         None
     }
 }
+
+#[cfg(test)]
+mod fixture {
+    use crate::recording::mcap_write::RecordingOptions;
+    use crate::recording::testutil;
+
+    /// Writes the cross-check fixture for `tests/data/check_mcap.py`:
+    /// `RIGSCOPE_FIXTURE_OUT=tests/data/sample.mcap cargo test --lib write_fixture -- --ignored`
+    #[test]
+    #[ignore = "writes a file named by RIGSCOPE_FIXTURE_OUT"]
+    fn write_fixture() {
+        let path = std::env::var("RIGSCOPE_FIXTURE_OUT").expect("RIGSCOPE_FIXTURE_OUT");
+        let mut blocks = testutil::sim_blocks(0.1, 10, 0);
+        blocks[0].values[1] = -0.0;
+        let bytes = testutil::write(&blocks, &testutil::events(), RecordingOptions::default());
+        std::fs::write(path, bytes).unwrap();
+    }
+
+    /// The committed fixture still reads: the format has not drifted.
+    #[test]
+    fn committed_fixture_reads_back() {
+        let bytes = include_bytes!("../../tests/data/sample.mcap");
+        let r = super::read_recording(bytes).unwrap();
+        assert_eq!(r.groups, testutil::groups());
+        assert_eq!(r.meta, testutil::meta());
+        let mut expected = testutil::sim_blocks(0.1, 10, 0);
+        expected[0].values[1] = -0.0;
+        assert_eq!(r.blocks, expected);
+        assert_eq!(r.blocks[0].values[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(r.events, testutil::events());
+    }
+}
