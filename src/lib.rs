@@ -9,5 +9,6 @@
 
 pub mod excitation;
 pub mod model;
+pub mod recording;
 pub mod rig;
 pub mod simulation;

@@ -78,6 +78,7 @@ impl Override {
             key: key.to_string(),
             value: format!("{value:?}"),
         }
+<<<<<<< HEAD
     }
 
     /// The argument as the user would have typed it, for [`Origin`].
@@ -469,5 +470,7 @@ mod tests {
             },
         );
         assert!(matches!(node.value, Value::Float(v) if v.is_nan()));
+=======
+>>>>>>> rec
     }
 }
