@@ -78,7 +78,6 @@ impl Override {
             key: key.to_string(),
             value: format!("{value:?}"),
         }
-<<<<<<< HEAD
     }
 
     /// The argument as the user would have typed it, for [`Origin`].
@@ -470,7 +469,5 @@ mod tests {
             },
         );
         assert!(matches!(node.value, Value::Float(v) if v.is_nan()));
-=======
->>>>>>> rec
     }
 }
