@@ -38,6 +38,8 @@ pub(crate) fn table_3_1() -> Rig {
         text: String::new(),
         origin: "<test>".into(),
         overrides: Vec::new(),
+        channels: Vec::new(),
+        sources: Vec::new(),
     }
 }
 

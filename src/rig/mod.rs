@@ -29,6 +29,181 @@ pub struct Rig {
     pub origin: String,
     /// The `--set` overrides applied on top of `text`, in order.
     pub overrides: Vec<Override>,
+    /// `[[channel]]` tables, in file order.
+    pub channels: Vec<Channel>,
+    /// `[source]` or `[[source]]` tables, in file order (empty: none given).
+    pub sources: Vec<SourceSpec>,
+}
+
+/// One measured (or simulated) channel, `[[channel]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Channel {
+    /// `name` (required, unique): `signals/<name>` in the viewer.
+    pub name: String,
+    /// `quantity` (required): one the model knows (`base_displacement`,
+    /// `base_acceleration`, `top_displacement`, `top_acceleration`,
+    /// `bottom_displacement`, `bottom_acceleration`,
+    /// `relative_displacement`, `relative_velocity`, `voltage`, `current`,
+    /// `force`) or any other word (e.g. `temperature`), which is recorded
+    /// but not modelled.
+    pub quantity: String,
+    /// `unit` (required), e.g. `V`, `m/s^2`, `m`, `N`, `degC`.
+    pub unit: String,
+    /// `scale` (default 1): engineering value = raw * scale + offset.
+    pub scale: f64,
+    /// `offset` (default 0).
+    pub offset: f64,
+    /// `harvester` (0-based, default 0): which harvester/corner a
+    /// per-harvester quantity belongs to where a rig has several.
+    pub harvester: usize,
+    /// `description` (default "").
+    pub description: String,
+    /// `source` (default: every source that has a mapping for it): the
+    /// `name` of the `[[source]]` this channel is read from.
+    pub source: Option<String>,
+    /// `noise_rms` (default 0, in the channel's unit): sensor noise the
+    /// simulated source adds.
+    pub noise_rms: f64,
+    /// `resolution` (default 0 = none, in the channel's unit): the
+    /// simulated source quantises to this step.
+    pub resolution: f64,
+    /// How each source kind finds this channel.
+    pub mapping: ChannelMapping,
+    /// Where the `[[channel]]` table starts, for start-up errors.
+    pub origin: Origin,
+}
+
+/// The per-source-kind mapping keys of a channel; any number may be given.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ChannelMapping {
+    /// `field` for serial lines and CSV files: a 0-based index or a header
+    /// name (`field = 3`, `field = "accel_z"`).
+    pub field: Option<FieldRef>,
+    /// `wav_channel` (0-based) for WAV files.
+    pub wav_channel: Option<usize>,
+    /// `full_scale`: the engineering value at digital full scale (WAV).
+    pub full_scale: Option<f64>,
+    /// `dbc_signal = "Message.Signal"` for CAN with a DBC file.
+    pub dbc_signal: Option<String>,
+    /// `can = { id = 0x101, start_bit = 0, length = 16, byte_order =
+    /// "little_endian", signed = true }` for CAN without a DBC.
+    pub can: Option<CanSignal>,
+}
+
+/// A field of a delimited line: by position or by header name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FieldRef {
+    Index(usize),
+    Name(String),
+}
+
+/// A CAN signal declared inline in the rig file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CanSignal {
+    /// `id`: 11-bit standard, or 29-bit extended when `extended = true` or
+    /// the id exceeds 0x7FF.
+    pub id: u32,
+    /// `extended` (default: id > 0x7FF).
+    pub extended: bool,
+    /// `start_bit` (DBC convention: for big-endian the MSB's bit number).
+    pub start_bit: u16,
+    /// `length` in bits, 1..=64.
+    pub length: u16,
+    /// `byte_order`: `little_endian` (Intel) or `big_endian` (Motorola).
+    pub byte_order: ByteOrder,
+    /// `signed` (default false): two's complement.
+    pub signed: bool,
+    /// `multiplexer` (optional): decode only when the frame's multiplexor
+    /// signal (`mux_start_bit`, `mux_length`, same byte order) equals it.
+    pub mux: Option<Multiplex>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Multiplex {
+    pub start_bit: u16,
+    pub length: u16,
+    pub value: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ByteOrder {
+    LittleEndian,
+    BigEndian,
+}
+
+/// One `[source]` / `[[source]]` table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SourceSpec {
+    /// `name` (default: the kind, then `kind2`, `kind3` for repeats);
+    /// channel group name in recordings.
+    pub name: String,
+    pub kind: SourceKind,
+    /// `pacing`: `realtime` or `max` (default: realtime for sim, max for
+    /// file; live sources are always real time).
+    pub pacing: Pacing,
+    pub origin: Origin,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    Realtime,
+    Max,
+}
+
+/// Time unit of a timestamp field: `time_unit = "s" | "ms" | "us" | "ns"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeUnit {
+    S,
+    Ms,
+    Us,
+    Ns,
+}
+
+/// Field separator of delimited lines: `delimiter = "comma" | "tab" |
+/// "whitespace" | "auto"` (default auto: the first of comma, tab,
+/// whitespace the header or first line contains).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delimiter {
+    Comma,
+    Tab,
+    Whitespace,
+    Auto,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum SourceKind {
+    /// `kind = "serial"`: `port` (required), `baud` (default 115200),
+    /// `delimiter`, `header` (default false: whether the first line names
+    /// the fields), `time_field` (optional device timestamp field),
+    /// `time_unit` (default "s").
+    Serial { port: String, baud: u32, delimiter: Delimiter, header: bool, time_field: Option<FieldRef>, time_unit: TimeUnit },
+    /// `kind = "can"`: `interface` (required, e.g. "can0"), `dbc` (optional
+    /// path, relative to the rig file, resolved here), `fd` (default false).
+    Can { interface: String, dbc: Option<std::path::PathBuf>, fd: bool },
+    /// `kind = "file"`: `path` (required, relative to the rig file,
+    /// resolved here); format from the extension (.csv, .wav, .log for
+    /// candump, .mcap) or `format = "csv" | "wav" | "candump" | "mcap"`;
+    /// CSV: `delimiter`, `time_field` (default the first column),
+    /// `time_unit` (default "s"); candump: `dbc`.
+    File {
+        path: std::path::PathBuf,
+        format: FileFormat,
+        delimiter: Delimiter,
+        time_field: FieldRef,
+        time_unit: TimeUnit,
+        dbc: Option<std::path::PathBuf>,
+    },
+    /// `kind = "sim"`: `excitation` (a SPEC, required), `rate_hz` (default
+    /// 1000), `seed` (default 0, for the sensor noise).
+    Sim { excitation: String, rate_hz: f64, seed: u64 },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileFormat {
+    Csv,
+    Wav,
+    Candump,
+    Mcap,
 }
 
 /// The mechanical layout. The wheel (bottom) side of every corner is a mass

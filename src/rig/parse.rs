@@ -144,6 +144,8 @@ pub(super) fn parse_rig(text: &str, origin: &str, overrides: &[Override]) -> Res
         text: text.to_string(),
         origin: origin.to_string(),
         overrides: overrides.to_vec(),
+        channels: Vec::new(),
+        sources: Vec::new(),
     })
 }
 
