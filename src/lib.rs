@@ -7,6 +7,7 @@
 //! binary in `src/main.rs` and the `cli` module are the edges that read and
 //! write them.
 
+pub mod acquire;
 pub mod excitation;
 pub mod model;
 pub mod recording;

@@ -176,10 +176,21 @@ pub enum SourceKind {
     /// `delimiter`, `header` (default false: whether the first line names
     /// the fields), `time_field` (optional device timestamp field),
     /// `time_unit` (default "s").
-    Serial { port: String, baud: u32, delimiter: Delimiter, header: bool, time_field: Option<FieldRef>, time_unit: TimeUnit },
+    Serial {
+        port: String,
+        baud: u32,
+        delimiter: Delimiter,
+        header: bool,
+        time_field: Option<FieldRef>,
+        time_unit: TimeUnit,
+    },
     /// `kind = "can"`: `interface` (required, e.g. "can0"), `dbc` (optional
     /// path, relative to the rig file, resolved here), `fd` (default false).
-    Can { interface: String, dbc: Option<std::path::PathBuf>, fd: bool },
+    Can {
+        interface: String,
+        dbc: Option<std::path::PathBuf>,
+        fd: bool,
+    },
     /// `kind = "file"`: `path` (required, relative to the rig file,
     /// resolved here); format from the extension (.csv, .wav, .log for
     /// candump, .mcap) or `format = "csv" | "wav" | "candump" | "mcap"`;
@@ -195,7 +206,11 @@ pub enum SourceKind {
     },
     /// `kind = "sim"`: `excitation` (a SPEC, required), `rate_hz` (default
     /// 1000), `seed` (default 0, for the sensor noise).
-    Sim { excitation: String, rate_hz: f64, seed: u64 },
+    Sim {
+        excitation: String,
+        rate_hz: f64,
+        seed: u64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
