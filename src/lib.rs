@@ -10,6 +10,7 @@
 pub mod acquire;
 pub mod excitation;
 pub mod model;
+pub mod pipeline;
 pub mod recording;
 pub mod rig;
 pub mod simulation;

@@ -21,7 +21,7 @@ Examples:
   rigscope simulate --rig rigs/quarter-car-direct.toml --excitation road:class=C,speed_kmh=20,seed=7 \\
       --duration-s 60 --rate-hz 1000 --out road.csv
 
-Exit codes: 0 success, 1 error (the message names the file, line, key or flag), 2 bad usage."
+Exit codes: 0 success, 1 error (the message names the file, line, key or flag), 2 bad usage,\n3 finished but data was lost (drops are counted in the recording and on screen), 130 aborted."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -36,20 +36,47 @@ enum Command {
     Frf(cli::frf::FrfArgs),
     /// Time response of a rig to an excitation, written to a file.
     Simulate(cli::simulate::SimulateArgs),
+    /// Log the rig's sources (or the simulated rig) to MCAP.
+    Record(cli::record::RecordArgs),
+    /// Play a recording through the pipeline (and re-record a slice).
+    Replay(cli::recordings::ReplayArgs),
+    /// Summarise a recording: channels, rates, gaps, drops, the rig.
+    Info(cli::recordings::InfoArgs),
+    /// Rebuild a readable, indexed recording from a truncated one.
+    Recover(cli::recordings::RecoverArgs),
     /// Throughput benchmarks (simulation rate).
     Bench(cli::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
+    // Die quietly on a closed pipe (`rigscope info x.mcap | head`), as Unix
+    // tools do, instead of panicking on the failed write.
+    #[cfg(unix)]
+    // SAFETY: resetting a signal disposition to its default at start-up,
+    // before any thread exists, has no memory-safety preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
+    fn done(r: anyhow::Result<()>) -> anyhow::Result<bool> {
+        r.map(|()| false)
+    }
     let result = match &cli.command {
-        Command::Demo(a) => cli::demo::run(a),
-        Command::Frf(a) => cli::frf::run(a),
+        Command::Demo(a) => done(cli::demo::run(a)),
+        Command::Frf(a) => done(cli::frf::run(a)),
         Command::Simulate(a) => cli::simulate::run(a),
-        Command::Bench(a) => cli::bench::run(a),
+        Command::Record(a) => cli::record::run(a),
+        Command::Replay(a) => cli::recordings::replay(a),
+        Command::Info(a) => done(cli::recordings::info(a)),
+        Command::Recover(a) => done(cli::recordings::recover(a)),
+        Command::Bench(a) => done(cli::bench::run(a)),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::SUCCESS,
+        Ok(true) => {
+            eprintln!("finished, but data was lost (see the drop counts above)");
+            ExitCode::from(cli::recordings::EXIT_DATA_LOST)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(EXIT_ERROR)

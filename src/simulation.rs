@@ -117,23 +117,53 @@ impl Run {
         block: usize,
         mut sink: impl FnMut(usize, &DMatrix<f64>) -> Result<(), E>,
     ) -> Result<(), E> {
-        let mut sim = Simulator::new(Discrete::new(ss, self.rate_hz, self.hold));
-        let inputs = Inputs::new(self, ss);
-        let total = self.samples();
-        let mut first = 0;
-        while first < total {
-            let count = block.max(1).min(total - first);
-            let input = inputs.block(first, count);
-            let y = sim.run(&input);
+        let mut stepper = self.stepper(ss);
+        while let Some((first, y)) = stepper.next_block(block) {
             sink(first, &y)?;
-            first += count;
         }
         Ok(())
+    }
+
+    /// Step through the run block by block (for callers that pace it).
+    pub fn stepper<'a>(&'a self, ss: &StateSpace) -> Stepper<'a> {
+        Stepper {
+            sim: Simulator::new(Discrete::new(ss, self.rate_hz, self.hold)),
+            inputs: Inputs::new(self, ss),
+            next: 0,
+            total: self.samples(),
+        }
     }
 
     /// Sampled base motion under every wheel for samples `first..first+count`.
     pub fn input_block(&self, ss: &StateSpace, first: usize, count: usize) -> InputBlock {
         Inputs::new(self, ss).block(first, count)
+    }
+}
+
+/// A run in progress: the simulator and where it is.
+pub struct Stepper<'a> {
+    sim: Simulator,
+    inputs: Inputs<'a>,
+    next: usize,
+    total: usize,
+}
+
+impl Stepper<'_> {
+    /// The next up to `block` samples: their first index and the outputs;
+    /// None at the end of the run.
+    pub fn next_block(&mut self, block: usize) -> Option<(usize, DMatrix<f64>)> {
+        if self.next >= self.total {
+            return None;
+        }
+        let first = self.next;
+        let count = block.max(1).min(self.total - first);
+        let y = self.sim.run(&self.inputs.block(first, count));
+        self.next += count;
+        Some((first, y))
+    }
+
+    pub fn total(&self) -> usize {
+        self.total
     }
 }
 

@@ -21,6 +21,9 @@ pub struct BenchArgs {
     /// Timed runs (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
+    /// Seconds of 2 kHz data for the recording benchmark.
+    #[arg(long, default_value_t = 600.0)]
+    pub recording_s: f64,
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -75,6 +78,70 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rates.len(),
         rates[0] / 1e6,
         rates[rates.len() - 1] / 1e6
+    );
+    recording(args.recording_s, rate)
+}
+
+/// Process CPU time (user + system), seconds.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the zeroed struct we own.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 / 1e6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
+/// Sustained recording: the simulated rig, as fast as it goes, through the
+/// pipeline into a zstd-compressed MCAP file.
+pub fn recording(seconds_of_data: f64, rate_hz: f64) -> Result<()> {
+    use super::recordings::{McapArgs, mcap_sink, meta, run_pipeline};
+    use super::simulate::sim_source;
+    use rigscope::pipeline::Source;
+    let rig = builtin_rig("thesis-2dof-halbach")?;
+    let model = Model::from_rig(&rig)?;
+    let spec: ExcitationSpec = "chirp:from_hz=1,to_hz=30,amplitude_m=0.002".parse()?;
+    let run = Run {
+        excitation: spec,
+        duration_s: seconds_of_data,
+        rate_hz,
+        hold: Hold::First,
+        pattern: InputPattern::Single(0),
+    };
+    let mut source = sim_source(&rig, model.ss, run, rigscope::rig::Pacing::Max, 0);
+    source.block_rows = 1000;
+    let channels = source.channels.len();
+    let dir = std::env::temp_dir().join(format!("rigscope-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join("bench.mcap");
+    let args = McapArgs {
+        chunk_ms: 100,
+        force: true,
+    };
+    let sink = mcap_sink(
+        &path,
+        &args,
+        &source.groups(),
+        &meta(&rig, Default::default()),
+    )?;
+    let (t, cpu) = (Instant::now(), cpu_seconds());
+    let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
+    let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds() - cpu);
+    let bytes = std::fs::metadata(&path)?.len();
+    let _ = std::fs::remove_dir_all(&dir);
+    let rows: u64 = report.sources.iter().map(|s| s.rows).sum();
+    let samples = rows as f64 * channels as f64;
+    println!(
+        "recording, simulated 2-DOF rig -> pipeline -> MCAP (zstd), {channels} channels, {rows} rows"
+    );
+    println!(
+        "  {:.1} million samples/s wall, {:.1} million samples per CPU-second ({:.2} s wall, {:.2} s CPU), {:.1} MB/s raw, file {:.1} MB; drops {}; target >= 10",
+        samples / wall / 1e6,
+        samples / cpu / 1e6,
+        wall,
+        cpu,
+        samples * 8.0 / wall / 1e6,
+        bytes as f64 / 1e6,
+        report.lost_rows()
     );
     Ok(())
 }

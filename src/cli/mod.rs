@@ -6,6 +6,8 @@ pub mod bench;
 pub mod demo;
 pub mod frf;
 pub mod output;
+pub mod record;
+pub mod recordings;
 pub mod simulate;
 
 use anyhow::{Context, Result, bail};

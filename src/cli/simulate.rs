@@ -4,18 +4,25 @@
 use super::RigArgs;
 use super::frf::pattern;
 use super::output::OutputFile;
+use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use rigscope::excitation::ExcitationSpec;
 use rigscope::model::{Hold, Model, StateSpace};
+use rigscope::pipeline::Source;
+use rigscope::pipeline::sim::{SimSource, sim_channels};
+use rigscope::rig::{Pacing, Rig, SourceKind};
 use rigscope::simulation::{self, Column, Run};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
+  rigscope simulate --rig rigs/thesis-2dof-halbach.toml --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
+      --duration-s 10 --rate-hz 2000 --out sine.mcap
   rigscope simulate --rig rigs/thesis-2dof-halbach.toml --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
       --duration-s 10 --rate-hz 2000 --out sine.csv
   rigscope simulate --rig rigs/quarter-car-direct.toml --excitation road:class=C,speed_kmh=20,seed=7 \\
@@ -30,7 +37,9 @@ SPEC is one of:
   random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S]
   road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]
 
-The CSV has time_s and then the columns of `rigscope frf` as instantaneous values
+An .mcap recording holds the rig's [[channel]]s (every model output when it declares
+none), the rig file, and the command line; see `rigscope info`. A CSV has time_s and then
+the columns of `rigscope frf` as instantaneous values
 (power_w = voltage^2 / load). Vehicles: rear wheels see the road delayed by
 wheelbase / speed (the road SPEC's speed_kmh, else --speed-kmh).")]
 pub struct SimulateArgs {
@@ -43,12 +52,11 @@ pub struct SimulateArgs {
     pub duration_s: f64,
     #[arg(long, value_name = "FS")]
     pub rate_hz: f64,
-    /// Output file (.csv).
+    /// Output file: .mcap (a recording, as `record` writes) or .csv.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
-    /// Overwrite an existing output file.
-    #[arg(long)]
-    pub force: bool,
+    #[command(flatten)]
+    pub mcap: McapArgs,
     /// How the input behaves between samples.
     #[arg(long, value_enum, default_value_t = HoldArg::First)]
     pub hold: HoldArg,
@@ -104,7 +112,8 @@ pub fn plan(
     })
 }
 
-pub fn run(args: &SimulateArgs) -> Result<()> {
+/// Returns whether data was lost (never, offline).
+pub fn run(args: &SimulateArgs) -> Result<bool> {
     let rig = args.rig.load()?;
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
@@ -118,21 +127,55 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         args.speed_kmh,
     )?;
     match args.out.extension().and_then(|e| e.to_str()) {
-        Some("csv") => {}
+        Some("csv") => {
+            let summary = write_csv(&model.ss, &run, &args.out, args.mcap.force)?;
+            eprintln!(
+                "wrote {} samples x {} columns to {} ({:.3} J harvested)",
+                summary.samples,
+                summary.columns,
+                args.out.display(),
+                summary.energy_j
+            );
+            Ok(false)
+        }
+        Some("mcap") => {
+            let source = sim_source(&rig, model.ss, run, Pacing::Max, 0);
+            let mut extra = BTreeMap::new();
+            extra.insert("excitation".into(), args.excitation.clone());
+            let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
+            let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
+            conclude(&report)
+        }
         _ => bail!(
-            "--out {}: only .csv output is written so far",
+            "--out {}: the extension must be .mcap or .csv",
             args.out.display()
         ),
     }
-    let summary = write_csv(&model.ss, &run, &args.out, args.force)?;
-    eprintln!(
-        "wrote {} samples x {} columns to {} ({:.3} J harvested)",
-        summary.samples,
-        summary.columns,
-        args.out.display(),
-        summary.energy_j
-    );
-    Ok(())
+}
+
+/// The simulated rig as a pipeline source, with the rig's channels (or
+/// every model output when it declares none).
+pub fn sim_source(rig: &Rig, ss: StateSpace, run: Run, pacing: Pacing, start_ns: i64) -> SimSource {
+    let channels = sim_channels(&ss, &rig.channels);
+    let block_rows = ((run.rate_hz / 20.0).round() as usize).clamp(1, 4096);
+    let seed = rig
+        .sources
+        .iter()
+        .find_map(|s| match s.kind {
+            SourceKind::Sim { seed, .. } => Some(seed),
+            _ => None,
+        })
+        .unwrap_or(0);
+    SimSource {
+        name: "sim".into(),
+        ss,
+        run,
+        channels,
+        pacing,
+        seed,
+        start_ns,
+        block_rows,
+    }
 }
 
 /// What a finished run wrote.

@@ -385,7 +385,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.stats.rows_written += rows as u64;
         self.stats.samples_written += b.values.len() as u64;
         let start = *self.chunk_start_ns[usize::from(b.group)].get_or_insert(first);
-        if last.saturating_sub(start) >= self.options.chunk_interval_ns
+        // The chunk covers its samples' periods too: with a sample step of
+        // dt, samples start..=last span last - start + dt. Counting it
+        // closes a chunk as soon as it holds a full interval, not one block
+        // later, so a crash loses at most one interval of data.
+        let step = match b.t_source_ns.as_slice() {
+            [a, b, ..] => b.saturating_sub(*a).max(0),
+            _ => 0,
+        };
+        if last.saturating_sub(start).saturating_add(step) >= self.options.chunk_interval_ns
             || self.chunk_bytes >= self.options.max_chunk_bytes
         {
             self.close_chunk()?;

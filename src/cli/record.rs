@@ -1,0 +1,161 @@
+//! `rigscope record`: log the sources a rig file names to MCAP until
+//! Ctrl-C or `--duration-s`, with a live status line.
+
+use super::RigArgs;
+use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline_with_status};
+use super::simulate::{plan, sim_source};
+use anyhow::{Result, bail};
+use clap::Args;
+use rigscope::excitation::ExcitationSpec;
+use rigscope::model::{Hold, Model};
+use rigscope::pipeline::{Source, all_groups};
+use rigscope::rig::{Pacing, Rig, SourceKind, SourceSpec};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
+  rigscope record --rig rigs/bench.toml --out run.mcap
+
+Sources come from the rig file's [source] / [[source]] tables; --source sim replaces them
+with the simulated rig (the rig's model driven by --excitation, at real time). Ctrl-C or
+SIGTERM stops the sources, drains the queues and finishes the file; a second Ctrl-C aborts.
+The file is written as .NAME.partial and renamed on finish; `rigscope recover` rebuilds a
+killed recording from the partial file. Exit code 3: finished, but samples were dropped.")]
+pub struct RecordArgs {
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// The recording (.mcap).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Stop after this long (default: until Ctrl-C).
+    #[arg(long, value_name = "T")]
+    pub duration_s: Option<f64>,
+    /// Record from this source kind instead of the rig's (`sim`).
+    #[arg(long, value_name = "KIND")]
+    pub source: Option<String>,
+    /// Excitation SPEC of the simulated source (default: the rig's
+    /// `[source] excitation`, else a 1-30 Hz, 2 mm chirp over 60 s).
+    #[arg(long, value_name = "SPEC")]
+    pub excitation: Option<String>,
+    /// Sample rate of the simulated source (default: the rig's, else 1000).
+    #[arg(long, value_name = "FS")]
+    pub rate_hz: Option<f64>,
+    #[command(flatten)]
+    pub mcap: McapArgs,
+}
+
+pub fn run(args: &RecordArgs) -> Result<bool> {
+    let rig = args.rig.load()?;
+    if let Some(d) = args.duration_s
+        && !(d > 0.0 && d.is_finite())
+    {
+        bail!("--duration-s must be > 0, got {d}");
+    }
+    let specs = source_specs(&rig, args)?;
+    let mut sources: Vec<Box<dyn Source>> = Vec::new();
+    for spec in &specs {
+        sources.push(build_source(&rig, spec, args)?);
+    }
+    let mut extra = BTreeMap::new();
+    let kinds: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
+    extra.insert("sources".into(), kinds.join(","));
+    let sink = mcap_sink(
+        &args.out,
+        &args.mcap,
+        &all_groups(&sources),
+        &meta(&rig, extra),
+    )?;
+    eprintln!(
+        "recording {} from {} to {} (Ctrl-C to stop)",
+        rig.name,
+        kinds.join(", "),
+        args.out.display()
+    );
+    let report = run_pipeline_with_status(sources, vec![sink], args.duration_s, true)?;
+    conclude(&report)
+}
+
+fn source_specs(rig: &Rig, args: &RecordArgs) -> Result<Vec<SourceSpec>> {
+    match args.source.as_deref() {
+        Some("sim") => {
+            let from_rig = rig
+                .sources
+                .iter()
+                .find(|s| matches!(s.kind, SourceKind::Sim { .. }))
+                .cloned();
+            Ok(vec![from_rig.unwrap_or(SourceSpec {
+                name: "sim".into(),
+                kind: SourceKind::Sim {
+                    excitation: default_excitation(),
+                    rate_hz: 1000.0,
+                    seed: 0,
+                },
+                pacing: Pacing::Realtime,
+                origin: rigscope::rig::Origin::Override {
+                    argument: "--source sim".into(),
+                },
+            })])
+        }
+        Some(other) => bail!(
+            "--source {other}: accepted: sim (serial, can and file sources are named in the rig file)"
+        ),
+        None if rig.sources.is_empty() => {
+            bail!(
+                "{} has no [source] table; add one (kind = \"serial\", \"can\", \"file\" or \"sim\") or pass --source sim",
+                rig.origin
+            )
+        }
+        None => Ok(rig.sources.clone()),
+    }
+}
+
+fn default_excitation() -> String {
+    "chirp:from_hz=1,to_hz=30,amplitude_m=0.002,sweep_s=60".into()
+}
+
+fn build_source(rig: &Rig, spec: &SourceSpec, args: &RecordArgs) -> Result<Box<dyn Source>> {
+    match &spec.kind {
+        SourceKind::Sim {
+            excitation,
+            rate_hz,
+            ..
+        } => {
+            let model = Model::from_rig(rig)?;
+            let text = args
+                .excitation
+                .clone()
+                .unwrap_or_else(|| excitation.clone());
+            let exc: ExcitationSpec = text.parse()?;
+            let rate = args.rate_hz.unwrap_or(*rate_hz);
+            // The run's length only sets a chirp's sweep and a random
+            // signal's period; the recording stops on Ctrl-C or
+            // --duration-s.
+            let length = args.duration_s.unwrap_or(3600.0);
+            let run = plan(&model.ss, exc, length, rate, Hold::First, None, 20.0)?;
+            let start_ns = rigscope::pipeline::sim::now_ns();
+            let mut source = sim_source(rig, model.ss, run, spec.pacing, start_ns);
+            source.name = spec.name.clone();
+            if spec.pacing == Pacing::Realtime {
+                // 10 ms blocks: what is in flight at a crash stays small.
+                source.block_rows = ((rate / 100.0).round() as usize).max(1);
+            }
+            Ok(Box::new(source))
+        }
+        SourceKind::Serial { port, .. } => bail!(
+            "{}: serial source on {port}: not wired into record in this build yet",
+            spec.origin
+        ),
+        SourceKind::Can { interface, .. } => bail!(
+            "{}: CAN source on {interface}: not wired into record in this build yet",
+            spec.origin
+        ),
+        SourceKind::File { path, .. } => bail!(
+            "{}: file source {}: not wired into record in this build yet",
+            spec.origin,
+            path.display()
+        ),
+    }
+}

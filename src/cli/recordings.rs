@@ -1,0 +1,446 @@
+//! Recording commands and the shared running of the pipeline: MCAP sinks,
+//! Ctrl-C and SIGTERM handling, status, and `replay`, `info`, `recover`.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rigscope::acquire::Stop;
+use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
+use rigscope::pipeline::{
+    self, Finishing, LiveStats, PipelineReport, SinkPolicy, SinkSpec, Source,
+};
+use rigscope::recording::{
+    self, ChannelGroup, Event, RecordingError, RecordingMeta, RecordingOptions, SampleBlock,
+    SampleSink, create_recording,
+};
+use rigscope::rig::Rig;
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+/// Exit code for "finished, but data was lost" (drops recorded).
+pub const EXIT_DATA_LOST: u8 = 3;
+
+/// `--chunk-ms`, shared by every command that writes MCAP.
+#[derive(Args, Debug, Clone)]
+pub struct McapArgs {
+    /// Close an MCAP chunk (and flush it to disk) at least this often, in
+    /// ms of data: a crash loses at most this much. 10 to 1000.
+    #[arg(long, default_value_t = 100, value_name = "MS")]
+    pub chunk_ms: u64,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl McapArgs {
+    pub fn options(&self) -> Result<RecordingOptions> {
+        if !(10..=1000).contains(&self.chunk_ms) {
+            bail!(
+                "--chunk-ms must be between 10 and 1000, got {}",
+                self.chunk_ms
+            );
+        }
+        Ok(RecordingOptions {
+            chunk_interval_ns: self.chunk_ms as i64 * 1_000_000,
+            ..RecordingOptions::default()
+        })
+    }
+}
+
+/// What goes into every recording's metadata.
+pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
+    let mut extra = extra;
+    if !rig.overrides.is_empty() {
+        let sets: Vec<String> = rig
+            .overrides
+            .iter()
+            .map(|o| format!("{}={}", o.key, o.value))
+            .collect();
+        extra.insert("overrides".into(), sets.join(" "));
+    }
+    extra.insert("rig_origin".into(), rig.origin.clone());
+    RecordingMeta {
+        rig_toml: rig.text.clone(),
+        rig_name: rig.name.clone(),
+        rigscope_version: env!("CARGO_PKG_VERSION").to_string(),
+        command_line: std::env::args().collect(),
+        start_time_ns: rigscope::pipeline::sim::now_ns(),
+        extra,
+    }
+}
+
+/// The MCAP file sink.
+pub fn mcap_sink(
+    path: &Path,
+    args: &McapArgs,
+    groups: &[ChannelGroup],
+    meta: &RecordingMeta,
+) -> Result<SinkSpec> {
+    let file = create_recording(path, args.force, groups, meta, args.options()?)
+        .map_err(|e| match e {
+            RecordingError::Exists { path } => anyhow::anyhow!(
+                "{} already exists; pass --force to overwrite it",
+                path.display()
+            ),
+            e => anyhow::Error::new(e),
+        })
+        .with_context(|| format!("cannot start recording {}", path.display()))?;
+    let sink = Finishing {
+        sink: file,
+        finish: Box::new(|f| {
+            let done = f.finish()?;
+            Ok(format!(
+                "{}: {} rows, {} samples, {} events, {} bytes",
+                done.path.display(),
+                done.stats.rows_written,
+                done.stats.samples_written,
+                done.stats.events,
+                done.stats.bytes
+            ))
+        }),
+    };
+    Ok(SinkSpec {
+        name: path.display().to_string(),
+        policy: SinkPolicy::Lossless,
+        sink: Box::new(sink),
+    })
+}
+
+/// A sink that only counts (replay with nowhere to go).
+struct Count {
+    rows: u64,
+    blocks: u64,
+    events: u64,
+}
+
+impl SampleSink for Count {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        self.rows += block.rows() as u64;
+        self.blocks += 1;
+        Ok(())
+    }
+    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+        self.events += 1;
+        Ok(())
+    }
+}
+
+pub fn counting_sink() -> SinkSpec {
+    let sink = Finishing {
+        sink: Count {
+            rows: 0,
+            blocks: 0,
+            events: 0,
+        },
+        finish: Box::new(|c| {
+            Ok(format!(
+                "played {} rows in {} blocks, {} events",
+                c.rows, c.blocks, c.events
+            ))
+        }),
+    };
+    SinkSpec {
+        name: "count".into(),
+        policy: SinkPolicy::Lossless,
+        sink: Box::new(sink),
+    }
+}
+
+/// Run the pipeline on a fresh runtime with Ctrl-C / SIGTERM handling: the
+/// first signal stops the sources and drains the queues, so every file
+/// is finished; a second one aborts at once. `duration_s` stops it too.
+pub fn run_pipeline(
+    sources: Vec<Box<dyn Source>>,
+    sinks: Vec<SinkSpec>,
+    duration_s: Option<f64>,
+) -> Result<PipelineReport> {
+    run_pipeline_with_status(sources, sinks, duration_s, false)
+}
+
+/// As [`run_pipeline`], with a live status line on stderr when `status`
+/// and stderr is a terminal.
+pub fn run_pipeline_with_status(
+    sources: Vec<Box<dyn Source>>,
+    sinks: Vec<SinkSpec>,
+    duration_s: Option<f64>,
+    status: bool,
+) -> Result<PipelineReport> {
+    let groups: Vec<String> = pipeline::all_groups(&sources)
+        .into_iter()
+        .map(|g| g.name)
+        .collect();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the runtime")?;
+    rt.block_on(async move {
+        let (stop_tx, stop) = Stop::new();
+        let trigger = stop_tx.clone();
+        tokio::spawn(async move {
+            wait_for_signal().await;
+            eprintln!("\nstopping: finishing files (press Ctrl-C again to abort at once)");
+            let _ = trigger.send(true);
+            wait_for_signal().await;
+            eprintln!("aborted");
+            std::process::exit(130);
+        });
+        if let Some(d) = duration_s {
+            let trigger = stop_tx.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(std::time::Duration::from_secs_f64(d)).await;
+                let _ = trigger.send(true);
+            });
+        }
+        let stats = Arc::new(LiveStats::default());
+        let shown = stats.clone();
+        let mut done = stop.clone();
+        let status_task = (status && std::io::stderr().is_terminal()).then(|| {
+            tokio::spawn(async move {
+                let start = tokio::time::Instant::now();
+                let mut last = vec![0u64; groups.len()];
+                let mut tick = tokio::time::interval(std::time::Duration::from_secs(1));
+                loop {
+                    tokio::select! {
+                        _ = tick.tick() => {}
+                        _ = done.stopped() => break,
+                    }
+                    let rows = shown.rows();
+                    let rates: Vec<String> = groups
+                        .iter()
+                        .enumerate()
+                        .map(|(g, name)| {
+                            let n = rows.get(g).copied().unwrap_or(0);
+                            let rate = n - last.get(g).copied().unwrap_or(0);
+                            if let Some(l) = last.get_mut(g) {
+                                *l = n;
+                            }
+                            format!("{name} {rate} rows/s ({n})")
+                        })
+                        .collect();
+                    eprint!(
+                        "\r{:>6.1} s  {}  drops {}  parse errors {}  reconnects {}   ",
+                        start.elapsed().as_secs_f64(),
+                        rates.join(", "),
+                        shown.dropped_rows.load(Ordering::Relaxed),
+                        shown.parse_errors.load(Ordering::Relaxed),
+                        shown.reconnects.load(Ordering::Relaxed)
+                    );
+                }
+            })
+        });
+        let report = pipeline::run(sources, sinks, stop_tx.clone(), stop, stats).await?;
+        let _ = stop_tx.send(true);
+        if let Some(t) = status_task {
+            let _ = t.await;
+            eprintln!();
+        }
+        Ok(report)
+    })
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let mut term = signal(SignalKind::terminate()).ok();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending::<()>().await } } => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// Print the report; error when a sink failed; `Ok(true)` when data was lost.
+pub fn conclude(report: &PipelineReport) -> Result<bool> {
+    for s in &report.sources {
+        let dropped = if s.dropped_rows > 0 {
+            format!(", DROPPED {} rows", s.dropped_rows)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "source {}: {} rows in {} blocks{dropped}{}",
+            s.name, s.rows, s.blocks, s.detail
+        );
+    }
+    for e in &report.source_errors {
+        eprintln!("source error: {e}");
+    }
+    for (name, n) in &report.lossy_drops {
+        if *n > 0 {
+            eprintln!("{name}: fell behind, {n} rows not shown (recorded as events)");
+        }
+    }
+    let mut failed = Vec::new();
+    for (name, r) in &report.sinks {
+        match r {
+            Ok(summary) => eprintln!("wrote {summary}"),
+            Err(e) => failed.push(format!("{name}: {e}")),
+        }
+    }
+    if !failed.is_empty() {
+        bail!("{}", failed.join("; "));
+    }
+    Ok(report.lost_rows() > 0 || !report.source_errors.is_empty())
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope replay run.mcap --max-speed
+  rigscope replay run.mcap --speed 4 --from-s 10 --to-s 20 --out slice.mcap")]
+pub struct ReplayArgs {
+    /// The recording to play.
+    pub file: PathBuf,
+    /// Play at this many times real time (default 1).
+    #[arg(long, value_name = "X", conflicts_with = "max_speed")]
+    pub speed: Option<f64>,
+    /// Play as fast as possible.
+    #[arg(long)]
+    pub max_speed: bool,
+    /// Start of the slice, seconds from the first sample.
+    #[arg(long, value_name = "T0")]
+    pub from_s: Option<f64>,
+    /// End of the slice, seconds from the first sample.
+    #[arg(long, value_name = "T1")]
+    pub to_s: Option<f64>,
+    /// Re-record what is played into this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub mcap: McapArgs,
+}
+
+pub fn replay(args: &ReplayArgs) -> Result<bool> {
+    let bytes = std::fs::read(&args.file)
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let rec = recording::read_recording(&bytes).with_context(|| {
+        format!(
+            "{} is not a readable recording (try `rigscope info` or `rigscope recover`)",
+            args.file.display()
+        )
+    })?;
+    let speed = match (args.max_speed, args.speed) {
+        (true, _) => None,
+        (false, Some(x)) if x > 0.0 && x.is_finite() => Some(x),
+        (false, Some(x)) => bail!("--speed must be > 0, got {x}"),
+        (false, None) => Some(1.0),
+    };
+    if let (Some(a), Some(b)) = (args.from_s, args.to_s)
+        && b <= a
+    {
+        bail!("--to-s ({b}) must be after --from-s ({a})");
+    }
+    let rig_toml = rec.meta.rig_toml.clone();
+    let source = ReplaySource {
+        name: "replay".into(),
+        recording: rec,
+        options: ReplayOptions {
+            speed,
+            from_s: args.from_s,
+            to_s: args.to_s,
+        },
+    };
+    let groups = source.groups();
+    let mut sinks = vec![counting_sink()];
+    if let Some(out) = &args.out {
+        let rig = Rig::parse(&rig_toml, &format!("<rig of {}>", args.file.display()), &[]).ok();
+        let mut extra = BTreeMap::new();
+        extra.insert("replayed_from".into(), args.file.display().to_string());
+        let m = match &rig {
+            Some(r) => meta(r, extra),
+            None => RecordingMeta {
+                rig_toml,
+                rig_name: "unknown".into(),
+                rigscope_version: env!("CARGO_PKG_VERSION").into(),
+                command_line: std::env::args().collect(),
+                start_time_ns: rigscope::pipeline::sim::now_ns(),
+                extra,
+            },
+        };
+        sinks.push(mcap_sink(out, &args.mcap, &groups, &m)?);
+    }
+    let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
+    conclude(&report)
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope info run.mcap
+  rigscope info run.mcap --json | jq .groups")]
+pub struct InfoArgs {
+    pub file: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn info(args: &InfoArgs) -> Result<()> {
+    let bytes = std::fs::read(&args.file)
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let info = recording::recording_info(&bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: {e}\nhint: `rigscope recover {} --out FIXED.mcap` rebuilds what it can",
+            args.file.display(),
+            args.file.display()
+        )
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+    } else {
+        println!("file:      {}", args.file.display());
+        println!("{}", info.to_string().trim_end());
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope recover killed.mcap --out fixed.mcap")]
+pub struct RecoverArgs {
+    /// The truncated or damaged recording (also its `.NAME.partial` file).
+    pub file: PathBuf,
+    #[arg(long, value_name = "FIXED")]
+    pub out: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn recover(args: &RecoverArgs) -> Result<()> {
+    let bytes = std::fs::read(&args.file)
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let mut out = super::output::OutputFile::create(&args.out, args.force)?;
+    let mut buf = std::io::Cursor::new(Vec::new());
+    let report = recording::recover(&bytes, &mut buf)
+        .with_context(|| format!("recovering {}", args.file.display()))?;
+    out.write_all(buf.get_ref())?;
+    out.finish()?;
+    println!(
+        "recovered {}: {} chunks, {} messages, {} samples kept; {} bytes dropped after offset {}{}",
+        args.out.display(),
+        report.chunks_kept,
+        report.messages_kept,
+        report.samples_kept,
+        report.bytes_dropped,
+        report.last_good_offset,
+        report
+            .stop_reason
+            .as_deref()
+            .map(|r| format!(" ({r})"))
+            .unwrap_or_default()
+    );
+    if let Some(t) = report.last_time_ns {
+        println!("last sample kept at t = {:.3} s", t as f64 / 1e9);
+    }
+    Ok(())
+}

@@ -1,0 +1,349 @@
+//! The sample pipeline: sources -> one bounded queue -> router -> one
+//! bounded queue per sink -> sink threads.
+//!
+//! Sources are tokio tasks writing through [`SourceOutput`] (which waits or
+//! drops and counts, by the source's nature). The router forwards each
+//! message to every sink: sinks that must not lose data (files) get
+//! backpressure, live ones (viewers) get what fits and the rest is counted
+//! and recorded as an event in the lossless sinks. Sinks run on their own
+//! threads, since file and socket writes block. Memory is bounded by the
+//! queue capacities, whatever the run's length. This module owns the
+//! plumbing; it must not decode devices or know file formats.
+
+pub mod replay;
+pub mod sim;
+#[cfg(test)]
+mod tests;
+
+use crate::acquire::{Overflow, SourceMessage, SourceOutput, Stop};
+use crate::recording::{ChannelGroup, Event, EventKind, RecordingError, SampleSink};
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use tokio::sync::mpsc;
+
+/// Queue capacity between sources and the router, in messages (blocks).
+pub const SOURCE_QUEUE: usize = 64;
+/// Queue capacity in front of each sink, in messages.
+pub const SINK_QUEUE: usize = 64;
+
+pub type BoxFuture<T> = Pin<Box<dyn Future<Output = T> + Send>>;
+
+/// A producer of sample blocks (a device, a file, the simulated rig).
+pub trait Source: Send + 'static {
+    /// Its name, for status lines and errors.
+    fn name(&self) -> String;
+    /// The channel groups it fills; the pipeline numbers them from
+    /// `group_base` in `run`.
+    fn groups(&self) -> Vec<ChannelGroup>;
+    /// How it behaves when the pipeline is full.
+    fn overflow(&self) -> Overflow;
+    /// Produce until the data ends or `stop` fires.
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>>;
+}
+
+/// What a source did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SourceReport {
+    pub name: String,
+    pub blocks: u64,
+    pub rows: u64,
+    pub dropped_rows: u64,
+    /// Free text: parse errors, reconnects, ...
+    pub detail: String,
+}
+
+/// A consumer of blocks on its own thread.
+pub trait Sink: Send + 'static {
+    fn write_block(&mut self, block: &crate::recording::SampleBlock) -> Result<(), RecordingError>;
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError>;
+    /// Finish (close files); returns a one-line summary.
+    fn finish(self: Box<Self>) -> Result<String, RecordingError>;
+}
+
+impl<S: SampleSink + Send + 'static> Sink for Finishing<S> {
+    fn write_block(&mut self, block: &crate::recording::SampleBlock) -> Result<(), RecordingError> {
+        self.sink.write_block(block)
+    }
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        self.sink.write_event(event)
+    }
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        (self.finish)(self.sink)
+    }
+}
+
+/// Adapts any [`SampleSink`] with a finishing step.
+pub struct Finishing<S> {
+    pub sink: S,
+    #[allow(clippy::type_complexity)]
+    pub finish: Box<dyn FnOnce(S) -> Result<String, RecordingError> + Send>,
+}
+
+/// Whether a sink may lose data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SinkPolicy {
+    /// Never lose: the pipeline waits for it (files).
+    Lossless,
+    /// Keep up or drop and count (live views).
+    Lossy,
+}
+
+/// A sink and how to treat it.
+pub struct SinkSpec {
+    pub name: String,
+    pub policy: SinkPolicy,
+    pub sink: Box<dyn Sink>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("source {name}: {message}")]
+    Source { name: String, message: String },
+    #[error("sink {name}: {source}")]
+    Sink {
+        name: String,
+        source: RecordingError,
+    },
+    #[error("sink {name} stopped unexpectedly")]
+    SinkGone { name: String },
+    #[error("too many channel groups (more than 65535)")]
+    TooManyGroups,
+}
+
+/// What a whole run did.
+#[derive(Debug, Default)]
+pub struct PipelineReport {
+    pub sources: Vec<SourceReport>,
+    /// Per sink: its summary or its error.
+    pub sinks: Vec<(String, Result<String, String>)>,
+    /// Rows a lossy sink could not take, per sink name.
+    pub lossy_drops: Vec<(String, u64)>,
+    /// Source errors (the run went on without them).
+    pub source_errors: Vec<String>,
+}
+
+impl PipelineReport {
+    /// Rows lost anywhere a lossless sink would have recorded them.
+    pub fn lost_rows(&self) -> u64 {
+        self.sources.iter().map(|s| s.dropped_rows).sum()
+    }
+
+    pub fn failed(&self) -> bool {
+        self.sinks.iter().any(|(_, r)| r.is_err())
+    }
+}
+
+/// Counters the router keeps while a run goes on, for status lines.
+#[derive(Debug, Default)]
+pub struct LiveStats {
+    /// Rows routed, per group (grown as groups appear).
+    pub rows: std::sync::Mutex<Vec<u64>>,
+    pub dropped_rows: AtomicU64,
+    pub parse_errors: AtomicU64,
+    pub reconnects: AtomicU64,
+    pub gaps: AtomicU64,
+}
+
+impl LiveStats {
+    fn count(&self, msg: &SourceMessage) {
+        match msg {
+            SourceMessage::Block(b) => {
+                let mut rows = self.rows.lock().unwrap_or_else(|e| e.into_inner());
+                let g = usize::from(b.group);
+                if rows.len() <= g {
+                    rows.resize(g + 1, 0);
+                }
+                rows[g] += b.rows() as u64;
+            }
+            SourceMessage::Event(e) => {
+                let counter = match e.kind {
+                    EventKind::Drop => &self.dropped_rows,
+                    EventKind::ParseError => &self.parse_errors,
+                    EventKind::Reconnect => &self.reconnects,
+                    EventKind::Gap => &self.gaps,
+                    EventKind::Info => return,
+                };
+                counter.fetch_add(e.count.max(1), Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Rows so far per group.
+    pub fn rows(&self) -> Vec<u64> {
+        self.rows.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+/// Collect the groups of every source, numbered in order.
+pub fn all_groups(sources: &[Box<dyn Source>]) -> Vec<ChannelGroup> {
+    sources.iter().flat_map(|s| s.groups()).collect()
+}
+
+struct SinkThread {
+    name: String,
+    policy: SinkPolicy,
+    tx: Option<mpsc::Sender<SourceMessage>>,
+    join: std::thread::JoinHandle<Result<String, RecordingError>>,
+    dropped_rows: u64,
+}
+
+fn spawn_sink(spec: SinkSpec) -> SinkThread {
+    let (tx, mut rx) = mpsc::channel::<SourceMessage>(SINK_QUEUE);
+    let mut sink = spec.sink;
+    let join = std::thread::Builder::new()
+        .name(format!("sink {}", spec.name))
+        .spawn(move || {
+            while let Some(msg) = rx.blocking_recv() {
+                let r = match &msg {
+                    SourceMessage::Block(b) => sink.write_block(b),
+                    SourceMessage::Event(e) => sink.write_event(e),
+                };
+                if let Err(e) = r {
+                    // Finish what can be finished, then report the error.
+                    drop(rx);
+                    let _ = sink.finish();
+                    return Err(e);
+                }
+            }
+            sink.finish()
+        })
+        .expect("spawn sink thread");
+    SinkThread {
+        name: spec.name,
+        policy: spec.policy,
+        tx: Some(tx),
+        join,
+        dropped_rows: 0,
+    }
+}
+
+/// Run sources into sinks until every source ends or `stop` fires; then
+/// drain the queues and finish every sink. Must be called inside a tokio
+/// runtime.
+pub async fn run(
+    sources: Vec<Box<dyn Source>>,
+    sinks: Vec<SinkSpec>,
+    stop_tx: tokio::sync::watch::Sender<bool>,
+    stop: Stop,
+    stats: Arc<LiveStats>,
+) -> Result<PipelineReport, PipelineError> {
+    let (tx, mut rx) = mpsc::channel::<SourceMessage>(SOURCE_QUEUE);
+    let mut base: usize = 0;
+    let mut tasks = Vec::new();
+    for source in sources {
+        let n = source.groups().len();
+        let group_base = u16::try_from(base).map_err(|_| PipelineError::TooManyGroups)?;
+        base += n;
+        if base > usize::from(u16::MAX) {
+            return Err(PipelineError::TooManyGroups);
+        }
+        let out = SourceOutput::new(tx.clone(), source.overflow());
+        let name = source.name();
+        tasks.push((
+            name,
+            tokio::spawn(source.run(group_base, out, stop.clone())),
+        ));
+    }
+    drop(tx);
+    let mut threads: Vec<SinkThread> = sinks.into_iter().map(spawn_sink).collect();
+    let mut report = PipelineReport::default();
+    while let Some(msg) = rx.recv().await {
+        stats.count(&msg);
+        if !route(&mut threads, msg).await {
+            // A lossless sink failed: stop the sources, keep draining.
+            let _ = stop_tx.send(true);
+        }
+    }
+    for (name, task) in tasks {
+        match task.await {
+            Ok(Ok(r)) => report.sources.push(r),
+            Ok(Err(e)) => report.source_errors.push(e.to_string()),
+            Err(e) => report
+                .source_errors
+                .push(format!("source {name} panicked: {e}")),
+        }
+    }
+    for t in threads.iter_mut() {
+        report.lossy_drops.push((t.name.clone(), t.dropped_rows));
+        t.tx = None;
+    }
+    for t in threads {
+        let result = match t.join.join() {
+            Ok(Ok(summary)) => Ok(summary),
+            Ok(Err(e)) => Err(e.to_string()),
+            Err(_) => Err("sink thread panicked".to_string()),
+        };
+        report.sinks.push((t.name, result));
+    }
+    Ok(report)
+}
+
+/// Forward one message to every sink. Returns false when a lossless sink
+/// has gone (failed).
+async fn route(threads: &mut [SinkThread], msg: SourceMessage) -> bool {
+    let mut healthy = true;
+    let rows = match &msg {
+        SourceMessage::Block(b) => b.rows() as u64,
+        SourceMessage::Event(_) => 0,
+    };
+    let mut lossy_drop = Vec::new();
+    for t in threads.iter_mut() {
+        let Some(tx) = &t.tx else { continue };
+        match t.policy {
+            SinkPolicy::Lossless => {
+                if tx.send(msg.clone()).await.is_err() {
+                    t.tx = None;
+                    healthy = false;
+                }
+            }
+            SinkPolicy::Lossy => match tx.try_send(msg.clone()) {
+                Ok(()) => {}
+                Err(mpsc::error::TrySendError::Full(_)) => {
+                    t.dropped_rows += rows;
+                    lossy_drop.push((t.name.clone(), rows, &msg));
+                }
+                Err(mpsc::error::TrySendError::Closed(_)) => t.tx = None,
+            },
+        }
+    }
+    // Record what live views missed, in the lossless sinks (not as a Drop:
+    // those samples are in the recording).
+    for (name, rows, msg) in lossy_drop {
+        if rows == 0 {
+            continue;
+        }
+        let (t_ns, group) = match msg {
+            SourceMessage::Block(b) => (
+                b.t_source_ns.first().copied().unwrap_or(b.t_host_ns),
+                Some(b.group),
+            ),
+            SourceMessage::Event(e) => (e.t_ns, e.group),
+        };
+        let e = Event {
+            t_ns,
+            kind: EventKind::Info,
+            group,
+            count: rows,
+            message: format!("{name} fell behind: {rows} rows not shown"),
+        };
+        for t in threads
+            .iter_mut()
+            .filter(|t| t.policy == SinkPolicy::Lossless)
+        {
+            if let Some(tx) = &t.tx
+                && tx.send(SourceMessage::Event(e.clone())).await.is_err()
+            {
+                t.tx = None;
+                healthy = false;
+            }
+        }
+    }
+    healthy
+}

@@ -1,0 +1,198 @@
+//! The simulated rig as a source: the model of a rig file driven by an
+//! excitation, with the rig's sensor noise and quantisation, producing the
+//! channels a real rig of that file would (or, when the file declares no
+//! channels, every model output).
+
+use super::{BoxFuture, PipelineError, Source, SourceReport};
+use crate::acquire::{Overflow, SourceOutput, Stop};
+use crate::model::StateSpace;
+use crate::recording::{ChannelGroup, ChannelInfo, SampleBlock};
+use crate::rig::{Channel, Pacing};
+use crate::simulation::{self, Column, ColumnKind, Run};
+use rand::{RngExt, SeedableRng};
+use std::time::Duration;
+
+/// One recorded channel of the simulated source.
+#[derive(Clone, Debug)]
+pub struct SimChannel {
+    pub info: ChannelInfo,
+    /// Which model column feeds it (None: a quantity the model does not
+    /// know, recorded as NaN).
+    pub column: Option<Column>,
+    pub noise_rms: f64,
+    pub resolution: f64,
+}
+
+/// Map a rig's channels onto model columns; with no channels, every column.
+pub fn sim_channels(ss: &StateSpace, channels: &[Channel]) -> Vec<SimChannel> {
+    let cols = simulation::columns(ss);
+    if channels.is_empty() {
+        return cols
+            .into_iter()
+            .map(|c| {
+                let quantity = match c.kind {
+                    ColumnKind::Output(i) => ss.outputs[i].quantity.to_string(),
+                    ColumnKind::Power(_) | ColumnKind::TotalPower => "power".to_string(),
+                };
+                SimChannel {
+                    info: ChannelInfo::new(&c.name, &quantity, c.unit),
+                    column: Some(c),
+                    noise_rms: 0.0,
+                    resolution: 0.0,
+                }
+            })
+            .collect();
+    }
+    channels
+        .iter()
+        .map(|ch| {
+            let column = cols.iter().find(|c| matches_channel(ss, c, ch)).cloned();
+            let mut info = ChannelInfo::new(&ch.name, &ch.quantity, &ch.unit);
+            info.scale = ch.scale;
+            info.offset = ch.offset;
+            info.description = ch.description.clone();
+            SimChannel {
+                info,
+                column,
+                noise_rms: ch.noise_rms,
+                resolution: ch.resolution,
+            }
+        })
+        .collect()
+}
+
+fn matches_channel(ss: &StateSpace, c: &Column, ch: &Channel) -> bool {
+    match c.kind {
+        ColumnKind::Output(i) => {
+            let o = &ss.outputs[i];
+            o.quantity == ch.quantity && o.harvester.is_none_or(|h| h == ch.harvester)
+        }
+        ColumnKind::Power(h) => ch.quantity == "power" && h == ch.harvester,
+        ColumnKind::TotalPower => false,
+    }
+}
+
+/// The simulated rig source.
+pub struct SimSource {
+    pub name: String,
+    pub ss: StateSpace,
+    pub run: Run,
+    pub channels: Vec<SimChannel>,
+    pub pacing: Pacing,
+    pub seed: u64,
+    /// Timestamp of sample 0, ns (the wall clock at start for live runs,
+    /// 0 for offline simulation).
+    pub start_ns: i64,
+    /// Rows per block.
+    pub block_rows: usize,
+}
+
+impl Source for SimSource {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn groups(&self) -> Vec<ChannelGroup> {
+        vec![ChannelGroup {
+            name: self.name.clone(),
+            channels: self.channels.iter().map(|c| c.info.clone()).collect(),
+        }]
+    }
+
+    fn overflow(&self) -> Overflow {
+        match self.pacing {
+            // A simulated rig at real time stands in for hardware: it cannot
+            // wait either.
+            Pacing::Realtime => Overflow::DropAndCount,
+            Pacing::Max => Overflow::Wait,
+        }
+    }
+
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+        Box::pin(async move {
+            let this = *self;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(this.seed);
+            let cols: Vec<Column> = simulation::columns(&this.ss);
+            let mut stepper = this.run.stepper(&this.ss);
+            let dt_ns = 1e9 / this.run.rate_hz;
+            let started = tokio::time::Instant::now();
+            let mut report = SourceReport {
+                name: this.name.clone(),
+                ..Default::default()
+            };
+            let index: Vec<Option<usize>> = this
+                .channels
+                .iter()
+                .map(|c| {
+                    c.column
+                        .as_ref()
+                        .and_then(|col| cols.iter().position(|k| k == col))
+                })
+                .collect();
+            let mut values = Vec::new();
+            let mut row = vec![0.0; this.channels.len()];
+            while let Some((first, y)) = stepper.next_block(this.block_rows) {
+                if stop.is_stopped() {
+                    break;
+                }
+                let mut block = SampleBlock::new(group_base, first as u64, now_ns());
+                for k in 0..y.ncols() {
+                    simulation::column_values(&this.ss, &cols, y.column(k).as_slice(), &mut values);
+                    for ((r, c), i) in row.iter_mut().zip(&this.channels).zip(&index) {
+                        *r = measure(c, *i, &values, &mut rng);
+                    }
+                    let t = this.start_ns + ((first + k) as f64 * dt_ns).round() as i64;
+                    block.push_row(t, &row);
+                }
+                if this.pacing == Pacing::Realtime {
+                    let due =
+                        Duration::from_secs_f64((first + y.ncols()) as f64 / this.run.rate_hz);
+                    tokio::time::sleep_until(started + due).await;
+                }
+                block.t_host_ns = now_ns();
+                report.rows += block.rows() as u64;
+                if out.block(block).await.is_err() {
+                    break;
+                }
+            }
+            let _ = out.finish().await;
+            report.dropped_rows = out.dropped_rows;
+            report.rows -= out.dropped_rows;
+            report.blocks = out.sent_blocks;
+            Ok(report)
+        })
+    }
+}
+
+/// A channel's reading: the model value with sensor noise, quantised.
+fn measure(c: &SimChannel, index: Option<usize>, values: &[f64], rng: &mut impl RngExt) -> f64 {
+    let Some(i) = index else { return f64::NAN };
+    let mut v = values[i];
+    if c.noise_rms > 0.0 {
+        v += c.noise_rms * gaussian(rng);
+    }
+    if c.resolution > 0.0 {
+        v = (v / c.resolution).round() * c.resolution;
+    }
+    v
+}
+
+/// Standard normal by Box-Muller.
+fn gaussian(rng: &mut impl RngExt) -> f64 {
+    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Wall clock, ns since the Unix epoch.
+pub fn now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
+}

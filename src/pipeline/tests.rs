@@ -1,0 +1,235 @@
+//! Pipeline checks: loss accounting, backpressure, lossy sinks, the
+//! simulated source.
+
+use super::*;
+use crate::acquire::{Overflow, SourceOutput, Stop};
+use crate::recording::{ChannelInfo, SampleBlock};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// A source of `blocks` blocks of `rows` sequence-numbered rows, as fast
+/// as it can.
+struct Counter {
+    blocks: u64,
+    rows: usize,
+    overflow: Overflow,
+}
+
+impl Source for Counter {
+    fn name(&self) -> String {
+        "counter".into()
+    }
+    fn groups(&self) -> Vec<ChannelGroup> {
+        vec![ChannelGroup {
+            name: "counter".into(),
+            channels: vec![ChannelInfo::new("seq", "count", "1")],
+        }]
+    }
+    fn overflow(&self) -> Overflow {
+        self.overflow
+    }
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        _stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+        Box::pin(async move {
+            let mut seq = 0u64;
+            for _ in 0..self.blocks {
+                let mut b = SampleBlock::new(group_base, seq, 0);
+                for _ in 0..self.rows {
+                    b.push_row(seq as i64, &[seq as f64]);
+                    seq += 1;
+                }
+                out.block(b).await.map_err(|e| PipelineError::Source {
+                    name: "counter".into(),
+                    message: e.to_string(),
+                })?;
+                // Let the router run now and then, as a paced source would.
+                tokio::task::yield_now().await;
+            }
+            out.finish().await.ok();
+            Ok(SourceReport {
+                name: "counter".into(),
+                dropped_rows: out.dropped_rows,
+                ..Default::default()
+            })
+        })
+    }
+}
+
+#[derive(Default)]
+struct Collected {
+    blocks: Vec<SampleBlock>,
+    events: Vec<Event>,
+}
+
+struct Collect {
+    into: Arc<Mutex<Collected>>,
+    delay: Duration,
+}
+
+impl Sink for Collect {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        std::thread::sleep(self.delay);
+        self.into.lock().unwrap().blocks.push(block.clone());
+        Ok(())
+    }
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        self.into.lock().unwrap().events.push(event.clone());
+        Ok(())
+    }
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        Ok("collected".into())
+    }
+}
+
+fn collect(delay_us: u64, policy: SinkPolicy) -> (SinkSpec, Arc<Mutex<Collected>>) {
+    let into = Arc::new(Mutex::new(Collected::default()));
+    let sink = Collect {
+        into: into.clone(),
+        delay: Duration::from_micros(delay_us),
+    };
+    (
+        SinkSpec {
+            name: format!("collect-{delay_us}"),
+            policy,
+            sink: Box::new(sink),
+        },
+        into,
+    )
+}
+
+fn run_blocking(sources: Vec<Box<dyn Source>>, sinks: Vec<SinkSpec>) -> PipelineReport {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let (tx, stop) = Stop::new();
+        run(sources, sinks, tx, stop, Default::default())
+            .await
+            .unwrap()
+    })
+}
+
+#[test]
+fn drop_events_account_exactly_for_missing_samples() {
+    let (total_blocks, rows) = (3000u64, 10usize);
+    let (sink, got) = collect(200, SinkPolicy::Lossless);
+    let report = run_blocking(
+        vec![Box::new(Counter {
+            blocks: total_blocks,
+            rows,
+            overflow: Overflow::DropAndCount,
+        })],
+        vec![sink],
+    );
+    let got = got.lock().unwrap();
+    let total = total_blocks * rows as u64;
+    let delivered: u64 = got.blocks.iter().map(|b| b.rows() as u64).sum();
+    let drops: Vec<&Event> = got
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Drop)
+        .collect();
+    let dropped: u64 = drops.iter().map(|e| e.count).sum();
+    assert!(
+        dropped > 0,
+        "the slow sink must have caused drops (delivered {delivered} of {total})"
+    );
+    assert_eq!(
+        delivered + dropped,
+        total,
+        "delivered {delivered} + dropped {dropped} != {total}"
+    );
+    assert_eq!(report.lost_rows(), dropped);
+    // Every sequence number appears exactly once: in a block, in order, or
+    // inside exactly one drop event's range.
+    let mut next = 0u64;
+    let mut drop_ranges: Vec<(u64, u64)> = drops
+        .iter()
+        .map(|e| {
+            let r = e.message.trim_start_matches("dropped seq ");
+            let (a, b) = r.split_once("..=").unwrap();
+            (a.parse().unwrap(), b.parse().unwrap())
+        })
+        .collect();
+    drop_ranges.sort();
+    let mut ranges = drop_ranges.iter().peekable();
+    for b in got.blocks.iter() {
+        while let Some(&&(lo, hi)) = ranges.peek() {
+            if lo == next {
+                next = hi + 1;
+                ranges.next();
+            } else {
+                break;
+            }
+        }
+        assert_eq!(b.first_seq, next, "block out of order or duplicated");
+        for (k, v) in b.values.iter().enumerate() {
+            assert_eq!(*v as u64, next + k as u64);
+        }
+        next += b.rows() as u64;
+    }
+    for &(lo, hi) in ranges {
+        assert_eq!(lo, next);
+        next = hi + 1;
+    }
+    assert_eq!(next, total);
+}
+
+#[test]
+fn waiting_sources_lose_nothing_into_a_slow_sink() {
+    let (sink, got) = collect(100, SinkPolicy::Lossless);
+    let report = run_blocking(
+        vec![Box::new(Counter {
+            blocks: 500,
+            rows: 7,
+            overflow: Overflow::Wait,
+        })],
+        vec![sink],
+    );
+    let got = got.lock().unwrap();
+    let delivered: u64 = got.blocks.iter().map(|b| b.rows() as u64).sum();
+    assert_eq!(delivered, 3500);
+    assert_eq!(report.lost_rows(), 0);
+    assert!(got.events.is_empty());
+}
+
+#[test]
+fn a_stalled_live_sink_does_not_slow_the_recording() {
+    let (file, recorded) = collect(0, SinkPolicy::Lossless);
+    let (live, shown) = collect(2000, SinkPolicy::Lossy);
+    let report = run_blocking(
+        vec![Box::new(Counter {
+            blocks: 2000,
+            rows: 5,
+            overflow: Overflow::Wait,
+        })],
+        vec![file, live],
+    );
+    let recorded = recorded.lock().unwrap();
+    let shown = shown.lock().unwrap();
+    let rec_rows: u64 = recorded.blocks.iter().map(|b| b.rows() as u64).sum();
+    let shown_rows: u64 = shown.blocks.iter().map(|b| b.rows() as u64).sum();
+    assert_eq!(rec_rows, 10_000, "the recording keeps everything");
+    let missed: u64 = recorded
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Info)
+        .map(|e| e.count)
+        .sum();
+    assert!(missed > 0, "the live sink must have fallen behind");
+    assert_eq!(
+        shown_rows + missed,
+        10_000,
+        "what the view missed is recorded"
+    );
+    assert_eq!(
+        report.lossy_drops.iter().map(|(_, n)| n).sum::<u64>(),
+        missed
+    );
+}
