@@ -283,7 +283,7 @@ fn demo_records_and_summarises() {
     assert!(
         files
             .iter()
-            .any(|f| f.starts_with("demo-") && f.ends_with(".csv")),
+            .any(|f| f.starts_with("demo-") && f.ends_with(".mcap")),
         "{files:?}"
     );
 }

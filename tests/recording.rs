@@ -197,3 +197,36 @@ fn killed_recording_recovers_all_but_the_last_chunk_interval() {
     );
     assert!(!third_party_messages(&fixed).is_empty());
 }
+
+#[test]
+fn sigterm_finishes_the_recording_cleanly() {
+    let dir = scratch("term");
+    let out = dir.join("term.mcap");
+    let child = bin()
+        .args([
+            "record",
+            "--rig",
+            "rigs/thesis-2dof-halbach.toml",
+            "--source",
+            "sim",
+            "--out",
+            s(&out),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: sending a signal to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", err(&o));
+    let info = info_json(&out);
+    assert_eq!(info["complete"], true);
+    let rows = info["groups"][0]["rows"].as_u64().unwrap();
+    assert!(
+        (1000..=2000).contains(&rows),
+        "{rows} rows in 1.5 s at 1 kHz"
+    );
+    assert!(!dir.join(".term.mcap.partial").exists());
+}

@@ -1,15 +1,21 @@
 //! `rigscope demo`: the newcomer's first command. Simulates the built-in
-//! 2-DOF thesis rig on a swept sine, records it under `recordings/`, and
+//! 2-DOF thesis rig on a swept sine, records it to MCAP under `recordings/`, and
 //! ends with a summary of what the sweep showed.
 
-use super::simulate::{self, Written};
+use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline};
+use super::simulate;
 use super::{builtin_rig, load_rig};
 use anyhow::{Context, Result};
 use clap::Args;
 use rigscope::excitation::ExcitationSpec;
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::model::{Hold, Model};
+use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec, Source};
+use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
+use rigscope::rig::Pacing;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -60,27 +66,103 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let path = args.out_dir.join(format!("demo-{}.csv", timestamp()));
+    let path = args.out_dir.join(format!("demo-{}.mcap", timestamp()));
     println!("rigscope demo: {} ({})", rig.name, rig.description);
     println!(
         "excitation {spec}, {} s at {} Hz",
         args.duration_s, args.rate_hz
     );
-    let written = simulate::write_csv(&model.ss, &run, &path, false)?;
-    summary(&model, &spec, args, &written);
+    let ss = model.ss.clone();
+    let source = simulate::sim_source(&rig, model.ss.clone(), run, Pacing::Max, 0);
+    let groups = source.groups();
+    let (summary_sink, summary) = PowerSummary::sink(&groups, args.rate_hz);
+    let mut extra = BTreeMap::new();
+    extra.insert("excitation".into(), spec.to_string());
+    let mcap = McapArgs {
+        chunk_ms: 100,
+        force: false,
+    };
+    let file = mcap_sink(&path, &mcap, &groups, &meta(&rig, extra))?;
+    let report = run_pipeline(vec![Box::new(source)], vec![file, summary_sink], None)?;
+    conclude(&report)?;
+    let s = summary.lock().unwrap_or_else(|e| e.into_inner());
+    print_summary(&Model { ss, ..model }, &spec, args, &s);
     println!(
-        "recording: {} ({} samples, {} columns)",
+        "recording: {} (see `rigscope info {}`)",
         path.display(),
-        written.samples,
-        written.columns
+        path.display()
     );
-    println!(
-        "live view in Rerun and MCAP recordings: coming with the viewer and recording work (see README)"
-    );
+    println!("live view in Rerun: coming with the viewer work (see README)");
     Ok(())
 }
 
-fn summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Written) {
+/// Harvested power seen in the recorded stream.
+#[derive(Debug, Default)]
+pub struct PowerSummary {
+    /// Index of `power_total_w` (or `power_w`) and `power_w` in the group.
+    total: usize,
+    first: usize,
+    dt_s: f64,
+    last: Option<f64>,
+    pub energy_j: f64,
+    pub peak_power_w: f64,
+    pub peak_time_s: f64,
+}
+
+impl PowerSummary {
+    fn sink(groups: &[ChannelGroup], rate_hz: f64) -> (SinkSpec, Arc<Mutex<PowerSummary>>) {
+        let names: Vec<&str> = groups[0].channels.iter().map(|c| c.name.as_str()).collect();
+        let first = names.iter().position(|n| *n == "power_w").unwrap_or(0);
+        let total = names
+            .iter()
+            .position(|n| *n == "power_total_w")
+            .unwrap_or(first);
+        let shared = Arc::new(Mutex::new(PowerSummary {
+            total,
+            first,
+            dt_s: 1.0 / rate_hz,
+            ..Default::default()
+        }));
+        let sink = Finishing {
+            sink: Tap(shared.clone()),
+            finish: Box::new(|_| Ok("summary".into())),
+        };
+        (
+            SinkSpec {
+                name: "summary".into(),
+                policy: SinkPolicy::Lossless,
+                sink: Box::new(sink),
+            },
+            shared,
+        )
+    }
+}
+
+struct Tap(Arc<Mutex<PowerSummary>>);
+
+impl SampleSink for Tap {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let channels = block.values.len().checked_div(block.rows()).unwrap_or(0);
+        for (k, row) in block.values.chunks_exact(channels.max(1)).enumerate() {
+            let p = row[s.total];
+            if let Some(prev) = s.last {
+                s.energy_j += 0.5 * (prev + p) * s.dt_s;
+            }
+            s.last = Some(p);
+            if row[s.first] > s.peak_power_w {
+                s.peak_power_w = row[s.first];
+                s.peak_time_s = block.t_source_ns[k] as f64 / 1e9;
+            }
+        }
+        Ok(())
+    }
+    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+        Ok(())
+    }
+}
+
+fn print_summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &PowerSummary) {
     let pattern = InputPattern::Road {
         speed_m_per_s: spec.speed_kmh().unwrap_or(20.0) / 3.6,
     };

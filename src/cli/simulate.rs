@@ -184,9 +184,6 @@ pub struct Written {
     pub columns: usize,
     /// Harvested energy, integral of the total power (trapezoids), J.
     pub energy_j: f64,
-    /// Peak of the first harvester's power and when it happened.
-    pub peak_power_w: f64,
-    pub peak_time_s: f64,
 }
 
 pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result<Written> {
@@ -203,7 +200,7 @@ pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result
         for k in 0..y.ncols() {
             let t = (first + k) as f64 / run.rate_hz;
             simulation::column_values(ss, &cols, y.column(k).as_slice(), &mut values);
-            acc.add(t, &values);
+            acc.add(&values);
             let _ = write!(text, "{t}");
             for v in &values {
                 let _ = write!(text, ",{v}");
@@ -221,8 +218,6 @@ pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result
         samples: total,
         columns: cols.len() + 1,
         energy_j: acc.energy_j,
-        peak_power_w: acc.peak_w,
-        peak_time_s: acc.peak_t,
     })
 }
 
@@ -236,15 +231,12 @@ fn header(cols: &[Column]) -> String {
     s
 }
 
-/// Running energy and peak power over the written samples.
+/// Running harvested energy over the written samples (trapezoids).
 struct Accumulator {
     total_col: usize,
-    first_col: usize,
     dt: f64,
     last: Option<f64>,
     energy_j: f64,
-    peak_w: f64,
-    peak_t: f64,
 }
 
 impl Accumulator {
@@ -256,25 +248,18 @@ impl Accumulator {
             .unwrap_or(1);
         Accumulator {
             total_col: total,
-            first_col: 1,
             dt: 1.0 / rate_hz,
             last: None,
             energy_j: 0.0,
-            peak_w: 0.0,
-            peak_t: 0.0,
         }
     }
 
-    fn add(&mut self, t: f64, values: &[f64]) {
+    fn add(&mut self, values: &[f64]) {
         let p = values[self.total_col];
         if let Some(prev) = self.last {
             self.energy_j += 0.5 * (prev + p) * self.dt;
         }
         self.last = Some(p);
-        if values[self.first_col] > self.peak_w {
-            self.peak_w = values[self.first_col];
-            self.peak_t = t;
-        }
     }
 }
 
