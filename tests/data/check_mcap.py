@@ -32,6 +32,8 @@ def main(path):
         attachments = list(reader.iter_attachments())
         toml = [a for a in attachments if a.name == "rig.toml"]
         assert toml and toml[0].media_type == "application/toml", "rig.toml attachment"
+        # The committed fixture carries a -0.0 to check; other files don't.
+        fixture = rec["rigscope_version"].endswith("-test")
         rows = {}
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             if schema.name == "rigscope.SampleBlock":
@@ -40,7 +42,7 @@ def main(path):
                 assert int(channel.metadata["n_channels"]) == decoded.n_channels
                 assert message.log_time == max(decoded.t_ns[0], 0)
                 rows[channel.topic] = rows.get(channel.topic, 0) + n
-                if decoded.first_seq == 0 and channel.topic == "/rigscope/sim":
+                if fixture and decoded.first_seq == 0 and channel.topic == "/rigscope/sim":
                     # -0.0 survives: check the sign bit, not equality.
                     assert struct.pack("<d", decoded.values[1]) == struct.pack("<d", -0.0)
             elif schema.name == "rigscope.Event":
