@@ -3,13 +3,15 @@
 //!
 //! The steps: `doc` reads the text into values that know their origin and
 //! lays the `--set` overrides on top; `schema` (with `reader` and
-//! `indirect`) takes every key out into typed, checked values and reports
-//! anything left over. This module owns [`RigError`], the one error type of
+//! `indirect`, `sources` and `channels`) takes every key out into typed,
+//! checked values and reports anything left over. This module owns [`RigError`], the one error type of
 //! the rig module; every variant names where the bad value came from.
 
+mod channels;
 mod indirect;
 mod reader;
 mod schema;
+mod sources;
 #[cfg(test)]
 mod tests;
 
@@ -102,6 +104,34 @@ pub enum RigError {
         needs: String,
         rule: &'static str,
     },
+    /// A name that must be unique (of a channel, of a source) is taken.
+    /// A defaulted source name has the table's position as origin.
+    #[error(
+        "{origin}: `{key}` = \"{name}\" is already the name of `{first_key}` \
+         ({first_origin}): {what} names must be unique"
+    )]
+    Duplicate {
+        origin: Origin,
+        key: String,
+        name: String,
+        first_key: String,
+        first_origin: Box<Origin>,
+        /// "channel" or "source".
+        what: &'static str,
+    },
+    /// A channel's `source` that names none of the rig's sources.
+    #[error(
+        "{origin}: `{key}` = \"{value}\" is not the name of a source; sources: {}{}",
+        quoted(&.names.iter().map(String::as_str).collect::<Vec<_>>()),
+        did_you_mean(&.suggestion.as_deref())
+    )]
+    UnknownSource {
+        origin: Origin,
+        key: String,
+        value: String,
+        names: Vec<String>,
+        suggestion: Option<String>,
+    },
 }
 
 fn unknown_hint(suggestion: &Option<&str>, accepted: &[&str], note: &Option<String>) -> String {
@@ -144,8 +174,8 @@ pub(super) fn parse_rig(text: &str, origin: &str, overrides: &[Override]) -> Res
         text: text.to_string(),
         origin: origin.to_string(),
         overrides: overrides.to_vec(),
-        channels: Vec::new(),
-        sources: Vec::new(),
+        channels: parts.channels,
+        sources: parts.sources,
     })
 }
 

@@ -5,6 +5,7 @@
 //! keys and taking them.
 
 use super::RigError;
+use crate::rig::FieldRef;
 use crate::rig::doc::{Entry, Node, Origin, Table, Value};
 
 /// What a number must satisfy, and how to say it.
@@ -21,6 +22,10 @@ enum Bound {
     NonNegative,
     /// (0, 1]
     Fraction,
+    /// Any finite number.
+    Finite,
+    /// Any finite number but 0 (a scale factor).
+    NonZero,
 }
 
 impl Rule {
@@ -45,12 +50,28 @@ impl Rule {
         }
     }
 
+    pub const fn finite(what: &'static str) -> Rule {
+        Rule {
+            what,
+            bound: Bound::Finite,
+        }
+    }
+
+    pub const fn non_zero(what: &'static str) -> Rule {
+        Rule {
+            what,
+            bound: Bound::NonZero,
+        }
+    }
+
     /// `None` when `value` is allowed, else the rule it breaks.
     fn broken_by(self, value: f64) -> Option<String> {
         let (holds, bound) = match self.bound {
             Bound::Positive => (value > 0.0, "> 0"),
             Bound::NonNegative => (value >= 0.0, ">= 0"),
             Bound::Fraction => (value > 0.0 && value <= 1.0, "in (0, 1]"),
+            Bound::Finite => (true, "finite"),
+            Bound::NonZero => (value != 0.0, "nonzero"),
         };
         if !value.is_finite() {
             Some(format!("{} must be a finite number", self.what))
@@ -77,8 +98,12 @@ pub(super) struct Number<'a> {
 pub(super) struct Reader<'a> {
     /// The rig file's name, for errors about things that are absent.
     file: &'a str,
-    /// Dotted path of this table, "" for the top level.
+    /// Dotted path of this table, "" for the top level; an element of an
+    /// array of tables has its 0-based index: `channel[1]`.
     path: String,
+    /// The table as messages name it: `[model]`, `[[channel]]`, "" for the
+    /// top level; the same spelling as [`Home`] gives.
+    label: String,
     /// Where the table was opened (its `[header]`), if it exists.
     header: Option<&'a Origin>,
     entries: &'a [Entry],
@@ -88,8 +113,13 @@ pub(super) struct Reader<'a> {
     home: Home,
 }
 
-/// Which table (dotted, "" for the top level) accepts a key, if any.
+/// Which table accepts a key, if any, spelled as its header (`[model]`,
+/// `[[channel]]`; "" for the top level).
 pub(super) type Home = fn(&str) -> Option<&'static str>;
+
+/// Values at or below this are integers that an f64 holds exactly (the
+/// document keeps TOML integers as f64); integer keys stay within it.
+pub(super) const MAX_EXACT_INTEGER: u64 = 1 << 53;
 
 impl<'a> Reader<'a> {
     /// The top-level table of a document.
@@ -99,19 +129,21 @@ impl<'a> Reader<'a> {
         accepted: &'static [&'static str],
         home: Home,
     ) -> Result<Self, RigError> {
-        Reader::open(file, String::new(), None, table, (accepted, home))
+        let place = (String::new(), String::new(), None);
+        Reader::open(file, place, table, (accepted, home))
     }
 
+    /// `place` is (path, label, header).
     fn open(
         file: &'a str,
-        path: String,
-        header: Option<&'a Origin>,
+        (path, label, header): (String, String, Option<&'a Origin>),
         table: &'a Table,
         (accepted, home): (&'static [&'static str], Home),
     ) -> Result<Self, RigError> {
         let reader = Reader {
             file,
             path,
+            label,
             header,
             entries: &table.entries,
             taken: vec![false; table.entries.len()],
@@ -133,6 +165,7 @@ impl<'a> Reader<'a> {
         Reader {
             file: self.file,
             path: self.dotted(key),
+            label: table_label(&self.dotted(key)),
             header: None,
             entries: &[],
             taken: Vec::new(),
@@ -249,6 +282,94 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// An optional string that must not be empty (a port, a path, a name).
+    pub fn word(&mut self, key: &str) -> Result<Option<(&'a str, &'a Origin)>, RigError> {
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        match &node.value {
+            Value::String(s) if !s.is_empty() => Ok(Some((s, &node.origin))),
+            _ => Err(self.wrong_type(key, node, "a non-empty string")),
+        }
+    }
+
+    pub fn required_word(&mut self, key: &str) -> Result<(&'a str, &'a Origin), RigError> {
+        self.word(key)?.ok_or_else(|| self.missing(key, None))
+    }
+
+    /// An optional boolean.
+    pub fn boolean(&mut self, key: &str) -> Result<Option<bool>, RigError> {
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        match node.value {
+            Value::Boolean(b) => Ok(Some(b)),
+            _ => Err(self.wrong_type(key, node, "a boolean (true or false)")),
+        }
+    }
+
+    /// An optional integer in `range` (within [`MAX_EXACT_INTEGER`]); `what`
+    /// names it in the rule, e.g. "a start bit".
+    pub fn integer(
+        &mut self,
+        key: &str,
+        what: &str,
+        range: std::ops::RangeInclusive<u64>,
+    ) -> Result<Option<(u64, &'a Origin)>, RigError> {
+        debug_assert!(*range.end() <= MAX_EXACT_INTEGER);
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        self.integer_value(key, node, what, range).map(Some)
+    }
+
+    fn integer_value(
+        &self,
+        key: &str,
+        node: &'a Node,
+        what: &str,
+        range: std::ops::RangeInclusive<u64>,
+    ) -> Result<(u64, &'a Origin), RigError> {
+        let Value::Integer(value) = node.value else {
+            return Err(self.wrong_type(key, node, "an integer"));
+        };
+        let (low, high) = (*range.start() as f64, *range.end() as f64);
+        if !(low..=high).contains(&value) {
+            return Err(RigError::Invalid {
+                origin: node.origin.clone(),
+                key: self.dotted(key),
+                value,
+                rule: format!(
+                    "{what} must be an integer in {}..={}",
+                    range.start(),
+                    range.end()
+                ),
+            });
+        }
+        Ok((value as u64, &node.origin))
+    }
+
+    /// A field of a delimited line: a 0-based index (`3`) or a header name
+    /// (`"accel_z"`).
+    pub fn field(&mut self, key: &str) -> Result<Option<FieldRef>, RigError> {
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        match &node.value {
+            Value::String(name) if !name.is_empty() => Ok(Some(FieldRef::Name(name.clone()))),
+            Value::Integer(_) => {
+                let (index, _) =
+                    self.integer_value(key, node, "a field index", 0..=MAX_EXACT_INTEGER)?;
+                Ok(Some(FieldRef::Index(index as usize)))
+            }
+            _ => Err(self.wrong_type(
+                key,
+                node,
+                "a 0-based field index or a non-empty header name",
+            )),
+        }
+    }
+
     /// A required string that must be one of `names`; gives the value at
     /// the same index.
     pub fn choice<T: Copy>(
@@ -257,10 +378,23 @@ impl<'a> Reader<'a> {
         names: &'static [&'static str],
         values: &[T],
     ) -> Result<T, RigError> {
+        self.choice_or(key, names, values)?
+            .ok_or_else(|| self.missing(key, None))
+    }
+
+    /// An optional string that must be one of `names`.
+    pub fn choice_or<T: Copy>(
+        &mut self,
+        key: &str,
+        names: &'static [&'static str],
+        values: &[T],
+    ) -> Result<Option<T>, RigError> {
         debug_assert_eq!(names.len(), values.len());
-        let (text, origin) = self.string(key)?.ok_or_else(|| self.missing(key, None))?;
+        let Some((text, origin)) = self.string(key)? else {
+            return Ok(None);
+        };
         if let Some(index) = names.iter().position(|name| *name == text) {
-            return Ok(values[index]);
+            return Ok(Some(values[index]));
         }
         Err(RigError::UnknownChoice {
             origin: origin.clone(),
@@ -284,8 +418,59 @@ impl<'a> Reader<'a> {
             return Err(self.wrong_type(key, node, "a table"));
         };
         let path = self.dotted(key);
+        let place = (path.clone(), table_label(&path), Some(&node.origin));
+        Reader::open(self.file, place, table, (accepted, self.home)).map(Some)
+    }
+
+    /// An array of tables (`[[key]]`, or an array of inline tables), each
+    /// element opened with `accepted` as `key[i]`; with `lone_table`, a
+    /// plain `[key]` table is read as an array of one (named `key`). Absent:
+    /// no elements.
+    pub fn tables(
+        &mut self,
+        key: &str,
+        accepted: &'static [&'static str],
+        lone_table: bool,
+    ) -> Result<Vec<Reader<'a>>, RigError> {
+        let Some(node) = self.take(key) else {
+            return Ok(Vec::new());
+        };
         let keys = (accepted, self.home);
-        Reader::open(self.file, path, Some(&node.origin), table, keys).map(Some)
+        let path = self.dotted(key);
+        let items = match &node.value {
+            Value::Table(table) if lone_table => {
+                let place = (path.clone(), table_label(&path), Some(&node.origin));
+                return Ok(vec![Reader::open(self.file, place, table, keys)?]);
+            }
+            Value::Array(items) => items,
+            _ => {
+                let expected = match lone_table {
+                    true => "a table or an array of tables",
+                    false => "an array of tables",
+                };
+                return Err(self.wrong_type(key, node, expected));
+            }
+        };
+        let mut readers = Vec::with_capacity(items.len());
+        for (index, item) in items.iter().enumerate() {
+            let element = format!("{key}[{index}]");
+            let Value::Table(table) = &item.value else {
+                return Err(self.wrong_type(&element, item, "a table"));
+            };
+            let place = (
+                self.dotted(&element),
+                format!("[[{path}]]"),
+                Some(&item.origin),
+            );
+            readers.push(Reader::open(self.file, place, table, keys)?);
+        }
+        Ok(readers)
+    }
+
+    /// Where this table starts: its `[header]`, or the `{` of an inline
+    /// table (what `Channel::origin` records).
+    pub fn origin(&self) -> Option<&'a Origin> {
+        self.header
     }
 
     pub fn required_table(
@@ -313,10 +498,10 @@ impl<'a> Reader<'a> {
                 .header
                 .map_or_else(|| self.file.to_string(), Origin::to_string),
             key: self.dotted(key),
-            table: if self.path.is_empty() {
+            table: if self.label.is_empty() {
                 "the top level".to_string()
             } else {
-                format!("[{}]", self.path)
+                self.label.clone()
             },
             alternative: alternative.map(|a| self.dotted(a)),
         }
@@ -351,10 +536,19 @@ impl<'a> Reader<'a> {
     /// "it belongs in [harvester]" for a known key in the wrong table.
     fn elsewhere(&self, key: &str) -> Option<String> {
         match (self.home)(key)? {
-            home if home == self.path => None,
+            home if home == self.label => None,
             "" => Some("it belongs at the top level".to_string()),
-            home => Some(format!("it belongs in [{home}]")),
+            home => Some(format!("it belongs in {home}")),
         }
+    }
+}
+
+/// `[model.front]`; a table inside an array element has no header of its
+/// own to show, so it is named by its dotted path: `` `channel[0].can` ``.
+fn table_label(path: &str) -> String {
+    match path.contains('[') {
+        true => format!("`{path}`"),
+        false => format!("[{path}]"),
     }
 }
 

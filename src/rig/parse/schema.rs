@@ -12,8 +12,9 @@
 
 use super::RigError;
 use super::reader::{Number, Reader, Rule};
+use super::{channels, sources};
 use crate::rig::doc::Document;
-use crate::rig::{Body, Corner, Drive, Harvester, Layout};
+use crate::rig::{Body, Channel, Corner, Drive, Harvester, Layout, SourceSpec};
 
 const MASS: Rule = Rule::positive("a mass");
 pub(super) const ADDED_MASS: Rule = Rule::non_negative("a mass");
@@ -30,7 +31,15 @@ const INDUCTANCE: Rule = Rule::non_negative("an inductance");
 const FORCE_CONSTANT: Rule = Rule::non_negative("a force or generator constant");
 pub(super) const EFFICIENCY: Rule = Rule::fraction("an efficiency");
 
-const ROOT: &[&str] = &["name", "description", "model", "harvester", "drive"];
+const ROOT: &[&str] = &[
+    "name",
+    "description",
+    "model",
+    "harvester",
+    "drive",
+    "source",
+    "channel",
+];
 
 const QUARTER_CAR: &[&str] = &[
     "layout",
@@ -218,6 +227,8 @@ pub(super) struct Parts {
     pub layout: Layout,
     pub drive: Drive,
     pub harvester: Harvester,
+    pub sources: Vec<SourceSpec>,
+    pub channels: Vec<Channel>,
 }
 
 /// The one step from raw document to typed, checked values.
@@ -236,6 +247,8 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
         }
         other => other?,
     };
+    let source_tables = root.tables("source", sources::ANY_SOURCE, true)?;
+    let channel_tables = root.tables("channel", channels::CHANNEL, false)?;
     let (layout, drive_kind) = read_model(model)?;
     let mut harvester =
         harvester.ok_or_else(|| root.missing_table("harvester", harvester_keys(drive_kind)))?;
@@ -244,6 +257,8 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
     let mut table = drive_table.unwrap_or_else(|| root.absent("drive", drive_keys(drive_kind)));
     let (drive, harvester) = read_drive(&mut table, drive_kind, coupling)?;
     table.finish()?;
+    let sources = sources::read(source_tables, &doc.origin)?;
+    let channels = channels::read(channel_tables, &layout, &sources)?;
     root.finish()?;
     Ok(Parts {
         name,
@@ -251,16 +266,22 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
         layout,
         drive,
         harvester,
+        sources,
+        channels,
     })
 }
 
-/// The table that accepts `key` (for "it belongs in [harvester]").
+/// The table that accepts `key` (for "it belongs in [harvester]"), spelled
+/// as the reader labels tables.
 fn home(key: &str) -> Option<&'static str> {
-    let tables: [(&str, &[&str]); 4] = [
+    let tables: [(&str, &[&str]); 7] = [
         ("", ROOT),
-        ("model", ANY_LAYOUT),
-        ("harvester", HARVESTER_INDIRECT),
-        ("drive", ANY_DRIVE),
+        ("[model]", ANY_LAYOUT),
+        ("[harvester]", HARVESTER_INDIRECT),
+        ("[drive]", ANY_DRIVE),
+        ("[source]", sources::ANY_SOURCE),
+        ("[[channel]]", channels::CHANNEL),
+        ("a [[channel]]'s `can = { ... }`", channels::CAN_SIGNAL),
     ];
     tables
         .into_iter()

@@ -34,18 +34,16 @@ fn unknown_key_far_from_all_lists_accepted_keys() {
 }
 
 #[test]
-fn channel_and_source_tables_are_unknown_for_now() {
+fn channel_and_source_tables_are_read() {
     let text = format!("{QUARTER_CAR}\n[[channel]]\nname = \"v\"\n");
-    let message = error(&text).to_string();
-    assert!(
-        message.starts_with("rigs/t.toml:20:3: unknown key `channel`"),
-        "{message}"
+    assert_eq!(
+        error(&text).to_string(),
+        "rigs/t.toml:20:1: missing required key `channel[0].quantity` in [[channel]]"
     );
-    let text = format!("{QUARTER_CAR}\n[source]\nkind = \"serial\"\n");
-    let message = error(&text).to_string();
-    assert!(
-        message.starts_with("rigs/t.toml:20:2: unknown key `source`"),
-        "{message}"
+    let text = format!("{QUARTER_CAR}\n[source]\nname = \"bench\"\n");
+    assert_eq!(
+        error(&text).to_string(),
+        "rigs/t.toml:20:1: missing required key `source.kind` in [source]"
     );
 }
 

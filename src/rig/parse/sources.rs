@@ -1,0 +1,369 @@
+//! `[source]` / `[[source]]` tables: where samples come from (a serial
+//! port, a CAN interface, a file, the simulator), as typed
+//! [`SourceSpec`]s. Part of the schema; reads through `Reader`.
+//!
+//! Paths (`path`, `dbc`) are resolved here against the rig file's
+//! directory by joining, without normalising `..` (so that symlinked rig
+//! directories keep meaning what they say) and without checking that the
+//! file exists: opening it is the source's start-up job. A built-in rig
+//! (origin `<built-in ...>`) resolves against the current directory. Keys
+//! of another kind are errors that name the kind which takes them.
+
+use super::RigError;
+use super::reader::{MAX_EXACT_INTEGER, Reader, Rule};
+use crate::rig::doc::Origin;
+use crate::rig::{Delimiter, FieldRef, FileFormat, Pacing, SourceKind, SourceSpec, TimeUnit};
+use std::path::{Path, PathBuf};
+
+const SERIAL: &[&str] = &[
+    "kind",
+    "name",
+    "port",
+    "baud",
+    "delimiter",
+    "header",
+    "time_field",
+    "time_unit",
+];
+const CAN: &[&str] = &["kind", "name", "interface", "dbc", "fd"];
+const FILE: &[&str] = &[
+    "kind",
+    "name",
+    "path",
+    "format",
+    "pacing",
+    "delimiter",
+    "time_field",
+    "time_unit",
+    "dbc",
+];
+const SIM: &[&str] = &["kind", "name", "excitation", "rate_hz", "seed", "pacing"];
+/// Every key a source accepts for some kind (see `union_is_complete`).
+pub(super) const ANY_SOURCE: &[&str] = &[
+    "kind",
+    "name",
+    "port",
+    "baud",
+    "delimiter",
+    "header",
+    "time_field",
+    "time_unit",
+    "interface",
+    "dbc",
+    "fd",
+    "path",
+    "format",
+    "pacing",
+    "excitation",
+    "rate_hz",
+    "seed",
+];
+
+/// The file keys per format: CSV reads fields and times, candump decodes
+/// with a DBC, WAV and MCAP carry their own layout.
+const FILE_CSV: &[&str] = &[
+    "kind",
+    "name",
+    "path",
+    "format",
+    "pacing",
+    "delimiter",
+    "time_field",
+    "time_unit",
+];
+const FILE_CANDUMP: &[&str] = &["kind", "name", "path", "format", "pacing", "dbc"];
+const FILE_OTHER: &[&str] = &["kind", "name", "path", "format", "pacing"];
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Serial,
+    Can,
+    File,
+    Sim,
+}
+
+const KIND_NAMES: &[&str] = &["serial", "can", "file", "sim"];
+const KINDS: &[Kind] = &[Kind::Serial, Kind::Can, Kind::File, Kind::Sim];
+
+const FORMAT_NAMES: &[&str] = &["csv", "wav", "candump", "mcap"];
+const FORMATS: &[FileFormat] = &[
+    FileFormat::Csv,
+    FileFormat::Wav,
+    FileFormat::Candump,
+    FileFormat::Mcap,
+];
+const PACING_NAMES: &[&str] = &["realtime", "max"];
+const PACINGS: &[Pacing] = &[Pacing::Realtime, Pacing::Max];
+const DELIMITER_NAMES: &[&str] = &["comma", "tab", "whitespace", "auto"];
+const DELIMITERS: &[Delimiter] = &[
+    Delimiter::Comma,
+    Delimiter::Tab,
+    Delimiter::Whitespace,
+    Delimiter::Auto,
+];
+const TIME_UNIT_NAMES: &[&str] = &["s", "ms", "us", "ns"];
+const TIME_UNITS: &[TimeUnit] = &[TimeUnit::S, TimeUnit::Ms, TimeUnit::Us, TimeUnit::Ns];
+
+const RATE: Rule = Rule::positive("a sample rate");
+const DEFAULT_BAUD: u64 = 115_200;
+/// A sanity bound: no UART a rig uses runs faster.
+const MAX_BAUD: u64 = 4_000_000;
+
+/// Every source table in file order; `file` is the rig's origin, whose
+/// directory relative paths are resolved against.
+pub(super) fn read(tables: Vec<Reader<'_>>, file: &str) -> Result<Vec<SourceSpec>, RigError> {
+    let base = base_dir(file);
+    let mut sources: Vec<SourceSpec> = Vec::with_capacity(tables.len());
+    // (dotted key of the name, where it came from) per source, for duplicates.
+    let mut named: Vec<(String, Origin)> = Vec::with_capacity(tables.len());
+    for mut table in tables {
+        let position = table
+            .origin()
+            .cloned()
+            .expect("a source table has a header");
+        let kind = table.choice("kind", KIND_NAMES, KINDS)?;
+        let choices = [
+            ("serial", SERIAL),
+            ("can", CAN),
+            ("file", FILE),
+            ("sim", SIM),
+        ];
+        table.only(keys(kind), "kind", &choices)?;
+        let name = match table.word("name")? {
+            Some((name, origin)) => (name.to_string(), origin.clone()),
+            None => (default_name(kind, &sources), position.clone()),
+        };
+        let (kind, pacing) = read_kind(&mut table, kind, &base)?;
+        let key = table.dotted("name");
+        table.finish()?;
+        check_unique(&key, &name, &sources, &named)?;
+        named.push((key, name.1));
+        sources.push(SourceSpec {
+            name: name.0,
+            kind,
+            pacing,
+            origin: position,
+        });
+    }
+    Ok(sources)
+}
+
+fn keys(kind: Kind) -> &'static [&'static str] {
+    match kind {
+        Kind::Serial => SERIAL,
+        Kind::Can => CAN,
+        Kind::File => FILE,
+        Kind::Sim => SIM,
+    }
+}
+
+/// The kind's word for the first source of a kind, then `serial2`,
+/// `serial3`, ...
+fn default_name(kind: Kind, earlier: &[SourceSpec]) -> String {
+    let word = kind_name(kind);
+    let same = earlier.iter().filter(|s| kind_of(&s.kind) == kind).count();
+    match same {
+        0 => word.to_string(),
+        n => format!("{word}{}", n + 1),
+    }
+}
+
+fn kind_name(kind: Kind) -> &'static str {
+    KIND_NAMES[KINDS.iter().position(|k| *k == kind).expect("listed")]
+}
+
+fn kind_of(kind: &SourceKind) -> Kind {
+    match kind {
+        SourceKind::Serial { .. } => Kind::Serial,
+        SourceKind::Can { .. } => Kind::Can,
+        SourceKind::File { .. } => Kind::File,
+        SourceKind::Sim { .. } => Kind::Sim,
+    }
+}
+
+fn check_unique(
+    key: &str,
+    (name, origin): &(String, Origin),
+    earlier: &[SourceSpec],
+    named: &[(String, Origin)],
+) -> Result<(), RigError> {
+    let Some(index) = earlier.iter().position(|s| s.name == *name) else {
+        return Ok(());
+    };
+    let (first_key, first_origin) = &named[index];
+    Err(RigError::Duplicate {
+        origin: origin.clone(),
+        key: key.to_string(),
+        name: name.clone(),
+        first_key: first_key.clone(),
+        first_origin: Box::new(first_origin.clone()),
+        what: "source",
+    })
+}
+
+/// The directory relative paths start from: the rig file's, or the current
+/// directory (empty) for a built-in rig.
+fn base_dir(file: &str) -> PathBuf {
+    if file.starts_with('<') {
+        return PathBuf::new();
+    }
+    Path::new(file)
+        .parent()
+        .map_or_else(PathBuf::new, Path::to_path_buf)
+}
+
+fn read_kind(
+    table: &mut Reader<'_>,
+    kind: Kind,
+    base: &Path,
+) -> Result<(SourceKind, Pacing), RigError> {
+    match kind {
+        Kind::Serial => Ok((read_serial(table)?, Pacing::Realtime)),
+        Kind::Can => {
+            let can = SourceKind::Can {
+                interface: table.required_word("interface")?.0.to_string(),
+                dbc: path(table, "dbc", base)?,
+                fd: table.boolean("fd")?.unwrap_or(false),
+            };
+            Ok((can, Pacing::Realtime))
+        }
+        Kind::File => {
+            let file = read_file(table, base)?;
+            Ok((file, pacing(table, Pacing::Max)?))
+        }
+        Kind::Sim => {
+            let sim = SourceKind::Sim {
+                excitation: table.required_word("excitation")?.0.to_string(),
+                rate_hz: table.optional("rate_hz", RATE, 1000.0)?,
+                seed: table
+                    .integer("seed", "a seed", 0..=MAX_EXACT_INTEGER)?
+                    .map_or(0, |(seed, _)| seed),
+            };
+            Ok((sim, pacing(table, Pacing::Realtime)?))
+        }
+    }
+}
+
+fn pacing(table: &mut Reader<'_>, default: Pacing) -> Result<Pacing, RigError> {
+    Ok(table
+        .choice_or("pacing", PACING_NAMES, PACINGS)?
+        .unwrap_or(default))
+}
+
+fn read_serial(table: &mut Reader<'_>) -> Result<SourceKind, RigError> {
+    let port = table.required_word("port")?.0.to_string();
+    let baud = table.integer("baud", "a baud rate", 1..=MAX_BAUD)?;
+    Ok(SourceKind::Serial {
+        port,
+        baud: baud.map_or(DEFAULT_BAUD, |(b, _)| b) as u32,
+        delimiter: delimiter(table)?,
+        header: table.boolean("header")?.unwrap_or(false),
+        time_field: table.field("time_field")?,
+        time_unit: time_unit(table)?,
+    })
+}
+
+fn delimiter(table: &mut Reader<'_>) -> Result<Delimiter, RigError> {
+    Ok(table
+        .choice_or("delimiter", DELIMITER_NAMES, DELIMITERS)?
+        .unwrap_or(Delimiter::Auto))
+}
+
+fn time_unit(table: &mut Reader<'_>) -> Result<TimeUnit, RigError> {
+    Ok(table
+        .choice_or("time_unit", TIME_UNIT_NAMES, TIME_UNITS)?
+        .unwrap_or(TimeUnit::S))
+}
+
+fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError> {
+    let (written, origin) = table.required_word("path")?;
+    let format = match table.choice_or("format", FORMAT_NAMES, FORMATS)? {
+        Some(format) => format,
+        None => format_of(written).ok_or_else(|| RigError::Requires {
+            origin: origin.clone(),
+            key: table.dotted("path"),
+            needs: table.dotted("format"),
+            rule: "its extension is not .csv, .wav, .log (candump) or .mcap; \
+                   format is one of \"csv\", \"wav\", \"candump\", \"mcap\"",
+        })?,
+    };
+    let choices = [("csv", FILE_CSV), ("candump", FILE_CANDUMP)];
+    let valid = match format {
+        FileFormat::Csv => FILE_CSV,
+        FileFormat::Candump => FILE_CANDUMP,
+        FileFormat::Wav | FileFormat::Mcap => FILE_OTHER,
+    };
+    table.only(valid, "format", &choices)?;
+    Ok(SourceKind::File {
+        path: base.join(written),
+        format,
+        delimiter: delimiter(table)?,
+        time_field: table.field("time_field")?.unwrap_or(FieldRef::Index(0)),
+        time_unit: time_unit(table)?,
+        dbc: path(table, "dbc", base)?,
+    })
+}
+
+/// The format an extension names (case-insensitive), if any.
+fn format_of(path: &str) -> Option<FileFormat> {
+    let extension = Path::new(path).extension()?.to_str()?.to_ascii_lowercase();
+    match extension.as_str() {
+        "csv" => Some(FileFormat::Csv),
+        "wav" => Some(FileFormat::Wav),
+        "log" => Some(FileFormat::Candump),
+        "mcap" => Some(FileFormat::Mcap),
+        _ => None,
+    }
+}
+
+/// An optional path key, joined to `base` (an absolute path stays as is).
+fn path(table: &mut Reader<'_>, key: &str, base: &Path) -> Result<Option<PathBuf>, RigError> {
+    Ok(table.word(key)?.map(|(written, _)| base.join(written)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn union_is_complete() {
+        for key in [SERIAL, CAN, FILE, SIM].iter().flat_map(|l| l.iter()) {
+            assert!(ANY_SOURCE.contains(key), "{key} missing from ANY_SOURCE");
+        }
+        for key in ANY_SOURCE {
+            let listed = [SERIAL, CAN, FILE, SIM].iter().any(|l| l.contains(key));
+            assert!(listed, "{key} is in no kind");
+        }
+        for key in FILE_CSV.iter().chain(FILE_CANDUMP).chain(FILE_OTHER) {
+            assert!(FILE.contains(key), "{key} not accepted by kind = file");
+        }
+        let mut sorted = ANY_SOURCE.to_vec();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), ANY_SOURCE.len());
+    }
+
+    #[test]
+    fn base_dir_is_the_rig_files_directory() {
+        assert_eq!(base_dir("/tmp/x/rigs/bench.toml"), Path::new("/tmp/x/rigs"));
+        assert_eq!(base_dir("rigs/t.toml"), Path::new("rigs"));
+        assert_eq!(base_dir("bench.toml"), Path::new(""));
+        assert_eq!(base_dir("<built-in thesis-2dof-halbach>"), Path::new(""));
+        let joined = base_dir("/tmp/x/rigs/bench.toml").join("../dbc/a.dbc");
+        assert_eq!(joined, Path::new("/tmp/x/rigs/../dbc/a.dbc"));
+        assert_eq!(
+            base_dir("rigs/t.toml").join("/abs/a.csv"),
+            Path::new("/abs/a.csv")
+        );
+    }
+
+    #[test]
+    fn formats_from_extensions() {
+        assert_eq!(format_of("run.csv"), Some(FileFormat::Csv));
+        assert_eq!(format_of("data/RUN.WAV"), Some(FileFormat::Wav));
+        assert_eq!(format_of("can.log"), Some(FileFormat::Candump));
+        assert_eq!(format_of("x.mcap"), Some(FileFormat::Mcap));
+        assert_eq!(format_of("run.txt"), None);
+        assert_eq!(format_of("csv"), None);
+    }
+}
