@@ -294,13 +294,25 @@ fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError
         FileFormat::Wav | FileFormat::Mcap => FILE_OTHER,
     };
     table.only(valid, "format", &choices)?;
+    let csv = format == FileFormat::Csv;
+    let time_field = match csv {
+        true => table.field("time_field")?,
+        false => None,
+    };
     Ok(SourceKind::File {
         path: base.join(written),
         format,
-        delimiter: delimiter(table)?,
-        time_field: table.field("time_field")?.unwrap_or(FieldRef::Index(0)),
-        time_unit: time_unit(table)?,
-        dbc: path(table, "dbc", base)?,
+        delimiter: if csv {
+            delimiter(table)?
+        } else {
+            Delimiter::Auto
+        },
+        time_field: time_field.unwrap_or(FieldRef::Index(0)),
+        time_unit: if csv { time_unit(table)? } else { TimeUnit::S },
+        dbc: match format {
+            FileFormat::Candump => path(table, "dbc", base)?,
+            _ => None,
+        },
     })
 }
 

@@ -4,6 +4,7 @@
 use super::RigError;
 use crate::rig::{Body, Corner, Drive, Harvester, Layout, Override, Rig};
 
+mod acquisition;
 mod errors;
 
 const QUARTER_CAR: &str = r#"name = "thesis-2dof-halbach"
