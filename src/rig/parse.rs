@@ -107,15 +107,16 @@ pub enum RigError {
     /// A name that must be unique (of a channel, of a source) is taken.
     /// A defaulted source name has the table's position as origin.
     #[error(
-        "{origin}: `{key}` = \"{name}\" is already the name of `{first_key}` \
-         ({first_origin}): {what} names must be unique"
+        "{origin}: `{key}` = \"{name}\" is already the name of `{}` ({}): \
+         {what} names must be unique",
+        .first.0, .first.1
     )]
     Duplicate {
         origin: Origin,
         key: String,
         name: String,
-        first_key: String,
-        first_origin: Box<Origin>,
+        /// The dotted key and origin of the first holder of the name.
+        first: Box<(String, Origin)>,
         /// "channel" or "source".
         what: &'static str,
     },
@@ -123,15 +124,20 @@ pub enum RigError {
     #[error(
         "{origin}: `{key}` = \"{value}\" is not the name of a source; sources: {}{}",
         quoted(&.names.iter().map(String::as_str).collect::<Vec<_>>()),
-        did_you_mean(&.suggestion.as_deref())
+        did_you_mean(&nearest_name(.value, .names))
     )]
     UnknownSource {
         origin: Origin,
         key: String,
         value: String,
+        /// The rig's source names.
         names: Vec<String>,
-        suggestion: Option<String>,
     },
+}
+
+fn nearest_name<'n>(value: &str, names: &'n [String]) -> Option<&'n str> {
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    reader::nearest(value, &names)
 }
 
 fn unknown_hint(suggestion: &Option<&str>, accepted: &[&str], note: &Option<String>) -> String {

@@ -11,7 +11,7 @@
 //! next byte's bit 7. Every signal must fit a 64-byte CAN FD payload.
 
 use super::RigError;
-use super::reader::{MAX_EXACT_INTEGER, Reader, Rule, nearest};
+use super::reader::{MAX_EXACT_INTEGER, Reader, Rule};
 use crate::rig::doc::Origin;
 use crate::rig::{ByteOrder, CanSignal, Channel, ChannelMapping, Layout, Multiplex, SourceSpec};
 
@@ -78,8 +78,7 @@ pub(super) fn read(
                 origin: name_origin.clone(),
                 key: table.dotted("name"),
                 name: name.to_string(),
-                first_key: first_key.clone(),
-                first_origin: Box::new(first_origin.clone()),
+                first: Box::new((first_key.clone(), first_origin.clone())),
                 what: "channel",
             });
         }
@@ -161,7 +160,6 @@ fn source(table: &mut Reader<'_>, sources: &[SourceSpec]) -> Result<Option<Strin
         origin: origin.clone(),
         key: table.dotted("source"),
         value: name.to_string(),
-        suggestion: nearest(name, &names).map(str::to_string),
         names: names.iter().map(|n| n.to_string()).collect(),
     })
 }

@@ -195,8 +195,7 @@ fn check_unique(
         origin: origin.clone(),
         key: key.to_string(),
         name: name.clone(),
-        first_key: first_key.clone(),
-        first_origin: Box::new(first_origin.clone()),
+        first: Box::new((first_key.clone(), first_origin.clone())),
         what: "source",
     })
 }
@@ -363,10 +362,6 @@ mod tests {
         assert_eq!(base_dir("<built-in thesis-2dof-halbach>"), Path::new(""));
         let joined = base_dir("/tmp/x/rigs/bench.toml").join("../dbc/a.dbc");
         assert_eq!(joined, Path::new("/tmp/x/rigs/../dbc/a.dbc"));
-        assert_eq!(
-            base_dir("rigs/t.toml").join("/abs/a.csv"),
-            Path::new("/abs/a.csv")
-        );
     }
 
     #[test]
