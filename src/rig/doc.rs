@@ -248,11 +248,19 @@ fn insert(table: &mut Table, path: &[&str], node: Node, origin: &Origin) -> Resu
         other => Err(RigError::BadOverride {
             origin: origin.clone(),
             problem: format!(
-                "`{first}` is a {} ({}), not a table",
+                "`{first}` is {} {} ({}), not a table",
+                article(other.type_name()),
                 other.type_name(),
                 entry.node.origin
             ),
         }),
+    }
+}
+
+fn article(word: &str) -> &'static str {
+    match word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        true => "an",
+        false => "a",
     }
 }
 

@@ -59,7 +59,8 @@ pub struct Channel {
     /// `description` (default "").
     pub description: String,
     /// `source` (default: every source that has a mapping for it): the
-    /// `name` of the `[[source]]` this channel is read from.
+    /// `name` of the `[[source]]` this channel is read from; checked
+    /// against the rig's sources when it declares any.
     pub source: Option<String>,
     /// `noise_rms` (default 0, in the channel's unit): sensor noise the
     /// simulated source adds.
@@ -113,8 +114,9 @@ pub struct CanSignal {
     pub byte_order: ByteOrder,
     /// `signed` (default false): two's complement.
     pub signed: bool,
-    /// `multiplexer` (optional): decode only when the frame's multiplexor
-    /// signal (`mux_start_bit`, `mux_length`, same byte order) equals it.
+    /// `mux_start_bit`, `mux_length`, `mux_value` (all three or none):
+    /// decode only when the frame's multiplexor signal (same byte order)
+    /// equals `mux_value`.
     pub mux: Option<Multiplex>,
 }
 
@@ -139,7 +141,7 @@ pub struct SourceSpec {
     pub name: String,
     pub kind: SourceKind,
     /// `pacing`: `realtime` or `max` (default: realtime for sim, max for
-    /// file; live sources are always real time).
+    /// file; live sources are always real time and do not take the key).
     pub pacing: Pacing,
     pub origin: Origin,
 }
@@ -332,8 +334,12 @@ pub struct Harvester {
 
 impl Rig {
     /// Parse and check a rig file's text; `origin` names it in errors
-    /// (usually its path). `overrides` are `--set key=value` arguments,
-    /// applied on top of the text and checked the same way.
+    /// (usually its path; relative `path` and `dbc` keys of sources are
+    /// resolved against its directory, or the current directory for an
+    /// origin such as `<built-in ...>`). `overrides` are `--set key=value`
+    /// arguments, applied on top of the text and checked the same way;
+    /// they reach keys of plain tables (`source.port` of a lone
+    /// `[source]`), not of arrays of tables (`[[channel]]`, `[[source]]`).
     pub fn parse(text: &str, origin: &str, overrides: &[Override]) -> Result<Rig, RigError> {
         parse::parse_rig(text, origin, overrides)
     }

@@ -334,7 +334,7 @@ fn set_reaches_a_lone_source_table_but_not_arrays() {
     assert_eq!((port.as_str(), *baud), ("/dev/ttyUSB1", 9600));
     let message = error_with(&bench(), &["channel.scale=2"]);
     assert!(
-        message.starts_with("--set channel.scale=2: `channel` is a array (rigs/t.toml:"),
+        message.starts_with("--set channel.scale=2: `channel` is an array (rigs/t.toml:"),
         "{message}"
     );
 }
@@ -507,6 +507,17 @@ fn duplicate_source_names_explicit_or_defaulted() {
              (/tmp/x/rigs/bench.toml:20:1): source names must be unique"
         ),
         "{message}"
+    );
+    // A defaulted name is taken too; the table's position stands for it.
+    let text = bench()
+        .replace("name = \"vehicle\"\n", "")
+        .replace("kind = \"serial\"\n", "kind = \"serial\"\nname = \"can\"\n");
+    assert_eq!(
+        bench_error(&text),
+        format!(
+            "{BENCH}:30:1: `source[1].name` = \"can\" is already the name of \
+             `source[0].name` ({BENCH}:22:8): source names must be unique"
+        )
     );
 }
 
