@@ -38,6 +38,8 @@ enum Command {
     Simulate(cli::simulate::SimulateArgs),
     /// Log the rig's sources (or the simulated rig) to MCAP.
     Record(cli::record::RecordArgs),
+    /// Convert recorded files: WAV into MCAP, MCAP into CSV.
+    Convert(cli::convert::ConvertArgs),
     /// Play a recording through the pipeline (and re-record a slice).
     Replay(cli::recordings::ReplayArgs),
     /// Summarise a recording: channels, rates, gaps, drops, the rig.
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::Frf(a) => done(cli::frf::run(a)),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Record(a) => cli::record::run(a),
+        Command::Convert(a) => cli::convert::run(a),
         Command::Replay(a) => cli::recordings::replay(a),
         Command::Info(a) => done(cli::recordings::info(a)),
         Command::Recover(a) => done(cli::recordings::recover(a)),

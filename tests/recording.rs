@@ -230,3 +230,53 @@ fn sigterm_finishes_the_recording_cleanly() {
     );
     assert!(!dir.join(".term.mcap.partial").exists());
 }
+
+#[test]
+fn wav_converts_to_mcap_and_mcap_to_csv() {
+    let dir = scratch("wav");
+    let wav = dir.join("daq.wav");
+    let spec = hound::WavSpec {
+        channels: 2,
+        sample_rate: 4000,
+        bits_per_sample: 24,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(&wav, spec).unwrap();
+    for k in 0..8000 {
+        let phase = k as f64 / 4000.0 * 2.0 * std::f64::consts::PI * 7.0;
+        w.write_sample((phase.sin() * 4_000_000.0) as i32).unwrap();
+        w.write_sample(k as i32).unwrap();
+    }
+    w.finalize().unwrap();
+    let rig = dir.join("rig.toml");
+    let text = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap()
+        + "\n[[channel]]\nname = \"a_top\"\nquantity = \"top_acceleration\"\nunit = \"m/s^2\"\nwav_channel = 0\nfull_scale = 49.05\n\
+           \n[[channel]]\nname = \"count\"\nquantity = \"index\"\nunit = \"1\"\nwav_channel = 1\nfull_scale = 8388608.0\nscale = 2.0\noffset = 1.0\n";
+    std::fs::write(&rig, text).unwrap();
+    let mcap = dir.join("daq.mcap");
+    let o = rigscope(&["convert", s(&wav), "--rig", s(&rig), "--out", s(&mcap)]);
+    assert!(o.status.success(), "{}", err(&o));
+    let info = info_json(&mcap);
+    let g = &info["groups"][0];
+    assert_eq!(g["rows"], 8000);
+    assert!((g["mean_rate_hz"].as_f64().unwrap() - 4000.0).abs() < 1e-6);
+    let csv = dir.join("daq.csv");
+    let o = rigscope(&["convert", s(&mcap), "--out", s(&csv), "--wide"]);
+    assert!(o.status.success(), "{}", err(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "time_ns,a_top,count");
+    let row: Vec<f64> = lines
+        .nth(1234)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // Frame 1234: count = 1234 / 2^23 * 2^23 * 2 + 1.
+    assert_eq!(row[0], 1234.0 * 250_000.0);
+    assert_eq!(row[2], 1234.0 * 2.0 + 1.0);
+    let expect = ((1234.0 / 4000.0 * 2.0 * std::f64::consts::PI * 7.0).sin() * 4_000_000.0).trunc()
+        / 8388608.0
+        * 49.05;
+    assert!((row[1] - expect).abs() < 1e-9, "{} vs {expect}", row[1]);
+}

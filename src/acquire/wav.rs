@@ -10,8 +10,15 @@ use std::io::Read;
 #[derive(Debug, thiserror::Error)]
 pub enum WavError {
     #[error("{origin}: channel `{channel}` maps wav_channel = {wav_channel}, but the file has {channels} channel(s) (0 to {last})", last = channels.saturating_sub(1))]
-    NoSuchChannel { origin: String, channel: String, wav_channel: usize, channels: u16 },
-    #[error("{origin}: channel `{channel}` maps a wav_channel but has no full_scale (the engineering value at digital full scale)")]
+    NoSuchChannel {
+        origin: String,
+        channel: String,
+        wav_channel: usize,
+        channels: u16,
+    },
+    #[error(
+        "{origin}: channel `{channel}` maps a wav_channel but has no full_scale (the engineering value at digital full scale)"
+    )]
     NoFullScale { origin: String, channel: String },
     #[error("no channel of the rig maps a wav_channel")]
     NoChannels,
@@ -42,19 +49,36 @@ pub struct WavDecoder<R: Read> {
 
 impl<R: Read> WavDecoder<R> {
     /// Open the stream and map the rig's channels that name a `wav_channel`.
-    pub fn new(reader: R, channels: &[Channel], group_name: &str) -> Result<WavDecoder<R>, WavError> {
+    pub fn new(
+        reader: R,
+        channels: &[Channel],
+        group_name: &str,
+    ) -> Result<WavDecoder<R>, WavError> {
         let reader = hound::WavReader::new(reader)?;
         let spec = reader.spec();
         let mut mapped = Vec::new();
         let mut infos = Vec::new();
         for ch in channels {
-            let Some(w) = ch.mapping.wav_channel else { continue };
+            let Some(w) = ch.mapping.wav_channel else {
+                continue;
+            };
             if w >= usize::from(spec.channels) {
-                return Err(WavError::NoSuchChannel { origin: ch.origin.to_string(), channel: ch.name.clone(), wav_channel: w, channels: spec.channels });
+                return Err(WavError::NoSuchChannel {
+                    origin: ch.origin.to_string(),
+                    channel: ch.name.clone(),
+                    wav_channel: w,
+                    channels: spec.channels,
+                });
             }
-            let full_scale =
-                ch.mapping.full_scale.ok_or_else(|| WavError::NoFullScale { origin: ch.origin.to_string(), channel: ch.name.clone() })?;
-            mapped.push(Mapped { wav_channel: w, gain: full_scale * ch.scale, offset: ch.offset });
+            let full_scale = ch.mapping.full_scale.ok_or_else(|| WavError::NoFullScale {
+                origin: ch.origin.to_string(),
+                channel: ch.name.clone(),
+            })?;
+            mapped.push(Mapped {
+                wav_channel: w,
+                gain: full_scale * ch.scale,
+                offset: ch.offset,
+            });
             let mut info = ChannelInfo::new(&ch.name, &ch.quantity, &ch.unit);
             info.scale = ch.scale;
             info.offset = ch.offset;
@@ -64,8 +88,18 @@ impl<R: Read> WavDecoder<R> {
         if mapped.is_empty() {
             return Err(WavError::NoChannels);
         }
-        let group = ChannelGroup { name: group_name.to_string(), channels: infos };
-        Ok(WavDecoder { reader, spec, mapped, group, next_row: 0, frame: vec![0.0; usize::from(spec.channels)] })
+        let group = ChannelGroup {
+            name: group_name.to_string(),
+            channels: infos,
+        };
+        Ok(WavDecoder {
+            reader,
+            spec,
+            mapped,
+            group,
+            next_row: 0,
+            frame: vec![0.0; usize::from(spec.channels)],
+        })
     }
 
     pub fn rate_hz(&self) -> f64 {
@@ -83,7 +117,13 @@ impl<R: Read> WavDecoder<R> {
 
     /// The next up to `rows` frames as a block (`t0_ns` is the time of
     /// frame 0); None at the end of the file.
-    pub fn next_block(&mut self, group: u16, rows: usize, t0_ns: i64, host_ns: i64) -> Result<Option<SampleBlock>, WavError> {
+    pub fn next_block(
+        &mut self,
+        group: u16,
+        rows: usize,
+        t0_ns: i64,
+        host_ns: i64,
+    ) -> Result<Option<SampleBlock>, WavError> {
         let mut block = SampleBlock::new(group, self.next_row, host_ns);
         let mut row = vec![0.0; self.mapped.len()];
         let dt_ns = 1e9 / self.rate_hz();
@@ -107,16 +147,27 @@ impl<R: Read> WavDecoder<R> {
         let bits = self.spec.bits_per_sample;
         for c in 0..n {
             let v = match self.spec.sample_format {
-                hound::SampleFormat::Float => self.reader.samples::<f32>().next().map(|s| s.map(f64::from)),
+                hound::SampleFormat::Float => self
+                    .reader
+                    .samples::<f32>()
+                    .next()
+                    .map(|s| s.map(f64::from)),
                 hound::SampleFormat::Int => {
                     let full = f64::from(1u32 << (bits - 1));
-                    self.reader.samples::<i32>().next().map(|s| s.map(|v| f64::from(v) / full))
+                    self.reader
+                        .samples::<i32>()
+                        .next()
+                        .map(|s| s.map(|v| f64::from(v) / full))
                 }
             };
             match v {
                 Some(v) => self.frame[c] = v?,
                 None if c == 0 => return Ok(false),
-                None => return Err(WavError::PartialFrame { rows: self.next_row }),
+                None => {
+                    return Err(WavError::PartialFrame {
+                        rows: self.next_row,
+                    });
+                }
             }
         }
         Ok(true)
@@ -129,7 +180,13 @@ mod tests {
     use crate::rig::{ChannelMapping, Origin};
     use std::io::Cursor;
 
-    fn channel(name: &str, wav: usize, full_scale: Option<f64>, scale: f64, offset: f64) -> Channel {
+    fn channel(
+        name: &str,
+        wav: usize,
+        full_scale: Option<f64>,
+        scale: f64,
+        offset: f64,
+    ) -> Channel {
         Channel {
             name: name.into(),
             quantity: "top_acceleration".into(),
@@ -141,13 +198,26 @@ mod tests {
             source: None,
             noise_rms: 0.0,
             resolution: 0.0,
-            mapping: ChannelMapping { wav_channel: Some(wav), full_scale, ..Default::default() },
-            origin: Origin::File { origin: "rig.toml".into(), line: 3, column: 1 },
+            mapping: ChannelMapping {
+                wav_channel: Some(wav),
+                full_scale,
+                ..Default::default()
+            },
+            origin: Origin::File {
+                origin: "rig.toml".into(),
+                line: 3,
+                column: 1,
+            },
         }
     }
 
     fn wav_i16(frames: &[[i16; 2]], rate: u32) -> Vec<u8> {
-        let spec = hound::WavSpec { channels: 2, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+        let spec = hound::WavSpec {
+            channels: 2,
+            sample_rate: rate,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
         let mut buf = Cursor::new(Vec::new());
         let mut w = hound::WavWriter::new(&mut buf, spec).unwrap();
         for f in frames {
@@ -161,7 +231,10 @@ mod tests {
     #[test]
     fn integer_samples_scale_by_full_scale_then_scale_and_offset() {
         let bytes = wav_i16(&[[16384, -32768], [0, 8192], [-16384, 32767]], 1000);
-        let chans = [channel("a", 1, Some(9.81), 1.0, 0.0), channel("b", 0, Some(2.0), 10.0, 1.0)];
+        let chans = [
+            channel("a", 1, Some(9.81), 1.0, 0.0),
+            channel("b", 0, Some(2.0), 10.0, 1.0),
+        ];
         let mut d = WavDecoder::new(Cursor::new(bytes), &chans, "wav").unwrap();
         assert_eq!(d.rate_hz(), 1000.0);
         let b = d.next_block(0, 10, 5_000, 0).unwrap().unwrap();
@@ -176,7 +249,12 @@ mod tests {
 
     #[test]
     fn float_samples_and_blocks_continue() {
-        let spec = hound::WavSpec { channels: 1, sample_rate: 48000, bits_per_sample: 32, sample_format: hound::SampleFormat::Float };
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: 48000,
+            bits_per_sample: 32,
+            sample_format: hound::SampleFormat::Float,
+        };
         let mut buf = Cursor::new(Vec::new());
         let mut w = hound::WavWriter::new(&mut buf, spec).unwrap();
         for k in 0..100 {
@@ -194,11 +272,32 @@ mod tests {
     #[test]
     fn bad_mappings_name_the_channel_and_the_rig_position() {
         let bytes = wav_i16(&[[0, 0]], 1000);
-        let e = WavDecoder::new(Cursor::new(bytes.clone()), &[channel("z", 2, Some(1.0), 1.0, 0.0)], "wav").err().unwrap();
-        assert_eq!(e.to_string(), "rig.toml:3:1: channel `z` maps wav_channel = 2, but the file has 2 channel(s) (0 to 1)");
-        let e = WavDecoder::new(Cursor::new(bytes.clone()), &[channel("z", 0, None, 1.0, 0.0)], "wav").err().unwrap();
+        let e = WavDecoder::new(
+            Cursor::new(bytes.clone()),
+            &[channel("z", 2, Some(1.0), 1.0, 0.0)],
+            "wav",
+        )
+        .err()
+        .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "rig.toml:3:1: channel `z` maps wav_channel = 2, but the file has 2 channel(s) (0 to 1)"
+        );
+        let e = WavDecoder::new(
+            Cursor::new(bytes.clone()),
+            &[channel("z", 0, None, 1.0, 0.0)],
+            "wav",
+        )
+        .err()
+        .unwrap();
         assert!(e.to_string().contains("no full_scale"), "{e}");
-        let e = WavDecoder::new(Cursor::new(b"RIFF....nonsense".to_vec()), &[channel("z", 0, Some(1.0), 1.0, 0.0)], "wav").err().unwrap();
+        let e = WavDecoder::new(
+            Cursor::new(b"RIFF....nonsense".to_vec()),
+            &[channel("z", 0, Some(1.0), 1.0, 0.0)],
+            "wav",
+        )
+        .err()
+        .unwrap();
         assert!(matches!(e, WavError::Wav(_)), "{e}");
     }
 }

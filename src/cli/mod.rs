@@ -3,6 +3,7 @@
 //! the library.
 
 pub mod bench;
+pub mod convert;
 pub mod demo;
 pub mod frf;
 pub mod output;

@@ -33,13 +33,21 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
         Overflow::Wait
     }
 
-    fn run(self: Box<Self>, group_base: u16, mut out: SourceOutput, stop: Stop) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
             let mut this = *self;
             let rate = this.decoder.rate_hz();
             let rows = ((rate / 20.0).round() as usize).clamp(1, 8192);
             let start = tokio::time::Instant::now();
-            let mut report = SourceReport { name: this.name.clone(), ..Default::default() };
+            let mut report = SourceReport {
+                name: this.name.clone(),
+                ..Default::default()
+            };
             loop {
                 if stop.is_stopped() {
                     break;
@@ -47,7 +55,10 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
                 let block = this
                     .decoder
                     .next_block(group_base, rows, this.t0_ns, now_ns())
-                    .map_err(|e| PipelineError::Source { name: this.name.clone(), message: e.to_string() })?;
+                    .map_err(|e| PipelineError::Source {
+                        name: this.name.clone(),
+                        message: e.to_string(),
+                    })?;
                 let Some(block) = block else { break };
                 if this.pacing == Pacing::Realtime {
                     let due = (block.first_seq + block.rows() as u64) as f64 / rate;
