@@ -245,7 +245,7 @@ fn wav_converts_to_mcap_and_mcap_to_csv() {
     for k in 0..8000 {
         let phase = k as f64 / 4000.0 * 2.0 * std::f64::consts::PI * 7.0;
         w.write_sample((phase.sin() * 4_000_000.0) as i32).unwrap();
-        w.write_sample(k as i32).unwrap();
+        w.write_sample(k).unwrap();
     }
     w.finalize().unwrap();
     let rig = dir.join("rig.toml");
