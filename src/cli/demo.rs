@@ -206,27 +206,9 @@ fn print_summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Powe
     );
 }
 
-/// UTC `YYYYMMDDTHHMMSS` from the system clock.
+/// UTC `YYYYMMDDTHHMMSS` from the system clock, for file names.
 pub fn timestamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days + 719468;
-    let era = z.div_euclid(146097);
-    let doe = z - era * 146097;
-    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+    let iso = rigscope::recording::utc(rigscope::pipeline::sim::now_ns());
+    // 2026-12-14T16:39:41.212Z -> 20261214T163941
+    iso.chars().filter(|c| c.is_ascii_digit() || *c == 'T').take(15).collect()
 }

@@ -206,7 +206,7 @@ fn group_summary(g: &super::sample::ChannelGroup, s: GroupStats, dropped: u64) -
 
 /// `YYYY-MM-DDTHH:MM:SS.fffZ` for ns since the Unix epoch (proleptic
 /// Gregorian; H. Hinnant's `civil_from_days`).
-fn utc(t_ns: i64) -> String {
+pub fn utc(t_ns: i64) -> String {
     let secs = t_ns.div_euclid(1_000_000_000);
     let ms = t_ns.rem_euclid(1_000_000_000) / 1_000_000;
     let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));

@@ -26,7 +26,7 @@ mod testutil;
 pub use bench::{BenchFigures, bench_write, bench_write_with};
 pub use error::RecordingError;
 pub use file::{FinishedFile, RecordingFile, create_recording, partial_path};
-pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info};
+pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info, utc};
 pub use mcap_read::{Recording, read_recording};
 pub use mcap_write::{
     Compression, EVENTS_TOPIC, RecordingMeta, RecordingOptions, RecordingWriter, WriteStats,
