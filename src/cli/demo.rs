@@ -210,5 +210,8 @@ fn print_summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Powe
 pub fn timestamp() -> String {
     let iso = rigscope::recording::utc(rigscope::pipeline::sim::now_ns());
     // 2026-12-14T16:39:41.212Z -> 20261214T163941
-    iso.chars().filter(|c| c.is_ascii_digit() || *c == 'T').take(15).collect()
+    iso.chars()
+        .filter(|c| c.is_ascii_digit() || *c == 'T')
+        .take(15)
+        .collect()
 }

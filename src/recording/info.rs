@@ -253,9 +253,27 @@ impl fmt::Display for RecordingInfo {
                 self.incomplete_reason.as_deref().unwrap_or("no summary")
             )?;
         }
+        let name_w = self
+            .groups
+            .iter()
+            .flat_map(|g| {
+                g.channels
+                    .iter()
+                    .map(move |c| g.name.len() + 1 + c.name.len())
+            })
+            .max()
+            .unwrap_or(7)
+            .max(7);
+        let qty_w = self
+            .groups
+            .iter()
+            .flat_map(|g| g.channels.iter().map(|c| c.quantity.len()))
+            .max()
+            .unwrap_or(8)
+            .max(8);
         writeln!(
             f,
-            "{:<24} {:<20} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10} {:>5}",
+            "{:<name_w$} {:<qty_w$} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10} {:>5}",
             "channel",
             "quantity",
             "unit",
@@ -271,7 +289,7 @@ impl fmt::Display for RecordingInfo {
             for c in &g.channels {
                 writeln!(
                     f,
-                    "{:<24} {:<20} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10.3} {:>5}",
+                    "{:<name_w$} {:<qty_w$} {:<8} {:>10} {:>11} {:>12} {:>12} {:>10.3} {:>5}",
                     format!("{}/{}", g.name, c.name),
                     c.quantity,
                     c.unit,
