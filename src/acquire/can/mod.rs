@@ -1,0 +1,28 @@
+//! CAN acquisition: candump logs and SocketCAN interfaces in, sample rows
+//! of the rig's CAN channels out.
+//!
+//! This module owns the CAN side of the source boundary: the frame value
+//! ([`frame`]), the candump line grammar ([`candump`]), signal bit fields
+//! ([`bits`]), the DBC- or rig-driven decoder ([`decode`]), the
+//! [`FrameSource`] trait with its file and socket adapters and the loop that
+//! batches rows into blocks ([`source`]), and a decode benchmark
+//! ([`bench`]). Parsing and decoding are pure; only `source` touches files,
+//! sockets and clocks. It must not write recordings or know about sinks.
+
+pub mod bench;
+pub mod bits;
+pub mod candump;
+pub mod decode;
+pub mod frame;
+pub mod source;
+
+pub use bench::{DecodeBench, bench_decode};
+pub use candump::{CandumpError, CandumpReader};
+pub use decode::{CanDecoder, DecodeStats, DecoderError, FrameOutcome};
+pub use frame::CanFrame;
+#[cfg(feature = "socketcan")]
+pub use source::socket::SocketCanSource;
+pub use source::{
+    CanRunConfig, CanRunStats, CandumpFile, FrameSource, MemoryFrames, NextFrame, SourceError,
+    run_can_source,
+};
