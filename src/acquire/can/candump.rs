@@ -309,7 +309,7 @@ impl<R: BufRead> CandumpReader<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::acquire::can::frame::{CAN_ERR_BUSOFF, CANFD_BRS, CANFD_ESI};
+    use crate::acquire::can::frame::CAN_ERR_BUSOFF;
 
     fn frame(line: &str) -> CanFrame {
         parse_line(line.as_bytes()).unwrap().unwrap()
@@ -354,7 +354,6 @@ mod tests {
         let g = frame(&format!("(2.0) can1 1ABCDEF0##3{data}"));
         assert!(g.fd && g.extended && g.brs && g.esi);
         assert_eq!((g.len, g.data[63]), (64, 0x7F));
-        let _ = (CANFD_BRS, CANFD_ESI);
     }
 
     #[test]

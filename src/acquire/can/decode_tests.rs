@@ -49,11 +49,11 @@ pub(crate) fn all_fixture_channels() -> Vec<Channel> {
         .collect()
 }
 
-/// Decodes a log: (channel name, t_ns, value) in emission order.
-fn decode_log<'a>(
-    dec: &mut CanDecoder,
-    log: &'a str,
-) -> (Vec<(String, i64, f64)>, CandumpReader<&'a [u8]>) {
+/// (channel name, t_ns, value) in emission order.
+type Values = Vec<(String, i64, f64)>;
+
+/// Decodes a log.
+fn decode_log<'a>(dec: &mut CanDecoder, log: &'a str) -> (Values, CandumpReader<&'a [u8]>) {
     let groups = dec.groups();
     let mut out = Vec::new();
     let mut reader = CandumpReader::new(log.as_bytes());

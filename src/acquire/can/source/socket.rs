@@ -192,8 +192,8 @@ impl FrameSource for SocketCanSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::acquire::can::CanDecoder;
     use crate::acquire::can::source::{CanRunConfig, run_can_source};
-    use crate::acquire::can::{CanDecoder, frame::CAN_ERR_FLAG};
     use crate::acquire::{Overflow, SourceMessage, SourceOutput, Stop};
 
     #[test]
@@ -209,7 +209,6 @@ mod tests {
         fd.set_brs(true);
         let c = convert(&CanAnyFrame::Fd(fd), 5).unwrap();
         assert!(c.fd && c.brs && !c.esi && c.extended && c.len == 12);
-        let _ = CAN_ERR_FLAG;
     }
 
     /// Live: `RIGSCOPE_CAN_IFACE=can0 cargo test -- --ignored live_interface`.
