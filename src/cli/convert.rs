@@ -11,7 +11,7 @@ use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
 use rigscope::recording::{self, Recording};
-use rigscope::rig::Pacing;
+use rigscope::rig::{FileFormat, Pacing, SourceKind, SourceSpec};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -20,10 +20,12 @@ use std::path::{Path, PathBuf};
 #[command(after_help = "\
 Examples:
   rigscope convert shaker.wav --rig rigs/bench.toml --out shaker.mcap
+  rigscope convert drive.log --rig rigs/bench.toml --dbc car.dbc --out drive.mcap
   rigscope convert run.mcap --out run.csv            # long: time_ns,channel,value
   rigscope convert run.mcap --out run.csv --wide     # one column per channel
 
-Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig) -> .mcap;
+Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig) or .log
+(candump -l; channels by `dbc_signal` or inline `can`) -> .mcap;
 .mcap -> .csv. The rig is needed to decode raw files, not to export recordings.")]
 pub struct ConvertArgs {
     /// The file to convert.
@@ -39,6 +41,9 @@ pub struct ConvertArgs {
     /// MCAP to CSV: one column per channel (channels must share a clock).
     #[arg(long)]
     pub wide: bool,
+    /// DBC file for a candump log (default: the rig's source `dbc`).
+    #[arg(long, value_name = "FILE")]
+    pub dbc: Option<PathBuf>,
     #[command(flatten)]
     pub mcap: McapArgs,
 }
@@ -51,6 +56,7 @@ pub fn run(args: &ConvertArgs) -> Result<bool> {
     match (ext(&args.input), ext(&args.out)) {
         ("mcap", "csv") => mcap_to_csv(args).map(|()| false),
         ("wav", "mcap") => wav_to_mcap(args),
+        ("log" | "candump", "mcap") => candump_to_mcap(args),
         (i, o) => bail!(
             "convert {} -> {}: accepted: .wav -> .mcap, .mcap -> .csv (got .{i} -> .{o})",
             args.input.display(),
@@ -87,6 +93,37 @@ fn wav_to_mcap(args: &ConvertArgs) -> Result<bool> {
     let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
     eprintln!("converting {} frames of {}", frames, args.input.display());
     let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
+    conclude(&report)
+}
+
+/// A candump log decoded by the rig's DBC (`--dbc`, else the first
+/// `dbc` of the rig's sources) or inline `can` signals.
+fn candump_to_mcap(args: &ConvertArgs) -> Result<bool> {
+    let rig = rig(args)?;
+    let dbc = args.dbc.clone().or_else(|| {
+        rig.sources.iter().find_map(|s| match &s.kind {
+            SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
+            _ => None,
+        })
+    });
+    let spec = SourceSpec {
+        name: "can".into(),
+        kind: SourceKind::File {
+            path: args.input.clone(),
+            format: FileFormat::Candump,
+            delimiter: rigscope::rig::Delimiter::Auto,
+            time_field: rigscope::rig::FieldRef::Index(0),
+            time_unit: rigscope::rig::TimeUnit::S,
+            dbc,
+        },
+        pacing: Pacing::Max,
+        origin: rigscope::rig::Origin::Override { argument: args.input.display().to_string() },
+    };
+    let source = super::sources::build(&rig, &spec, &Default::default())?;
+    let mut extra = BTreeMap::new();
+    extra.insert("converted_from".into(), args.input.display().to_string());
+    let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
+    let report = run_pipeline(vec![source], vec![sink], None)?;
     conclude(&report)
 }
 

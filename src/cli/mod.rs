@@ -10,6 +10,7 @@ pub mod output;
 pub mod record;
 pub mod recordings;
 pub mod simulate;
+pub mod sources;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;

@@ -3,11 +3,9 @@
 
 use super::RigArgs;
 use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline_with_status};
-use super::simulate::{plan, sim_source};
+use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
 use clap::Args;
-use rigscope::excitation::ExcitationSpec;
-use rigscope::model::{Hold, Model};
 use rigscope::pipeline::{Source, all_groups};
 use rigscope::rig::{Pacing, Rig, SourceKind, SourceSpec};
 use std::collections::BTreeMap;
@@ -117,45 +115,6 @@ fn default_excitation() -> String {
 }
 
 fn build_source(rig: &Rig, spec: &SourceSpec, args: &RecordArgs) -> Result<Box<dyn Source>> {
-    match &spec.kind {
-        SourceKind::Sim {
-            excitation,
-            rate_hz,
-            ..
-        } => {
-            let model = Model::from_rig(rig)?;
-            let text = args
-                .excitation
-                .clone()
-                .unwrap_or_else(|| excitation.clone());
-            let exc: ExcitationSpec = text.parse()?;
-            let rate = args.rate_hz.unwrap_or(*rate_hz);
-            // The run's length only sets a chirp's sweep and a random
-            // signal's period; the recording stops on Ctrl-C or
-            // --duration-s.
-            let length = args.duration_s.unwrap_or(3600.0);
-            let run = plan(&model.ss, exc, length, rate, Hold::First, None, 20.0)?;
-            let start_ns = rigscope::pipeline::sim::now_ns();
-            let mut source = sim_source(rig, model.ss, run, spec.pacing, start_ns);
-            source.name = spec.name.clone();
-            if spec.pacing == Pacing::Realtime {
-                // 10 ms blocks: what is in flight at a crash stays small.
-                source.block_rows = ((rate / 100.0).round() as usize).max(1);
-            }
-            Ok(Box::new(source))
-        }
-        SourceKind::Serial { port, .. } => bail!(
-            "{}: serial source on {port}: not wired into record in this build yet",
-            spec.origin
-        ),
-        SourceKind::Can { interface, .. } => bail!(
-            "{}: CAN source on {interface}: not wired into record in this build yet",
-            spec.origin
-        ),
-        SourceKind::File { path, .. } => bail!(
-            "{}: file source {}: not wired into record in this build yet",
-            spec.origin,
-            path.display()
-        ),
-    }
+    let sim = SimOptions { excitation: args.excitation.clone(), rate_hz: args.rate_hz, length_s: args.duration_s };
+    sources::build(rig, spec, &sim)
 }

@@ -10,6 +10,7 @@
 //! queue capacities, whatever the run's length. This module owns the
 //! plumbing; it must not decode devices or know file formats.
 
+pub mod can;
 pub mod files;
 pub mod replay;
 pub mod sim;
