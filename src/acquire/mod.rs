@@ -6,6 +6,8 @@
 //! pure (bytes in, rows out); the thin live adapters (serial port, CAN
 //! socket) sit at the edge. It must not write files or know about sinks.
 
+pub mod serial;
+
 use crate::recording::{Event, EventKind, SampleBlock};
 use tokio::sync::{mpsc, watch};
 
