@@ -674,4 +674,4 @@ fn parse_exponent(b: &[u8]) -> Option<i32> {
 
 #[cfg(test)]
 #[path = "lines_tests.rs"]
-mod tests;
+pub(crate) mod tests;
