@@ -65,10 +65,31 @@ impl DecoderConfig {
     }
 }
 
-/// A layout that cannot decode this stream. Each names the channel (and
-/// where the rig file declares it) or the stream line that shows it.
+/// A layout that cannot decode this stream (boxed: it is rare and large).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum LineError {
+#[error(transparent)]
+pub struct LineError(Box<LineErrorKind>);
+
+impl LineError {
+    pub fn kind(&self) -> &LineErrorKind {
+        &self.0
+    }
+}
+
+impl From<LineErrorKind> for LineError {
+    fn from(kind: LineErrorKind) -> Self {
+        LineError(Box::new(kind))
+    }
+}
+
+fn fail<T>(kind: LineErrorKind) -> Result<T, LineError> {
+    Err(kind.into())
+}
+
+/// What is wrong with a layout. Each names the channel (and where the rig
+/// file declares it) or the stream line that shows it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LineErrorKind {
     #[error("channel `{channel}` ({origin}) has no `field` to read from {stream}")]
     NoField {
         channel: String,
@@ -240,14 +261,14 @@ impl LineDecoder {
         let mut fields = Vec::with_capacity(channels.len());
         for c in channels {
             let Some(field) = c.mapping.field.clone() else {
-                return Err(LineError::NoField {
+                return fail(LineErrorKind::NoField {
                     channel: c.name.clone(),
                     origin: c.origin.clone(),
                     stream: config.stream.clone(),
                 });
             };
             if let (FieldRef::Name(name), HeaderMode::Absent) = (&field, config.header) {
-                return Err(LineError::NameWithoutHeader {
+                return fail(LineErrorKind::NameWithoutHeader {
                     channel: c.name.clone(),
                     origin: c.origin.clone(),
                     name: name.clone(),
@@ -265,7 +286,7 @@ impl LineDecoder {
         if let (Some(FieldRef::Name(name)), HeaderMode::Absent) =
             (&config.time_field, config.header)
         {
-            return Err(LineError::NameWithoutHeader {
+            return fail(LineErrorKind::NameWithoutHeader {
                 channel: "time".into(),
                 origin: Origin::Override {
                     argument: "time_field".into(),
@@ -478,7 +499,7 @@ impl LineDecoder {
     ) -> Result<usize, LineError> {
         match (field, header) {
             (FieldRef::Index(i), _) if *i < fields => Ok(*i),
-            (FieldRef::Index(i), _) => Err(LineError::FieldOutOfRange {
+            (FieldRef::Index(i), _) => fail(LineErrorKind::FieldOutOfRange {
                 channel: channel.to_string(),
                 origin: origin.clone(),
                 index: *i,
@@ -486,19 +507,17 @@ impl LineDecoder {
                 stream: self.config.stream.clone(),
                 line: self.line_no,
             }),
-            (FieldRef::Name(name), Some(h)) => {
-                h.iter()
-                    .position(|f| f == name)
-                    .ok_or_else(|| LineError::UnknownFieldName {
-                        channel: channel.to_string(),
-                        origin: origin.clone(),
-                        name: name.clone(),
-                        header: h.join(", "),
-                        stream: self.config.stream.clone(),
-                        line: self.line_no,
-                    })
-            }
-            (FieldRef::Name(name), None) => Err(LineError::NameWithoutHeader {
+            (FieldRef::Name(name), Some(h)) => h.iter().position(|f| f == name).ok_or_else(|| {
+                LineError::from(LineErrorKind::UnknownFieldName {
+                    channel: channel.to_string(),
+                    origin: origin.clone(),
+                    name: name.clone(),
+                    header: h.join(", "),
+                    stream: self.config.stream.clone(),
+                    line: self.line_no,
+                })
+            }),
+            (FieldRef::Name(name), None) => fail(LineErrorKind::NameWithoutHeader {
                 channel: channel.to_string(),
                 origin: origin.clone(),
                 name: name.clone(),

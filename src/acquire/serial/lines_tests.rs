@@ -142,8 +142,8 @@ fn field_past_the_line_is_a_start_up_error_at_the_first_line() {
     let mut rows = RowBuffer::default();
     let e = d.feed(b"\n1,2,3\n", 0, &mut rows).unwrap_err();
     assert_eq!(
-        e,
-        LineError::FieldOutOfRange {
+        *e.kind(),
+        LineErrorKind::FieldOutOfRange {
             channel: "c".into(),
             origin: three_channels()[2].origin.clone(),
             index: 4,

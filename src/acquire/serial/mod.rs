@@ -14,8 +14,8 @@ pub mod source;
 
 pub use clock::ClockOffset;
 pub use lines::{
-    DecodeReadError, DecoderConfig, HeaderMode, LineDecoder, LineError, LineStats, Row, RowBuffer,
-    RowSink,
+    DecodeReadError, DecoderConfig, HeaderMode, LineDecoder, LineError, LineErrorKind, LineStats,
+    Row, RowBuffer, RowSink,
 };
 pub use source::{
     PortOpener, SerialError, SerialOpener, SerialStats, SourceOptions, channel_group,
