@@ -51,6 +51,9 @@ pub fn bench_lines(lines: usize) -> f64 {
     let channels: Vec<Channel> = (1..5).map(bench_channel).collect();
     let config = DecoderConfig {
         stream: "bench".into(),
+        origin: Origin::Override {
+            argument: "bench".into(),
+        },
         delimiter: Delimiter::Comma,
         header: HeaderMode::Absent,
         time_field: Some(FieldRef::Index(0)),

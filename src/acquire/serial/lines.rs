@@ -35,6 +35,8 @@ pub enum HeaderMode {
 pub struct DecoderConfig {
     /// The port or file the lines come from, for error messages.
     pub stream: String,
+    /// Where the rig file declares the source (names `time_field` errors).
+    pub origin: Origin,
     pub delimiter: Delimiter,
     pub header: HeaderMode,
     /// The device timestamp field; `None`: rows carry the host time.
@@ -50,12 +52,14 @@ impl DecoderConfig {
     /// default is the first column in seconds).
     pub fn csv_file(
         stream: &str,
+        origin: Origin,
         delimiter: Delimiter,
         time_field: FieldRef,
         time_unit: TimeUnit,
     ) -> Self {
         DecoderConfig {
             stream: stream.to_string(),
+            origin,
             delimiter,
             header: HeaderMode::Auto,
             time_field: Some(time_field),
@@ -287,10 +291,8 @@ impl LineDecoder {
             (&config.time_field, config.header)
         {
             return fail(LineErrorKind::NameWithoutHeader {
-                channel: "time".into(),
-                origin: Origin::Override {
-                    argument: "time_field".into(),
-                },
+                channel: "time_field".into(),
+                origin: config.origin.clone(),
                 name: name.clone(),
                 stream: config.stream.clone(),
             });
@@ -468,10 +470,8 @@ impl LineDecoder {
         let time_field = match &self.config.time_field {
             None => None,
             Some(f) => {
-                let origin = Origin::Override {
-                    argument: "time_field".into(),
-                };
-                Some(self.resolve(f, "time", &origin, header, names.len())?)
+                let origin = &self.config.origin;
+                Some(self.resolve(f, "time_field", origin, header, names.len())?)
             }
         };
         self.layout = Some(Layout {

@@ -30,6 +30,9 @@ pub(crate) fn channel(name: &str, field: FieldRef, scale: f64, offset: f64) -> C
 fn config(header: HeaderMode, time_field: Option<FieldRef>) -> DecoderConfig {
     DecoderConfig {
         stream: "/dev/ttyTEST".into(),
+        origin: Origin::Override {
+            argument: "test".into(),
+        },
         delimiter: Delimiter::Auto,
         header,
         time_field,
@@ -113,7 +116,15 @@ fn header_names_resolve_and_repeats_are_skipped() {
 fn auto_header_and_whitespace_delimiter() {
     let channels = vec![channel("v", FieldRef::Name("volts".into()), 1.0, 0.0)];
     let mut d = LineDecoder::new(
-        DecoderConfig::csv_file("log.txt", Delimiter::Auto, FieldRef::Index(0), TimeUnit::S),
+        DecoderConfig::csv_file(
+            "log.txt",
+            Origin::Override {
+                argument: "test".into(),
+            },
+            Delimiter::Auto,
+            FieldRef::Index(0),
+            TimeUnit::S,
+        ),
         &channels,
     )
     .unwrap();
@@ -218,7 +229,15 @@ fn resync_discards_the_first_partial_line() {
 fn reader_decodes_a_file_without_a_final_line_end() {
     let channels = vec![channel("v", FieldRef::Index(1), 1.0, 0.0)];
     let mut d = LineDecoder::new(
-        DecoderConfig::csv_file("f.csv", Delimiter::Comma, FieldRef::Index(0), TimeUnit::Us),
+        DecoderConfig::csv_file(
+            "f.csv",
+            Origin::Override {
+                argument: "test".into(),
+            },
+            Delimiter::Comma,
+            FieldRef::Index(0),
+            TimeUnit::Us,
+        ),
         &channels,
     )
     .unwrap();

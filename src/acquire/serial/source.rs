@@ -199,6 +199,7 @@ pub async fn run_serial_source(
     };
     let config = DecoderConfig {
         stream: port.clone(),
+        origin: spec.origin.clone(),
         delimiter: *delimiter,
         header: if *header {
             HeaderMode::Present

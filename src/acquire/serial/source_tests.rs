@@ -6,7 +6,7 @@ use super::*;
 use crate::acquire::serial::lines::tests::channel;
 use crate::acquire::{Overflow, SourceMessage};
 use crate::recording::Event;
-use crate::rig::{Delimiter, FieldRef, TimeUnit};
+use crate::rig::{Delimiter, FieldRef, Origin, TimeUnit};
 use std::collections::VecDeque;
 use std::io::Cursor;
 
@@ -28,6 +28,9 @@ impl PortOpener for Streams {
 fn config() -> DecoderConfig {
     DecoderConfig {
         stream: "memory".into(),
+        origin: Origin::Override {
+            argument: "test".into(),
+        },
         delimiter: Delimiter::Comma,
         header: HeaderMode::Absent,
         time_field: Some(FieldRef::Index(0)),
