@@ -77,7 +77,7 @@ fn main() -> ExitCode {
     match result {
         Ok(false) => ExitCode::SUCCESS,
         Ok(true) => {
-            eprintln!("finished, but data was lost (see the drop counts above)");
+            eprintln!("finished, but data was lost or a source failed (see above)");
             ExitCode::from(cli::recordings::EXIT_DATA_LOST)
         }
         Err(e) => {

@@ -280,3 +280,174 @@ fn wav_converts_to_mcap_and_mcap_to_csv() {
         * 49.05;
     assert!((row[1] - expect).abs() < 1e-9, "{} vs {expect}", row[1]);
 }
+
+#[test]
+fn candump_log_converts_with_the_rig_dbc() {
+    let dir = scratch("candump");
+    let here = env!("CARGO_MANIFEST_DIR");
+    let rig = dir.join("rig.toml");
+    let text = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap()
+        + &format!(
+            "\n[source]\nkind = \"file\"\npath = \"{here}/tests/data/can/rig.log\"\ndbc = \"{here}/tests/data/can/rig.dbc\"\n\
+             \n[[channel]]\nname = \"v_load\"\nquantity = \"voltage\"\nunit = \"V\"\ndbc_signal = \"Shaker.Voltage\"\n\
+             \n[[channel]]\nname = \"a_top\"\nquantity = \"top_acceleration\"\nunit = \"m/s^2\"\ndbc_signal = \"Shaker.TopAccel\"\n\
+             \n[[channel]]\nname = \"x_top\"\nquantity = \"top_displacement\"\nunit = \"m\"\ndbc_signal = \"Displacement.TopDisp\"\n"
+        );
+    std::fs::write(&rig, text).unwrap();
+    let out = dir.join("can.mcap");
+    let o = rigscope(&[
+        "convert",
+        &format!("{here}/tests/data/can/rig.log"),
+        "--rig",
+        s(&rig),
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", err(&o));
+    let e = err(&o);
+    assert!(
+        e.contains("unknown-id frames") && e.contains("bad lines"),
+        "{e}"
+    );
+    let info = info_json(&out);
+    let rows: Vec<(String, u64)> = info["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            (
+                g["name"].as_str().unwrap().to_string(),
+                g["rows"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    // 24 Shaker frames, 12 Displacement frames with the TopDisp page (cantools' decode).
+    assert!(
+        rows.iter().any(|(n, r)| n.ends_with("Shaker") && *r == 24),
+        "{rows:?}"
+    );
+    assert!(
+        rows.iter()
+            .any(|(n, r)| n.contains("Displacement") && *r == 12),
+        "{rows:?}"
+    );
+}
+
+#[test]
+fn csv_with_a_time_column_converts_with_scaling() {
+    let dir = scratch("csv");
+    let csv = dir.join("daq.csv");
+    let mut text = String::from("t_ms,a_raw,v\n");
+    for k in 0..500 {
+        text.push_str(&format!("{}.5,{},{}\n", k * 2, k, k as f64 * 0.01));
+    }
+    text.push_str("garbage line\n");
+    std::fs::write(&csv, text).unwrap();
+    let rig = dir.join("rig.toml");
+    let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap()
+        + "\n[source]\nkind = \"file\"\npath = \"daq.csv\"\ntime_field = \"t_ms\"\ntime_unit = \"ms\"\n\
+           \n[[channel]]\nname = \"a_top\"\nquantity = \"top_acceleration\"\nunit = \"m/s^2\"\nfield = \"a_raw\"\nscale = 0.5\noffset = -1.0\n\
+           \n[[channel]]\nname = \"v_load\"\nquantity = \"voltage\"\nunit = \"V\"\nfield = 2\n";
+    std::fs::write(&rig, body).unwrap();
+    let out = dir.join("daq.mcap");
+    let o = rigscope(&["convert", s(&csv), "--rig", s(&rig), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert!(err(&o).contains("1 bad lines"), "{}", err(&o));
+    let wide = dir.join("back.csv");
+    assert!(
+        rigscope(&["convert", s(&out), "--out", s(&wide), "--wide"])
+            .status
+            .success()
+    );
+    let back = std::fs::read_to_string(&wide).unwrap();
+    let mut lines = back.lines();
+    assert_eq!(lines.next().unwrap(), "time_ns,a_top,v_load");
+    let row: Vec<f64> = lines
+        .nth(100)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(row, vec![200.5e6, 100.0 * 0.5 - 1.0, 1.0]);
+    assert_eq!(back.lines().count(), 501);
+}
+
+#[test]
+fn record_reads_a_serial_board_through_a_pty() {
+    use serialport::SerialPort;
+    use std::io::Write;
+    let dir = scratch("pty");
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+    let port = slave.name().expect("slave name");
+    let rig = dir.join("rig.toml");
+    let text = std::fs::read_to_string("rigs/thesis-2dof-bench.toml")
+        .unwrap()
+        .replace("/dev/ttyUSB0", &port);
+    std::fs::write(&rig, text).unwrap();
+    let out = dir.join("board.mcap");
+    let child = bin()
+        .args([
+            "record",
+            "--rig",
+            s(&rig),
+            "--out",
+            s(&out),
+            "--duration-s",
+            "2.5",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let the recorder open the port, then stream 1 kHz lines for ~1.5 s.
+    std::thread::sleep(Duration::from_millis(600));
+    master
+        .write_all(b"t_s,a_base,a_top,a_bottom,v_load\n")
+        .unwrap();
+    for k in 0..1500u32 {
+        let line = format!(
+            "{:.3},{},{},{},{}\n",
+            f64::from(k) * 1e-3,
+            k,
+            -(k as i64),
+            2 * k,
+            f64::from(k) * 1e-3
+        );
+        master.write_all(line.as_bytes()).unwrap();
+        if k == 700 {
+            master.write_all(b"%%garbage%%\n1.0,2.0\n").unwrap();
+        }
+        if k % 10 == 0 {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    drop(slave);
+    let e = err(&o);
+    // The rig's sim source records too; the board's group is "daq".
+    assert!(o.status.success() || o.status.code() == Some(3), "{e}");
+    let info = info_json(&out);
+    let daq = info["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|g| g["name"] == "daq")
+        .cloned()
+        .unwrap_or_else(|| panic!("{info}"));
+    assert_eq!(daq["rows"], 1500, "{e}");
+    assert!(e.contains("2 bad lines"), "{e}");
+    let bytes = std::fs::read(&out).unwrap();
+    let rec = rigscope::recording::read_recording(&bytes).unwrap();
+    let g = rec.groups.iter().position(|g| g.name == "daq").unwrap() as u16;
+    let rows: Vec<f64> = rec
+        .blocks
+        .iter()
+        .filter(|b| b.group == g)
+        .flat_map(|b| b.values.chunks(4).map(|r| r[0]).collect::<Vec<_>>())
+        .collect();
+    assert_eq!(
+        rows,
+        (0..1500).map(f64::from).collect::<Vec<_>>(),
+        "every good line once, in order"
+    );
+}

@@ -79,7 +79,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rates[0] / 1e6,
         rates[rates.len() - 1] / 1e6
     );
-    recording(args.recording_s, rate)
+    recording(args.recording_s, rate)?;
+    decoders();
+    Ok(())
+}
+
+/// Decoding rates of the acquisition paths (in memory, one core).
+fn decoders() {
+    let can = rigscope::acquire::can::bench_decode(2_000_000);
+    println!(
+        "CAN decoding, candump log with a DBC (one in four frames 64-byte FD), {} frames",
+        can.frames
+    );
+    println!(
+        "  {:.2} million frames/s, {:.0} MB/s of log; target >= 1",
+        can.frames_per_s / 1e6,
+        can.mb_per_s
+    );
+    let lines = rigscope::acquire::serial::bench::bench_lines(2_000_000);
+    println!("serial line decoding, `t,a,b,c,d` CSV lines in 4 KiB chunks, 2000000 lines");
+    println!("  {:.2} million lines/s; target >= 1", lines / 1e6);
 }
 
 /// Process CPU time (user + system), seconds.

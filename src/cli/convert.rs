@@ -11,7 +11,9 @@ use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
 use rigscope::recording::{self, Recording};
-use rigscope::rig::{FileFormat, Pacing, SourceKind, SourceSpec};
+use rigscope::rig::{
+    Delimiter, FieldRef, FileFormat, Origin, Pacing, SourceKind, SourceSpec, TimeUnit,
+};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -20,12 +22,15 @@ use std::path::{Path, PathBuf};
 #[command(after_help = "\
 Examples:
   rigscope convert shaker.wav --rig rigs/bench.toml --out shaker.mcap
+  rigscope convert daq.csv --rig rigs/bench.toml --out daq.mcap
   rigscope convert drive.log --rig rigs/bench.toml --dbc car.dbc --out drive.mcap
   rigscope convert run.mcap --out run.csv            # long: time_ns,channel,value
   rigscope convert run.mcap --out run.csv --wide     # one column per channel
 
-Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig) or .log
-(candump -l; channels by `dbc_signal` or inline `can`) -> .mcap;
+Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig), .csv (a
+time column, `time_field` / `time_unit` of the rig's csv source, default the first column in
+seconds; channels by `field`) or .log (candump -l; channels by `dbc_signal` or inline `can`)
+-> .mcap;
 .mcap -> .csv. The rig is needed to decode raw files, not to export recordings.")]
 pub struct ConvertArgs {
     /// The file to convert.
@@ -56,7 +61,8 @@ pub fn run(args: &ConvertArgs) -> Result<bool> {
     match (ext(&args.input), ext(&args.out)) {
         ("mcap", "csv") => mcap_to_csv(args).map(|()| false),
         ("wav", "mcap") => wav_to_mcap(args),
-        ("log" | "candump", "mcap") => candump_to_mcap(args),
+        ("log" | "candump", "mcap") => file_to_mcap(args, FileFormat::Candump),
+        ("csv" | "txt", "mcap") => file_to_mcap(args, FileFormat::Csv),
         (i, o) => bail!(
             "convert {} -> {}: accepted: .wav -> .mcap, .mcap -> .csv (got .{i} -> .{o})",
             args.input.display(),
@@ -96,33 +102,69 @@ fn wav_to_mcap(args: &ConvertArgs) -> Result<bool> {
     conclude(&report)
 }
 
-/// A candump log decoded by the rig's DBC (`--dbc`, else the first
-/// `dbc` of the rig's sources) or inline `can` signals.
-fn candump_to_mcap(args: &ConvertArgs) -> Result<bool> {
+/// A raw file decoded as the rig's file source of that format would be
+/// (its delimiter, time column and unit, DBC), or with the defaults; for
+/// candump logs `--dbc` (else any `dbc` of the rig's sources) decodes.
+fn file_to_mcap(args: &ConvertArgs, format: FileFormat) -> Result<bool> {
     let rig = rig(args)?;
-    let dbc = args.dbc.clone().or_else(|| {
+    let template = rig.sources.iter().find_map(|s| match &s.kind {
+        SourceKind::File {
+            format: f,
+            delimiter,
+            time_field,
+            time_unit,
+            dbc,
+            ..
+        } if *f == format => Some((
+            s.name.clone(),
+            *delimiter,
+            time_field.clone(),
+            *time_unit,
+            dbc.clone(),
+        )),
+        _ => None,
+    });
+    let (name, delimiter, time_field, time_unit, dbc) = template.unwrap_or_else(|| {
+        let name = if format == FileFormat::Csv {
+            "csv"
+        } else {
+            "can"
+        };
+        (
+            name.to_string(),
+            Delimiter::Auto,
+            FieldRef::Index(0),
+            TimeUnit::S,
+            None,
+        )
+    });
+    let any_dbc = || {
         rig.sources.iter().find_map(|s| match &s.kind {
             SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
             _ => None,
         })
-    });
+    };
+    let dbc = args.dbc.clone().or(dbc).or_else(any_dbc);
     let spec = SourceSpec {
-        name: "can".into(),
+        name,
         kind: SourceKind::File {
             path: args.input.clone(),
-            format: FileFormat::Candump,
-            delimiter: rigscope::rig::Delimiter::Auto,
-            time_field: rigscope::rig::FieldRef::Index(0),
-            time_unit: rigscope::rig::TimeUnit::S,
+            format,
+            delimiter,
+            time_field,
+            time_unit,
             dbc,
         },
         pacing: Pacing::Max,
-        origin: rigscope::rig::Origin::Override { argument: args.input.display().to_string() },
+        origin: Origin::Override {
+            argument: args.input.display().to_string(),
+        },
     };
     let source = super::sources::build(&rig, &spec, &Default::default())?;
     let mut extra = BTreeMap::new();
     extra.insert("converted_from".into(), args.input.display().to_string());
     let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
+    eprintln!("converting {}", args.input.display());
     let report = run_pipeline(vec![source], vec![sink], None)?;
     conclude(&report)
 }

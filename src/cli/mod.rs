@@ -51,7 +51,8 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
 pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
-    /// quarter-car-indirect, half-car-indirect, full-car-indirect).
+    /// quarter-car-indirect, half-car-indirect, full-car-indirect,
+    /// thesis-2dof-bench).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,
     /// Override one rig key, e.g. `--set harvester.bl_tm=86.8`; repeatable.

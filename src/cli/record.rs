@@ -115,6 +115,10 @@ fn default_excitation() -> String {
 }
 
 fn build_source(rig: &Rig, spec: &SourceSpec, args: &RecordArgs) -> Result<Box<dyn Source>> {
-    let sim = SimOptions { excitation: args.excitation.clone(), rate_hz: args.rate_hz, length_s: args.duration_s };
+    let sim = SimOptions {
+        excitation: args.excitation.clone(),
+        rate_hz: args.rate_hz,
+        length_s: args.duration_s,
+    };
     sources::build(rig, spec, &sim)
 }

@@ -6,12 +6,13 @@ use super::simulate::{plan, sim_source};
 use anyhow::{Context, Result, bail};
 use rigscope::acquire::Overflow;
 use rigscope::acquire::can::{CanDecoder, CandumpFile};
+use rigscope::acquire::serial::{DecoderConfig, LineDecoder};
 use rigscope::acquire::wav::WavDecoder;
 use rigscope::excitation::ExcitationSpec;
 use rigscope::model::{Hold, Model};
 use rigscope::pipeline::Source;
 use rigscope::pipeline::can::CanSource;
-use rigscope::pipeline::files::WavSource;
+use rigscope::pipeline::files::{CsvSource, SerialSource, WavSource};
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
 use rigscope::rig::{Channel, FileFormat, Pacing, Rig, SourceKind, SourceSpec};
 use std::path::Path;
@@ -27,7 +28,11 @@ pub struct SimOptions {
 
 /// The channels a source reads: those naming it, and those naming no
 /// source that have a mapping for its kind.
-pub fn channels_for(rig: &Rig, spec: &SourceSpec, has_mapping: impl Fn(&Channel) -> bool) -> Vec<Channel> {
+pub fn channels_for(
+    rig: &Rig,
+    spec: &SourceSpec,
+    has_mapping: impl Fn(&Channel) -> bool,
+) -> Vec<Channel> {
     rig.channels
         .iter()
         .filter(|c| match &c.source {
@@ -43,19 +48,40 @@ fn can_mapped(c: &Channel) -> bool {
 }
 
 fn read_dbc(path: Option<&Path>) -> Result<Option<String>> {
-    path.map(|p| std::fs::read_to_string(p).with_context(|| format!("cannot read DBC file {}", p.display()))).transpose()
+    path.map(|p| {
+        std::fs::read_to_string(p).with_context(|| format!("cannot read DBC file {}", p.display()))
+    })
+    .transpose()
 }
 
 /// A source for one `[source]` table.
 pub fn build(rig: &Rig, spec: &SourceSpec, sim: &SimOptions) -> Result<Box<dyn Source>> {
     match &spec.kind {
-        SourceKind::Sim { excitation, rate_hz, .. } => {
+        SourceKind::Sim {
+            excitation,
+            rate_hz,
+            ..
+        } => {
             let model = Model::from_rig(rig)?;
             let text = sim.excitation.clone().unwrap_or_else(|| excitation.clone());
-            let exc: ExcitationSpec = text.parse().with_context(|| format!("{}: excitation", spec.origin))?;
+            let exc: ExcitationSpec = text
+                .parse()
+                .with_context(|| format!("{}: excitation", spec.origin))?;
             let rate = sim.rate_hz.unwrap_or(*rate_hz);
-            let run = plan(&model.ss, exc, sim.length_s.unwrap_or(3600.0), rate, Hold::First, None, 20.0)?;
-            let start_ns = if spec.pacing == Pacing::Realtime { rigscope::pipeline::sim::now_ns() } else { 0 };
+            let run = plan(
+                &model.ss,
+                exc,
+                sim.length_s.unwrap_or(3600.0),
+                rate,
+                Hold::First,
+                None,
+                20.0,
+            )?;
+            let start_ns = if spec.pacing == Pacing::Realtime {
+                rigscope::pipeline::sim::now_ns()
+            } else {
+                0
+            };
             let mut source = sim_source(rig, model.ss, run, spec.pacing, start_ns);
             source.name = spec.name.clone();
             if spec.pacing == Pacing::Realtime {
@@ -64,46 +90,156 @@ pub fn build(rig: &Rig, spec: &SourceSpec, sim: &SimOptions) -> Result<Box<dyn S
             }
             Ok(Box::new(source))
         }
-        SourceKind::Can { interface, dbc, fd } => live_can(rig, spec, interface, dbc.as_deref(), *fd),
-        SourceKind::File { path, format, dbc, .. } => file_source(rig, spec, path, *format, dbc.as_deref()),
-        SourceKind::Serial { port, .. } => bail!("{}: serial source on {port}: not wired into this build yet", spec.origin),
+        SourceKind::Can { interface, dbc, fd } => {
+            live_can(rig, spec, interface, dbc.as_deref(), *fd)
+        }
+        SourceKind::File {
+            path, format, dbc, ..
+        } => file_source(rig, spec, path, *format, dbc.as_deref()),
+        SourceKind::Serial { port, .. } => {
+            // Fail before recording starts, not after: a board that is not
+            // plugged in is the commonest bench mistake.
+            if port.starts_with("/dev/") && !Path::new(port).exists() {
+                bail!(
+                    "{}: serial port {port} does not exist (is the board plugged in? `--source sim` records the simulated rig)",
+                    spec.origin
+                );
+            }
+            let channels = rigscope::acquire::serial::serial_channels(rig, spec);
+            if channels.is_empty() {
+                bail!(
+                    "{}: source `{}` has no channels: give [[channel]] tables a `field`",
+                    spec.origin,
+                    spec.name
+                );
+            }
+            Ok(Box::new(SerialSource {
+                spec: spec.clone(),
+                channels,
+            }))
+        }
     }
 }
 
 #[cfg(feature = "socketcan")]
-fn live_can(rig: &Rig, spec: &SourceSpec, interface: &str, dbc: Option<&Path>, fd: bool) -> Result<Box<dyn Source>> {
+fn live_can(
+    rig: &Rig,
+    spec: &SourceSpec,
+    interface: &str,
+    dbc: Option<&Path>,
+    fd: bool,
+) -> Result<Box<dyn Source>> {
     let channels = channels_for(rig, spec, can_mapped);
     let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
-    let frames = rigscope::acquire::can::SocketCanSource::open(interface, fd).with_context(|| format!("{}: CAN interface {interface}", spec.origin))?;
-    Ok(Box::new(CanSource { name: spec.name.clone(), frames, decoder, overflow: Overflow::DropAndCount, realtime: false }))
+    let frames = rigscope::acquire::can::SocketCanSource::open(interface, fd)
+        .with_context(|| format!("{}: CAN interface {interface}", spec.origin))?;
+    Ok(Box::new(CanSource {
+        name: spec.name.clone(),
+        frames,
+        decoder,
+        overflow: Overflow::DropAndCount,
+        realtime: false,
+    }))
 }
 
 #[cfg(not(feature = "socketcan"))]
-fn live_can(_rig: &Rig, spec: &SourceSpec, interface: &str, _dbc: Option<&Path>, _fd: bool) -> Result<Box<dyn Source>> {
-    bail!("{}: CAN interface {interface}: this build has no SocketCAN support (feature `socketcan`)", spec.origin)
+fn live_can(
+    _rig: &Rig,
+    spec: &SourceSpec,
+    interface: &str,
+    _dbc: Option<&Path>,
+    _fd: bool,
+) -> Result<Box<dyn Source>> {
+    bail!(
+        "{}: CAN interface {interface}: this build has no SocketCAN support (feature `socketcan`)",
+        spec.origin
+    )
 }
 
-fn file_source(rig: &Rig, spec: &SourceSpec, path: &Path, format: FileFormat, dbc: Option<&Path>) -> Result<Box<dyn Source>> {
-    let open = || std::fs::File::open(path).with_context(|| format!("{}: cannot open {}", spec.origin, path.display()));
+fn file_source(
+    rig: &Rig,
+    spec: &SourceSpec,
+    path: &Path,
+    format: FileFormat,
+    dbc: Option<&Path>,
+) -> Result<Box<dyn Source>> {
+    let open = || {
+        std::fs::File::open(path)
+            .with_context(|| format!("{}: cannot open {}", spec.origin, path.display()))
+    };
     match format {
         FileFormat::Candump => {
             let channels = channels_for(rig, spec, can_mapped);
             let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
-            let frames = CandumpFile::new(std::io::BufReader::new(open()?), &path.display().to_string());
+            let frames = CandumpFile::new(
+                std::io::BufReader::new(open()?),
+                &path.display().to_string(),
+            );
             let realtime = spec.pacing == Pacing::Realtime;
-            Ok(Box::new(CanSource { name: spec.name.clone(), frames, decoder, overflow: Overflow::Wait, realtime }))
+            Ok(Box::new(CanSource {
+                name: spec.name.clone(),
+                frames,
+                decoder,
+                overflow: Overflow::Wait,
+                realtime,
+            }))
         }
         FileFormat::Wav => {
             let channels = channels_for(rig, spec, |c| c.mapping.wav_channel.is_some());
-            let decoder = WavDecoder::new(std::io::BufReader::new(open()?), &channels, &spec.name).with_context(|| format!("reading {}", path.display()))?;
-            Ok(Box::new(WavSource { name: spec.name.clone(), decoder, pacing: spec.pacing, t0_ns: 0 }))
+            let decoder = WavDecoder::new(std::io::BufReader::new(open()?), &channels, &spec.name)
+                .with_context(|| format!("reading {}", path.display()))?;
+            Ok(Box::new(WavSource {
+                name: spec.name.clone(),
+                decoder,
+                pacing: spec.pacing,
+                t0_ns: 0,
+            }))
         }
         FileFormat::Mcap => {
-            let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
-            let recording = rigscope::recording::read_recording(&bytes).with_context(|| format!("reading {}", path.display()))?;
+            let bytes = std::fs::read(path)
+                .with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
+            let recording = rigscope::recording::read_recording(&bytes)
+                .with_context(|| format!("reading {}", path.display()))?;
             let speed = (spec.pacing == Pacing::Realtime).then_some(1.0);
-            Ok(Box::new(ReplaySource { name: spec.name.clone(), recording, options: ReplayOptions { speed, from_s: None, to_s: None } }))
+            Ok(Box::new(ReplaySource {
+                name: spec.name.clone(),
+                recording,
+                options: ReplayOptions {
+                    speed,
+                    from_s: None,
+                    to_s: None,
+                },
+            }))
         }
-        FileFormat::Csv => bail!("{}: CSV file source {}: not wired into this build yet", spec.origin, path.display()),
+        FileFormat::Csv => {
+            let SourceKind::File {
+                delimiter,
+                time_field,
+                time_unit,
+                ..
+            } = &spec.kind
+            else {
+                unreachable!("a file source")
+            };
+            let channels = channels_for(rig, spec, |c| c.mapping.field.is_some());
+            let config = DecoderConfig::csv_file(
+                &path.display().to_string(),
+                spec.origin.clone(),
+                *delimiter,
+                time_field.clone(),
+                *time_unit,
+            );
+            let decoder = LineDecoder::new(config, &channels)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let group = rigscope::acquire::serial::channel_group(spec, &channels);
+            let reader = std::io::BufReader::new(open()?);
+            Ok(Box::new(CsvSource {
+                name: spec.name.clone(),
+                reader,
+                decoder,
+                group,
+                pacing: spec.pacing,
+            }))
+        }
     }
 }

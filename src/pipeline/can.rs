@@ -28,22 +28,52 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
         self.overflow
     }
 
-    fn run(self: Box<Self>, group_base: u16, mut out: SourceOutput, stop: Stop) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
-            let CanSource { name, frames, mut decoder, realtime, .. } = *self;
-            let cfg = CanRunConfig { first_group: group_base, realtime, ..CanRunConfig::default() };
+            let CanSource {
+                name,
+                frames,
+                mut decoder,
+                realtime,
+                ..
+            } = *self;
+            let cfg = CanRunConfig {
+                first_group: group_base,
+                realtime,
+                ..CanRunConfig::default()
+            };
             let stats = run_can_source(frames, &mut decoder, &mut out, stop, &cfg)
                 .await
-                .map_err(|e| PipelineError::Source { name: name.clone(), message: e.to_string() })?;
+                .map_err(|e| PipelineError::Source {
+                    name: name.clone(),
+                    message: e.to_string(),
+                })?;
             let _ = out.finish().await;
             let mut detail = format!(
                 "; {} frames, {} decoded, {} unknown-id frames, {} error frames, {} bus-off, {} bad lines, {} reconnects",
-                stats.frames, stats.decoded, stats.unknown_id_frames, stats.error_frames, stats.bus_off, stats.bad_records, stats.reconnects
+                stats.frames,
+                stats.decoded,
+                stats.unknown_id_frames,
+                stats.error_frames,
+                stats.bus_off,
+                stats.bad_records,
+                stats.reconnects
             );
             for (channel, n) in &stats.out_of_range {
                 detail.push_str(&format!("; {channel}: {n} values outside the DBC range"));
             }
-            Ok(SourceReport { name, blocks: out.sent_blocks, rows: stats.rows - out.dropped_rows.min(stats.rows), dropped_rows: out.dropped_rows, detail })
+            Ok(SourceReport {
+                name,
+                blocks: out.sent_blocks,
+                rows: stats.rows - out.dropped_rows.min(stats.rows),
+                dropped_rows: out.dropped_rows,
+                detail,
+            })
         })
     }
 }

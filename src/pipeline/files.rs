@@ -74,3 +74,179 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
         })
     }
 }
+
+/// A delimited text file with a time column (CSV), decoded by the same
+/// line decoder as serial boards.
+pub struct CsvSource<R: Read + Send + 'static> {
+    pub name: String,
+    pub reader: R,
+    pub decoder: crate::acquire::serial::LineDecoder,
+    pub group: ChannelGroup,
+    pub pacing: Pacing,
+}
+
+/// Collects decoded rows into blocks of one group.
+struct Blocks {
+    group: u16,
+    rows: usize,
+    next_seq: u64,
+    done: Vec<crate::recording::SampleBlock>,
+    open: Option<crate::recording::SampleBlock>,
+}
+
+impl crate::acquire::serial::RowSink for Blocks {
+    fn row(&mut self, row: crate::acquire::serial::Row<'_>) {
+        let block = self.open.get_or_insert_with(|| {
+            crate::recording::SampleBlock::new(self.group, self.next_seq, row.t_host_ns)
+        });
+        block.push_row(row.t_device_ns.unwrap_or(row.t_host_ns), row.values);
+        self.next_seq += 1;
+        if block.rows() >= self.rows {
+            self.done.extend(self.open.take());
+        }
+    }
+}
+
+impl<R: Read + Send + 'static> Source for CsvSource<R> {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn groups(&self) -> Vec<ChannelGroup> {
+        vec![self.group.clone()]
+    }
+
+    fn overflow(&self) -> Overflow {
+        Overflow::Wait
+    }
+
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+        Box::pin(async move {
+            let mut this = *self;
+            let fail = |e: &dyn std::fmt::Display| PipelineError::Source {
+                name: this.name.clone(),
+                message: e.to_string(),
+            };
+            let mut sink = Blocks {
+                group: group_base,
+                rows: 1000,
+                next_seq: 0,
+                done: Vec::new(),
+                open: None,
+            };
+            let mut buf = vec![0u8; 64 * 1024];
+            let mut report = SourceReport {
+                name: this.name.clone(),
+                ..Default::default()
+            };
+            let start = tokio::time::Instant::now();
+            let mut t0: Option<i64> = None;
+            loop {
+                if stop.is_stopped() {
+                    break;
+                }
+                let n = this.reader.read(&mut buf).map_err(|e| fail(&e))?;
+                if n == 0 {
+                    this.decoder
+                        .finish(now_ns(), &mut sink)
+                        .map_err(|e| fail(&e))?;
+                    sink.done.extend(sink.open.take());
+                } else {
+                    this.decoder
+                        .feed(&buf[..n], now_ns(), &mut sink)
+                        .map_err(|e| fail(&e))?;
+                }
+                for block in std::mem::take(&mut sink.done) {
+                    if this.pacing == Pacing::Realtime
+                        && let Some(&last) = block.t_source_ns.last()
+                    {
+                        let first = *t0.get_or_insert(block.t_source_ns[0]);
+                        let due = Duration::from_nanos((last - first).max(0) as u64);
+                        tokio::time::sleep_until(start + due).await;
+                    }
+                    report.rows += block.rows() as u64;
+                    if out.block(block).await.is_err() {
+                        return Ok(report);
+                    }
+                }
+                if n == 0 {
+                    break;
+                }
+            }
+            let s = this.decoder.stats();
+            report.blocks = out.sent_blocks;
+            report.detail = format!(
+                "; {} lines, {} bad lines, {} lines with bad values",
+                s.lines_ok,
+                s.bad_lines(),
+                s.lines_with_value_errors
+            );
+            Ok(report)
+        })
+    }
+}
+
+/// A serial board as a source.
+pub struct SerialSource {
+    pub spec: crate::rig::SourceSpec,
+    pub channels: Vec<crate::rig::Channel>,
+}
+
+impl Source for SerialSource {
+    fn name(&self) -> String {
+        self.spec.name.clone()
+    }
+
+    fn groups(&self) -> Vec<ChannelGroup> {
+        vec![crate::acquire::serial::channel_group(
+            &self.spec,
+            &self.channels,
+        )]
+    }
+
+    fn overflow(&self) -> Overflow {
+        Overflow::DropAndCount
+    }
+
+    fn run(
+        self: Box<Self>,
+        group_base: u16,
+        mut out: SourceOutput,
+        stop: Stop,
+    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+        Box::pin(async move {
+            let name = self.spec.name.clone();
+            let stats = crate::acquire::serial::run_serial_source(
+                &self.spec,
+                &self.channels,
+                group_base,
+                &mut out,
+                stop,
+            )
+            .await
+            .map_err(|e| PipelineError::Source {
+                name: name.clone(),
+                message: e.to_string(),
+            })?;
+            let _ = out.finish().await;
+            let l = &stats.lines;
+            Ok(SourceReport {
+                name,
+                blocks: stats.blocks_sent,
+                rows: stats.rows_sent,
+                dropped_rows: out.dropped_rows,
+                detail: format!(
+                    "; {} lines, {} bad lines, {} reconnects",
+                    l.lines_ok,
+                    l.bad_lines(),
+                    stats.reconnects
+                ),
+            })
+        })
+    }
+}
