@@ -15,10 +15,13 @@ use std::path::PathBuf;
 #[command(after_help = "\
 Examples:
   rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
-  rigscope record --rig rigs/bench.toml --out run.mcap
+  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap
+  rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap
 
-Sources come from the rig file's [source] / [[source]] tables; --source sim replaces them
-with the simulated rig (the rig's model driven by --excitation, at real time). Ctrl-C or
+Sources come from the rig file's [source] / [[source]] tables; --source NAME picks some of
+them, and --source sim is the simulated rig (the rig's model driven by --excitation, at real
+time, with the channels' noise_rms and resolution). A lone [source] table's keys can be
+overridden with --set source.KEY=VALUE. Ctrl-C or
 SIGTERM stops the sources, drains the queues and finishes the file; a second Ctrl-C aborts.
 The file is written as .NAME.partial and renamed on finish; `rigscope recover` rebuilds a
 killed recording from the partial file. Exit code 3: finished, but samples were dropped.")]
@@ -31,9 +34,10 @@ pub struct RecordArgs {
     /// Stop after this long (default: until Ctrl-C).
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
-    /// Record from this source kind instead of the rig's (`sim`).
-    #[arg(long, value_name = "KIND")]
-    pub source: Option<String>,
+    /// Record only these of the rig's sources, by name (repeatable);
+    /// `sim` is the simulated rig even when the rig file names none.
+    #[arg(long, value_name = "NAME")]
+    pub source: Vec<String>,
     /// Excitation SPEC of the simulated source (default: the rig's
     /// `[source] excitation`, else a 1-30 Hz, 2 mm chirp over 60 s).
     #[arg(long, value_name = "SPEC")]
@@ -77,14 +81,22 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
 }
 
 fn source_specs(rig: &Rig, args: &RecordArgs) -> Result<Vec<SourceSpec>> {
-    match args.source.as_deref() {
-        Some("sim") => {
-            let from_rig = rig
-                .sources
-                .iter()
-                .find(|s| matches!(s.kind, SourceKind::Sim { .. }))
-                .cloned();
-            Ok(vec![from_rig.unwrap_or(SourceSpec {
+    if args.source.is_empty() {
+        if rig.sources.is_empty() {
+            bail!(
+                "{} has no [source] table; add one (kind = \"serial\", \"can\", \"file\" or \"sim\") or pass --source sim",
+                rig.origin
+            );
+        }
+        return Ok(rig.sources.clone());
+    }
+    let names: Vec<&str> = rig.sources.iter().map(|s| s.name.as_str()).collect();
+    args.source
+        .iter()
+        .map(|want| match rig.sources.iter().find(|s| s.name == *want) {
+            Some(s) => Ok(s.clone()),
+            // `sim` works on any rig: its model driven by --excitation.
+            None if want == "sim" => Ok(SourceSpec {
                 name: "sim".into(),
                 kind: SourceKind::Sim {
                     excitation: default_excitation(),
@@ -95,19 +107,14 @@ fn source_specs(rig: &Rig, args: &RecordArgs) -> Result<Vec<SourceSpec>> {
                 origin: rigscope::rig::Origin::Override {
                     argument: "--source sim".into(),
                 },
-            })])
-        }
-        Some(other) => bail!(
-            "--source {other}: accepted: sim (serial, can and file sources are named in the rig file)"
-        ),
-        None if rig.sources.is_empty() => {
-            bail!(
-                "{} has no [source] table; add one (kind = \"serial\", \"can\", \"file\" or \"sim\") or pass --source sim",
-                rig.origin
-            )
-        }
-        None => Ok(rig.sources.clone()),
-    }
+            }),
+            None => bail!(
+                "--source {want}: {} has the sources {}; `sim` records the simulated rig",
+                rig.origin,
+                names.join(", ")
+            ),
+        })
+        .collect()
 }
 
 fn default_excitation() -> String {

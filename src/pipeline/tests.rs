@@ -233,3 +233,91 @@ fn a_stalled_live_sink_does_not_slow_the_recording() {
         missed
     );
 }
+
+fn bench_rig(noise: bool) -> crate::rig::Rig {
+    let text = include_str!("../../rigs/thesis-2dof-bench.toml");
+    let text = if noise {
+        text.to_string()
+    } else {
+        text.replace("noise_rms = ", "# noise_rms = ")
+            .replace("resolution = ", "# resolution = ")
+    };
+    crate::rig::Rig::parse(&text, "bench", &[]).unwrap()
+}
+
+fn simulate_channels(rig: &crate::rig::Rig) -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
+    use crate::model::{Hold, InputPattern, Model};
+    let model = Model::from_rig(rig).unwrap();
+    let run = crate::simulation::Run {
+        excitation: "random:from_hz=1,to_hz=40,rms_m=0.001,seed=7"
+            .parse()
+            .unwrap(),
+        duration_s: 10.0,
+        rate_hz: 2000.0,
+        hold: Hold::First,
+        pattern: InputPattern::Single(0),
+    };
+    let channels = sim::sim_channels(&model.ss, &rig.channels);
+    let source = sim::SimSource {
+        name: "sim".into(),
+        ss: model.ss,
+        run,
+        channels,
+        pacing: crate::rig::Pacing::Max,
+        seed: 7,
+        start_ns: 0,
+        block_rows: 500,
+    };
+    let groups = source.groups();
+    let (sink, got) = collect(0, SinkPolicy::Lossless);
+    run_blocking(vec![Box::new(source)], vec![sink]);
+    let blocks = std::mem::take(&mut got.lock().unwrap().blocks);
+    (groups, blocks)
+}
+
+#[test]
+fn simulated_source_has_the_rig_channels_with_their_noise_and_resolution() {
+    let (groups, noisy) = simulate_channels(&bench_rig(true));
+    let (_, clean) = simulate_channels(&bench_rig(false));
+    let names: Vec<&str> = groups[0].channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["a_base", "a_top", "a_bottom", "v_load"]);
+    let values = |b: &[SampleBlock]| {
+        b.iter()
+            .flat_map(|b| b.values.clone())
+            .collect::<Vec<f64>>()
+    };
+    let (noisy, clean) = (values(&noisy), values(&clean));
+    assert_eq!(noisy.len(), 20001 * 4);
+    for (c, (want, resolution)) in [(0.05, 0.0), (0.05, 0.0), (0.05, 0.0), (0.002, 0.0001)]
+        .into_iter()
+        .enumerate()
+    {
+        let diff: Vec<f64> = noisy
+            .iter()
+            .zip(&clean)
+            .skip(c)
+            .step_by(4)
+            .map(|(a, b)| a - b)
+            .collect();
+        let rms = (diff.iter().map(|d| d * d).sum::<f64>() / diff.len() as f64).sqrt();
+        // Quantisation to `resolution` adds resolution^2 / 12 of variance.
+        let expect = (want * want + resolution * resolution / 12.0f64).sqrt();
+        assert!(
+            (rms - expect).abs() < 0.03 * expect,
+            "{}: noise {rms}, configured {want}",
+            names[c]
+        );
+        if resolution > 0.0 {
+            for v in noisy.iter().skip(c).step_by(4) {
+                let steps = v / resolution;
+                assert!(
+                    (steps - steps.round()).abs() < 1e-6,
+                    "{v} is not a multiple of {resolution}"
+                );
+            }
+        }
+    }
+    // The noiseless channels are the model's outputs: voltage and top
+    // acceleration of the same run are not all zero.
+    assert!(clean.iter().skip(3).step_by(4).any(|v| v.abs() > 1e-4));
+}
