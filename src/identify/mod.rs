@@ -1,0 +1,206 @@
+//! Parameter identification: fit a rig's physical parameters to measured
+//! base-excitation data.
+//!
+//! Three stages, each its own file: the non-parametric estimate (`nonparam`:
+//! Welch H1 frequency responses with coherence, resonances and half-power
+//! loss factors, thesis eq 3.8-3.9, and from them starting values), the
+//! grey-box fit (`freqfit` on the H1 estimate for a cheap start, then
+//! `fit`: Levenberg-Marquardt, `lm`, of the exactly discretised model to
+//! the time series, with the unknown initial state estimated by variable
+//! projection), and the uncertainty of the result (`uncertainty`). The
+//! parameters are rig keys (`params`); the result is a serialisable
+//! [`Identification`] (`result`); bad records are caught first
+//! (`validate`).
+//!
+//! Pure: datasets and rigs in, numbers out. This module must not read
+//! files, parse command lines or print; the CLI does that.
+
+mod bench;
+mod fit;
+mod freqfit;
+mod lm;
+pub mod nonparam;
+mod params;
+mod result;
+mod start;
+mod timefit;
+mod uncertainty;
+mod synth;
+mod validate;
+
+#[cfg(test)]
+mod tests;
+
+pub use bench::{BenchFigures, bench};
+pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, welch_h1};
+pub use params::{DEFAULT_KEYS, display_name};
+pub use result::{FitSummary, Identification, ModalSummary, ParameterEstimate, WarmStart};
+
+use crate::rig::Rig;
+
+/// What the dataset's input signal is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BaseInput {
+    /// Base (shaker or road) displacement, m.
+    Displacement,
+    /// Base acceleration, m/s^2 (integrated inside the model).
+    Acceleration,
+}
+
+/// One measured output channel, sampled with the dataset's input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeasuredChannel {
+    /// A model quantity: `voltage`, `top_acceleration`,
+    /// `relative_displacement`, ... (as `OutputDef::quantity`).
+    pub quantity: String,
+    /// Which harvester / corner (0 for a quarter car).
+    pub harvester: usize,
+    pub values: Vec<f64>,
+}
+
+/// One uniformly sampled segment without gaps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    pub rate_hz: f64,
+    /// Time of the first sample (for messages), ns.
+    pub t0_ns: i64,
+    pub input: Vec<f64>,
+    pub input_kind: BaseInput,
+    pub outputs: Vec<MeasuredChannel>,
+}
+
+impl Dataset {
+    pub fn samples(&self) -> usize {
+        self.input.len()
+    }
+
+    /// Time of sample `k` in seconds (from `t0_ns`).
+    pub fn time_s(&self, k: usize) -> f64 {
+        self.t0_ns as f64 * 1e-9 + k as f64 / self.rate_hz
+    }
+}
+
+/// How to identify.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Rig keys to fit (dotted, as `Rig::value`); default [`DEFAULT_KEYS`].
+    pub keys: Vec<String>,
+    /// Random restarts of the frequency-domain pre-fit around the start.
+    pub restarts: usize,
+    /// Seed of the restarts.
+    pub seed: u64,
+    /// Maximum Levenberg-Marquardt iterations of the time-domain fit.
+    pub max_iterations: usize,
+    /// Skip the frequency-domain pre-fit (start the time-domain fit from
+    /// the non-parametric values or the rig).
+    pub time_domain_only: bool,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            keys: DEFAULT_KEYS.iter().map(|k| k.to_string()).collect(),
+            restarts: 6,
+            seed: 0,
+            max_iterations: 40,
+            time_domain_only: false,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum IdentifyError {
+    #[error("no segments to identify from")]
+    NoSegments,
+    #[error("segment {segment}: the input (base motion) channel is missing or empty")]
+    MissingInput { segment: usize },
+    #[error(
+        "segment {segment}: no measured channel the model predicts (given: {given}; the model predicts: {predicted})"
+    )]
+    MissingOutputs {
+        segment: usize,
+        given: String,
+        predicted: String,
+    },
+    #[error("segment {segment}: channel `{channel}` has {len} samples, the input {input_len}")]
+    LengthMismatch {
+        segment: usize,
+        channel: String,
+        len: usize,
+        input_len: usize,
+    },
+    #[error("segment {segment}: sample rate {rate_hz} Hz is not positive and finite")]
+    BadRate { segment: usize, rate_hz: f64 },
+    #[error(
+        "segment {segment}: channel `{channel}` has {count} NaN or infinite samples between {from_s:.4} s and {to_s:.4} s"
+    )]
+    NonFinite {
+        segment: usize,
+        channel: String,
+        count: usize,
+        from_s: f64,
+        to_s: f64,
+    },
+    #[error(
+        "segment {segment}: channel `{channel}` looks clipped: {count} samples sit at exactly {level} between {from_s:.4} s and {to_s:.4} s; trim the record or fix the range"
+    )]
+    Clipped {
+        segment: usize,
+        channel: String,
+        level: f64,
+        count: usize,
+        from_s: f64,
+        to_s: f64,
+    },
+    #[error("segment {segment}: channel `{channel}` is constant ({value}): no signal")]
+    Flat {
+        segment: usize,
+        channel: String,
+        value: f64,
+    },
+    #[error(
+        "segment {segment}: record of {duration_s:.3} s is shorter than {needed_s:.3} s, {periods} periods of the lowest resonance ({lowest_hz:.3} Hz)"
+    )]
+    TooShort {
+        segment: usize,
+        duration_s: f64,
+        needed_s: f64,
+        periods: f64,
+        lowest_hz: f64,
+    },
+    #[error("unknown rig key `{key}` to fit (numeric keys of this rig: {known})")]
+    UnknownKey { key: String, known: String },
+    #[error("rig key `{key}` starts at {value}: fitted parameters must be positive")]
+    NonPositive { key: String, value: f64 },
+    #[error("the rig has {inputs} base inputs; identification supports one (a quarter car)")]
+    MultipleInputs { inputs: usize },
+    #[error("rig rejected parameter values: {0}")]
+    Rig(String),
+    #[error("the model cannot be built: {0}")]
+    Model(String),
+    #[error("the fit failed: the simulation is not finite at the start values")]
+    NotFinite,
+}
+
+/// Identify `options.keys` of `rig` from `segments` (sharing the
+/// parameters, each with its own initial state). See the module docs for
+/// the stages.
+pub fn identify(
+    rig: &Rig,
+    segments: &[Dataset],
+    options: &Options,
+) -> Result<Identification, IdentifyError> {
+    fit::identify(rig, segments, options)
+}
+
+/// Refit from a previous result (e.g. the last window of a live sliding
+/// refit): time domain only, starting at `previous`'s values and reusing
+/// its noise levels, so a few iterations suffice.
+pub fn refit(
+    rig: &Rig,
+    segments: &[Dataset],
+    previous: &WarmStart,
+    max_iterations: usize,
+) -> Result<Identification, IdentifyError> {
+    fit::refit(rig, segments, previous, max_iterations)
+}

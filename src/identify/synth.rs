@@ -1,0 +1,108 @@
+//! Synthetic records for simulate-then-identify tests and the benchmark,
+//! made independently of the fitter's own discretisation: simulated at
+//! 10 times the data rate (exact first-order hold there), decimated by
+//! taking every 10th sample (the 1-40 Hz excitations need no anti-alias
+//! filter), with seeded Gaussian sensor noise on the outputs. The input is
+//! kept clean (a controller's reference or a much better sensor); input
+//! noise would make an errors-in-variables problem. Owns the recipe; it
+//! must not fit.
+
+use super::{BaseInput, Dataset, MeasuredChannel};
+use crate::excitation::ExcitationSpec;
+use crate::model::{Hold, InputPattern, Model};
+use crate::rig::Rig;
+use crate::simulation::Run;
+use rand::{RngExt, SeedableRng};
+
+/// What to synthesise.
+#[derive(Clone, Debug)]
+pub struct Recipe<'a> {
+    pub excitation: &'a str,
+    pub duration_s: f64,
+    /// Simulated but dropped at the start (e.g. a sine's transient).
+    pub skip_s: f64,
+    pub rate_hz: f64,
+    pub input_kind: BaseInput,
+    pub quantities: &'a [&'a str],
+    /// Noise RMS relative to each output channel's RMS.
+    pub noise: f64,
+    pub seed: u64,
+}
+
+pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
+    let model = Model::from_rig(rig).expect("rig builds");
+    let ss = &model.ss;
+    let factor = 10;
+    let spec: ExcitationSpec = recipe.excitation.parse().expect("excitation SPEC");
+    let run = Run {
+        excitation: spec,
+        duration_s: recipe.duration_s + recipe.skip_s,
+        rate_hz: recipe.rate_hz * factor as f64,
+        hold: Hold::First,
+        pattern: InputPattern::Single(0),
+    };
+    let skip = (recipe.skip_s * run.rate_hz).round() as usize;
+    let keep = (recipe.duration_s * recipe.rate_hz).round() as usize;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(keep); ss.outputs.len()];
+    run.simulate(ss, 1 << 16, |first, y| -> Result<(), ()> {
+        for k in 0..y.ncols() {
+            let i = first + k;
+            if i >= skip && (i - skip) % factor == 0 && (i - skip) / factor < keep {
+                for (o, col) in columns.iter_mut().enumerate() {
+                    col.push(y[(o, k)]);
+                }
+            }
+        }
+        Ok(())
+    })
+    .expect("simulation");
+    let find = |q: &str| {
+        ss.outputs
+            .iter()
+            .position(|o| o.quantity == q && o.harvester == Some(0))
+            .expect("quarter-car output")
+    };
+    let input = match recipe.input_kind {
+        BaseInput::Displacement => columns[find("base_displacement")].clone(),
+        BaseInput::Acceleration => columns[find("base_acceleration")].clone(),
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(recipe.seed);
+    let outputs = recipe
+        .quantities
+        .iter()
+        .map(|q| {
+            let clean = &columns[find(q)];
+            let rms = (clean.iter().map(|v| v * v).sum::<f64>() / clean.len() as f64).sqrt();
+            let values = clean.iter().map(|v| v + recipe.noise * rms * gauss(&mut rng)).collect();
+            MeasuredChannel {
+                quantity: q.to_string(),
+                harvester: 0,
+                values,
+            }
+        })
+        .collect();
+    Dataset {
+        rate_hz: recipe.rate_hz,
+        t0_ns: 0,
+        input,
+        input_kind: recipe.input_kind,
+        outputs,
+    }
+}
+
+/// Standard normal sample (Box-Muller).
+fn gauss(rng: &mut impl RngExt) -> f64 {
+    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// `rig` with each of `keys` multiplied by its factor.
+pub fn perturbed(rig: &Rig, keys: &[&str], factors: &[f64]) -> Rig {
+    let mut out = rig.clone();
+    for (k, f) in keys.iter().zip(factors) {
+        let v = out.value(k).expect("key");
+        out = out.with_value(k, v * f).expect("override");
+    }
+    out
+}
