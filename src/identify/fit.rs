@@ -66,7 +66,6 @@ pub fn identify(
     segments: &[Dataset],
     options: &Options,
 ) -> Result<Identification, IdentifyError> {
-    let t0 = std::time::Instant::now();
     let mut c = check(rig, segments, &options.keys)?;
     let frfs = channel_frfs(&c.channels, &c.prepared);
     let theta0 = if options.time_domain_only {
@@ -77,7 +76,6 @@ pub fn identify(
         c.warnings.extend(notes);
         t
     };
-    eprintln!("TRACE prefit {:?}", t0.elapsed());
     let rms: Vec<f64> = channel_rms(&c.channels, &c.prepared);
     let first = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&rms));
     let opts = LmOptions {
@@ -85,8 +83,8 @@ pub fn identify(
         cost_tolerance: 1e-6,
         ..LmOptions::default()
     };
-    let pass1 = lm::minimise(&first.residual_fn(), theta0, &opts).ok_or(IdentifyError::NotFinite)?;
-    eprintln!("TRACE pass1 {:?} it {}", t0.elapsed(), pass1.iterations);
+    let pass1 =
+        lm::minimise(&first.residual_fn(), theta0, &opts).ok_or(IdentifyError::NotFinite)?;
     let noise = noise_levels(&first, &pass1.residual, &rms);
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
     let opts = LmOptions {
@@ -95,7 +93,6 @@ pub fn identify(
     };
     let out = lm::minimise(&problem.residual_fn(), pass1.theta.clone(), &opts)
         .ok_or(IdentifyError::NotFinite)?;
-    eprintln!("TRACE pass2 {:?} it {}", t0.elapsed(), out.iterations);
     let iterations = pass1.iterations + out.iterations;
     Ok(finish(&c, &problem, out, iterations, noise))
 }
@@ -115,7 +112,10 @@ pub fn refit(
         .map(|(ch, r)| previous.noise.get(&ch.name).copied().unwrap_or(*r))
         .collect();
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
-    let theta = DVector::from_iterator(previous.values.len(), previous.values.iter().map(|v| v.ln()));
+    let theta = DVector::from_iterator(
+        previous.values.len(),
+        previous.values.iter().map(|v| v.ln()),
+    );
     let opts = LmOptions {
         max_iterations,
         cost_tolerance: 1e-8,
@@ -200,11 +200,19 @@ fn channel_frfs(channels: &[Channel], prepared: &[Prepared]) -> Vec<(usize, FrfE
         .collect()
 }
 
-fn start_candidates(c: &Checked, frfs: &[(usize, FrfEstimate)], notes: &mut Vec<String>) -> Vec<DVector<f64>> {
+fn start_candidates(
+    c: &Checked,
+    frfs: &[(usize, FrfEstimate)],
+    notes: &mut Vec<String>,
+) -> Vec<DVector<f64>> {
     let views: Vec<ChannelFrf> = frfs
         .iter()
         .map(|(o, f)| ChannelFrf {
-            quantity: c.channels.iter().find(|ch| ch.output == *o).map_or("", |ch| ch.quantity.as_str()),
+            quantity: c
+                .channels
+                .iter()
+                .find(|ch| ch.output == *o)
+                .map_or("", |ch| ch.quantity.as_str()),
             output: *o,
             frf: f,
         })
@@ -218,7 +226,11 @@ fn start_candidates(c: &Checked, frfs: &[(usize, FrfEstimate)], notes: &mut Vec<
 }
 
 /// The first non-parametric candidate (or the rig) without a pre-fit.
-fn start_theta(c: &Checked, frfs: &[(usize, FrfEstimate)], notes: &mut Vec<String>) -> DVector<f64> {
+fn start_theta(
+    c: &Checked,
+    frfs: &[(usize, FrfEstimate)],
+    notes: &mut Vec<String>,
+) -> DVector<f64> {
     start_candidates(c, frfs, notes).remove(0)
 }
 
@@ -268,7 +280,11 @@ fn finish(
         .prepared
         .iter()
         .map(|p| {
-            let extra = if p.source.input_kind == BaseInput::Acceleration { 2 } else { 0 };
+            let extra = if p.source.input_kind == BaseInput::Acceleration {
+                2
+            } else {
+                0
+            };
             c.space.base_states() + extra
         })
         .sum();
@@ -293,7 +309,9 @@ fn finish(
     let mut warnings = c.warnings.clone();
     warnings.extend(u.warnings.iter().cloned());
     if !out.converged {
-        warnings.push(format!("the fit did not converge in {iterations} iterations"));
+        warnings.push(format!(
+            "the fit did not converge in {iterations} iterations"
+        ));
     }
     let rms = channel_rms(&c.channels, &c.prepared);
     let sums = per_channel_sums(problem, &out.residual);
@@ -304,9 +322,17 @@ fn finish(
         .zip(&rms)
         .map(|((ch, (s, n)), r)| (ch.name.clone(), (s / (*n).max(1) as f64).sqrt() / r))
         .collect();
-    let noise_map: BTreeMap<String, f64> =
-        c.channels.iter().map(|ch| ch.name.clone()).zip(noise).collect();
-    let modes = c.space.model(&values).map(|m| frf::modes(&m.ss)).unwrap_or_default();
+    let noise_map: BTreeMap<String, f64> = c
+        .channels
+        .iter()
+        .map(|ch| ch.name.clone())
+        .zip(noise)
+        .collect();
+    let modes = c
+        .space
+        .model(&values)
+        .map(|m| frf::modes(&m.ss))
+        .unwrap_or_default();
     Identification {
         parameters,
         fit: FitSummary {

@@ -23,9 +23,9 @@ pub mod nonparam;
 mod params;
 mod result;
 mod start;
+mod synth;
 mod timefit;
 mod uncertainty;
-mod synth;
 mod validate;
 
 #[cfg(test)]

@@ -105,13 +105,15 @@ pub fn welch_h1_many(
     let freq_hz: Vec<f64> = (0..bins).map(|k| k as f64 * rate_hz / seg as f64).collect();
     (0..outputs.len())
         .map(|o| {
-            let h = (0..bins)
-                .map(|k| sxy[o][k] / sxx[k].max(1e-300))
-                .collect();
+            let h = (0..bins).map(|k| sxy[o][k] / sxx[k].max(1e-300)).collect();
             let coherence = (0..bins)
                 .map(|k| {
                     let d = sxx[k] * syy[o][k];
-                    if d > 0.0 { sxy[o][k].norm_sqr() / d } else { 0.0 }
+                    if d > 0.0 {
+                        sxy[o][k].norm_sqr() / d
+                    } else {
+                        0.0
+                    }
                 })
                 .collect();
             FrfEstimate {
@@ -142,7 +144,10 @@ pub fn peaks(frf: &FrfEstimate, from_hz: f64, to_hz: f64, min_coherence: f64) ->
     let usable = |k: usize| {
         frf.freq_hz[k] >= from_hz && frf.freq_hz[k] <= to_hz && frf.coherence[k] >= min_coherence
     };
-    let top = (0..mag.len()).filter(|&k| usable(k)).map(|k| mag[k]).fold(0.0, f64::max);
+    let top = (0..mag.len())
+        .filter(|&k| usable(k))
+        .map(|k| mag[k])
+        .fold(0.0, f64::max);
     let w = ((0.5 / df).round() as usize).max(3);
     let mut found = Vec::new();
     for k in w..mag.len().saturating_sub(w) {
@@ -154,7 +159,11 @@ pub fn peaks(frf: &FrfEstimate, from_hz: f64, to_hz: f64, min_coherence: f64) ->
         }
         let (a, b, c) = (mag[k - 1], mag[k], mag[k + 1]);
         let denom = a - 2.0 * b + c;
-        let shift = if denom < 0.0 { 0.5 * (a - c) / denom } else { 0.0 };
+        let shift = if denom < 0.0 {
+            0.5 * (a - c) / denom
+        } else {
+            0.0
+        };
         let freq_hz = frf.freq_hz[k] + shift.clamp(-0.5, 0.5) * df;
         let loss_factor = half_power_loss_factor(&frf.freq_hz, &mag, k, freq_hz);
         found.push(ModalPeak {
@@ -233,7 +242,10 @@ mod tests {
         for (peak, (f, zeta)) in found.iter().zip([(6.0, 0.02), (20.0, 0.03)]) {
             // Accelerance peaks sit just above f_n: sqrt(1 / (1 - 2 zeta^2)).
             assert!((peak.freq_hz / f - 1.0).abs() < 0.005, "{peak:?}");
-            assert!((peak.loss_factor / (2.0 * zeta) - 1.0).abs() < 0.05, "{peak:?}");
+            assert!(
+                (peak.loss_factor / (2.0 * zeta) - 1.0).abs() < 0.05,
+                "{peak:?}"
+            );
         }
     }
 

@@ -154,7 +154,10 @@ fn same_realisation(a: &StateSpace, b: &StateSpace) -> bool {
     let close = |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DMatrix<f64>| {
         x.shape() == y.shape() && (x - y).amax() <= 1e-12 * x.amax().max(y.amax()).max(1e-300)
     };
-    close(&a.a, &b.a) && close(&a.b, &b.b) && close(&a.c, &b.c) && close(&a.d, &b.d)
+    close(&a.a, &b.a)
+        && close(&a.b, &b.b)
+        && close(&a.c, &b.c)
+        && close(&a.d, &b.d)
         && close(&a.d1, &b.d1)
         && close(&a.d2, &b.d2)
 }
@@ -183,7 +186,10 @@ mod tests {
         for (k, v) in keys().iter().zip(values) {
             slow = slow.with_value(k, v).unwrap();
         }
-        assert!(same_realisation(&fast.ss, &Model::from_rig(&slow).unwrap().ss));
+        assert!(same_realisation(
+            &fast.ss,
+            &Model::from_rig(&slow).unwrap().ss
+        ));
         // The indirect drive's loss damping follows from bl_tm.
         let indirect = ParamSpace::new(&rig("rigs/quarter-car-indirect.toml"), &keys()).unwrap();
         assert_eq!(indirect.direct, vec![false, true, true, true, true]);
@@ -193,7 +199,9 @@ mod tests {
     fn unknown_and_non_positive_keys_are_refused() {
         let r = rig("rigs/thesis-2dof-halbach.toml");
         let err = ParamSpace::new(&r, &["model.k3_n_per_m".to_string()]).unwrap_err();
-        assert!(matches!(err, IdentifyError::UnknownKey { ref key, .. } if key == "model.k3_n_per_m"));
+        assert!(
+            matches!(err, IdentifyError::UnknownKey { ref key, .. } if key == "model.k3_n_per_m")
+        );
         let zero = r.with_value("model.c1_ns_per_m", 0.0).unwrap();
         let err = ParamSpace::new(&zero, &keys()).unwrap_err();
         assert!(matches!(err, IdentifyError::NonPositive { .. }));

@@ -69,7 +69,10 @@ pub struct Identification {
 impl Identification {
     /// A parameter by its result name (`bl_tm`, `model.m1_kg`).
     pub fn parameter(&self, name: &str) -> Option<&ParameterEstimate> {
-        self.parameters.iter().find(|(n, _)| n == name).map(|(_, p)| p)
+        self.parameters
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, p)| p)
     }
 
     /// The fitted values as `--set`-style overrides (dotted key, value),
@@ -84,10 +87,7 @@ impl Identification {
     }
 }
 
-fn ordered_map<S: Serializer>(
-    v: &[(String, ParameterEstimate)],
-    s: S,
-) -> Result<S::Ok, S::Error> {
+fn ordered_map<S: Serializer>(v: &[(String, ParameterEstimate)], s: S) -> Result<S::Ok, S::Error> {
     let mut map = s.serialize_map(Some(v.len()))?;
     for (k, p) in v {
         map.serialize_entry(k, p)?;

@@ -136,9 +136,19 @@ fn in_key_order(space: &ParamSpace, values: &[Option<f64>]) -> Option<Vec<f64>> 
 /// The two largest peaks of the first channel (voltage, relative motion,
 /// then accelerations) that shows at least two.
 fn two_resonances(channels: &[ChannelFrf]) -> Option<Vec<ModalPeak>> {
-    let order = ["voltage", "relative_velocity", "relative_displacement", "top_acceleration"];
+    let order = [
+        "voltage",
+        "relative_velocity",
+        "relative_displacement",
+        "top_acceleration",
+    ];
     let mut sorted: Vec<&ChannelFrf> = channels.iter().collect();
-    sorted.sort_by_key(|c| order.iter().position(|q| *q == c.quantity).unwrap_or(order.len()));
+    sorted.sort_by_key(|c| {
+        order
+            .iter()
+            .position(|q| *q == c.quantity)
+            .unwrap_or(order.len())
+    });
     for c in sorted {
         let nyquist = c.frf.freq_hz.last().copied().unwrap_or(0.0);
         let mut found = peaks(c.frf, 0.3, 0.45 * nyquist, 0.8);
@@ -165,7 +175,10 @@ fn stiffness_roots(mass: &DMatrix<f64>, f1: f64, f2: f64) -> Vec<(f64, f64)> {
     let (sum, product) = (w1 + w2, w1 * w2 * mass.determinant());
     let disc = sum * sum - 4.0 * b * a * product;
     let roots = if disc > 0.0 {
-        vec![(sum - disc.sqrt()) / (2.0 * b), (sum + disc.sqrt()) / (2.0 * b)]
+        vec![
+            (sum - disc.sqrt()) / (2.0 * b),
+            (sum + disc.sqrt()) / (2.0 * b),
+        ]
     } else {
         vec![sum / (2.0 * b)]
     };
@@ -189,14 +202,7 @@ fn gain_per_bl(model: &Model, rig: &Rig) -> f64 {
 }
 
 /// c1, c2 from the two peaks' loss factors (module docs).
-fn damping(
-    model: &Model,
-    rig: &Rig,
-    k1: f64,
-    k2: f64,
-    two: &[ModalPeak],
-    gain: f64,
-) -> (f64, f64) {
+fn damping(model: &Model, rig: &Rig, k1: f64, k2: f64, two: &[ModalPeak], gain: f64) -> (f64, f64) {
     let mech = &model.mechanics;
     let t = &mech.transducers[0];
     let (s1, s2) = basis();
@@ -221,7 +227,11 @@ fn damping(
     for (row, (&i, peak)) in order.iter().zip(two).enumerate() {
         let phi = l_inv.transpose() * eig.eigenvectors.column(i);
         let w = eig.eigenvalues[i].max(0.0).sqrt();
-        let zeta = if peak.damping_ratio.is_finite() { peak.damping_ratio } else { 0.05 };
+        let zeta = if peak.damping_ratio.is_finite() {
+            peak.damping_ratio
+        } else {
+            0.05
+        };
         lhs[(row, 0)] = (phi.transpose() * &s1 * &phi)[0];
         lhs[(row, 1)] = (phi.transpose() * &s2 * &phi)[0];
         rhs[row] = 2.0 * zeta * w - (phi.transpose() * &c_fixed * &phi)[0];
@@ -252,22 +262,22 @@ fn gain_from_relative_motion(model: &Model, channels: &[ChannelFrf]) -> Option<f
     let find = |q: &str| channels.iter().find(|c| c.quantity == q);
     let voltage = find("voltage")?;
     let t = &model.mechanics.transducers[0];
-    let rel: Box<dyn Fn(usize) -> Option<(C64, f64)>> =
-        if let Some(rv) = find("relative_velocity") {
-            Box::new(move |k| Some((rv.frf.h[k], rv.frf.coherence[k])))
-        } else if let Some(rd) = find("relative_displacement") {
-            Box::new(move |k| {
-                let jw = C64::new(0.0, 2.0 * PI * rd.frf.freq_hz[k]);
-                Some((rd.frf.h[k] * jw, rd.frf.coherence[k]))
-            })
-        } else {
-            let (top, bot) = (find("top_acceleration")?, find("bottom_acceleration")?);
-            Box::new(move |k| {
-                let jw = C64::new(0.0, 2.0 * PI * top.frf.freq_hz[k]);
-                let coh = top.frf.coherence[k].min(bot.frf.coherence[k]);
-                Some(((top.frf.h[k] - bot.frf.h[k]) / jw, coh))
-            })
-        };
+    let rel: Box<dyn Fn(usize) -> Option<(C64, f64)>> = if let Some(rv) = find("relative_velocity")
+    {
+        Box::new(move |k| Some((rv.frf.h[k], rv.frf.coherence[k])))
+    } else if let Some(rd) = find("relative_displacement") {
+        Box::new(move |k| {
+            let jw = C64::new(0.0, 2.0 * PI * rd.frf.freq_hz[k]);
+            Some((rd.frf.h[k] * jw, rd.frf.coherence[k]))
+        })
+    } else {
+        let (top, bot) = (find("top_acceleration")?, find("bottom_acceleration")?);
+        Box::new(move |k| {
+            let jw = C64::new(0.0, 2.0 * PI * top.frf.freq_hz[k]);
+            let coh = top.frf.coherence[k].min(bot.frf.coherence[k]);
+            Some(((top.frf.h[k] - bot.frf.h[k]) / jw, coh))
+        })
+    };
     let mut gains = Vec::new();
     for k in 1..voltage.frf.freq_hz.len() {
         let (vr, coh) = rel(k)?;

@@ -73,7 +73,10 @@ pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
         .map(|q| {
             let clean = &columns[find(q)];
             let rms = (clean.iter().map(|v| v * v).sum::<f64>() / clean.len() as f64).sqrt();
-            let values = clean.iter().map(|v| v + recipe.noise * rms * gauss(&mut rng)).collect();
+            let values = clean
+                .iter()
+                .map(|v| v + recipe.noise * rms * gauss(&mut rng))
+                .collect();
             MeasuredChannel {
                 quantity: q.to_string(),
                 harvester: 0,

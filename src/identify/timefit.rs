@@ -5,17 +5,13 @@
 //! `C Phi^k x0` is linear in `x0`, so for given parameters `x0` is the
 //! weighted least-squares solution (variable projection: the residual is
 //! that of the best `x0`, and its finite-difference Jacobian is the
-//! projected one). The free response decays, so `C Phi^k` is computed
-//! only until every column has fallen below 1e-12 of its peak.
+//! projected one).
 //!
 //! A base-acceleration input is integrated inside the model: the state is
 //! augmented with base position and velocity, `z = [x; u; u']`,
 //! `z' = [A x + B u; u'; a]`, `y = C x + D u + D1 u' + D2 a`. Their
-//! initial values are two more linear unknowns whose free responses do not
-//! decay; starting the augmented system on its particular solution gives
-//! them in closed form (a constant base offset: `x = -A^-1 B`; a constant
-//! base velocity: `x = alpha + beta t` with `beta = -A^-1 B`,
-//! `alpha = A^-1 beta`), which spans the same space. For a displacement
+//! initial values are two more linear unknowns of the same least-squares
+//! problem (their free responses do not decay). For a displacement
 //! input, `u'` and `u''` (tyre damper and base acceleration feedthrough)
 //! are fourth-order central differences of the data.
 //!
@@ -113,7 +109,11 @@ impl<'a> TimeProblem<'a> {
         p: &Prepared,
         (u, v, a): &(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>),
     ) -> Option<SegmentFit> {
-        let rows: Vec<usize> = p.channels.iter().map(|(c, _)| self.channels[*c].output).collect();
+        let rows: Vec<usize> = p
+            .channels
+            .iter()
+            .map(|(c, _)| self.channels[*c].output)
+            .collect();
         let sel = select_outputs(ss, &rows);
         let kind = p.source.input_kind;
         let eff = match kind {
@@ -130,16 +130,12 @@ impl<'a> TimeProblem<'a> {
         let mut forced = Simulator::new(disc.clone()).run(&block);
         // The feedthrough sees the sample itself, not the compensated one.
         forced.gemm(1.0, &eff.d, &(u - &compensated), 1.0);
-        let basis = FreeBasis::new(&disc, &sel, kind, p.source.samples(), p.source.rate_hz)?;
         let weights: Vec<f64> = p.channels.iter().map(|(c, _)| self.weights[*c]).collect();
         let measured: Vec<&[f64]> = p.channels.iter().map(|(_, y)| y.as_slice()).collect();
-        let x0 = basis.solve(&forced, &measured, &weights)?;
+        let x0 = initial_state(&disc, &forced, &measured, &weights)?;
+        add_free_response(&disc, &x0, &mut forced);
         let predicted = (0..rows.len())
-            .map(|c| {
-                let mut y: Vec<f64> = forced.row(c).iter().copied().collect();
-                basis.add(c, &x0, &mut y);
-                y
-            })
+            .map(|c| forced.row(c).iter().copied().collect())
             .collect();
         Some(SegmentFit { predicted })
     }
@@ -183,151 +179,88 @@ pub fn augment(ss: &StateSpace) -> StateSpace {
     }
 }
 
-/// Free responses of the initial state at the outputs: `C Phi^k` for the
-/// first `steps` samples (decaying), and for an acceleration input two
-/// affine columns over the whole record.
-struct FreeBasis {
-    p: usize,
-    nx: usize,
-    steps: usize,
-    /// Block k (columns k nx .. (k+1) nx) is `C Phi^k` restricted to x.
-    decaying: DMatrix<f64>,
-    /// Per output: (offset column, velocity column) as `a + b t`:
-    /// [(a_p0, a_v0, b_v0)].
-    affine: Option<Vec<(f64, f64, f64)>>,
-    dt_s: f64,
-}
-
-impl FreeBasis {
-    fn new(
-        disc: &Discrete,
-        sel: &StateSpace,
-        kind: BaseInput,
-        samples: usize,
-        rate_hz: f64,
-    ) -> Option<FreeBasis> {
-        let nx = sel.states();
-        let p = sel.c.nrows();
-        let phi = disc.phi.view((0, 0), (nx, nx)).into_owned();
-        let cx = disc.c.columns(0, nx).into_owned();
-        let mut blocks: Vec<f64> = Vec::new();
-        let mut pk = cx;
-        let mut peak = vec![0.0f64; nx];
-        let mut steps = 0;
-        while steps < samples {
-            let mut alive = false;
-            for j in 0..nx {
-                let norm = pk.column(j).amax();
-                peak[j] = peak[j].max(norm);
-                alive |= norm > 1e-12 * peak[j];
-            }
-            blocks.extend_from_slice(pk.as_slice());
-            steps += 1;
-            if !alive {
-                break;
-            }
-            pk = &pk * &phi;
-        }
-        let decaying = DMatrix::from_vec(p, nx * steps, blocks);
-        let affine = match kind {
-            BaseInput::Displacement => None,
-            BaseInput::Acceleration => Some(affine_columns(sel)?),
-        };
-        Some(FreeBasis {
-            p,
-            nx,
-            steps,
-            decaying,
-            affine,
-            dt_s: 1.0 / rate_hz,
+/// Weighted least-squares initial state `x0` of the realisation `disc`
+/// for the residual `measured - forced`: the normal equations
+/// `G x0 = h` with `G = sum_k (Phi^T)^k C^T W^2 C Phi^k` (summed by
+/// doubling, O(n^3 log N)) and `h = sum_k (Phi^T)^k C^T W^2 r_k` (Horner,
+/// backwards from the last sample, O(n^2 N)).
+fn initial_state(
+    disc: &Discrete,
+    forced: &DMatrix<f64>,
+    measured: &[&[f64]],
+    weights: &[f64],
+) -> Option<DVector<f64>> {
+    let (p, n, samples) = (disc.c.nrows(), disc.states(), forced.ncols());
+    let cw = DMatrix::from_fn(p, n, |i, j| disc.c[(i, j)] * weights[i]);
+    let g = gramian(&disc.phi, &cw.tr_mul(&cw), samples);
+    // ct[j p + c] = C[c, j] w_c^2, so g_k = C^T W^2 r_k is a dot per j.
+    let ct: Vec<f64> = (0..n * p)
+        .map(|idx| {
+            let (j, c) = (idx / p, idx % p);
+            disc.c[(c, j)] * weights[c] * weights[c]
         })
-    }
-
-    fn columns(&self) -> usize {
-        self.nx + if self.affine.is_some() { 2 } else { 0 }
-    }
-
-    /// Row of output `c` at sample `k` over the unknowns.
-    fn row(&self, c: usize, k: usize, out: &mut [f64]) {
-        for (j, o) in out.iter_mut().enumerate().take(self.nx) {
-            *o = if k < self.steps {
-                self.decaying[(c, k * self.nx + j)]
-            } else {
-                0.0
-            };
+        .collect();
+    let phi = disc.phi.as_slice();
+    let (mut s, mut next) = (vec![0.0; n], vec![0.0; n]);
+    let mut r = vec![0.0; p];
+    for k in (0..samples).rev() {
+        for c in 0..p {
+            r[c] = measured[c][k] - forced[(c, k)];
         }
-        if let Some(aff) = &self.affine {
-            let (a_p0, a_v0, b_v0) = aff[c];
-            out[self.nx] = a_p0;
-            out[self.nx + 1] = a_v0 + b_v0 * k as f64 * self.dt_s;
+        for j in 0..n {
+            // (Phi^T s)_j = sum_i Phi[i, j] s_i; Phi is column-major.
+            let col = &phi[j * n..(j + 1) * n];
+            let mut v: f64 = col.iter().zip(&s).map(|(a, b)| a * b).sum();
+            let crow = &ct[j * p..(j + 1) * p];
+            v += crow.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>();
+            next[j] = v;
         }
+        std::mem::swap(&mut s, &mut next);
     }
-
-    /// Weighted least-squares initial state for `measured - forced`.
-    fn solve(
-        &self,
-        forced: &DMatrix<f64>,
-        measured: &[&[f64]],
-        weights: &[f64],
-    ) -> Option<DVector<f64>> {
-        let n = self.columns();
-        let mut g = DMatrix::zeros(n, n);
-        let mut h = DVector::zeros(n);
-        let mut row = vec![0.0; n];
-        let samples = forced.ncols();
-        let last = if self.affine.is_some() { samples } else { self.steps.min(samples) };
-        for c in 0..self.p {
-            let w2 = weights[c] * weights[c];
-            for k in 0..last {
-                self.row(c, k, &mut row);
-                let r = measured[c][k] - forced[(c, k)];
-                for i in 0..n {
-                    h[i] += w2 * row[i] * r;
-                    for j in 0..=i {
-                        g[(i, j)] += w2 * row[i] * row[j];
-                    }
-                }
-            }
-        }
-        for i in 0..n {
-            for j in 0..i {
-                g[(j, i)] = g[(i, j)];
-            }
-        }
-        solve_scaled(g, h)
-    }
-
-    /// `y += (free response of x0)` for output `c`.
-    fn add(&self, c: usize, x0: &DVector<f64>, y: &mut [f64]) {
-        let n = self.columns();
-        let mut row = vec![0.0; n];
-        let last = if self.affine.is_some() { y.len() } else { self.steps.min(y.len()) };
-        for (k, v) in y.iter_mut().enumerate().take(last) {
-            self.row(c, k, &mut row);
-            *v += row.iter().zip(x0.iter()).map(|(a, b)| a * b).sum::<f64>();
-        }
-    }
+    solve_scaled(g, DVector::from_vec(s))
 }
 
-/// Outputs of the particular solutions for a unit base offset and a unit
-/// base velocity: (offset response, velocity response at t=0, its slope).
-fn affine_columns(sel: &StateSpace) -> Option<Vec<(f64, f64, f64)>> {
-    let lu = sel.a.clone().lu();
-    let beta = -lu.solve(&sel.b.column(0).into_owned())?;
-    let alpha = lu.solve(&beta)?;
-    Some(
-        (0..sel.c.nrows())
-            .map(|c| {
-                let row = sel.c.row(c);
-                let d = sel.d[(c, 0)];
-                let d1 = sel.d1[(c, 0)];
-                let offset = (row * &beta)[0] + d;
-                let at_zero = (row * &alpha)[0] + d1;
-                let slope = (row * &beta)[0] + d;
-                (offset, at_zero, slope)
-            })
-            .collect(),
-    )
+/// `sum_{k < count} (Phi^T)^k Q Phi^k` by binary doubling.
+fn gramian(phi: &DMatrix<f64>, q: &DMatrix<f64>, count: usize) -> DMatrix<f64> {
+    let n = phi.nrows();
+    // A block of 2^j terms: its sum S_j and Phi^(2^j).
+    let (mut block_sum, mut block_pow) = (q.clone(), phi.clone());
+    // The terms done so far: their sum and Phi^done.
+    let (mut total, mut total_pow) = (DMatrix::zeros(n, n), DMatrix::identity(n, n));
+    let mut rest = count;
+    while rest > 0 {
+        if rest & 1 == 1 {
+            // Terms done .. done + 2^j: (Phi^done)^T S_j Phi^done.
+            total += total_pow.tr_mul(&block_sum) * &total_pow;
+            total_pow = &block_pow * &total_pow;
+        }
+        rest >>= 1;
+        if rest > 0 {
+            block_sum = &block_sum + block_pow.tr_mul(&block_sum) * &block_pow;
+            block_pow = &block_pow * &block_pow;
+        }
+    }
+    total
+}
+
+/// `y_k += C Phi^k x0` for every output row of `y`.
+fn add_free_response(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
+    let (p, n) = (disc.c.nrows(), disc.states());
+    let phi = disc.phi.as_slice();
+    let c = disc.c.as_slice();
+    let (mut z, mut next) = (x0.as_slice().to_vec(), vec![0.0; n]);
+    for k in 0..y.ncols() {
+        for (row, v) in y.column_mut(k).iter_mut().enumerate() {
+            *v += (0..n).map(|j| c[j * p + row] * z[j]).sum::<f64>();
+        }
+        next.fill(0.0);
+        for (j, zj) in z.iter().enumerate() {
+            for (i, nv) in next.iter_mut().enumerate() {
+                *nv += phi[j * n + i] * zj;
+            }
+        }
+        std::mem::swap(&mut z, &mut next);
+    }
 }
 
 /// Solve the normal equations `g x = h` with Jacobi scaling and a
@@ -335,7 +268,13 @@ fn affine_columns(sel: &StateSpace) -> Option<Vec<(f64, f64, f64)>> {
 fn solve_scaled(g: DMatrix<f64>, h: DVector<f64>) -> Option<DVector<f64>> {
     let n = g.nrows();
     let s: Vec<f64> = (0..n)
-        .map(|i| if g[(i, i)] > 0.0 { 1.0 / g[(i, i)].sqrt() } else { 0.0 })
+        .map(|i| {
+            if g[(i, i)] > 0.0 {
+                1.0 / g[(i, i)].sqrt()
+            } else {
+                0.0
+            }
+        })
         .collect();
     let gs = DMatrix::from_fn(n, n, |i, j| g[(i, j)] * s[i] * s[j]);
     let hs = DVector::from_fn(n, |i, _| h[i] * s[i]);

@@ -12,13 +12,37 @@
 //! Identifiability: an eigenvalue of `J^T J` below 1e-10 of the largest is
 //! a direction the data do not fix; every parameter with a component of at
 //! least 0.3 in it is not identifiable, and so is any parameter whose
-//! relative standard error exceeds 50 %. Those get `std = NaN`, no
+//! relative standard error exceeds 10 % (a number that loose is not one to
+//! report; well-excited rigs give 1e-4 or better). The warning names the
+//! weakest direction's dominant parameters. Those get `std = NaN`, no
 //! interval, and a warning naming the direction. Owns this analysis; it
 //! must not fit.
 
 use nalgebra::DMatrix;
 
 pub const Z95: f64 = 1.959964;
+
+/// Largest relative standard error (of ln value) still reported.
+pub const MAX_RELATIVE_SE: f64 = 0.1;
+
+/// The smallest eigenvalue's eigenvector, as its parameters with a
+/// component of at least 0.3.
+fn weakest_direction(
+    eig: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>,
+    names: &[String],
+) -> String {
+    let Some(i) = (0..eig.eigenvalues.len())
+        .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+    else {
+        return String::new();
+    };
+    let v = eig.eigenvectors.column(i);
+    (0..v.len())
+        .filter(|&j| v[j].abs() >= 0.3)
+        .map(|j| format!("{} ({:+.2})", names[j], v[j]))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Uncertainty {
@@ -62,11 +86,12 @@ pub fn analyse(jac: &DMatrix<f64>, cost: f64, dof: usize, names: &[String]) -> U
         ));
     }
     let mut sd_log: Vec<f64> = (0..p).map(|j| cov[(j, j)].max(0.0).sqrt()).collect();
+    let weakest = weakest_direction(&eig, names);
     for j in 0..p {
-        if identifiable[j] && sd_log[j] > 0.5 {
+        if identifiable[j] && sd_log[j] > MAX_RELATIVE_SE {
             identifiable[j] = false;
             warnings.push(format!(
-                "not identifiable: {} has a relative standard error of {:.0} %",
+                "not identifiable: {} has a relative standard error of {:.0} % (weakest direction: {weakest}); excite more frequencies or measure another channel",
                 names[j],
                 100.0 * sd_log[j]
             ));
@@ -118,7 +143,11 @@ mod tests {
         assert!(u.sd_log[0].is_nan() && u.sd_log[2].is_finite());
         let col2 = j.column(2).norm_squared();
         assert!((u.sd_log[2] - (1.0 / col2).sqrt()).abs() < 1e-9);
-        assert!(u.warnings[0].contains("a (") && u.warnings[0].contains("b ("), "{:?}", u.warnings);
+        assert!(
+            u.warnings[0].contains("a (") && u.warnings[0].contains("b ("),
+            "{:?}",
+            u.warnings
+        );
         assert!((u.correlation[2][2] - 1.0).abs() < 1e-12);
     }
 }

@@ -84,7 +84,11 @@ pub fn prepare(
             predicted.dedup();
             return Err(IdentifyError::MissingOutputs {
                 segment: s,
-                given: if given.is_empty() { "none".into() } else { given.join(", ") },
+                given: if given.is_empty() {
+                    "none".into()
+                } else {
+                    given.join(", ")
+                },
                 predicted: predicted.join(", "),
             });
         }
