@@ -200,10 +200,71 @@ fn initial_state(
             disc.c[(c, j)] * weights[c] * weights[c]
         })
         .collect();
-    let phi = disc.phi.as_slice();
+    let mut h = vec![0.0; n];
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match n {
+                $($n if p <= 8 => horner::<$n>(&disc.phi, &ct, forced, measured, &mut h),)*
+                _ => horner_dyn(&disc.phi, &ct, forced, measured, &mut h),
+            }
+        };
+    }
+    fixed!(2 3 4 5 6 7 8 9 10);
+    solve_scaled(g, DVector::from_vec(h))
+}
+
+/// `h = sum_k (Phi^T)^k g_k`, `g_k = ct r_k`, backwards (Horner), for
+/// `N` states and at most 8 outputs.
+fn horner<const N: usize>(
+    phi: &DMatrix<f64>,
+    ct: &[f64],
+    forced: &DMatrix<f64>,
+    measured: &[&[f64]],
+    h: &mut [f64],
+) {
+    let p = measured.len();
+    // pt[j][i] = Phi[i, j].
+    let mut pt = [[0.0; N]; N];
+    for (j, row) in pt.iter_mut().enumerate() {
+        for (i, v) in row.iter_mut().enumerate() {
+            *v = phi[(i, j)];
+        }
+    }
+    let mut s = [0.0; N];
+    let mut r = [0.0; 8];
+    for k in (0..forced.ncols()).rev() {
+        for c in 0..p {
+            r[c] = measured[c][k] - forced[(c, k)];
+        }
+        let mut next = [0.0; N];
+        for j in 0..N {
+            let mut v = 0.0;
+            for i in 0..N {
+                v += pt[j][i] * s[i];
+            }
+            for c in 0..p {
+                v += ct[j * p + c] * r[c];
+            }
+            next[j] = v;
+        }
+        s = next;
+    }
+    h.copy_from_slice(&s);
+}
+
+/// [`horner`] for any state count (and more than 8 outputs).
+fn horner_dyn(
+    phi: &DMatrix<f64>,
+    ct: &[f64],
+    forced: &DMatrix<f64>,
+    measured: &[&[f64]],
+    h: &mut [f64],
+) {
+    let (n, p) = (phi.nrows(), measured.len());
+    let phi = phi.as_slice();
     let (mut s, mut next) = (vec![0.0; n], vec![0.0; n]);
     let mut r = vec![0.0; p];
-    for k in (0..samples).rev() {
+    for k in (0..forced.ncols()).rev() {
         for c in 0..p {
             r[c] = measured[c][k] - forced[(c, k)];
         }
@@ -217,7 +278,7 @@ fn initial_state(
         }
         std::mem::swap(&mut s, &mut next);
     }
-    solve_scaled(g, DVector::from_vec(s))
+    h.copy_from_slice(&s);
 }
 
 /// `sum_{k < count} (Phi^T)^k Q Phi^k` by binary doubling.
@@ -245,6 +306,49 @@ fn gramian(phi: &DMatrix<f64>, q: &DMatrix<f64>, count: usize) -> DMatrix<f64> {
 
 /// `y_k += C Phi^k x0` for every output row of `y`.
 fn add_free_response(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match disc.states() {
+                $($n => free_fixed::<$n>(disc, x0, y),)*
+                _ => free_dyn(disc, x0, y),
+            }
+        };
+    }
+    fixed!(2 3 4 5 6 7 8 9 10);
+}
+
+fn free_fixed<const N: usize>(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
+    let p = disc.c.nrows();
+    let mut phi = [[0.0; N]; N];
+    for (i, row) in phi.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = disc.phi[(i, j)];
+        }
+    }
+    let mut z = [0.0; N];
+    z.copy_from_slice(x0.as_slice());
+    let rows: Vec<[f64; N]> = (0..p)
+        .map(|r| std::array::from_fn(|j| disc.c[(r, j)]))
+        .collect();
+    for k in 0..y.ncols() {
+        for (r, c) in rows.iter().enumerate() {
+            let mut v = 0.0;
+            for j in 0..N {
+                v += c[j] * z[j];
+            }
+            y[(r, k)] += v;
+        }
+        let mut next = [0.0; N];
+        for i in 0..N {
+            for j in 0..N {
+                next[i] += phi[i][j] * z[j];
+            }
+        }
+        z = next;
+    }
+}
+
+fn free_dyn(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
     let (p, n) = (disc.c.nrows(), disc.states());
     let phi = disc.phi.as_slice();
     let c = disc.c.as_slice();
