@@ -47,7 +47,7 @@ pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
     run.simulate(ss, 1 << 16, |first, y| -> Result<(), ()> {
         for k in 0..y.ncols() {
             let i = first + k;
-            if i >= skip && (i - skip) % factor == 0 && (i - skip) / factor < keep {
+            if i >= skip && (i - skip).is_multiple_of(factor) && (i - skip) / factor < keep {
                 for (o, col) in columns.iter_mut().enumerate() {
                     col.push(y[(o, k)]);
                 }

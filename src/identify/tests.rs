@@ -1,7 +1,8 @@
 //! Simulate-then-identify tests. Data come from `synth`: a 20 kHz
 //! simulation decimated to 2 kHz (not the fitter's discretisation), with
 //! 1 % output noise, seeded. Starts are the truth with every fitted value
-//! off by a factor of up to 3 either way.
+//! off by a factor of up to 3 either way. The long fits are ignored in
+//! unoptimised builds (minutes there); `cargo test --release` runs them.
 
 use super::synth::{self, Recipe};
 use super::*;
@@ -71,6 +72,7 @@ fn worst_error(truth: &Rig, id: &Identification) -> (f64, String) {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn thesis_rig_recovered_from_far_starts() {
     let truth = rig(THESIS);
     for seed in 0..4 {
@@ -120,6 +122,7 @@ fn coverage(seeds: std::ops::Range<u64>, duration_s: f64) -> (usize, usize) {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn intervals_cover_the_truth_about_95_percent_short() {
     let (hit, total) = coverage(0..10, 20.0);
     let share = hit as f64 / total as f64;
@@ -136,6 +139,7 @@ fn intervals_cover_the_truth_about_95_percent() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn base_acceleration_input_is_integrated_in_the_model() {
     let truth = rig(THESIS);
     let mut recipe = Recipe {
@@ -157,6 +161,7 @@ fn base_acceleration_input_is_integrated_in_the_model() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn segments_share_parameters_with_their_own_initial_states() {
     let truth = rig(THESIS);
     let a = record(&truth, &random(3), 12.0, &THREE, 3);
@@ -268,6 +273,7 @@ fn bad_records_are_refused_with_the_channel_and_time() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn vehicle_rigs_with_other_drives_are_recovered() {
     for (path, seed) in [
         ("rigs/quarter-car-double-speed.toml", 1),
@@ -282,6 +288,7 @@ fn vehicle_rigs_with_other_drives_are_recovered() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
 fn a_warm_refit_of_a_new_window_stays_on_the_truth() {
     let truth = rig(THESIS);
     let first = record(&truth, &random(11), 20.0, &THREE, 11);

@@ -135,7 +135,7 @@ mod tests {
         let w = 2.0 * std::f64::consts::PI / 100.0;
         let j = DMatrix::from_fn(100, 3, |r, c| match c {
             0 | 1 => (3.0 * w * r as f64).cos(),
-            _ => (5.0 * w * r as f64).sin(),
+            _ => 10.0 * (5.0 * w * r as f64).sin(),
         });
         let names: Vec<String> = ["a", "b", "c"].iter().map(|s| s.to_string()).collect();
         let u = analyse(&j, 97.0, 97, &names);

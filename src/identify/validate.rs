@@ -33,11 +33,14 @@ pub struct Prepared {
 
 pub const PERIODS: f64 = 3.0;
 
+/// The channel list, the checked segments and the warnings.
+pub type Checked = (Vec<Channel>, Vec<Prepared>, Vec<String>);
+
 pub fn prepare(
     ss: &StateSpace,
     segments: &[Dataset],
     lowest_hz: f64,
-) -> Result<(Vec<Channel>, Vec<Prepared>, Vec<String>), IdentifyError> {
+) -> Result<Checked, IdentifyError> {
     if segments.is_empty() {
         return Err(IdentifyError::NoSegments);
     }
