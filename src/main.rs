@@ -36,6 +36,8 @@ enum Command {
     Frf(cli::frf::FrfArgs),
     /// Time response of a rig to an excitation, written to a file.
     Simulate(cli::simulate::SimulateArgs),
+    /// Fit Bl, damping and stiffness to a recording, with 95 % intervals.
+    Identify(cli::identify::IdentifyArgs),
     /// Log the rig's sources (or the simulated rig) to MCAP.
     Record(cli::record::RecordArgs),
     /// Convert recorded files: WAV into MCAP, MCAP into CSV.
@@ -67,6 +69,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => done(cli::demo::run(a)),
         Command::Frf(a) => done(cli::frf::run(a)),
         Command::Simulate(a) => cli::simulate::run(a),
+        Command::Identify(a) => done(cli::identify::run(a)),
         Command::Record(a) => cli::record::run(a),
         Command::Convert(a) => cli::convert::run(a),
         Command::Replay(a) => cli::recordings::replay(a),

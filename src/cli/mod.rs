@@ -6,6 +6,7 @@ pub mod bench;
 pub mod convert;
 pub mod demo;
 pub mod frf;
+pub mod identify;
 pub mod output;
 pub mod record;
 pub mod recordings;

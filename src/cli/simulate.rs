@@ -66,6 +66,10 @@ pub struct SimulateArgs {
     /// Vehicles: drive this wheel alone (front, rear, fl, fr, rl, rr).
     #[arg(long, value_name = "WHEEL")]
     pub wheel: Option<String>,
+    /// Simulate N times faster and record every N-th sample (MCAP output):
+    /// a recording like a real one of smooth signals.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub oversample: usize,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -139,9 +143,22 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
             Ok(false)
         }
         Some("mcap") => {
-            let source = sim_source(&rig, model.ss, run, Pacing::Max, 0);
+            let os = args.oversample.max(1);
+            let fine = plan(
+                &model.ss,
+                run.excitation.clone(),
+                args.duration_s,
+                args.rate_hz * os as f64,
+                args.hold.into(),
+                args.wheel.as_deref(),
+                args.speed_kmh,
+            )?;
+            let mut source = sim_source(&rig, model.ss, fine, Pacing::Max, 0);
+            source.oversample = os;
+            source.block_rows = (args.rate_hz / 20.0).round().max(1.0) as usize * os;
             let mut extra = BTreeMap::new();
             extra.insert("excitation".into(), args.excitation.clone());
+            extra.insert("oversample".into(), os.to_string());
             let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
             let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
             conclude(&report)
@@ -175,6 +192,7 @@ pub fn sim_source(rig: &Rig, ss: StateSpace, run: Run, pacing: Pacing, start_ns:
         seed,
         start_ns,
         block_rows,
+        oversample: 1,
     }
 }
 

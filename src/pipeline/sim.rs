@@ -85,6 +85,10 @@ pub struct SimSource {
     pub start_ns: i64,
     /// Rows per block.
     pub block_rows: usize,
+    /// Simulate this many times faster than the recorded rate and keep
+    /// every n-th sample: recorded samples of a smooth response, not of
+    /// one interpolated between them (1: record every simulated sample).
+    pub oversample: usize,
 }
 
 impl Source for SimSource {
@@ -136,12 +140,14 @@ impl Source for SimSource {
                 .collect();
             let mut values = Vec::new();
             let mut row = vec![0.0; this.channels.len()];
-            while let Some((first, y)) = stepper.next_block(this.block_rows) {
+            let os = this.oversample.max(1);
+            let step = this.block_rows.max(1).div_ceil(os) * os;
+            while let Some((first, y)) = stepper.next_block(step) {
                 if stop.is_stopped() {
                     break;
                 }
-                let mut block = SampleBlock::new(group_base, first as u64, now_ns());
-                for k in 0..y.ncols() {
+                let mut block = SampleBlock::new(group_base, (first / os) as u64, now_ns());
+                for k in (0..y.ncols()).filter(|k| (first + k) % os == 0) {
                     simulation::column_values(&this.ss, &cols, y.column(k).as_slice(), &mut values);
                     for ((r, c), i) in row.iter_mut().zip(&this.channels).zip(&index) {
                         *r = measure(c, *i, &values, &mut rng);

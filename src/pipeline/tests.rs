@@ -267,6 +267,7 @@ fn simulate_channels(rig: &crate::rig::Rig) -> (Vec<ChannelGroup>, Vec<SampleBlo
         seed: 7,
         start_ns: 0,
         block_rows: 500,
+        oversample: 1,
     };
     let groups = source.groups();
     let (sink, got) = collect(0, SinkPolicy::Lossless);

@@ -1,0 +1,470 @@
+//! `rigscope identify`: fit the rig's coupling, damping and stiffness to a
+//! recording (any file rigscope reads), with intervals, and write the
+//! fitted rig file.
+
+use super::RigArgs;
+use super::recordings::{conclude, run_pipeline};
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use rigscope::identify::{self, BaseInput, Dataset, Identification, MeasuredChannel, Options};
+use rigscope::model::Model;
+use rigscope::model::frf::{self, InputPattern};
+use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec};
+use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
+use rigscope::rig::{FieldRef, FileFormat, Origin, Pacing, Rig, SourceKind, SourceSpec, TimeUnit};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// Quantities the model predicts, usable as fit outputs.
+const OUTPUT_QUANTITIES: &[&str] = &[
+    "voltage",
+    "current",
+    "force",
+    "relative_displacement",
+    "relative_velocity",
+    "top_displacement",
+    "top_acceleration",
+    "bottom_displacement",
+    "bottom_acceleration",
+    "base_force",
+];
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope identify recordings/shaker-table-3-1.mcap --rig rigs/thesis-2dof-halbach.toml
+  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --format json
+  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m --from-s 5 --to-s 65
+  rigscope identify daq.csv --rig rigs/thesis-2dof-bench.toml --write-rig fitted.toml
+
+The input is the base motion channel (quantity base_displacement, else base_acceleration,
+integrated inside the model); the outputs are every channel of the same clock the model
+predicts (voltage, current, force, relative_displacement, relative_velocity, top_/bottom_
+displacement and acceleration), each weighted by its own noise level. Defaults fit bl_tm,
+c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig keys.")]
+pub struct IdentifyArgs {
+    /// The recording: .mcap, or .csv, .wav, .log (candump) through the rig's mapping.
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// Rig keys to fit, comma separated (`bl_tm`, `model.m1_kg`, ...).
+    #[arg(long, value_name = "KEYS", value_delimiter = ',')]
+    pub fit: Vec<String>,
+    /// Start of the data used, seconds from the first sample.
+    #[arg(long, value_name = "T0")]
+    pub from_s: Option<f64>,
+    /// End of the data used, seconds from the first sample.
+    #[arg(long, value_name = "T1")]
+    pub to_s: Option<f64>,
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+    /// Write the rig file with the fitted values (intervals in comments).
+    #[arg(long, value_name = "OUT.toml")]
+    pub write_rig: Option<PathBuf>,
+    /// Overwrite an existing --write-rig file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Format {
+    Table,
+    Json,
+}
+
+/// A dotted rig key from what users type: `bl_tm` -> `harvester.bl_tm`.
+pub fn dotted_key(rig: &Rig, key: &str) -> Result<String> {
+    if rig.value(key).is_some() {
+        return Ok(key.to_string());
+    }
+    let matches: Vec<String> = rig
+        .numeric_keys()
+        .into_iter()
+        .filter(|k| k.rsplit('.').next() == Some(key))
+        .collect();
+    match matches.as_slice() {
+        [one] => Ok(one.clone()),
+        [] => bail!(
+            "--fit {key}: {} has no such numeric key (keys: {})",
+            rig.origin,
+            rig.numeric_keys().join(", ")
+        ),
+        many => bail!(
+            "--fit {key}: ambiguous in {}: {}",
+            rig.origin,
+            many.join(", ")
+        ),
+    }
+}
+
+pub fn run(args: &IdentifyArgs) -> Result<()> {
+    let rig = args.rig.load()?;
+    let (groups, blocks) = load(&args.file, &rig)?;
+    let segments = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
+        .with_context(|| format!("{}", args.file.display()))?;
+    let mut options = Options::default();
+    if !args.fit.is_empty() {
+        options.keys = args
+            .fit
+            .iter()
+            .map(|k| dotted_key(&rig, k))
+            .collect::<Result<_>>()?;
+    }
+    let result = identify::identify(&rig, &segments, &options)
+        .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
+    match args.format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
+        Format::Table => print!("{}", table(&rig, &result, &segments)?),
+    }
+    if let Some(out) = &args.write_rig {
+        write_rig(&rig, &result, out, args.force)?;
+        eprintln!("wrote {}", out.display());
+    }
+    Ok(())
+}
+
+/// Groups and blocks of any file rigscope reads.
+fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if ext == "mcap" {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let rec = rigscope::recording::read_recording(&bytes).with_context(|| {
+            format!(
+                "{} is not a readable recording (try `rigscope info` or `rigscope recover`)",
+                path.display()
+            )
+        })?;
+        return Ok((rec.groups, rec.blocks));
+    }
+    let format = match ext {
+        "csv" | "txt" => FileFormat::Csv,
+        "wav" => FileFormat::Wav,
+        "log" | "candump" => FileFormat::Candump,
+        other => bail!(
+            "{}: cannot read .{other} files (accepted: .mcap, .csv, .wav, .log)",
+            path.display()
+        ),
+    };
+    let dbc = rig.sources.iter().find_map(|s| match &s.kind {
+        SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
+        _ => None,
+    });
+    let template = rig.sources.iter().find_map(|s| match &s.kind {
+        SourceKind::File {
+            format: f,
+            delimiter,
+            time_field,
+            time_unit,
+            ..
+        } if *f == format => Some((*delimiter, time_field.clone(), *time_unit)),
+        _ => None,
+    });
+    let (delimiter, time_field, time_unit) = template.unwrap_or((
+        rigscope::rig::Delimiter::Auto,
+        FieldRef::Index(0),
+        TimeUnit::S,
+    ));
+    let spec = SourceSpec {
+        name: "file".into(),
+        kind: SourceKind::File {
+            path: path.to_path_buf(),
+            format,
+            delimiter,
+            time_field,
+            time_unit,
+            dbc,
+        },
+        pacing: Pacing::Max,
+        origin: Origin::Override {
+            argument: path.display().to_string(),
+        },
+    };
+    let source = super::sources::build(rig, &spec, &Default::default())?;
+    let groups = source.groups();
+    let collected = Arc::new(Mutex::new(Vec::new()));
+    let sink = Finishing {
+        sink: Collect(collected.clone()),
+        finish: Box::new(|_| Ok("decoded".into())),
+    };
+    let report = run_pipeline(
+        vec![source],
+        vec![SinkSpec {
+            name: "decode".into(),
+            policy: SinkPolicy::Lossless,
+            sink: Box::new(sink),
+        }],
+        None,
+    )?;
+    conclude(&report)?;
+    let blocks = std::mem::take(&mut *collected.lock().unwrap_or_else(|e| e.into_inner()));
+    Ok((groups, blocks))
+}
+
+struct Collect(Arc<Mutex<Vec<SampleBlock>>>);
+
+impl SampleSink for Collect {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        self.0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(block.clone());
+        Ok(())
+    }
+    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+        Ok(())
+    }
+}
+
+/// The identification data: the group with the base input, its model
+/// outputs, sliced in time and split at gaps.
+fn segments(
+    rig: &Rig,
+    groups: &[ChannelGroup],
+    blocks: &[SampleBlock],
+    from_s: Option<f64>,
+    to_s: Option<f64>,
+) -> Result<Vec<Dataset>> {
+    let find = |q: &str| {
+        groups.iter().enumerate().find_map(|(g, grp)| {
+            grp.channels
+                .iter()
+                .position(|c| c.quantity == q)
+                .map(|c| (g, c))
+        })
+    };
+    let ((g, input_col), input_kind) = match (find("base_displacement"), find("base_acceleration"))
+    {
+        (Some(i), _) => (i, BaseInput::Displacement),
+        (None, Some(i)) => (i, BaseInput::Acceleration),
+        (None, None) => bail!(
+            "no base motion channel (quantity base_displacement or base_acceleration): the input of the fit is missing"
+        ),
+    };
+    let group = &groups[g];
+    let outputs: Vec<(usize, String, usize)> = group
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| OUTPUT_QUANTITIES.contains(&c.quantity.as_str()))
+        .map(|(i, c)| {
+            let harvester = rig
+                .channels
+                .iter()
+                .find(|rc| rc.name == c.name)
+                .map_or(0, |rc| rc.harvester);
+            (i, c.quantity.clone(), harvester)
+        })
+        .collect();
+    if outputs.is_empty() {
+        bail!(
+            "group {} has no channel the model predicts (quantities {})",
+            group.name,
+            OUTPUT_QUANTITIES.join(", ")
+        );
+    }
+    let n = group.channels.len();
+    let (mut t, mut cols): (Vec<i64>, Vec<Vec<f64>>) = (Vec::new(), vec![Vec::new(); n]);
+    for b in blocks.iter().filter(|b| usize::from(b.group) == g) {
+        t.extend_from_slice(&b.t_source_ns);
+        for (k, row) in b.values.chunks_exact(n.max(1)).enumerate() {
+            let _ = k;
+            for (c, v) in row.iter().enumerate() {
+                cols[c].push(*v);
+            }
+        }
+    }
+    if t.len() < 16 {
+        bail!(
+            "group {} holds {} samples: too few to identify",
+            group.name,
+            t.len()
+        );
+    }
+    let t0 = t[0];
+    let lo = from_s.map_or(i64::MIN, |s| t0 + (s * 1e9) as i64);
+    let hi = to_s.map_or(i64::MAX, |s| t0 + (s * 1e9) as i64);
+    let mut steps: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_unstable();
+    let median = steps[steps.len() / 2].max(1);
+    let rate_hz = 1e9 / median as f64;
+    let mut out = Vec::new();
+    let mut start = None;
+    for k in 0..=t.len() {
+        let inside = k < t.len() && (lo..hi).contains(&t[k]);
+        let gap = k > 0 && k < t.len() && (t[k] - t[k - 1]) as f64 > 1.5 * median as f64;
+        if let Some(s) = start
+            && (!inside || gap)
+        {
+            out.push(dataset(
+                &t, &cols, s, k, rate_hz, input_col, input_kind, &outputs,
+            ));
+            start = None;
+        }
+        if inside && start.is_none() {
+            start = Some(k);
+        }
+    }
+    if out.is_empty() {
+        bail!("no samples between --from-s and --to-s");
+    }
+    Ok(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn dataset(
+    t: &[i64],
+    cols: &[Vec<f64>],
+    a: usize,
+    b: usize,
+    rate_hz: f64,
+    input: usize,
+    kind: BaseInput,
+    outputs: &[(usize, String, usize)],
+) -> Dataset {
+    Dataset {
+        rate_hz,
+        t0_ns: t[a],
+        input: cols[input][a..b].to_vec(),
+        input_kind: kind,
+        outputs: outputs
+            .iter()
+            .map(|(c, q, h)| MeasuredChannel {
+                quantity: q.clone(),
+                harvester: *h,
+                values: cols[*c][a..b].to_vec(),
+            })
+            .collect(),
+    }
+}
+
+fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {
+    let mut s = String::new();
+    let samples: usize = segments.iter().map(|d| d.samples()).sum();
+    let _ = writeln!(
+        s,
+        "{}: {} samples in {} segment(s) at {:.1} Hz",
+        rig.name,
+        samples,
+        segments.len(),
+        segments[0].rate_hz
+    );
+    let _ = writeln!(
+        s,
+        "\n{:<24} {:>14} {:>12} {:>28} {:>14}",
+        "parameter", "value", "std", "95 % interval", "rig file"
+    );
+    for (name, p) in &r.parameters {
+        if p.identifiable {
+            let ci = format!("[{}, {}]", sig(p.ci95[0]), sig(p.ci95[1]));
+            let _ = writeln!(
+                s,
+                "{name:<24} {:>14} {:>12} {ci:>28} {:>14}",
+                sig(p.value),
+                sig(p.std),
+                sig(p.initial)
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "{name:<24} {:>14} {:>12} {:>28} {:>14}",
+                "not identifiable",
+                "-",
+                "-",
+                sig(p.initial)
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nfit: {} iterations, converged: {}",
+        r.fit.iterations, r.fit.converged
+    );
+    for (channel, e) in &r.fit.nrmse {
+        let _ = writeln!(s, "  nrmse {channel:<28} {e:.4}");
+    }
+    let fitted = r
+        .overrides()
+        .into_iter()
+        .try_fold(rig.clone(), |acc, (k, v)| acc.with_value(&k, v))?;
+    let _ = writeln!(
+        s,
+        "\nresonances of the harvested power at 1 mm base amplitude:"
+    );
+    for (label, model) in [
+        ("rig file", Model::from_rig(rig)?),
+        ("fitted", Model::from_rig(&fitted)?),
+    ] {
+        let res = frf::resonances(
+            &model.ss,
+            &InputPattern::Road {
+                speed_m_per_s: 20.0 / 3.6,
+            },
+            0,
+            0.001,
+            0.5,
+            40.0,
+        );
+        let list: Vec<String> = res
+            .iter()
+            .map(|x| format!("{:.3} Hz {} W", x.freq_hz, sig(x.power_w)))
+            .collect();
+        let _ = writeln!(s, "  {label:<9} {}", list.join(", "));
+    }
+    let _ = writeln!(s, "\nmodes of the fitted model:");
+    for (f, z) in r
+        .modal
+        .natural_frequencies_hz
+        .iter()
+        .zip(&r.modal.damping_ratios)
+    {
+        let _ = writeln!(s, "  {f:>8.3} Hz  damping ratio {z:.4}");
+    }
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    Ok(s)
+}
+
+fn sig(v: f64) -> String {
+    super::frf::sig(v)
+}
+
+/// The rig file with each fitted key's value replaced and its interval in
+/// a comment, formatting and comments kept.
+fn write_rig(rig: &Rig, r: &Identification, out: &Path, force: bool) -> Result<()> {
+    let mut doc: toml_edit::DocumentMut = rig
+        .text
+        .parse()
+        .with_context(|| format!("re-reading {}", rig.origin))?;
+    for ((key, value), (name, p)) in r.overrides().into_iter().zip(&r.parameters) {
+        let parts: Vec<&str> = key.split('.').collect();
+        let Some((last, tables)) = parts.split_last() else {
+            continue;
+        };
+        let mut item = doc.as_item_mut();
+        for t in tables {
+            item = &mut item[*t];
+        }
+        let note = if p.identifiable {
+            format!(
+                " # fitted by rigscope identify: 95 % interval [{}, {}]",
+                sig(p.ci95[0]),
+                sig(p.ci95[1])
+            )
+        } else {
+            format!(" # {name}: not identifiable from this recording; kept")
+        };
+        let v = if p.identifiable { value } else { p.initial };
+        let mut new = toml_edit::value(v);
+        if let Some(val) = new.as_value_mut() {
+            val.decor_mut().set_suffix(note);
+        }
+        item[*last] = new;
+    }
+    let mut file = super::output::OutputFile::create(out, force)?;
+    file.write_all(doc.to_string().as_bytes())?;
+    file.finish()?;
+    Ok(())
+}
