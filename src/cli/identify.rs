@@ -384,10 +384,10 @@ fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> 
     for (channel, e) in &r.fit.nrmse {
         let _ = writeln!(s, "  nrmse {channel:<28} {e:.4}");
     }
-    let fitted = r
-        .overrides()
-        .into_iter()
-        .try_fold(rig.clone(), |acc, (k, v)| acc.with_value(&k, v))?;
+    let mut fitted = rig.clone();
+    for (k, v) in r.overrides() {
+        fitted = fitted.with_value(&k, v)?;
+    }
     let _ = writeln!(
         s,
         "\nresonances of the harvested power at 1 mm base amplitude:"
