@@ -299,3 +299,101 @@ fn help_has_examples() {
         );
     }
 }
+
+#[test]
+fn identify_the_example_recording_from_a_wrong_rig() {
+    let dir = scratch("identify");
+    let fitted = dir.join("fitted.toml");
+    let o = rigscope(&[
+        "identify",
+        "recordings/shaker-table-3-1.mcap",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--format",
+        "json",
+        "--set",
+        "harvester.bl_tm=7.5",
+        "--set",
+        "model.k2_n_per_m=3500",
+        "--set",
+        "model.c2_ns_per_m=140",
+        "--set",
+        "model.c1_ns_per_m=5",
+        "--write-rig",
+        s(&fitted),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // The recording's truth is thesis Table 3.1 (its attached rig.toml).
+    for (key, truth) in [
+        ("bl_tm", 2.8),
+        ("c1_ns_per_m", 12.0),
+        ("c2_ns_per_m", 50.0),
+        ("k1_n_per_m", 9188.0),
+        ("k2_n_per_m", 8666.0),
+    ] {
+        let p = &v["parameters"][key];
+        let value = p["value"].as_f64().unwrap();
+        assert!(
+            (value - truth).abs() < 0.005 * truth,
+            "{key} = {value}, truth {truth}"
+        );
+        assert!(p["ci95"][0].as_f64().unwrap() < value && value < p["ci95"][1].as_f64().unwrap());
+    }
+    assert_eq!(v["fit"]["converged"], true);
+    assert!(
+        v["fit"]["nrmse"]["v_load"].as_f64().unwrap() < 0.1,
+        "{}",
+        v["fit"]["nrmse"]
+    );
+    assert_eq!(
+        v["modal"]["natural_frequencies_hz"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    assert_eq!(v["correlation"].as_array().unwrap().len(), 5);
+    // The written rig parses and carries the fitted values with intervals.
+    let text = std::fs::read_to_string(&fitted).unwrap();
+    assert!(text.contains("95 % interval"), "{text}");
+    let back = rigscope(&[
+        "frf",
+        "--rig",
+        s(&fitted),
+        "--amplitude-m",
+        "0.002",
+        "--format",
+        "json",
+        "--points",
+        "2",
+    ]);
+    assert!(back.status.success(), "{}", stderr(&back));
+}
+
+#[test]
+fn identify_without_a_base_channel_says_so() {
+    let dir = scratch("nobase");
+    let rec = dir.join("x.mcap");
+    let rig = dir.join("rig.toml");
+    let text = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap()
+        + "\n[[channel]]\nname = \"v\"\nquantity = \"voltage\"\nunit = \"V\"\n";
+    std::fs::write(&rig, text).unwrap();
+    let o = rigscope(&[
+        "simulate",
+        "--rig",
+        s(&rig),
+        "--excitation",
+        "sine:freq_hz=6,amplitude_m=0.002",
+        "--duration-s",
+        "2",
+        "--rate-hz",
+        "500",
+        "--out",
+        s(&rec),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = rigscope(&["identify", s(&rec), "--rig", s(&rig)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("base_displacement"), "{}", stderr(&o));
+}

@@ -101,7 +101,7 @@ pub fn dotted_key(rig: &Rig, key: &str) -> Result<String> {
 pub fn run(args: &IdentifyArgs) -> Result<()> {
     let rig = args.rig.load()?;
     let (groups, blocks) = load(&args.file, &rig)?;
-    let segments = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
+    let (segments, names) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
         .with_context(|| format!("{}", args.file.display()))?;
     let mut options = Options::default();
     if !args.fit.is_empty() {
@@ -111,8 +111,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             .map(|k| dotted_key(&rig, k))
             .collect::<Result<_>>()?;
     }
-    let result = identify::identify(&rig, &segments, &options)
+    let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
+    name_channels(&rig, &mut result, &names)?;
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
         Format::Table => print!("{}", table(&rig, &result, &segments)?),
@@ -219,13 +220,16 @@ impl SampleSink for Collect {
 
 /// The identification data: the group with the base input, its model
 /// outputs, sliced in time and split at gaps.
+/// Recorded channel names by (quantity, harvester) of the fit outputs.
+type OutputNames = Vec<(String, usize, String)>;
+
 fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
     from_s: Option<f64>,
     to_s: Option<f64>,
-) -> Result<Vec<Dataset>> {
+) -> Result<(Vec<Dataset>, OutputNames)> {
     let find = |q: &str| {
         groups.iter().enumerate().find_map(|(g, grp)| {
             grp.channels
@@ -309,7 +313,34 @@ fn segments(
     if out.is_empty() {
         bail!("no samples between --from-s and --to-s");
     }
-    Ok(out)
+    let names = outputs
+        .iter()
+        .map(|(c, q, h)| (q.clone(), *h, group.channels[*c].name.clone()))
+        .collect();
+    Ok((out, names))
+}
+
+/// Key the per-channel figures by the recording's channel names (the fit
+/// names them by model output).
+fn name_channels(rig: &Rig, r: &mut Identification, names: &OutputNames) -> Result<()> {
+    let ss = Model::from_rig(rig)?.ss;
+    let rename = |map: &mut std::collections::BTreeMap<String, f64>| {
+        for (q, h, name) in names {
+            let model_name = ss
+                .outputs
+                .iter()
+                .find(|o| o.quantity == q && o.harvester.is_none_or(|x| x == *h))
+                .map(|o| o.name.clone());
+            if let Some(m) = model_name
+                && let Some(v) = map.remove(&m)
+            {
+                map.insert(name.clone(), v);
+            }
+        }
+    };
+    rename(&mut r.fit.nrmse);
+    rename(&mut r.fit.noise);
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
