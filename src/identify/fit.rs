@@ -79,7 +79,7 @@ pub fn identify(
     let rms: Vec<f64> = channel_rms(&c.channels, &c.prepared);
     let first = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&rms));
     let opts = LmOptions {
-        max_iterations: 2,
+        max_iterations: 1,
         cost_tolerance: 1e-6,
         ..LmOptions::default()
     };
