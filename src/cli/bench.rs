@@ -81,6 +81,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     recording(args.recording_s, rate)?;
     decoders();
+    identification()
+}
+
+/// A 5-parameter fit on 60 s at 2 kHz with two outputs, and a warm 10 s
+/// sliding-window refit.
+fn identification() -> Result<()> {
+    let truth = builtin_rig("thesis-2dof-halbach")?;
+    let f = rigscope::identify::bench(&truth, 1)?;
+    println!(
+        "identification, 2-DOF rig, 5 parameters, voltage + top acceleration, {} samples (60 s at 2 kHz)",
+        f.samples
+    );
+    println!(
+        "  full fit {:.0} ms CPU ({:.0} ms wall), {} iterations, worst error {:.1e}; target < 250 ms",
+        f.full_fit_cpu_ms, f.full_fit_ms, f.full_iterations, f.full_max_rel_error
+    );
+    println!(
+        "  10 s window refit {:.0} ms CPU ({:.0} ms wall), {} iterations, worst error {:.1e}; target < 50 ms",
+        f.refit_cpu_ms, f.refit_ms, f.refit_iterations, f.refit_max_rel_error
+    );
     Ok(())
 }
 
