@@ -14,3 +14,4 @@ pub mod pipeline;
 pub mod recording;
 pub mod rig;
 pub mod simulation;
+pub mod viewer;

@@ -1,0 +1,353 @@
+//! Where things go in the viewer: entity paths, series names with units,
+//! colours, and the default blueprint (one time-series panel per quantity
+//! family, the spectra, the parameters, the events log and a channel
+//! table). The plan is a plain value computed from the channel groups; only
+//! [`blueprint`] touches the rerun API, and only to describe views.
+//!
+//! Entity tree:
+//! - `signals/<channel>`: measured traces (`Scalars`, named `<channel> [unit]`)
+//! - `model/<channel>`, `residual/<channel>`: overlays, in the panel of the
+//!   trace they overlay
+//! - `derived/<name>`: power, energy, relative velocity
+//! - `spectra/<channel>`: rolling amplitude spectra (`BarChart`)
+//! - `params/<key>/{value,lo,hi}`: parameter estimates with their band
+//! - `events`: drops, gaps, parse errors, reconnects, notes (`TextLog`)
+//! - `about`: the channel table (static `TextDocument`)
+
+use super::derived::DerivedChannel;
+use crate::recording::{ChannelGroup, ChannelInfo};
+use rerun::blueprint::{
+    BarChartView, Blueprint, ContainerLike, Horizontal, Tabs, TextDocumentView, TextLogView,
+    TimeSeriesView, Vertical,
+};
+use rerun::{EntityPath, EntityPathPart};
+
+/// Colours for measured traces (matplotlib's tab10, readable on Rerun's
+/// dark background).
+pub const PALETTE: [[u8; 3]; 10] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+    [188, 189, 34],
+    [23, 190, 207],
+];
+/// Model overlays: bright yellow, distinct from every trace colour.
+pub const MODEL_COLOR: [u8; 3] = [255, 230, 80];
+/// Residuals: light grey, quieter than the traces.
+pub const RESIDUAL_COLOR: [u8; 3] = [200, 200, 200];
+
+/// The quantity family a quantity is plotted with.
+pub fn family(quantity: &str) -> String {
+    for f in ["displacement", "velocity", "acceleration"] {
+        if quantity.contains(f) {
+            return f.to_string();
+        }
+    }
+    quantity.to_string()
+}
+
+/// Panel order: mechanics first, then electrics; other quantities after.
+const FAMILY_ORDER: [&str; 8] = [
+    "displacement",
+    "velocity",
+    "acceleration",
+    "force",
+    "voltage",
+    "current",
+    "power",
+    "energy",
+];
+
+/// One plotted channel (measured or derived).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    /// Leaf name, unique over the recording.
+    pub leaf: String,
+    pub path: EntityPath,
+    pub family: String,
+    pub unit: String,
+    pub color: [u8; 3],
+    pub description: String,
+}
+
+impl Trace {
+    /// The series name shown in the legend: `<leaf> [unit]`.
+    pub fn label(&self) -> String {
+        format!("{} [{}]", self.leaf, self.unit)
+    }
+}
+
+/// A path under `root` with one leaf, escaped as rerun needs.
+pub fn path(root: &str, leaf: &str) -> EntityPath {
+    EntityPath::new(vec![EntityPathPart::new(root), EntityPathPart::new(leaf)])
+}
+
+pub fn model_path(leaf: &str) -> EntityPath {
+    path("model", leaf)
+}
+
+pub fn residual_path(leaf: &str) -> EntityPath {
+    path("residual", leaf)
+}
+
+pub fn spectrum_path(leaf: &str) -> EntityPath {
+    path("spectra", leaf)
+}
+
+pub fn param_path(key: &str, part: &str) -> EntityPath {
+    EntityPath::new(vec![
+        EntityPathPart::new("params"),
+        EntityPathPart::new(key),
+        EntityPathPart::new(part),
+    ])
+}
+
+pub const EVENTS_PATH: &str = "events";
+pub const ABOUT_PATH: &str = "about";
+/// The timeline every sample is on: source time, as a duration.
+pub const TIME: &str = "time";
+
+/// Every trace of the recording, in group order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// Per group, per channel.
+    pub signals: Vec<Vec<Trace>>,
+    /// Per group, per derived channel.
+    pub derived: Vec<Vec<Trace>>,
+}
+
+impl Layout {
+    pub fn new(groups: &[ChannelGroup], derived: &[Vec<DerivedChannel>]) -> Self {
+        let mut seen = std::collections::HashMap::<&str, usize>::new();
+        for g in groups {
+            for c in &g.channels {
+                *seen.entry(c.name.as_str()).or_default() += 1;
+            }
+        }
+        let mut color = 0usize;
+        let mut next_color = || {
+            color += 1;
+            PALETTE[(color - 1) % PALETTE.len()]
+        };
+        let signals = groups
+            .iter()
+            .map(|g| {
+                g.channels
+                    .iter()
+                    .map(|c| {
+                        // A name used by several groups gets its group's name.
+                        let leaf = if seen[c.name.as_str()] > 1 {
+                            format!("{}.{}", g.name, c.name)
+                        } else {
+                            c.name.clone()
+                        };
+                        signal_trace(leaf, c, next_color())
+                    })
+                    .collect()
+            })
+            .collect();
+        let derived = derived
+            .iter()
+            .map(|d| {
+                d.iter()
+                    .map(|d| Trace {
+                        leaf: d.name.clone(),
+                        path: path("derived", &d.name),
+                        family: family(d.quantity),
+                        unit: d.unit.to_string(),
+                        color: next_color(),
+                        description: describe(&d.kind),
+                    })
+                    .collect()
+            })
+            .collect();
+        Layout { signals, derived }
+    }
+
+    /// Quantity families present, in panel order.
+    pub fn families(&self) -> Vec<String> {
+        let mut present: Vec<String> = Vec::new();
+        for t in self.signals.iter().chain(&self.derived).flatten() {
+            if !present.contains(&t.family) {
+                present.push(t.family.clone());
+            }
+        }
+        let rank = |f: &String| {
+            FAMILY_ORDER
+                .iter()
+                .position(|o| o == f)
+                .unwrap_or(FAMILY_ORDER.len())
+        };
+        present.sort_by_key(|f| rank(f));
+        present
+    }
+
+    /// The trace of measured channel `leaf`, if any.
+    pub fn signal(&self, leaf: &str) -> Option<&Trace> {
+        self.signals.iter().flatten().find(|t| t.leaf == leaf)
+    }
+
+    /// The entity paths of one family's panel: its traces, and the model
+    /// and residual of each measured one.
+    pub fn panel_contents(&self, family: &str) -> Vec<String> {
+        let mut out = Vec::new();
+        for t in self.signals.iter().flatten().filter(|t| t.family == family) {
+            out.push(t.path.to_string());
+            out.push(model_path(&t.leaf).to_string());
+            out.push(residual_path(&t.leaf).to_string());
+        }
+        for t in self.derived.iter().flatten().filter(|t| t.family == family) {
+            out.push(t.path.to_string());
+        }
+        out
+    }
+
+    /// The static channel table, as markdown.
+    pub fn about_markdown(&self, groups: &[ChannelGroup]) -> String {
+        let mut s = String::from(
+            "# rigscope live view\n\nTime axis `time`: the source's own timestamps (duration since its zero).\n\n\
+             | entity | unit | quantity | description |\n|---|---|---|---|\n",
+        );
+        for (g, traces) in groups.iter().zip(&self.signals) {
+            for (c, t) in g.channels.iter().zip(traces) {
+                s += &format!(
+                    "| `{}` | {} | {} | {} |\n",
+                    t.path, t.unit, c.quantity, t.description
+                );
+            }
+        }
+        for t in self.derived.iter().flatten() {
+            s += &format!(
+                "| `{}` | {} | {} | {} |\n",
+                t.path, t.unit, t.family, t.description
+            );
+        }
+        s
+    }
+}
+
+fn signal_trace(leaf: String, c: &ChannelInfo, color: [u8; 3]) -> Trace {
+    let description = if c.description.is_empty() {
+        format!("group channel `{}`", c.name)
+    } else {
+        c.description.clone()
+    };
+    Trace {
+        path: path("signals", &leaf),
+        leaf,
+        family: family(&c.quantity),
+        unit: c.unit.clone(),
+        color,
+        description,
+    }
+}
+
+fn describe(kind: &super::derived::DerivedKind) -> String {
+    use super::derived::DerivedKind::*;
+    match kind {
+        Power { load_ohm, .. } => format!("u^2/R with R = {load_ohm} ohm"),
+        Energy { load_ohm, .. } => format!("running integral of u^2/R, R = {load_ohm} ohm"),
+        Velocity { .. } => "backward difference of the displacement".to_string(),
+        VelocityOfDifference { .. } => "backward difference of top - base displacement".to_string(),
+    }
+}
+
+/// The default blueprint: time series per family on the left (stacked),
+/// spectra / parameters / events / channel table on the right.
+pub fn blueprint(layout: &Layout) -> Blueprint {
+    let series: Vec<ContainerLike> = layout
+        .families()
+        .into_iter()
+        .map(|f| {
+            TimeSeriesView::new(f.clone())
+                .with_contents(layout.panel_contents(&f))
+                .into()
+        })
+        .collect();
+    // Spectra: one bar chart per channel (units differ between channels).
+    let spectra: Vec<ContainerLike> = layout
+        .signals
+        .iter()
+        .flatten()
+        .map(|t| {
+            BarChartView::new(format!("spectrum {}", t.label()))
+                .with_contents([spectrum_path(&t.leaf).to_string()])
+                .into()
+        })
+        .collect();
+    let right = Vertical::new([
+        Tabs::new(spectra).into(),
+        TimeSeriesView::new("parameters")
+            .with_contents(["params/**"])
+            .into(),
+        TextLogView::new("events")
+            .with_contents([EVENTS_PATH])
+            .into(),
+        TextDocumentView::new("channels")
+            .with_contents([ABOUT_PATH])
+            .into(),
+    ])
+    .with_row_shares([3.0, 2.0, 2.0, 1.0]);
+    let left = Vertical::new(series);
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([3.0, 2.0]))
+        .with_auto_views(false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::viewer::derived;
+
+    fn groups() -> Vec<ChannelGroup> {
+        vec![
+            ChannelGroup {
+                name: "daq".into(),
+                channels: vec![
+                    ChannelInfo::new("zb", "base_displacement", "m"),
+                    ChannelInfo::new("u", "voltage", "V"),
+                ],
+            },
+            ChannelGroup {
+                name: "imu".into(),
+                channels: vec![
+                    ChannelInfo::new("a", "top_acceleration", "m/s^2"),
+                    ChannelInfo::new("u", "voltage", "V"),
+                ],
+            },
+        ]
+    }
+
+    #[test]
+    fn duplicate_names_get_their_group_and_families_are_ordered() {
+        let g = groups();
+        let loads = std::collections::HashMap::from([("u".to_string(), 10.0)]);
+        let d: Vec<_> = g.iter().map(|g| derived::plan(g, &loads)).collect();
+        let l = Layout::new(&g, &d);
+        assert_eq!(l.signals[0][1].leaf, "daq.u");
+        assert_eq!(l.signals[1][0].path.to_string(), "/signals/a");
+        assert_eq!(l.signals[1][0].label(), "a [m/s^2]");
+        assert_eq!(
+            l.families(),
+            vec!["displacement", "acceleration", "voltage", "power", "energy"]
+        );
+        let voltage = l.panel_contents("voltage");
+        assert!(voltage.contains(&"/model/daq.u".to_string()), "{voltage:?}");
+        assert!(voltage.contains(&"/residual/imu.u".to_string()));
+        assert!(!voltage.iter().any(|p| p.contains("/signals/a")));
+    }
+
+    #[test]
+    fn odd_channel_names_are_escaped_in_paths() {
+        let p = path("signals", "top accel/x");
+        assert_eq!(p.len(), 2);
+        assert_eq!(
+            p.last().map(|l| l.unescaped_str().to_string()),
+            Some("top accel/x".to_string())
+        );
+    }
+}

@@ -1,0 +1,669 @@
+//! [`RerunSink`]: sample blocks and events in, Rerun commands out. It
+//! turns each block into per-channel columns (decimated when asked to or
+//! when behind), derived channels and, every few seconds, spectra; batches
+//! them over about `batch_s` of source time so that a chunk carries
+//! thousands of samples; and hands them to the worker (see `worker`)
+//! through a bounded queue, dropping and counting when it is full. It never
+//! blocks on the viewer, and `finish` waits at most `flush_timeout`.
+
+use super::decimate::{Decimation, decimate_min_max};
+use super::derived::{self, DerivedState};
+use super::layout::{self, Layout, Trace};
+use super::spectrum::{AmplitudeSpectrum, RollingSpectrum};
+use super::worker::{self, Command};
+use super::{ViewerError, ViewerTarget};
+use crate::pipeline::Sink;
+use crate::recording::{ChannelGroup, Event, EventKind, RecordingError, SampleBlock};
+use crossbeam_channel::{Sender, TrySendError};
+use realfft::RealFftPlanner;
+use std::collections::{HashMap, HashSet};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How the live view behaves. `Default` is what `--viewer` uses.
+#[derive(Clone, Debug)]
+pub struct ViewerOptions {
+    pub app_id: String,
+    /// Load resistance per voltage channel name, for `derived/<ch>_power`.
+    pub loads_ohm: HashMap<String, f64>,
+    /// Ceiling on points per second per channel (`None`: all, unless the
+    /// view falls behind).
+    pub max_points_per_s: Option<f64>,
+    /// Whether to decimate harder when the view falls behind (off for the
+    /// benchmark, which measures the full-rate path).
+    pub adapt_when_behind: bool,
+    /// Length of the rolling spectrum and how often it is recomputed
+    /// (`spectrum_window_s` 0: no spectra).
+    pub spectrum_window_s: f64,
+    pub spectrum_every_s: f64,
+    /// Source time collected per channel before it is sent.
+    pub batch_s: f64,
+    /// Commands queued for the worker at most.
+    pub queue: usize,
+    /// How long `finish` waits for the viewer.
+    pub flush_timeout: Duration,
+    /// Where `Spawn` saves when no viewer can be started.
+    pub fallback_rrd: PathBuf,
+    /// The `rerun` executable for `Spawn` (`None`: from `PATH`).
+    pub rerun_executable: Option<String>,
+}
+
+impl Default for ViewerOptions {
+    fn default() -> Self {
+        ViewerOptions {
+            app_id: "rigscope".to_string(),
+            loads_ohm: HashMap::new(),
+            max_points_per_s: Some(5_000.0),
+            adapt_when_behind: true,
+            spectrum_window_s: 4.0,
+            spectrum_every_s: 2.0,
+            batch_s: 0.1,
+            queue: 256,
+            flush_timeout: Duration::from_secs(1),
+            fallback_rrd: std::env::temp_dir()
+                .join(format!("rigscope-live-{}.rrd", std::process::id())),
+            rerun_executable: None,
+        }
+    }
+}
+
+/// How the final flush went.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FlushOutcome {
+    Flushed,
+    /// The viewer did not take the data within the flush timeout; the
+    /// worker was left behind (it ends with the process).
+    TimedOut,
+    /// Rerun reported an error (e.g. the connection failed).
+    Failed(String),
+}
+
+/// Counts of what the view got and missed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ViewStats {
+    pub blocks: u64,
+    pub samples_in: u64,
+    /// Points sent (after decimation), measured and derived.
+    pub points_sent: u64,
+    /// Points the worker queue had no room for.
+    pub points_dropped: u64,
+    /// Rows the router dropped before they reached this sink (seen as gaps
+    /// in the blocks' sequence numbers).
+    pub rows_missed: u64,
+    pub events: u64,
+    pub spectra: u64,
+    /// The decimation factor for falling behind, at the end.
+    pub behind_factor: usize,
+}
+
+/// What `finish` found.
+#[derive(Clone, Debug)]
+pub struct Finished {
+    pub outcome: FlushOutcome,
+    pub stats: ViewStats,
+    pub file: Option<PathBuf>,
+    pub first_error: Option<String>,
+}
+
+impl Finished {
+    pub fn summary(&self) -> String {
+        let s = &self.stats;
+        let flush = match &self.outcome {
+            FlushOutcome::Flushed => "flushed".to_string(),
+            FlushOutcome::TimedOut => "viewer did not answer; gave up waiting".to_string(),
+            FlushOutcome::Failed(e) => format!("flush failed: {e}"),
+        };
+        let file = self
+            .file
+            .as_ref()
+            .map(|f| format!(" to {}", f.display()))
+            .unwrap_or_default();
+        format!(
+            "live view{file}: {} samples in, {} points sent, {} dropped, {} rows missed; {flush}",
+            s.samples_in, s.points_sent, s.points_dropped, s.rows_missed
+        )
+    }
+}
+
+/// A clonable handle for the parts of the program that add to the view
+/// while the sink itself belongs to the pipeline: model overlays and
+/// parameter estimates. Lossy like the sink: when the queue is full the
+/// data is dropped and counted.
+#[derive(Clone)]
+pub struct ViewerHandle {
+    tx: Sender<Command>,
+    layout: Arc<Layout>,
+    dropped: Arc<AtomicU64>,
+    styled_params: Arc<Mutex<HashSet<String>>>,
+}
+
+impl ViewerHandle {
+    /// Overlay a model's prediction of measured channel `channel` (its
+    /// leaf name, as under `signals/`): `model/<channel>` and the residual
+    /// `measured - model` as `residual/<channel>`, in the trace's panel.
+    pub fn log_overlay(
+        &self,
+        channel: &str,
+        t_ns: &[i64],
+        model: &[f64],
+        measured: &[f64],
+    ) -> Result<(), ViewerError> {
+        if self.layout.signal(channel).is_none() {
+            let known: Vec<_> = self
+                .layout
+                .signals
+                .iter()
+                .flatten()
+                .map(|t| t.leaf.as_str())
+                .collect();
+            return Err(ViewerError::UnknownChannel {
+                channel: channel.to_string(),
+                known: known.join(", "),
+            });
+        }
+        if model.len() != t_ns.len() || measured.len() != t_ns.len() {
+            return Err(ViewerError::OverlayShape {
+                channel: channel.to_string(),
+                times: t_ns.len(),
+                model: model.len(),
+                measured: measured.len(),
+            });
+        }
+        let residual = measured.iter().zip(model).map(|(y, m)| y - m).collect();
+        self.send(layout::model_path(channel), t_ns.to_vec(), model.to_vec());
+        self.send(layout::residual_path(channel), t_ns.to_vec(), residual);
+        Ok(())
+    }
+
+    /// A parameter estimate with its band (e.g. a 95 % interval) at source
+    /// time `t_ns`: `params/<key>/value`, `.../lo`, `.../hi`.
+    pub fn log_parameter(&self, key: &str, t_ns: i64, value: f64, lo: f64, hi: f64) {
+        let first = self
+            .styled_params
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key.to_string());
+        if first {
+            let n = self.styled_params.lock().map(|s| s.len()).unwrap_or(1);
+            let color = layout::PALETTE[(n - 1) % layout::PALETTE.len()];
+            let faint = color.map(|c| c / 2 + 64);
+            for (part, name, color) in [
+                ("value", key.to_string(), color),
+                ("lo", format!("{key} lo"), faint),
+                ("hi", format!("{key} hi"), faint),
+            ] {
+                self.push(Command::Style {
+                    path: layout::param_path(key, part),
+                    name,
+                    color,
+                });
+            }
+        }
+        for (part, v) in [("value", value), ("lo", lo), ("hi", hi)] {
+            self.send(layout::param_path(key, part), vec![t_ns], vec![v]);
+        }
+    }
+
+    /// Points dropped through this handle (and its clones) so far.
+    pub fn dropped_points(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    fn send(&self, path: rerun::EntityPath, t_ns: Vec<i64>, values: Vec<f64>) {
+        let n = values.len() as u64;
+        if !self.push(Command::Columns { path, t_ns, values }) {
+            self.dropped.fetch_add(n, Ordering::Relaxed);
+        }
+    }
+
+    fn push(&self, cmd: Command) -> bool {
+        self.tx.try_send(cmd).is_ok()
+    }
+}
+
+/// Points collected for one trace since the last send.
+#[derive(Default)]
+struct Pending {
+    t_ns: Vec<i64>,
+    values: Vec<f64>,
+}
+
+/// Per channel group: where its blocks stand.
+struct GroupState {
+    next_seq: Option<u64>,
+    rate_hz: f64,
+    derived: DerivedState,
+    spectra: Vec<RollingSpectrum>,
+}
+
+/// The live-view sink.
+pub struct RerunSink {
+    groups: Vec<ChannelGroup>,
+    layout: Arc<Layout>,
+    state: Vec<GroupState>,
+    /// Per group: measured traces then derived ones.
+    pending: Vec<Vec<Pending>>,
+    batch_start_ns: Option<i64>,
+    batch_ns: i64,
+    decimation: Decimation,
+    adapt: bool,
+    calm_blocks: u32,
+    planner: RealFftPlanner<f64>,
+    handle: ViewerHandle,
+    queue: usize,
+    flush_timeout: Duration,
+    worker: Option<std::thread::JoinHandle<()>>,
+    error: Arc<Mutex<Option<String>>>,
+    memory: Option<rerun::sink::MemorySinkStorage>,
+    file: Option<PathBuf>,
+    notice: Option<String>,
+    /// Whether the stream goes to a viewer over gRPC.
+    remote: bool,
+    stats: ViewStats,
+}
+
+impl RerunSink {
+    /// Open the view of `groups` (in the pipeline's group order) on `target`.
+    pub fn new(
+        groups: &[ChannelGroup],
+        target: &ViewerTarget,
+        options: &ViewerOptions,
+    ) -> Result<Self, ViewerError> {
+        let plans: Vec<_> = groups
+            .iter()
+            .map(|g| derived::plan(g, &options.loads_ohm))
+            .collect();
+        let layout = Arc::new(Layout::new(groups, &plans));
+        let opened = worker::open(
+            &options.app_id,
+            target,
+            options.rerun_executable.as_deref(),
+            &options.fallback_rrd,
+        )?;
+        worker::send_preamble(
+            &opened.rec,
+            layout.about_markdown(groups),
+            layout::blueprint(&layout),
+        )?;
+        let (tx, rx) = crossbeam_channel::bounded(options.queue.max(8));
+        let error = Arc::new(Mutex::new(None));
+        let worker = {
+            let (rec, remote, error) = (opened.rec, opened.remote, error.clone());
+            std::thread::Builder::new()
+                .name("rerun view".to_string())
+                .spawn(move || worker::run(rec, remote, rx, error))
+                .map_err(|e| ViewerError::Send(format!("cannot start the Rerun worker: {e}")))?
+        };
+        let state = groups
+            .iter()
+            .zip(plans)
+            .map(|(g, plan)| GroupState {
+                next_seq: None,
+                rate_hz: f64::NAN,
+                derived: DerivedState::new(plan),
+                spectra: (0..g.channels.len())
+                    .map(|_| {
+                        RollingSpectrum::new(options.spectrum_window_s, options.spectrum_every_s)
+                    })
+                    .collect(),
+            })
+            .collect();
+        let pending = layout
+            .signals
+            .iter()
+            .zip(&layout.derived)
+            .map(|(s, d)| (0..s.len() + d.len()).map(|_| Pending::default()).collect())
+            .collect();
+        let handle = ViewerHandle {
+            tx,
+            layout: layout.clone(),
+            dropped: Arc::new(AtomicU64::new(0)),
+            styled_params: Arc::new(Mutex::new(HashSet::new())),
+        };
+        let sink = RerunSink {
+            groups: groups.to_vec(),
+            layout,
+            state,
+            pending,
+            batch_start_ns: None,
+            batch_ns: (options.batch_s.max(0.0) * 1e9) as i64,
+            decimation: Decimation::new(options.max_points_per_s),
+            adapt: options.adapt_when_behind,
+            calm_blocks: 0,
+            planner: RealFftPlanner::new(),
+            handle,
+            queue: options.queue.max(8),
+            flush_timeout: options.flush_timeout,
+            worker: Some(worker),
+            error,
+            memory: opened.memory,
+            file: opened.file,
+            notice: opened.notice,
+            remote: opened.remote,
+            stats: ViewStats::default(),
+        };
+        sink.send_styles();
+        Ok(sink)
+    }
+
+    /// Something to tell the user (e.g. "no viewer; saved to ... instead").
+    pub fn notice(&self) -> Option<&str> {
+        self.notice.as_deref()
+    }
+
+    /// A handle for overlays and parameters that outlives the move of the
+    /// sink into the pipeline.
+    pub fn handle(&self) -> ViewerHandle {
+        self.handle.clone()
+    }
+
+    /// See [`ViewerHandle::log_overlay`].
+    pub fn log_overlay(
+        &self,
+        channel: &str,
+        t_ns: &[i64],
+        model: &[f64],
+        measured: &[f64],
+    ) -> Result<(), ViewerError> {
+        self.handle.log_overlay(channel, t_ns, model, measured)
+    }
+
+    /// See [`ViewerHandle::log_parameter`].
+    pub fn log_parameter(&self, key: &str, t_ns: i64, value: f64, lo: f64, hi: f64) {
+        self.handle.log_parameter(key, t_ns, value, lo, hi)
+    }
+
+    /// The in-memory messages of a `Memory` target.
+    pub fn memory(&self) -> Option<rerun::sink::MemorySinkStorage> {
+        self.memory.clone()
+    }
+
+    pub fn stats(&self) -> &ViewStats {
+        &self.stats
+    }
+
+    fn send_styles(&self) {
+        let style = |path, name, color| {
+            self.handle.push(Command::Style { path, name, color });
+        };
+        for t in self.layout.signals.iter().flatten() {
+            style(t.path.clone(), t.label(), t.color);
+            style(
+                layout::model_path(&t.leaf),
+                format!("{} model [{}]", t.leaf, t.unit),
+                layout::MODEL_COLOR,
+            );
+            style(
+                layout::residual_path(&t.leaf),
+                format!("{} residual [{}]", t.leaf, t.unit),
+                layout::RESIDUAL_COLOR,
+            );
+        }
+        for t in self.layout.derived.iter().flatten() {
+            style(t.path.clone(), t.label(), t.color);
+        }
+    }
+
+    fn text(&mut self, t_ns: i64, level: &'static str, text: String) {
+        if !self.handle.push(Command::Text { t_ns, level, text }) {
+            self.stats.points_dropped += 1;
+        }
+    }
+
+    /// Rows missing between blocks mean the router dropped for us.
+    fn check_sequence(&mut self, block: &SampleBlock) {
+        let g = usize::from(block.group);
+        let expected = self.state[g].next_seq.replace(block.next_seq());
+        let Some(expected) = expected else { return };
+        if block.first_seq <= expected {
+            return;
+        }
+        let missed = block.first_seq - expected;
+        self.stats.rows_missed += missed;
+        self.calm_blocks = 0;
+        let more = self.adapt && self.decimation.fell_behind();
+        let t = block
+            .t_source_ns
+            .first()
+            .copied()
+            .unwrap_or(block.t_host_ns);
+        let bucket = self.decimation.bucket(self.state[g].rate_hz);
+        let note = if more {
+            format!("; decimating 1:{bucket}")
+        } else {
+            String::new()
+        };
+        let text = format!(
+            "[{}] live view fell behind: {missed} rows not shown (seq {expected}..={}){note}",
+            self.groups[g].name,
+            block.first_seq - 1
+        );
+        self.text(t, TextLogLevel::WARN, text);
+    }
+
+    /// Raise decimation while the worker queue is over half full, lower it
+    /// after a calm stretch.
+    fn adapt_to_queue(&mut self) {
+        if !self.adapt {
+            return;
+        }
+        if self.handle.tx.len() > self.queue / 2 {
+            self.calm_blocks = 0;
+            self.decimation.fell_behind();
+        } else {
+            self.calm_blocks += 1;
+            if self.calm_blocks >= 64 {
+                self.calm_blocks = 0;
+                self.decimation.caught_up();
+            }
+        }
+    }
+
+    fn add_block(&mut self, block: &SampleBlock, channels: usize) {
+        let g = usize::from(block.group);
+        let t = &block.t_source_ns;
+        if t.len() > 1 {
+            let span_s = (t[t.len() - 1] - t[0]) as f64 / 1e9;
+            if span_s > 0.0 {
+                self.state[g].rate_hz = (t.len() - 1) as f64 / span_s;
+            }
+        }
+        let bucket = self.decimation.bucket(self.state[g].rate_hz);
+        let columns: Vec<Vec<f64>> = (0..channels)
+            .map(|c| block.column(c, channels).collect())
+            .collect();
+        let derived = self.state[g].derived.compute(t, |i| columns[i].clone());
+        for (k, col) in columns.iter().chain(&derived).enumerate() {
+            let (td, vd) = decimate_min_max(t, col, bucket);
+            let p = &mut self.pending[g][k];
+            p.t_ns.extend_from_slice(&td);
+            p.values.extend_from_slice(&vd);
+        }
+        for (c, col) in columns.iter().enumerate() {
+            if let Some(s) = self.state[g].spectra[c].push(&mut self.planner, t, col) {
+                let trace = self.layout.signals[g][c].clone();
+                self.send_spectrum(&trace, s);
+            }
+        }
+    }
+
+    fn send_spectrum(&mut self, trace: &Trace, s: AmplitudeSpectrum) {
+        // Bar charts of thousands of bins are slow to draw: merge bins into
+        // at most MAX_BARS, keeping each group's largest amplitude.
+        const MAX_BARS: usize = 1024;
+        let m = s.amplitude.len().div_ceil(MAX_BARS).max(1);
+        let amplitude: Vec<f64> = s
+            .amplitude
+            .chunks(m)
+            .map(|c| c.iter().copied().fold(0.0, f64::max))
+            .collect();
+        let freqs_hz = (0..amplitude.len())
+            .map(|k| (k * m) as f64 * s.df_hz + 0.5 * (m - 1) as f64 * s.df_hz)
+            .collect();
+        let widths_hz = vec![(m as f64 * s.df_hz) as f32; amplitude.len()];
+        self.stats.spectra += 1;
+        let cmd = Command::Spectrum {
+            path: layout::spectrum_path(&trace.leaf),
+            t_ns: s.t_ns,
+            freqs_hz,
+            widths_hz,
+            amplitude,
+            color: trace.color,
+        };
+        if !self.handle.push(cmd) {
+            self.stats.points_dropped += 1;
+        }
+    }
+
+    /// Send what has been collected.
+    fn flush_pending(&mut self) {
+        self.batch_start_ns = None;
+        let mut behind = false;
+        for (g, group) in self.pending.iter_mut().enumerate() {
+            let traces = self.layout.signals[g].iter().chain(&self.layout.derived[g]);
+            for (p, trace) in group.iter_mut().zip(traces) {
+                if p.t_ns.is_empty() {
+                    continue;
+                }
+                let n = p.t_ns.len() as u64;
+                let cmd = Command::Columns {
+                    path: trace.path.clone(),
+                    t_ns: std::mem::take(&mut p.t_ns),
+                    values: std::mem::take(&mut p.values),
+                };
+                match self.handle.tx.try_send(cmd) {
+                    Ok(()) => self.stats.points_sent += n,
+                    Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                        self.stats.points_dropped += n;
+                        behind = true;
+                    }
+                }
+            }
+        }
+        if behind && self.adapt {
+            self.decimation.fell_behind();
+        }
+    }
+
+    /// Send what is pending, then wait (at most the flush timeout) for the
+    /// viewer to take it, and close.
+    pub fn finish_view(mut self) -> Result<Finished, ViewerError> {
+        self.flush_pending();
+        let deadline = Instant::now() + self.flush_timeout;
+        let (done_tx, done_rx) = crossbeam_channel::bounded(1);
+        let cmd = Command::Finish {
+            deadline,
+            done: done_tx,
+        };
+        let outcome = match self.handle.tx.send_deadline(cmd, deadline) {
+            Err(crossbeam_channel::SendTimeoutError::Timeout(_)) => FlushOutcome::TimedOut,
+            Err(crossbeam_channel::SendTimeoutError::Disconnected(_)) => {
+                return Err(ViewerError::WorkerGone);
+            }
+            Ok(()) => match done_rx.recv_deadline(deadline + Duration::from_millis(100)) {
+                Ok(outcome) => outcome,
+                Err(crossbeam_channel::RecvTimeoutError::Timeout) => FlushOutcome::TimedOut,
+                Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                    return Err(ViewerError::WorkerGone);
+                }
+            },
+        };
+        // Join only local streams that answered: their drop (which writes
+        // a file's footer) is done by then. A gRPC worker drops its stream
+        // after answering, and rerun flushes that without a timeout, so it
+        // is left to end on its own (or with the process).
+        if outcome != FlushOutcome::TimedOut
+            && !self.remote
+            && let Some(w) = self.worker.take()
+        {
+            w.join().map_err(|_| ViewerError::WorkerGone)?;
+        }
+        self.stats.behind_factor = self.decimation.behind_factor;
+        self.stats.points_dropped += self.handle.dropped_points();
+        let first_error = self.error.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        Ok(Finished {
+            outcome,
+            stats: self.stats.clone(),
+            file: self.file.clone(),
+            first_error,
+        })
+    }
+}
+
+impl Sink for RerunSink {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        let g = usize::from(block.group);
+        if g >= self.groups.len() {
+            return Err(RecordingError::UnknownGroup {
+                group: block.group,
+                groups: self.groups.len(),
+            });
+        }
+        let channels = self.groups[g].channels.len();
+        if block.rows() == 0 || block.values.len() != block.rows() * channels {
+            return Err(RecordingError::BlockShape {
+                group: block.group,
+                rows: block.rows(),
+                channels,
+                values: block.values.len(),
+            });
+        }
+        self.stats.blocks += 1;
+        self.stats.samples_in += block.values.len() as u64;
+        self.check_sequence(block);
+        self.adapt_to_queue();
+        self.add_block(block, channels);
+        let (first, last) = (block.t_source_ns[0], block.t_source_ns[block.rows() - 1]);
+        let start = *self.batch_start_ns.get_or_insert(first);
+        if last - start >= self.batch_ns {
+            self.flush_pending();
+        }
+        Ok(())
+    }
+
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        self.stats.events += 1;
+        let level = match event.kind {
+            EventKind::Drop | EventKind::Gap => TextLogLevel::WARN,
+            EventKind::ParseError => TextLogLevel::ERROR,
+            EventKind::Reconnect => TextLogLevel::WARN,
+            EventKind::Info if event.message.contains("fell behind") => TextLogLevel::WARN,
+            EventKind::Info => TextLogLevel::INFO,
+        };
+        let group = event
+            .group
+            .and_then(|g| self.groups.get(usize::from(g)))
+            .map(|g| format!("[{}] ", g.name))
+            .unwrap_or_default();
+        let count = if event.count > 1 {
+            format!(" ({} samples)", event.count)
+        } else {
+            String::new()
+        };
+        let text = format!(
+            "{group}{}: {}{count}",
+            event.kind.proto_name(),
+            event.message
+        );
+        self.text(event.t_ns, level, text);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        let done = self
+            .finish_view()
+            .map_err(|e| RecordingError::Write(std::io::Error::other(e)))?;
+        match &done.first_error {
+            // A file that could not be written is an error; a viewer that
+            // went away is not (the recording is elsewhere).
+            Some(e) if done.file.is_some() => {
+                Err(RecordingError::Write(std::io::Error::other(e.clone())))
+            }
+            _ => Ok(done.summary()),
+        }
+    }
+}
+
+use rerun::components::TextLogLevel;

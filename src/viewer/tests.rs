@@ -1,0 +1,270 @@
+//! The sink end to end: blocks in, rerun's own messages (memory sink or
+//! `.rrd` file) back out, compared with what went in.
+
+use super::readback::Readback;
+use super::*;
+use crate::pipeline::Sink;
+use crate::recording::{ChannelGroup, ChannelInfo, Event, SampleBlock};
+use rand::{RngExt, SeedableRng};
+use std::time::Duration;
+
+const FS: f64 = 2000.0;
+
+fn groups() -> Vec<ChannelGroup> {
+    vec![ChannelGroup {
+        name: "daq".into(),
+        channels: vec![
+            ChannelInfo::new("zb", "base_displacement", "m"),
+            ChannelInfo::new("u", "voltage", "V"),
+        ],
+    }]
+}
+
+fn options() -> ViewerOptions {
+    ViewerOptions {
+        max_points_per_s: None,
+        loads_ohm: [("u".to_string(), 50.0)].into(),
+        spectrum_window_s: 2.0,
+        spectrum_every_s: 1.0,
+        flush_timeout: Duration::from_secs(30),
+        ..ViewerOptions::default()
+    }
+}
+
+/// `seconds` of a 7 Hz sine plus noise at 2 kHz, in blocks of 200 rows.
+fn blocks(seconds: f64) -> Vec<SampleBlock> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let n = (seconds * FS) as usize;
+    let mut out = Vec::new();
+    for start in (0..n).step_by(200) {
+        let mut b = SampleBlock::new(0, start as u64, 0);
+        for k in start..(start + 200).min(n) {
+            let t = k as f64 / FS;
+            let s = (2.0 * std::f64::consts::PI * 7.0 * t).sin();
+            let noise = rng.random_range(-0.05..0.05);
+            b.push_row(
+                (t * 1e9).round() as i64,
+                &[1e-3 * s + 1e-5 * noise, 2.0 * s + noise],
+            );
+        }
+        out.push(b);
+    }
+    out
+}
+
+fn run(sink: &mut RerunSink, blocks: &[SampleBlock]) {
+    for b in blocks {
+        sink.write_block(b).unwrap();
+    }
+}
+
+fn column(blocks: &[SampleBlock], c: usize) -> Vec<(i64, f64)> {
+    blocks
+        .iter()
+        .flat_map(|b| b.t_source_ns.iter().copied().zip(b.column(c, 2)))
+        .collect()
+}
+
+#[test]
+fn memory_view_holds_every_sample_on_the_time_timeline() {
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Memory, &options()).unwrap();
+    let storage = sink.memory().unwrap();
+    let input = blocks(5.0);
+    run(&mut sink, &input);
+    let ev = Event::drop(1_000_000_000, 0, 10, 19);
+    sink.write_event(&ev).unwrap();
+    let done = sink.finish_view().unwrap();
+    assert_eq!(done.outcome, FlushOutcome::Flushed);
+    assert_eq!(done.stats.points_dropped, 0);
+    let r = Readback::from_msgs(storage.take());
+
+    assert!(
+        r.timelines.contains(&"time".to_string()),
+        "{:?}",
+        r.timelines
+    );
+    assert_eq!(r.series["/signals/zb"], column(&input, 0));
+    assert_eq!(r.series["/signals/u"], column(&input, 1));
+    assert_eq!(r.names["/signals/u"], "u [V]");
+    assert_eq!(r.names["/model/u"], "u model [V]");
+    // Derived: power u^2/R, energy rising, one point per sample.
+    let p = &r.series["/derived/u_power"];
+    assert_eq!(p.len(), input.len() * 200);
+    for ((t, p), (tu, u)) in p.iter().zip(column(&input, 1)) {
+        assert_eq!(*t, tu);
+        assert!((p - u * u / 50.0).abs() < 1e-12);
+    }
+    let e = &r.series["/derived/u_energy"];
+    assert!(e.windows(2).all(|w| w[1].1 >= w[0].1));
+    // Mean power of 2 V amplitude on 50 ohm: 0.04 W, over 5 s: 0.2 J.
+    let e_end = e.last().unwrap().1;
+    assert!((e_end - 0.2).abs() < 0.01, "energy {e_end}");
+    assert_eq!(r.names["/derived/u_power"], "u_power [W]");
+    // Events log and spectra.
+    assert!(
+        r.texts
+            .iter()
+            .any(|(t, s)| *t == 1_000_000_000 && s.contains("DROP") && s.contains("10 samples")),
+        "{:?}",
+        r.texts
+    );
+    let spectra = r.spectra.get("/spectra/u").copied().unwrap_or(0);
+    assert!((3..=5).contains(&spectra), "{spectra} spectra");
+    assert!(r.blueprint_chunks > 0, "a blueprint was sent");
+}
+
+#[test]
+fn rrd_file_reads_back_with_overlays_residuals_and_parameters() {
+    let dir = std::env::temp_dir().join(format!("rigscope-view-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("overlay.rrd");
+    let mut sink =
+        RerunSink::new(&groups(), &ViewerTarget::Save(path.clone()), &options()).unwrap();
+    let input = blocks(1.0);
+    run(&mut sink, &input);
+    let measured: Vec<(i64, f64)> = column(&input, 1);
+    let t: Vec<i64> = measured.iter().map(|p| p.0).collect();
+    let y: Vec<f64> = measured.iter().map(|p| p.1).collect();
+    let model: Vec<f64> = t
+        .iter()
+        .map(|&t| 2.0 * (2.0 * std::f64::consts::PI * 7.0 * t as f64 / 1e9).sin())
+        .collect();
+    sink.log_overlay("u", &t, &model, &y).unwrap();
+    let e = sink
+        .log_overlay("nope", &t, &model, &y)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("zb, u"), "{e}");
+    assert!(sink.log_overlay("u", &t, &model[1..], &y).is_err());
+    let handle = sink.handle();
+    handle.log_parameter("k_n_per_m", 500_000_000, 1200.0, 1100.0, 1300.0);
+    handle.log_parameter("k_n_per_m", 1_000_000_000, 1210.0, 1150.0, 1270.0);
+    let done = Box::new(sink).finish().unwrap();
+    assert!(done.contains("flushed"), "{done}");
+
+    let r = Readback::from_rrd(&path);
+    assert_eq!(r.series["/signals/u"], measured);
+    let m = &r.series["/model/u"];
+    let res = &r.series["/residual/u"];
+    assert_eq!(m.len(), t.len());
+    for ((k, (tm, mv)), (tr, rv)) in m.iter().enumerate().zip(res) {
+        assert_eq!((*tm, *tr), (t[k], t[k]));
+        assert_eq!(*mv, model[k]);
+        assert!((rv - (y[k] - model[k])).abs() < 1e-15);
+    }
+    assert_eq!(r.names["/residual/u"], "u residual [V]");
+    assert_eq!(
+        r.series["/params/k_n_per_m/value"],
+        vec![(500_000_000, 1200.0), (1_000_000_000, 1210.0)]
+    );
+    assert_eq!(r.series["/params/k_n_per_m/hi"][1], (1_000_000_000, 1270.0));
+    assert_eq!(r.names["/params/k_n_per_m/lo"], "k_n_per_m lo");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn decimated_view_keeps_the_extremes_of_every_bucket() {
+    let opts = ViewerOptions {
+        max_points_per_s: Some(200.0), // 2 kHz -> buckets of 20
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Memory, &opts).unwrap();
+    let storage = sink.memory().unwrap();
+    let input = blocks(2.0);
+    run(&mut sink, &input);
+    sink.finish_view().unwrap();
+    let r = Readback::from_msgs(storage.take());
+    let got = &r.series["/signals/u"];
+    let all = column(&input, 1);
+    assert!(got.len() <= all.len() / 10 + 2, "{} points", got.len());
+    for bucket in all.chunks(20) {
+        let lo = bucket.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        let hi = bucket.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        assert!(
+            got.contains(lo) && got.contains(hi),
+            "bucket at {}",
+            bucket[0].0
+        );
+    }
+}
+
+#[test]
+fn rows_the_router_dropped_are_counted_and_logged() {
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Memory, &options()).unwrap();
+    let storage = sink.memory().unwrap();
+    let input = blocks(1.0);
+    // Skip the third block: 200 rows never reach the view.
+    for (k, b) in input.iter().enumerate() {
+        if k != 2 {
+            sink.write_block(b).unwrap();
+        }
+    }
+    let done = sink.finish_view().unwrap();
+    assert_eq!(done.stats.rows_missed, 200);
+    assert_eq!(done.stats.behind_factor, 2);
+    let r = Readback::from_msgs(storage.take());
+    assert!(
+        r.texts
+            .iter()
+            .any(|(_, s)| s.contains("200 rows not shown") && s.contains("seq 400..=599")),
+        "{:?}",
+        r.texts
+    );
+}
+
+#[test]
+fn spawn_without_a_viewer_falls_back_to_a_file_and_says_how_to_open_it() {
+    let path =
+        std::env::temp_dir().join(format!("rigscope-view-fallback-{}.rrd", std::process::id()));
+    let opts = ViewerOptions {
+        rerun_executable: Some("/nonexistent/rerun".into()),
+        fallback_rrd: path.clone(),
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Spawn, &opts).unwrap();
+    let notice = sink.notice().unwrap().to_string();
+    assert!(notice.contains("pip install rerun-sdk==0.36.3"), "{notice}");
+    assert!(
+        notice.contains(&format!("rerun {}", path.display())),
+        "{notice}"
+    );
+    run(&mut sink, &blocks(0.5));
+    let done = sink.finish_view().unwrap();
+    assert_eq!(done.file.as_deref(), Some(path.as_path()));
+    let r = Readback::from_rrd(&path);
+    assert_eq!(r.series["/signals/zb"].len(), 1000);
+    std::fs::remove_file(&path).ok();
+}
+
+/// A viewer that accepts the connection and then never reads, or nothing
+/// listening at all: `finish` takes the timeout path instead of waiting.
+#[test]
+fn a_stalled_or_missing_viewer_does_not_hold_up_finish() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let stalled = listener.local_addr().unwrap().port();
+    let accepted = std::thread::spawn(move || {
+        // Keep the connection open and unread until the test ends.
+        let conn = listener.accept().map(|(c, _)| c);
+        std::thread::sleep(Duration::from_secs(5));
+        drop(conn);
+    });
+    let missing = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    for port in [stalled, missing] {
+        let opts = ViewerOptions {
+            flush_timeout: Duration::from_millis(300),
+            ..options()
+        };
+        let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+        let mut sink = RerunSink::new(&groups(), &ViewerTarget::Connect(Some(url)), &opts).unwrap();
+        run(&mut sink, &blocks(3.0));
+        // The timeout path taken is what shows it did not wait (no
+        // assertion on the clock: see STYLE.md).
+        let done = sink.finish_view().unwrap();
+        assert_eq!(done.outcome, FlushOutcome::TimedOut, "port {port}");
+        assert!(done.summary().contains("did not answer"));
+    }
+    drop(accepted);
+}
