@@ -294,8 +294,12 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     ])
     .with_row_shares([3.0, 2.0, 2.0, 1.0]);
     let left = Vertical::new(series);
+    // The plots matter more than the side panels: start those collapsed.
+    let collapsed = rerun::blueprint::components::PanelState::Collapsed;
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([3.0, 2.0]))
         .with_auto_views(false)
+        .with_blueprint_panel(rerun::blueprint::BlueprintPanel::from_state(collapsed))
+        .with_selection_panel(rerun::blueprint::SelectionPanel::from_state(collapsed))
 }
 
 #[cfg(test)]

@@ -38,6 +38,10 @@ pub struct ViewerOptions {
     /// (`spectrum_window_s` 0: no spectra).
     pub spectrum_window_s: f64,
     pub spectrum_every_s: f64,
+    /// Highest frequency shown in the spectra (`None`: up to Nyquist). Rig
+    /// and vehicle dynamics live well below the sample rate's Nyquist
+    /// frequency, and a 0..5 kHz axis would squeeze them into one bar.
+    pub spectrum_max_hz: Option<f64>,
     /// Source time collected per channel before it is sent.
     pub batch_s: f64,
     /// Commands queued for the worker at most.
@@ -59,6 +63,7 @@ impl Default for ViewerOptions {
             adapt_when_behind: true,
             spectrum_window_s: 4.0,
             spectrum_every_s: 2.0,
+            spectrum_max_hz: Some(200.0),
             batch_s: 0.1,
             queue: 256,
             flush_timeout: Duration::from_secs(1),
@@ -248,6 +253,7 @@ pub struct RerunSink {
     batch_start_ns: Option<i64>,
     batch_ns: i64,
     decimation: Decimation,
+    spectrum_max_hz: Option<f64>,
     adapt: bool,
     calm_blocks: u32,
     planner: RealFftPlanner<f64>,
@@ -330,6 +336,7 @@ impl RerunSink {
             batch_start_ns: None,
             batch_ns: (options.batch_s.max(0.0) * 1e9) as i64,
             decimation: Decimation::new(options.max_points_per_s),
+            spectrum_max_hz: options.spectrum_max_hz,
             adapt: options.adapt_when_behind,
             calm_blocks: 0,
             planner: RealFftPlanner::new(),
@@ -493,9 +500,12 @@ impl RerunSink {
         // Bar charts of thousands of bins are slow to draw: merge bins into
         // at most MAX_BARS, keeping each group's largest amplitude.
         const MAX_BARS: usize = 1024;
-        let m = s.amplitude.len().div_ceil(MAX_BARS).max(1);
-        let amplitude: Vec<f64> = s
-            .amplitude
+        let shown = match self.spectrum_max_hz {
+            Some(f) if f > 0.0 => ((f / s.df_hz).floor() as usize + 1).min(s.amplitude.len()),
+            _ => s.amplitude.len(),
+        };
+        let m = shown.div_ceil(MAX_BARS).max(1);
+        let amplitude: Vec<f64> = s.amplitude[..shown]
             .chunks(m)
             .map(|c| c.iter().copied().fold(0.0, f64::max))
             .collect();

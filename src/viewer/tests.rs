@@ -268,3 +268,57 @@ fn a_stalled_or_missing_viewer_does_not_hold_up_finish() {
     }
     drop(accepted);
 }
+
+/// Writes a 10 s demo stream (7 Hz sine + noise at 2 kHz, two channels,
+/// events, an overlay and a parameter) to `$RIGSCOPE_VIEW_DEMO` (default
+/// `/tmp/x.rrd`), to look at with `rerun /tmp/x.rrd`.
+#[test]
+#[ignore = "writes a demo .rrd for looking at in the viewer"]
+fn write_demo_rrd() {
+    let path = std::env::var("RIGSCOPE_VIEW_DEMO").unwrap_or_else(|_| "/tmp/x.rrd".into());
+    let mut sink = RerunSink::new(
+        &groups(),
+        &ViewerTarget::Save(path.clone().into()),
+        &options(),
+    )
+    .unwrap();
+    let input = blocks(10.0);
+    for (k, b) in input.iter().enumerate() {
+        sink.write_block(b).unwrap();
+        let t = b.t_source_ns[0];
+        if k == 20 {
+            sink.write_event(&Event::drop(t, 0, b.first_seq, b.first_seq + 49))
+                .unwrap();
+        }
+        if k == 50 {
+            let e = Event {
+                t_ns: t,
+                kind: crate::recording::EventKind::Reconnect,
+                group: Some(0),
+                count: 1,
+                message: "serial0 reconnected after 0.2 s".into(),
+            };
+            sink.write_event(&e).unwrap();
+        }
+        if k % 10 == 9 {
+            let s = k as f64 / 100.0;
+            sink.log_parameter(
+                "f_n_hz",
+                t,
+                7.0 + 0.3 / (1.0 + s),
+                6.5 + s / 20.0,
+                7.6 - s / 20.0,
+            );
+        }
+    }
+    let u = column(&input, 1);
+    let t: Vec<i64> = u.iter().map(|p| p.0).collect();
+    let y: Vec<f64> = u.iter().map(|p| p.1).collect();
+    let model: Vec<f64> = t
+        .iter()
+        .map(|&t| 1.9 * (2.0 * std::f64::consts::PI * 7.0 * t as f64 / 1e9).sin())
+        .collect();
+    sink.log_overlay("u", &t, &model, &y).unwrap();
+    let done = Box::new(sink).finish().unwrap();
+    println!("{done}");
+}
