@@ -27,8 +27,40 @@ pub use bench::bench_sink;
 pub use decimate::{Decimation, decimate_min_max};
 pub use sink::{Finished, FlushOutcome, RerunSink, ViewStats, ViewerHandle, ViewerOptions};
 
+use crate::pipeline::{SinkPolicy, SinkSpec};
+use crate::recording::ChannelGroup;
 use std::path::PathBuf;
 use std::str::FromStr;
+
+/// The live view ready for the pipeline: a lossy [`SinkSpec`], the handle
+/// for overlays and parameters, and what to tell the user (e.g. where the
+/// fallback `.rrd` went when no viewer could be started).
+pub struct LiveView {
+    pub spec: SinkSpec,
+    pub handle: ViewerHandle,
+    pub notice: Option<String>,
+}
+
+/// Open the live view of `groups` (in the pipeline's group order, i.e.
+/// [`pipeline::all_groups`](crate::pipeline::all_groups)) on `target`.
+pub fn live_view(
+    groups: &[ChannelGroup],
+    target: &ViewerTarget,
+    options: &ViewerOptions,
+) -> Result<LiveView, ViewerError> {
+    let sink = RerunSink::new(groups, target, options)?;
+    let handle = sink.handle();
+    let notice = sink.notice().map(str::to_string);
+    Ok(LiveView {
+        spec: SinkSpec {
+            name: "rerun".to_string(),
+            policy: SinkPolicy::Lossy,
+            sink: Box::new(sink),
+        },
+        handle,
+        notice,
+    })
+}
 
 /// Where the live view goes, as given by `--viewer`.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -46,7 +46,8 @@ pub struct ViewerOptions {
     pub batch_s: f64,
     /// Commands queued for the worker at most.
     pub queue: usize,
-    /// How long `finish` waits for the viewer.
+    /// How long `finish` waits for a viewer (gRPC targets; files and
+    /// memory are always finished).
     pub flush_timeout: Duration,
     /// Where `Spawn` saves when no viewer can be started.
     pub fallback_rrd: PathBuf,
@@ -561,7 +562,14 @@ impl RerunSink {
     /// viewer to take it, and close.
     pub fn finish_view(mut self) -> Result<Finished, ViewerError> {
         self.flush_pending();
-        let deadline = Instant::now() + self.flush_timeout;
+        // The timeout is for viewers that stopped answering. A local file
+        // is waited for: giving up would leave it without its footer.
+        let wait = if self.remote {
+            self.flush_timeout
+        } else {
+            Duration::from_secs(24 * 3600)
+        };
+        let deadline = Instant::now() + wait;
         let (done_tx, done_rx) = crossbeam_channel::bounded(1);
         let cmd = Command::Finish {
             deadline,

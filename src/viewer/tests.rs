@@ -322,3 +322,71 @@ fn write_demo_rrd() {
     let done = Box::new(sink).finish().unwrap();
     println!("{done}");
 }
+
+/// Through the real pipeline: a source of blocks, the live view as a lossy
+/// sink; everything the source sent reaches the `.rrd`.
+#[test]
+fn live_view_runs_as_a_lossy_pipeline_sink() {
+    use crate::acquire::{Overflow, SourceOutput, Stop};
+    use crate::pipeline::{self, BoxFuture, PipelineError, Source, SourceReport};
+    struct Blocks(Vec<SampleBlock>);
+    impl Source for Blocks {
+        fn name(&self) -> String {
+            "daq".into()
+        }
+        fn groups(&self) -> Vec<ChannelGroup> {
+            groups()
+        }
+        fn overflow(&self) -> Overflow {
+            Overflow::Wait
+        }
+        fn run(
+            self: Box<Self>,
+            _base: u16,
+            mut out: SourceOutput,
+            _stop: Stop,
+        ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+            Box::pin(async move {
+                for b in self.0 {
+                    out.block(b).await.map_err(|e| PipelineError::Source {
+                        name: "daq".into(),
+                        message: e.to_string(),
+                    })?;
+                }
+                out.finish().await.ok();
+                Ok(SourceReport::default())
+            })
+        }
+    }
+    let path =
+        std::env::temp_dir().join(format!("rigscope-view-pipeline-{}.rrd", std::process::id()));
+    let view = live_view(&groups(), &ViewerTarget::Save(path.clone()), &options()).unwrap();
+    assert_eq!(view.spec.policy, crate::pipeline::SinkPolicy::Lossy);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let report = rt.block_on(async {
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        let stop = Stop(stop_rx);
+        let stats = std::sync::Arc::new(pipeline::LiveStats::default());
+        pipeline::run(
+            vec![Box::new(Blocks(blocks(1.0)))],
+            vec![view.spec],
+            stop_tx,
+            stop,
+            stats,
+        )
+        .await
+    });
+    let report = report.unwrap();
+    let (name, summary) = &report.sinks[0];
+    assert_eq!(name, "rerun");
+    let summary = summary.as_ref().unwrap();
+    assert!(summary.contains("flushed"), "{summary}");
+    let dropped = report.lossy_drops[0].1;
+    let r = Readback::from_rrd(&path);
+    assert_eq!(r.series["/signals/u"].len() as u64 + dropped, 2000);
+    std::fs::remove_file(&path).ok();
+}
