@@ -264,18 +264,26 @@ fn simulate_vehicle_on_a_road() {
 #[test]
 fn demo_records_and_summarises() {
     let dir = scratch("demo");
+    let rrd = dir.join("view.rrd");
     let o = rigscope(&[
         "demo",
         "--duration-s",
         "3",
         "--rate-hz",
         "500",
+        "--max-speed",
+        "--viewer",
+        &format!("save={}", s(&rrd)),
         "--out-dir",
         s(&dir),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("harvested energy"), "{text}");
+    assert!(
+        std::fs::metadata(&rrd).unwrap().len() > 1000,
+        "the live view was saved"
+    );
     let files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
@@ -396,4 +404,28 @@ fn identify_without_a_base_channel_says_so() {
     let o = rigscope(&["identify", s(&rec), "--rig", s(&rig)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("base_displacement"), "{}", stderr(&o));
+}
+
+#[test]
+fn every_shipped_rig_is_built_in_by_name() {
+    for entry in std::fs::read_dir("rigs").unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_str().unwrap().to_string();
+        let o = Command::new(env!("CARGO_BIN_EXE_rigscope"))
+            .args([
+                "frf",
+                "--rig",
+                &name,
+                "--amplitude-m",
+                "0.001",
+                "--format",
+                "json",
+                "--points",
+                "2",
+            ])
+            .current_dir(std::env::temp_dir())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "built-in {name}: {}", stderr(&o));
+    }
 }

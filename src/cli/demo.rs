@@ -2,7 +2,7 @@
 //! 2-DOF thesis rig on a swept sine, records it to MCAP under `recordings/`, and
 //! ends with a summary of what the sweep showed.
 
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline};
+use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink};
 use super::simulate;
 use super::{builtin_rig, load_rig};
 use anyhow::{Context, Result};
@@ -21,11 +21,13 @@ use std::sync::{Arc, Mutex};
 #[command(after_help = "\
 Examples:
   rigscope demo
+  rigscope demo --viewer save=demo.rrd --max-speed
   rigscope demo --duration-s 60 --excitation road:class=C,speed_kmh=20,seed=7
   rigscope demo --rig rigs/quarter-car-double-speed.toml --excitation chirp:from_hz=1,to_hz=20,amplitude_m=0.01")]
 pub struct DemoArgs {
     /// Rig file or built-in rig name (default: the built-in 2-DOF Halbach
-    /// rig of thesis Table 3.1).
+    /// rig of thesis Table 3.1 with shaker instrumentation: table
+    /// displacement, load voltage, both accelerations, with sensor noise).
     #[arg(long, value_name = "FILE")]
     pub rig: Option<PathBuf>,
     /// Override one rig key; repeatable.
@@ -42,6 +44,13 @@ pub struct DemoArgs {
     pub duration_s: f64,
     #[arg(long, default_value_t = 1000.0, value_name = "FS")]
     pub rate_hz: f64,
+    /// Live view: spawn (default; saves an .rrd when no viewer is
+    /// installed) | connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "spawn")]
+    pub viewer: String,
+    /// Simulate as fast as possible instead of at real time.
+    #[arg(long)]
+    pub max_speed: bool,
     /// Where the recording goes.
     #[arg(long, default_value = "recordings", value_name = "DIR")]
     pub out_dir: PathBuf,
@@ -50,8 +59,8 @@ pub struct DemoArgs {
 pub fn run(args: &DemoArgs) -> Result<()> {
     let rig = match &args.rig {
         Some(path) => load_rig(path, &args.set)?,
-        None if args.set.is_empty() => builtin_rig("thesis-2dof-halbach")?,
-        None => load_rig(std::path::Path::new("thesis-2dof-halbach"), &args.set)?,
+        None if args.set.is_empty() => builtin_rig("thesis-2dof-shaker")?,
+        None => load_rig(std::path::Path::new("thesis-2dof-shaker"), &args.set)?,
     };
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
@@ -73,9 +82,22 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         args.duration_s, args.rate_hz
     );
     let ss = model.ss.clone();
-    let source = simulate::sim_source(&rig, model.ss.clone(), run, Pacing::Max, 0);
+    let pacing = if args.max_speed {
+        Pacing::Max
+    } else {
+        Pacing::Realtime
+    };
+    let mut source = simulate::sim_source(&rig, model.ss.clone(), run, pacing, 0);
+    if pacing == Pacing::Realtime {
+        source.block_rows = ((args.rate_hz / 100.0).round() as usize).max(1);
+        println!(
+            "running at real time for {} s (Ctrl-C stops it early; --max-speed skips the wait)",
+            args.duration_s
+        );
+    }
     let groups = source.groups();
-    let (summary_sink, summary) = PowerSummary::sink(&groups, args.rate_hz);
+    let (summary_sink, summary) =
+        PowerSummary::sink(&groups, args.rate_hz, rig.harvester.load_resistance_ohm);
     let mut extra = BTreeMap::new();
     extra.insert("excitation".into(), spec.to_string());
     let mcap = McapArgs {
@@ -83,7 +105,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         force: false,
     };
     let file = mcap_sink(&path, &mcap, &groups, &meta(&rig, extra))?;
-    let report = run_pipeline(vec![Box::new(source)], vec![file, summary_sink], None)?;
+    let mut sinks = vec![file, summary_sink];
+    let rrd = path.with_extension("rrd");
+    let view = viewer_sink(Some(&args.viewer), &groups, &rig, rrd.clone())?;
+    let viewing = !view.is_empty();
+    sinks.extend(view);
+    let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
     conclude(&report)?;
     let s = summary.lock().unwrap_or_else(|e| e.into_inner());
     print_summary(&Model { ss, ..model }, &spec, args, &s);
@@ -92,7 +119,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         path.display(),
         path.display()
     );
-    println!("live view in Rerun: coming with the viewer work (see README)");
+    if viewing && rrd.exists() {
+        println!(
+            "live view saved: {} (open it with `rerun {}`; `pip install rerun-sdk==0.36.3` gives the viewer)",
+            rrd.display(),
+            rrd.display()
+        );
+    } else if !viewing {
+        println!("no live view (--viewer none)");
+    }
     Ok(())
 }
 
@@ -102,6 +137,8 @@ pub struct PowerSummary {
     /// Index of `power_total_w` (or `power_w`) and `power_w` in the group.
     total: usize,
     first: usize,
+    /// When the recorded channel is a voltage: power = v^2 / this.
+    voltage_load: Option<f64>,
     dt_s: f64,
     last: Option<f64>,
     pub energy_j: f64,
@@ -110,16 +147,30 @@ pub struct PowerSummary {
 }
 
 impl PowerSummary {
-    fn sink(groups: &[ChannelGroup], rate_hz: f64) -> (SinkSpec, Arc<Mutex<PowerSummary>>) {
-        let names: Vec<&str> = groups[0].channels.iter().map(|c| c.name.as_str()).collect();
-        let first = names.iter().position(|n| *n == "power_w").unwrap_or(0);
-        let total = names
-            .iter()
-            .position(|n| *n == "power_total_w")
-            .unwrap_or(first);
+    /// Power from the `power_w` (and `power_total_w`) channels, or from
+    /// the first voltage channel across `load_ohm` when none is recorded.
+    fn sink(
+        groups: &[ChannelGroup],
+        rate_hz: f64,
+        load_ohm: f64,
+    ) -> (SinkSpec, Arc<Mutex<PowerSummary>>) {
+        let chans = &groups[0].channels;
+        let by_name = |n: &str| chans.iter().position(|c| c.name == n);
+        let (first, voltage_load) = match by_name("power_w") {
+            Some(i) => (i, None),
+            None => (
+                chans
+                    .iter()
+                    .position(|c| c.quantity == "voltage")
+                    .unwrap_or(0),
+                Some(load_ohm),
+            ),
+        };
+        let total = by_name("power_total_w").unwrap_or(first);
         let shared = Arc::new(Mutex::new(PowerSummary {
             total,
             first,
+            voltage_load,
             dt_s: 1.0 / rate_hz,
             ..Default::default()
         }));
@@ -145,13 +196,14 @@ impl SampleSink for Tap {
         let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let channels = block.values.len().checked_div(block.rows()).unwrap_or(0);
         for (k, row) in block.values.chunks_exact(channels.max(1)).enumerate() {
-            let p = row[s.total];
+            let power = |v: f64| s.voltage_load.map_or(v, |r| v * v / r);
+            let (p, p_first) = (power(row[s.total]), power(row[s.first]));
             if let Some(prev) = s.last {
                 s.energy_j += 0.5 * (prev + p) * s.dt_s;
             }
             s.last = Some(p);
-            if row[s.first] > s.peak_power_w {
-                s.peak_power_w = row[s.first];
+            if p_first > s.peak_power_w {
+                s.peak_power_w = p_first;
                 s.peak_time_s = block.t_source_ns[k] as f64 / 1e9;
             }
         }

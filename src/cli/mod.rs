@@ -45,6 +45,14 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         "full-car-indirect",
         include_str!("../../rigs/full-car-indirect.toml"),
     ),
+    (
+        "thesis-2dof-bench",
+        include_str!("../../rigs/thesis-2dof-bench.toml"),
+    ),
+    (
+        "thesis-2dof-shaker",
+        include_str!("../../rigs/thesis-2dof-shaker.toml"),
+    ),
 ];
 
 /// `--rig` and `--set`, shared by every command that takes a rig.
@@ -53,7 +61,7 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// thesis-2dof-bench).
+    /// thesis-2dof-bench, thesis-2dof-shaker).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,
     /// Override one rig key, e.g. `--set harvester.bl_tm=86.8`; repeatable.

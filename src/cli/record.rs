@@ -2,7 +2,9 @@
 //! Ctrl-C or `--duration-s`, with a live status line.
 
 use super::RigArgs;
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline_with_status};
+use super::recordings::{
+    McapArgs, conclude, mcap_sink, meta, run_pipeline_with_status, viewer_sink,
+};
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
 use clap::Args;
@@ -16,7 +18,7 @@ use std::path::PathBuf;
 Examples:
   rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
   rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap
-  rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap
+  rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap --viewer spawn
 
 Sources come from the rig file's [source] / [[source]] tables; --source NAME picks some of
 them, and --source sim is the simulated rig (the rig's model driven by --excitation, at real
@@ -45,6 +47,9 @@ pub struct RecordArgs {
     /// Sample rate of the simulated source (default: the rig's, else 1000).
     #[arg(long, value_name = "FS")]
     pub rate_hz: Option<f64>,
+    /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "none")]
+    pub viewer: String,
     #[command(flatten)]
     pub mcap: McapArgs,
 }
@@ -64,19 +69,26 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
     let mut extra = BTreeMap::new();
     let kinds: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
     extra.insert("sources".into(), kinds.join(","));
-    let sink = mcap_sink(
+    let groups = all_groups(&sources);
+    let mut sinks = vec![mcap_sink(
         &args.out,
         &args.mcap,
-        &all_groups(&sources),
+        &groups,
         &meta(&rig, extra),
-    )?;
+    )?];
+    sinks.extend(viewer_sink(
+        Some(&args.viewer),
+        &groups,
+        &rig,
+        args.out.with_extension("rrd"),
+    )?);
     eprintln!(
         "recording {} from {} to {} (Ctrl-C to stop)",
         rig.name,
         kinds.join(", "),
         args.out.display()
     );
-    let report = run_pipeline_with_status(sources, vec![sink], args.duration_s, true)?;
+    let report = run_pipeline_with_status(sources, sinks, args.duration_s, true)?;
     conclude(&report)
 }
 

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::acquire::Stop;
+use rigscope::pipeline::overlay::OverlaySink;
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
 use rigscope::pipeline::{
     self, Finishing, LiveStats, PipelineReport, SinkPolicy, SinkSpec, Source,
@@ -13,6 +14,7 @@ use rigscope::recording::{
     SampleSink, create_recording,
 };
 use rigscope::rig::Rig;
+use rigscope::viewer::{ViewerOptions, ViewerTarget, live_view};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -295,7 +297,8 @@ pub fn conclude(report: &PipelineReport) -> Result<bool> {
 #[command(after_help = "\
 Examples:
   rigscope replay run.mcap --max-speed
-  rigscope replay run.mcap --speed 4 --from-s 10 --to-s 20 --out slice.mcap")]
+  rigscope replay run.mcap --speed 4 --from-s 10 --to-s 20 --out slice.mcap
+  rigscope replay run.mcap --viewer spawn")]
 pub struct ReplayArgs {
     /// The recording to play.
     pub file: PathBuf,
@@ -314,6 +317,9 @@ pub struct ReplayArgs {
     /// Re-record what is played into this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "none")]
+    pub viewer: String,
     #[command(flatten)]
     pub mcap: McapArgs,
 }
@@ -357,7 +363,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         let m = match &rig {
             Some(r) => meta(r, extra),
             None => RecordingMeta {
-                rig_toml,
+                rig_toml: rig_toml.clone(),
                 rig_name: "unknown".into(),
                 rigscope_version: env!("CARGO_PKG_VERSION").into(),
                 command_line: std::env::args().collect(),
@@ -366,6 +372,15 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
             },
         };
         sinks.push(mcap_sink(out, &args.mcap, &groups, &m)?);
+    }
+    let view_rig = Rig::parse(&rig_toml, "<recording>", &[]).ok();
+    if let Some(rig) = &view_rig {
+        sinks.extend(viewer_sink(
+            Some(&args.viewer),
+            &groups,
+            rig,
+            args.file.with_extension("rrd"),
+        )?);
     }
     let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
     conclude(&report)
@@ -443,4 +458,66 @@ pub fn recover(args: &RecoverArgs) -> Result<()> {
         println!("last sample kept at t = {:.3} s", t as f64 / 1e9);
     }
     Ok(())
+}
+
+/// The Rerun live view, from `--viewer` (`none` or absent: no view).
+/// Power is derived for voltage channels across the rig's load.
+/// With a view, the rig's model overlay runs beside it (`model/`,
+/// `residual/`) when a base displacement is recorded.
+pub fn viewer_sink(
+    target: Option<&str>,
+    groups: &[ChannelGroup],
+    rig: &Rig,
+    fallback_rrd: PathBuf,
+) -> Result<Vec<SinkSpec>> {
+    let Some(text) = target else {
+        return Ok(Vec::new());
+    };
+    let Some(target) =
+        ViewerTarget::parse(text).map_err(|e| anyhow::anyhow!("--viewer {text}: {e}"))?
+    else {
+        return Ok(Vec::new());
+    };
+    // A viewer needs a display: without one (a CI runner, ssh without X),
+    // `spawn` saves the view instead, as it does without a viewer.
+    let headless = cfg!(target_os = "linux")
+        && std::env::var_os("DISPLAY").is_none()
+        && std::env::var_os("WAYLAND_DISPLAY").is_none();
+    let target = if target == ViewerTarget::Spawn && headless {
+        eprintln!(
+            "no display to open a viewer on: saving the live view to {} (open it with `rerun {}`)",
+            fallback_rrd.display(),
+            fallback_rrd.display()
+        );
+        ViewerTarget::Save(fallback_rrd.clone())
+    } else {
+        target
+    };
+    let mut options = ViewerOptions {
+        fallback_rrd,
+        batch_s: 0.25,
+        ..ViewerOptions::default()
+    };
+    for g in groups {
+        for c in &g.channels {
+            if c.quantity == "voltage" {
+                options
+                    .loads_ohm
+                    .insert(c.name.clone(), rig.harvester.load_resistance_ohm);
+            }
+        }
+    }
+    let view = live_view(groups, &target, &options).with_context(|| format!("--viewer {text}"))?;
+    if let Some(notice) = &view.notice {
+        eprintln!("{notice}");
+    }
+    let mut sinks = vec![view.spec];
+    if let Some(overlay) = OverlaySink::new(rig, groups, view.handle) {
+        sinks.push(SinkSpec {
+            name: "model overlay".into(),
+            policy: SinkPolicy::Lossy,
+            sink: Box::new(overlay),
+        });
+    }
+    Ok(sinks)
 }

@@ -4,7 +4,7 @@
 use super::RigArgs;
 use super::frf::pattern;
 use super::output::OutputFile;
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline};
+use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -66,6 +66,9 @@ pub struct SimulateArgs {
     /// Vehicles: drive this wheel alone (front, rear, fl, fr, rl, rr).
     #[arg(long, value_name = "WHEEL")]
     pub wheel: Option<String>,
+    /// Live view of an MCAP run: spawn | connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "none")]
+    pub viewer: String,
     /// Simulate N times faster and record every N-th sample (MCAP output):
     /// a recording like a real one of smooth signals.
     #[arg(long, default_value_t = 1, value_name = "N")]
@@ -160,7 +163,15 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
             extra.insert("excitation".into(), args.excitation.clone());
             extra.insert("oversample".into(), os.to_string());
             let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
-            let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
+            let groups = source.groups();
+            let mut sinks = vec![sink];
+            sinks.extend(viewer_sink(
+                Some(&args.viewer),
+                &groups,
+                &rig,
+                args.out.with_extension("rrd"),
+            )?);
+            let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
             conclude(&report)
         }
         _ => bail!(

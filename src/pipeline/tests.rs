@@ -322,3 +322,52 @@ fn simulated_source_has_the_rig_channels_with_their_noise_and_resolution() {
     // acceleration of the same run are not all zero.
     assert!(clean.iter().skip(3).step_by(4).any(|v| v.abs() > 1e-4));
 }
+
+#[test]
+fn model_overlay_predicts_the_measured_channels() {
+    use crate::viewer::readback::Readback;
+    use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
+    // The thesis rig without channels: the simulated source records every
+    // model output, base displacement included.
+    let rig = crate::rig::Rig::parse(
+        include_str!("../../rigs/thesis-2dof-halbach.toml"),
+        "thesis",
+        &[],
+    )
+    .unwrap();
+    let (groups, blocks) = simulate_channels(&rig);
+    let options = ViewerOptions {
+        max_points_per_s: None,
+        spectrum_window_s: 0.0,
+        ..ViewerOptions::default()
+    };
+    let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
+    let storage = view.memory().unwrap();
+    let mut overlay = overlay::OverlaySink::new(&rig, &groups, view.handle())
+        .expect("a base displacement is recorded");
+    for b in &blocks {
+        overlay.write_block(b).unwrap();
+    }
+    Box::new(overlay).finish().unwrap();
+    view.finish_view().unwrap();
+    let r = Readback::from_msgs(storage.take());
+    let model = &r.series["/model/voltage_v"];
+    let residual = &r.series["/residual/voltage_v"];
+    // The view is lossy: what its queue cannot take is dropped and
+    // counted, so not every sample need arrive; what arrives must be right.
+    assert!(
+        model.len() > 2000 && model.len() <= 20001,
+        "{} model points",
+        model.len()
+    );
+    // Same model, same input, same start at rest: the overlay reproduces
+    // the simulated voltage (the tyre-damper velocity is differenced, so
+    // accelerations differ slightly; the voltage does not depend on it).
+    let peak = model.iter().map(|(_, v)| v.abs()).fold(0.0, f64::max);
+    let worst = residual.iter().map(|(_, v)| v.abs()).fold(0.0, f64::max);
+    assert!(
+        peak > 1e-3 && worst < 1e-9 * peak.max(1.0),
+        "peak {peak}, worst residual {worst}"
+    );
+    assert!(r.series.contains_key("/model/top_acceleration_m_per_s2"));
+}

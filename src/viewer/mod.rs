@@ -16,7 +16,7 @@ pub mod decimate;
 pub mod derived;
 pub mod layout;
 #[cfg(test)]
-mod readback;
+pub(crate) mod readback;
 mod sink;
 pub mod spectrum;
 #[cfg(test)]

@@ -1,0 +1,162 @@
+//! The model overlay: the rig file's model driven by the measured base
+//! displacement, run alongside the recording, its predictions of the
+//! measured channels sent to the live view as `model/<channel>` (and the
+//! residual as `residual/<channel>`). A lossy sink: it never slows the
+//! recording, and when it falls behind the router drops for it.
+
+use super::Sink;
+use crate::model::{Discrete, Hold, InputBlock, Model, Simulator};
+use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
+use crate::rig::Rig;
+use crate::viewer::ViewerHandle;
+use nalgebra::DMatrix;
+
+/// The quantities a rig usually measures, overlaid (every model output
+/// would multiply the view's data for little gain).
+const OVERLAID: &[&str] = &[
+    "voltage",
+    "current",
+    "force",
+    "relative_displacement",
+    "top_acceleration",
+    "bottom_acceleration",
+];
+
+/// Which channel of the group drives the model and which it predicts.
+struct Plan {
+    group: u16,
+    channels: usize,
+    input: usize,
+    /// (column in the group, model output row, channel name)
+    outputs: Vec<(usize, usize, String)>,
+}
+
+pub struct OverlaySink {
+    model: Model,
+    plan: Plan,
+    view: ViewerHandle,
+    sim: Option<Simulator>,
+    last_input: Option<f64>,
+    /// Sequence number the next block should start at.
+    next_seq: Option<u64>,
+}
+
+impl OverlaySink {
+    /// An overlay for the first group that records a base displacement and
+    /// a channel the model predicts; None when there is none (or the rig
+    /// has several base inputs).
+    pub fn new(rig: &Rig, groups: &[ChannelGroup], view: ViewerHandle) -> Option<OverlaySink> {
+        let model = Model::from_rig(rig).ok()?;
+        if model.ss.inputs() != 1 {
+            return None;
+        }
+        groups.iter().enumerate().find_map(|(g, grp)| {
+            let input = grp
+                .channels
+                .iter()
+                .position(|c| c.quantity == "base_displacement")?;
+            let outputs: Vec<(usize, usize, String)> = grp
+                .channels
+                .iter()
+                .enumerate()
+                .filter(|(i, c)| *i != input && OVERLAID.contains(&c.quantity.as_str()))
+                .filter_map(|(i, c)| {
+                    let harvester = rig
+                        .channels
+                        .iter()
+                        .find(|rc| rc.name == c.name)
+                        .map_or(0, |rc| rc.harvester);
+                    let row = model.ss.outputs.iter().position(|o| {
+                        o.quantity == c.quantity && o.harvester.is_none_or(|h| h == harvester)
+                    })?;
+                    Some((i, row, c.name.clone()))
+                })
+                .collect();
+            if outputs.is_empty() {
+                return None;
+            }
+            let plan = Plan {
+                group: g as u16,
+                channels: grp.channels.len(),
+                input,
+                outputs,
+            };
+            Some(OverlaySink {
+                model: model.clone(),
+                plan,
+                view: view.clone(),
+                sim: None,
+                last_input: None,
+                next_seq: None,
+            })
+        })
+    }
+}
+
+impl Sink for OverlaySink {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        if block.group != self.plan.group || block.rows() < 2 && self.sim.is_none() {
+            return Ok(());
+        }
+        // Blocks dropped for this lossy sink break the input: start over
+        // from rest (the transient shows in the residual).
+        if self.next_seq.is_some_and(|s| s != block.first_seq) {
+            self.sim = None;
+            self.last_input = None;
+        }
+        self.next_seq = Some(block.first_seq + block.rows() as u64);
+        let n = block.rows();
+        let t = &block.t_source_ns;
+        if self.sim.is_none() {
+            let step = (t[1] - t[0]).max(1) as f64;
+            self.sim = Some(Simulator::new(Discrete::new(
+                &self.model.ss,
+                1e9 / step,
+                Hold::First,
+            )));
+        }
+        let sim = self.sim.as_mut().expect("made above");
+        let rate = 1.0 / sim.disc.dt_s;
+        let u: Vec<f64> = (0..n)
+            .map(|k| block.values[k * self.plan.channels + self.plan.input])
+            .collect();
+        // Base velocity by differences (the tyre damper's feedthrough); the
+        // base acceleration output is not overlaid.
+        let mut prev = self.last_input.unwrap_or(u[0]);
+        let v: Vec<f64> = u
+            .iter()
+            .map(|x| {
+                let d = (x - prev) * rate;
+                prev = *x;
+                d
+            })
+            .collect();
+        self.last_input = u.last().copied();
+        let input = InputBlock {
+            displacement: DMatrix::from_row_slice(1, n, &u),
+            velocity: DMatrix::from_row_slice(1, n, &v),
+            acceleration: DMatrix::zeros(1, n),
+        };
+        let y = sim.run(&input);
+        for (col, row, name) in &self.plan.outputs {
+            let model: Vec<f64> = (0..n).map(|k| y[(*row, k)]).collect();
+            let measured: Vec<f64> = (0..n)
+                .map(|k| block.values[k * self.plan.channels + col])
+                .collect();
+            // The view may be gone; the overlay is best effort.
+            let _ = self.view.log_overlay(name, t, &model, &measured);
+        }
+        Ok(())
+    }
+
+    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        Ok(format!(
+            "model overlay of {} channel(s)",
+            self.plan.outputs.len()
+        ))
+    }
+}
