@@ -11,9 +11,7 @@ use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
 use rigscope::recording::{self, Recording};
-use rigscope::rig::{
-    Delimiter, FieldRef, FileFormat, Origin, Pacing, SourceKind, SourceSpec, TimeUnit,
-};
+use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -107,59 +105,7 @@ fn wav_to_mcap(args: &ConvertArgs) -> Result<bool> {
 /// candump logs `--dbc` (else any `dbc` of the rig's sources) decodes.
 fn file_to_mcap(args: &ConvertArgs, format: FileFormat) -> Result<bool> {
     let rig = rig(args)?;
-    let template = rig.sources.iter().find_map(|s| match &s.kind {
-        SourceKind::File {
-            format: f,
-            delimiter,
-            time_field,
-            time_unit,
-            dbc,
-            ..
-        } if *f == format => Some((
-            s.name.clone(),
-            *delimiter,
-            time_field.clone(),
-            *time_unit,
-            dbc.clone(),
-        )),
-        _ => None,
-    });
-    let (name, delimiter, time_field, time_unit, dbc) = template.unwrap_or_else(|| {
-        let name = if format == FileFormat::Csv {
-            "csv"
-        } else {
-            "can"
-        };
-        (
-            name.to_string(),
-            Delimiter::Auto,
-            FieldRef::Index(0),
-            TimeUnit::S,
-            None,
-        )
-    });
-    let any_dbc = || {
-        rig.sources.iter().find_map(|s| match &s.kind {
-            SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
-            _ => None,
-        })
-    };
-    let dbc = args.dbc.clone().or(dbc).or_else(any_dbc);
-    let spec = SourceSpec {
-        name,
-        kind: SourceKind::File {
-            path: args.input.clone(),
-            format,
-            delimiter,
-            time_field,
-            time_unit,
-            dbc,
-        },
-        pacing: Pacing::Max,
-        origin: Origin::Override {
-            argument: args.input.display().to_string(),
-        },
-    };
+    let spec = super::sources::file_spec(&rig, &args.input, format, args.dbc.clone());
     let source = super::sources::build(&rig, &spec, &Default::default())?;
     let mut extra = BTreeMap::new();
     extra.insert("converted_from".into(), args.input.display().to_string());

@@ -11,7 +11,7 @@ use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec};
 use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
-use rigscope::rig::{FieldRef, FileFormat, Origin, Pacing, Rig, SourceKind, SourceSpec, TimeUnit};
+use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -148,40 +148,7 @@ fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)>
             path.display()
         ),
     };
-    let dbc = rig.sources.iter().find_map(|s| match &s.kind {
-        SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
-        _ => None,
-    });
-    let template = rig.sources.iter().find_map(|s| match &s.kind {
-        SourceKind::File {
-            format: f,
-            delimiter,
-            time_field,
-            time_unit,
-            ..
-        } if *f == format => Some((*delimiter, time_field.clone(), *time_unit)),
-        _ => None,
-    });
-    let (delimiter, time_field, time_unit) = template.unwrap_or((
-        rigscope::rig::Delimiter::Auto,
-        FieldRef::Index(0),
-        TimeUnit::S,
-    ));
-    let spec = SourceSpec {
-        name: "file".into(),
-        kind: SourceKind::File {
-            path: path.to_path_buf(),
-            format,
-            delimiter,
-            time_field,
-            time_unit,
-            dbc,
-        },
-        pacing: Pacing::Max,
-        origin: Origin::Override {
-            argument: path.display().to_string(),
-        },
-    };
+    let spec = super::sources::file_spec(rig, path, format, None);
     let source = super::sources::build(rig, &spec, &Default::default())?;
     let groups = source.groups();
     let collected = Arc::new(Mutex::new(Vec::new()));

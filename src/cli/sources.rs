@@ -14,8 +14,10 @@ use rigscope::pipeline::Source;
 use rigscope::pipeline::can::CanSource;
 use rigscope::pipeline::files::{CsvSource, SerialSource, WavSource};
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
-use rigscope::rig::{Channel, FileFormat, Pacing, Rig, SourceKind, SourceSpec};
-use std::path::Path;
+use rigscope::rig::{
+    Channel, Delimiter, FieldRef, FileFormat, Origin, Pacing, Rig, SourceKind, SourceSpec, TimeUnit,
+};
+use std::path::{Path, PathBuf};
 
 /// Options of the simulated source given on the command line.
 #[derive(Clone, Debug, Default)]
@@ -241,5 +243,65 @@ fn file_source(
                 pacing: spec.pacing,
             }))
         }
+    }
+}
+
+/// A file source for `path` decoded as the rig's file source of that format
+/// would be (its name, delimiter, time column and unit, DBC), else with the
+/// defaults (first column in seconds); a candump log takes `dbc`, else the
+/// source's, else any `dbc` the rig names.
+pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf>) -> SourceSpec {
+    let template = rig.sources.iter().find_map(|s| match &s.kind {
+        SourceKind::File {
+            format: f,
+            delimiter,
+            time_field,
+            time_unit,
+            dbc,
+            ..
+        } if *f == format => Some((
+            s.name.clone(),
+            *delimiter,
+            time_field.clone(),
+            *time_unit,
+            dbc.clone(),
+        )),
+        _ => None,
+    });
+    let default_name = match format {
+        FileFormat::Csv => "csv",
+        FileFormat::Candump => "can",
+        FileFormat::Wav => "wav",
+        FileFormat::Mcap => "replay",
+    };
+    let (name, delimiter, time_field, time_unit, own_dbc) = template.unwrap_or_else(|| {
+        (
+            default_name.to_string(),
+            Delimiter::Auto,
+            FieldRef::Index(0),
+            TimeUnit::S,
+            None,
+        )
+    });
+    let any_dbc = || {
+        rig.sources.iter().find_map(|s| match &s.kind {
+            SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
+            _ => None,
+        })
+    };
+    SourceSpec {
+        name,
+        kind: SourceKind::File {
+            path: path.to_path_buf(),
+            format,
+            delimiter,
+            time_field,
+            time_unit,
+            dbc: dbc.or(own_dbc).or_else(any_dbc),
+        },
+        pacing: Pacing::Max,
+        origin: Origin::Override {
+            argument: path.display().to_string(),
+        },
     }
 }
