@@ -451,3 +451,50 @@ fn record_reads_a_serial_board_through_a_pty() {
         "every good line once, in order"
     );
 }
+
+#[test]
+fn a_viewer_that_never_reads_does_not_hold_up_the_recording() {
+    let dir = scratch("stalled");
+    // A "viewer" that accepts connections and never reads a byte.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let held = std::thread::spawn(move || {
+        let mut open = Vec::new();
+        for s in listener.incoming().take(4).flatten() {
+            open.push(s);
+        }
+        std::thread::sleep(Duration::from_secs(30));
+    });
+    let out = dir.join("stalled.mcap");
+    let started = std::time::Instant::now();
+    let o = bin()
+        .args([
+            "record",
+            "--rig",
+            "rigs/thesis-2dof-shaker.toml",
+            "--source",
+            "sim",
+            "--duration-s",
+            "3",
+            "--out",
+            s(&out),
+            "--viewer",
+            &format!("connect=rerun+http://127.0.0.1:{port}/proxy"),
+        ])
+        .output()
+        .unwrap();
+    let took = started.elapsed();
+    assert!(o.status.success(), "{}", err(&o));
+    // Generous bound (no tight timing in tests): 3 s of recording plus the
+    // view's 1 s flush timeout, far from the 30 s the viewer would hold.
+    assert!(took < Duration::from_secs(20), "took {took:?}");
+    let info = info_json(&out);
+    assert_eq!(info["complete"], true);
+    let rows = info["groups"][0]["rows"].as_u64().unwrap();
+    assert!(
+        (2900..=3100).contains(&rows),
+        "{rows} rows in 3 s at 1 kHz: the recording was not slowed"
+    );
+    assert_eq!(info["dropped_samples"].as_u64().unwrap_or(0), 0);
+    drop(held);
+}
