@@ -39,7 +39,17 @@ pub struct OverlaySink {
     last_input: Option<f64>,
     /// Sequence number the next block should start at.
     next_seq: Option<u64>,
+    /// The last `FRF_WINDOW_S` of input and outputs, for the H1 estimate.
+    history: Vec<std::collections::VecDeque<f64>>,
+    /// Source time of the last FRF update.
+    last_frf_ns: Option<i64>,
 }
+
+/// H1 estimates use the last this many seconds, updated every
+/// `FRF_EVERY_S` seconds of data, up to `FRF_MAX_HZ`.
+const FRF_WINDOW_S: f64 = 20.0;
+const FRF_EVERY_S: f64 = 4.0;
+const FRF_MAX_HZ: f64 = 50.0;
 
 impl OverlaySink {
     /// An overlay for the first group that records a base displacement and
@@ -81,15 +91,66 @@ impl OverlaySink {
                 input,
                 outputs,
             };
+            let history = vec![Default::default(); plan.outputs.len() + 1];
             Some(OverlaySink {
                 model: model.clone(),
+                history,
                 plan,
                 view: view.clone(),
                 sim: None,
                 last_input: None,
                 next_seq: None,
+                last_frf_ns: None,
             })
         })
+    }
+}
+
+impl OverlaySink {
+    /// Keep the window's samples; every few seconds of data, estimate H1
+    /// (Welch, with coherence) from the base input to each channel and send
+    /// it with the model's analytic FRF at the same frequencies.
+    fn remember(&mut self, block: &SampleBlock, rate: f64) {
+        let keep = (FRF_WINDOW_S * rate) as usize;
+        let cols: Vec<usize> = std::iter::once(self.plan.input)
+            .chain(self.plan.outputs.iter().map(|o| o.0))
+            .collect();
+        for (h, &c) in self.history.iter_mut().zip(&cols) {
+            h.extend((0..block.rows()).map(|k| block.values[k * self.plan.channels + c]));
+            while h.len() > keep {
+                h.pop_front();
+            }
+        }
+        let Some(&t) = block.t_source_ns.last() else {
+            return;
+        };
+        let due = self
+            .last_frf_ns
+            .is_none_or(|last| (t - last) as f64 >= FRF_EVERY_S * 1e9);
+        let n = self.history[0].len();
+        if !due || (n as f64) < FRF_EVERY_S * rate {
+            return;
+        }
+        self.last_frf_ns = Some(t);
+        let input: Vec<f64> = self.history[0].iter().copied().collect();
+        let segment = crate::identify::nonparam::segment_len(n);
+        for ((_, row, name), hist) in self.plan.outputs.iter().zip(&self.history[1..]) {
+            let output: Vec<f64> = hist.iter().copied().collect();
+            let est = crate::identify::welch_h1(&input, &output, rate, segment);
+            let band: Vec<usize> = (1..est.freq_hz.len())
+                .filter(|&i| est.freq_hz[i] <= FRF_MAX_HZ)
+                .collect();
+            let freqs: Vec<f64> = band.iter().map(|&i| est.freq_hz[i]).collect();
+            let measured: Vec<f64> = band.iter().map(|&i| est.h[i].norm()).collect();
+            let coherence: Vec<f64> = band.iter().map(|&i| est.coherence[i]).collect();
+            let pattern = crate::model::InputPattern::Single(0);
+            let model: Vec<f64> = freqs
+                .iter()
+                .map(|&f| crate::model::frf::response(&self.model.ss, &pattern, f)[*row].norm())
+                .collect();
+            self.view
+                .log_frf(name, t, &freqs, &measured, &model, &coherence);
+        }
     }
 }
 
@@ -146,6 +207,7 @@ impl Sink for OverlaySink {
             // The view may be gone; the overlay is best effort.
             let _ = self.view.log_overlay(name, t, &model, &measured);
         }
+        self.remember(block, rate);
         Ok(())
     }
 

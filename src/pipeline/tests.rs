@@ -371,3 +371,75 @@ fn model_overlay_predicts_the_measured_channels() {
     );
     assert!(r.series.contains_key("/model/top_acceleration_m_per_s2"));
 }
+
+#[test]
+fn live_frf_estimate_matches_the_model_frf() {
+    use crate::viewer::readback::Readback;
+    use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
+    let rig = crate::rig::Rig::parse(
+        include_str!("../../rigs/thesis-2dof-halbach.toml"),
+        "thesis",
+        &[],
+    )
+    .unwrap();
+    let (groups, blocks) = simulate_channels(&rig);
+    let options = ViewerOptions {
+        max_points_per_s: Some(100.0),
+        spectrum_window_s: 0.0,
+        ..ViewerOptions::default()
+    };
+    let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
+    let storage = view.memory().unwrap();
+    let mut overlay = overlay::OverlaySink::new(&rig, &groups, view.handle()).unwrap();
+    for b in &blocks {
+        overlay.write_block(b).unwrap();
+    }
+    Box::new(overlay).finish().unwrap();
+    view.finish_view().unwrap();
+    let r = Readback::from_msgs(storage.take());
+    for part in ["measured", "model", "coherence"] {
+        assert!(
+            r.spectra
+                .get(&format!("/frf/voltage_v/{part}"))
+                .copied()
+                .unwrap_or(0)
+                >= 1,
+            "{:?}",
+            r.spectra.keys()
+        );
+    }
+    // What the view shows: H1 from the recorded base displacement to the
+    // voltage agrees with the model's FRF where the coherence is high.
+    let n = groups[0].channels.len();
+    let col = |name: &str| {
+        let c = groups[0]
+            .channels
+            .iter()
+            .position(|ch| ch.name == name)
+            .unwrap();
+        blocks
+            .iter()
+            .flat_map(|b| b.values.chunks(n).map(move |row| row[c]))
+            .collect::<Vec<f64>>()
+    };
+    let (u, v) = (col("base_displacement_m"), col("voltage_v"));
+    let est = crate::identify::welch_h1(&u, &v, 2000.0, 4096);
+    let model = crate::model::Model::from_rig(&rig).unwrap();
+    let row = model.ss.voltage_index(0);
+    let mut checked = 0;
+    for (i, f) in est.freq_hz.iter().enumerate() {
+        if (2.0..30.0).contains(f) && est.coherence[i] > 0.99 {
+            let h =
+                crate::model::frf::response(&model.ss, &crate::model::InputPattern::Single(0), *f)
+                    [row]
+                    .norm();
+            assert!(
+                (est.h[i].norm() - h).abs() < 0.05 * h,
+                "{f} Hz: H1 {} vs model {h}",
+                est.h[i].norm()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 30, "only {checked} coherent bins");
+}

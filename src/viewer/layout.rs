@@ -99,6 +99,16 @@ pub fn spectrum_path(leaf: &str) -> EntityPath {
     path("spectra", leaf)
 }
 
+/// `frf/<channel>/<part>`: the measured H1 magnitude, the model's, and
+/// the coherence, from the base input to that channel.
+pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
+    EntityPath::new(vec![
+        EntityPathPart::new("frf"),
+        EntityPathPart::new(leaf),
+        EntityPathPart::new(part),
+    ])
+}
+
 pub fn param_path(key: &str, part: &str) -> EntityPath {
     EntityPath::new(vec![
         EntityPathPart::new("params"),
@@ -280,6 +290,14 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
                 .into()
         })
         .collect();
+    // FRF estimates (H1 over the model's FRF), one tab per channel; empty
+    // for channels no input drives.
+    let frfs = layout.signals.iter().flatten().map(|t| {
+        BarChartView::new(format!("FRF {}", t.label()))
+            .with_contents([format!("frf/{}/**", t.leaf)])
+            .into()
+    });
+    let spectra: Vec<ContainerLike> = spectra.into_iter().chain(frfs).collect();
     let right = Vertical::new([
         Tabs::new(spectra).into(),
         TimeSeriesView::new("parameters")

@@ -183,6 +183,38 @@ impl ViewerHandle {
         Ok(())
     }
 
+    /// An FRF estimate at source time `t_ns`: `frf/<channel>/measured` (|H1|,
+    /// per unit of the input), `.../model` (the rig file's analytic FRF)
+    /// and `.../coherence`, as bars at their frequencies.
+    pub fn log_frf(
+        &self,
+        channel: &str,
+        t_ns: i64,
+        freqs_hz: &[f64],
+        measured: &[f64],
+        model: &[f64],
+        coherence: &[f64],
+    ) {
+        let width = freqs_hz
+            .get(1)
+            .zip(freqs_hz.first())
+            .map_or(1.0, |(b, a)| (b - a) as f32);
+        for (part, values, color, share) in [
+            ("measured", measured, [31, 119, 180], 1.0f32),
+            ("model", model, [240, 200, 40], 0.5),
+            ("coherence", coherence, [150, 150, 150], 0.25),
+        ] {
+            self.push(Command::Spectrum {
+                path: layout::frf_path(channel, part),
+                t_ns,
+                freqs_hz: freqs_hz.to_vec(),
+                widths_hz: vec![width * share; freqs_hz.len()],
+                amplitude: values.to_vec(),
+                color,
+            });
+        }
+    }
+
     /// A parameter estimate with its band (e.g. a 95 % interval) at source
     /// time `t_ns`: `params/<key>/value`, `.../lo`, `.../hi`.
     pub fn log_parameter(&self, key: &str, t_ns: i64, value: f64, lo: f64, hi: f64) {
