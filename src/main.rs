@@ -18,8 +18,8 @@ const EXIT_ERROR: u8 = 1;
 Examples:
   rigscope demo
   rigscope frf --rig rigs/thesis-2dof-halbach.toml --amplitude-m 0.002
-  rigscope simulate --rig rigs/quarter-car-direct.toml --excitation road:class=C,speed_kmh=20,seed=7 \\
-      --duration-s 60 --rate-hz 1000 --out road.csv
+  rigscope identify recordings/shaker-table-3-1.mcap --rig rigs/thesis-2dof-halbach.toml
+  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap --viewer spawn
 
 Exit codes: 0 success, 1 error (the message names the file, line, key or flag), 2 bad usage,\n3 finished but data was lost (drops are counted in the recording and on screen), 130 aborted."
 )]
@@ -30,7 +30,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Simulate the built-in thesis rig on a swept sine and record it.
+    /// The built-in thesis rig on a swept sine: recorded, shown live, summarised.
     Demo(cli::demo::DemoArgs),
     /// Frequency response of a rig to a sine base displacement.
     Frf(cli::frf::FrfArgs),
@@ -40,7 +40,7 @@ enum Command {
     Identify(cli::identify::IdentifyArgs),
     /// Log the rig's sources (or the simulated rig) to MCAP.
     Record(cli::record::RecordArgs),
-    /// Convert recorded files: WAV into MCAP, MCAP into CSV.
+    /// Convert recorded files: CSV, WAV, candump logs into MCAP; MCAP into CSV.
     Convert(cli::convert::ConvertArgs),
     /// Play a recording through the pipeline (and re-record a slice).
     Replay(cli::recordings::ReplayArgs),
@@ -48,7 +48,7 @@ enum Command {
     Info(cli::recordings::InfoArgs),
     /// Rebuild a readable, indexed recording from a truncated one.
     Recover(cli::recordings::RecoverArgs),
-    /// Throughput benchmarks (simulation rate).
+    /// Throughput benchmarks: simulation, recording, decoding, identification.
     Bench(cli::bench::BenchArgs),
 }
 

@@ -81,6 +81,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     recording(args.recording_s, rate)?;
     decoders();
+    let view = rigscope::viewer::bench_sink(4_000_000);
+    println!("Rerun sink into an .rrd file, decimation off, 4 channels, 4000000 samples");
+    println!("  {:.2} million samples/s; target >= 2", view / 1e6);
     identification()
 }
 
