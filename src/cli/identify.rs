@@ -239,8 +239,7 @@ fn segments(
     let (mut t, mut cols): (Vec<i64>, Vec<Vec<f64>>) = (Vec::new(), vec![Vec::new(); n]);
     for b in blocks.iter().filter(|b| usize::from(b.group) == g) {
         t.extend_from_slice(&b.t_source_ns);
-        for (k, row) in b.values.chunks_exact(n.max(1)).enumerate() {
-            let _ = k;
+        for row in b.values.chunks_exact(n.max(1)) {
             for (c, v) in row.iter().enumerate() {
                 cols[c].push(*v);
             }

@@ -292,25 +292,38 @@ pub async fn run(
 /// has gone (failed).
 async fn route(threads: &mut [SinkThread], msg: SourceMessage) -> bool {
     let mut healthy = true;
-    let rows = match &msg {
-        SourceMessage::Block(b) => b.rows() as u64,
-        SourceMessage::Event(_) => 0,
+    let (rows, t_ns, group) = match &msg {
+        SourceMessage::Block(b) => (
+            b.rows() as u64,
+            b.t_source_ns.first().copied().unwrap_or(b.t_host_ns),
+            Some(b.group),
+        ),
+        SourceMessage::Event(e) => (0, e.t_ns, e.group),
     };
+    // Every sink but the last open one gets a copy; the last gets the
+    // message itself (with one sink, blocks are never copied).
+    let last = threads.iter().rposition(|t| t.tx.is_some());
+    let mut msg = Some(msg);
     let mut lossy_drop = Vec::new();
-    for t in threads.iter_mut() {
+    for (i, t) in threads.iter_mut().enumerate() {
         let Some(tx) = &t.tx else { continue };
+        let m = if Some(i) == last {
+            msg.take().expect("taken once")
+        } else {
+            msg.clone().expect("not yet taken")
+        };
         match t.policy {
             SinkPolicy::Lossless => {
-                if tx.send(msg.clone()).await.is_err() {
+                if tx.send(m).await.is_err() {
                     t.tx = None;
                     healthy = false;
                 }
             }
-            SinkPolicy::Lossy => match tx.try_send(msg.clone()) {
+            SinkPolicy::Lossy => match tx.try_send(m) {
                 Ok(()) => {}
                 Err(mpsc::error::TrySendError::Full(_)) => {
                     t.dropped_rows += rows;
-                    lossy_drop.push((t.name.clone(), rows, &msg));
+                    lossy_drop.push(t.name.clone());
                 }
                 Err(mpsc::error::TrySendError::Closed(_)) => t.tx = None,
             },
@@ -318,17 +331,10 @@ async fn route(threads: &mut [SinkThread], msg: SourceMessage) -> bool {
     }
     // Record what live views missed, in the lossless sinks (not as a Drop:
     // those samples are in the recording).
-    for (name, rows, msg) in lossy_drop {
-        if rows == 0 {
-            continue;
-        }
-        let (t_ns, group) = match msg {
-            SourceMessage::Block(b) => (
-                b.t_source_ns.first().copied().unwrap_or(b.t_host_ns),
-                Some(b.group),
-            ),
-            SourceMessage::Event(e) => (e.t_ns, e.group),
-        };
+    if rows == 0 {
+        return healthy;
+    }
+    for name in lossy_drop {
         let e = Event {
             t_ns,
             kind: EventKind::Info,
