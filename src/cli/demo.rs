@@ -2,17 +2,21 @@
 //! 2-DOF thesis rig on a swept sine, records it to MCAP under `recordings/`, and
 //! ends with a summary of what the sweep showed.
 
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink};
+use super::live::LivePlan;
+use super::recordings::{
+    McapArgs, conclude, mcap_sink_with_fit, meta, run_pipeline, viewer_and_fit_sinks,
+};
 use super::simulate;
 use super::{builtin_rig, load_rig};
 use anyhow::{Context, Result};
 use clap::Args;
 use rigscope::excitation::ExcitationSpec;
+use rigscope::identify::{DEFAULT_KEYS, display_name};
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::model::{Hold, Model};
 use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec, Source};
 use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
-use rigscope::rig::Pacing;
+use rigscope::rig::{Pacing, Rig};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -22,6 +26,8 @@ use std::sync::{Arc, Mutex};
 Examples:
   rigscope demo
   rigscope demo --viewer save=demo.rrd --max-speed
+  rigscope demo --no-identify
+  rigscope demo --identify-window-s 10 --excitation random:from_hz=1,to_hz=40,rms_m=0.001
   rigscope demo --duration-s 60 --excitation road:class=C,speed_kmh=20,seed=7
   rigscope demo --rig rigs/quarter-car-double-speed.toml --excitation chirp:from_hz=1,to_hz=20,amplitude_m=0.01")]
 pub struct DemoArgs {
@@ -54,6 +60,44 @@ pub struct DemoArgs {
     /// Where the recording goes.
     #[arg(long, default_value = "recordings", value_name = "DIR")]
     pub out_dir: PathBuf,
+    /// Do not identify the rig live. (By default the demo fits the rig's
+    /// parameters while it runs, starting from deliberately wrong values:
+    /// bl_tm x2, c1 x0.5, c2 x3, k1 x1/3, k2 x1.5.)
+    #[arg(long)]
+    pub no_identify: bool,
+    /// Rig keys fitted live (default bl_tm, c1_ns_per_m, c2_ns_per_m,
+    /// k1_n_per_m, k2_n_per_m; other keys start 1.5 times off).
+    #[arg(long, value_name = "KEYS", value_delimiter = ',')]
+    pub fit: Vec<String>,
+    /// Sliding window of the live fit, seconds of data (default: the
+    /// whole run, so every frequency the sweep passed counts).
+    #[arg(long, value_name = "T")]
+    pub identify_window_s: Option<f64>,
+    /// Refit every this many seconds of data.
+    #[arg(long, value_name = "T", default_value_t = 2.0)]
+    pub identify_every_s: f64,
+}
+
+/// How wrong the demo's live fit starts, per default key.
+const WRONG_START: [f64; 5] = [2.0, 0.5, 3.0, 1.0 / 3.0, 1.5];
+
+/// The demo's live fit: the rig with the fitted keys deliberately off.
+fn live_plan(rig: &Rig, args: &DemoArgs) -> Result<Option<LivePlan>> {
+    if args.no_identify {
+        return Ok(None);
+    }
+    let window = args.identify_window_s.unwrap_or(args.duration_s);
+    let plan = LivePlan::new(rig, &args.fit, window, args.identify_every_s)?;
+    let mut start = rig.clone();
+    for key in &plan.options.fit.keys {
+        let factor = DEFAULT_KEYS
+            .iter()
+            .position(|k| k == key)
+            .map_or(1.5, |i| WRONG_START[i]);
+        let truth = rig.value(key).unwrap_or(1.0);
+        start = start.with_value(key, truth * factor)?;
+    }
+    Ok(Some(LivePlan { start, ..plan }))
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
@@ -104,16 +148,52 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         chunk_ms: 100,
         force: false,
     };
-    let file = mcap_sink(&path, &mcap, &groups, &meta(&rig, extra))?;
+    let live = live_plan(&rig, args)?;
+    if let Some(l) = &live {
+        let from: Vec<String> = l
+            .options
+            .fit
+            .keys
+            .iter()
+            .map(|k| {
+                format!(
+                    "{} {} (truth {})",
+                    display_name(k),
+                    super::frf::sig(l.start.value(k).unwrap_or(f64::NAN)),
+                    super::frf::sig(rig.value(k).unwrap_or(f64::NAN))
+                )
+            })
+            .collect();
+        println!(
+            "identifying live every {} s over {} s windows, starting from deliberately wrong values: {}",
+            l.options.every_s,
+            l.options.window_s,
+            from.join(", ")
+        );
+    }
+    let fit = live.as_ref().map(|l| l.shared.clone());
+    let file = mcap_sink_with_fit(&path, &mcap, &groups, &meta(&rig, extra), fit)?;
     let mut sinks = vec![file, summary_sink];
     let rrd = path.with_extension("rrd");
-    let view = viewer_sink(Some(&args.viewer), &groups, &rig, rrd.clone())?;
+    // The view's model overlay shows what the fit believes: the wrong
+    // start first, then each estimate.
+    let view_rig = live.as_ref().map_or(&rig, |l| &l.start);
+    let view = viewer_and_fit_sinks(
+        Some(&args.viewer),
+        &groups,
+        view_rig,
+        rrd.clone(),
+        live.as_ref(),
+    )?;
     let viewing = !view.is_empty();
     sinks.extend(view);
     let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
     conclude(&report)?;
     let s = summary.lock().unwrap_or_else(|e| e.into_inner());
     print_summary(&Model { ss, ..model }, &spec, args, &s);
+    if let Some(l) = &live {
+        l.print_summary(Some(&rig));
+    }
     println!(
         "recording: {} (see `rigscope info {}`)",
         path.display(),

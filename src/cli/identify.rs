@@ -6,7 +6,7 @@ use super::RigArgs;
 use super::recordings::{conclude, run_pipeline};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use rigscope::identify::{self, BaseInput, Dataset, Identification, MeasuredChannel, Options};
+use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
 use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec};
@@ -15,20 +15,6 @@ use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
-
-/// Quantities the model predicts, usable as fit outputs.
-const OUTPUT_QUANTITIES: &[&str] = &[
-    "voltage",
-    "current",
-    "force",
-    "relative_displacement",
-    "relative_velocity",
-    "top_displacement",
-    "top_acceleration",
-    "bottom_displacement",
-    "bottom_acceleration",
-    "base_force",
-];
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -101,7 +87,7 @@ pub fn dotted_key(rig: &Rig, key: &str) -> Result<String> {
 pub fn run(args: &IdentifyArgs) -> Result<()> {
     let rig = args.rig.load()?;
     let (groups, blocks) = load(&args.file, &rig)?;
-    let (segments, names) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
+    let (segments, plan) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
         .with_context(|| format!("{}", args.file.display()))?;
     let mut options = Options::default();
     if !args.fit.is_empty() {
@@ -113,7 +99,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
-    name_channels(&rig, &mut result, &names)?;
+    plan.name_results(&Model::from_rig(&rig)?.ss, &mut result);
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
         Format::Table => print!("{}", table(&rig, &result, &segments)?),
@@ -187,61 +173,23 @@ impl SampleSink for Collect {
 
 /// The identification data: the group with the base input, its model
 /// outputs, sliced in time and split at gaps.
-/// Recorded channel names by (quantity, harvester) of the fit outputs.
-type OutputNames = Vec<(String, usize, String)>;
-
 fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
     from_s: Option<f64>,
     to_s: Option<f64>,
-) -> Result<(Vec<Dataset>, OutputNames)> {
-    let find = |q: &str| {
-        groups.iter().enumerate().find_map(|(g, grp)| {
-            grp.channels
-                .iter()
-                .position(|c| c.quantity == q)
-                .map(|c| (g, c))
-        })
-    };
-    let ((g, input_col), input_kind) = match (find("base_displacement"), find("base_acceleration"))
-    {
-        (Some(i), _) => (i, BaseInput::Displacement),
-        (None, Some(i)) => (i, BaseInput::Acceleration),
-        (None, None) => bail!(
-            "no base motion channel (quantity base_displacement or base_acceleration): the input of the fit is missing"
-        ),
-    };
-    let group = &groups[g];
-    let outputs: Vec<(usize, String, usize)> = group
-        .channels
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| OUTPUT_QUANTITIES.contains(&c.quantity.as_str()))
-        .map(|(i, c)| {
-            let harvester = rig
-                .channels
-                .iter()
-                .find(|rc| rc.name == c.name)
-                .map_or(0, |rc| rc.harvester);
-            (i, c.quantity.clone(), harvester)
-        })
-        .collect();
-    if outputs.is_empty() {
-        bail!(
-            "group {} has no channel the model predicts (quantities {})",
-            group.name,
-            OUTPUT_QUANTITIES.join(", ")
-        );
-    }
+) -> Result<(Vec<Dataset>, FitChannels)> {
+    let plan = FitChannels::find(rig, groups)?;
+    let group = &groups[plan.group];
     let n = group.channels.len();
-    let (mut t, mut cols): (Vec<i64>, Vec<Vec<f64>>) = (Vec::new(), vec![Vec::new(); n]);
-    for b in blocks.iter().filter(|b| usize::from(b.group) == g) {
+    let wanted = plan.columns();
+    let (mut t, mut cols): (Vec<i64>, Vec<Vec<f64>>) = (Vec::new(), vec![Vec::new(); wanted.len()]);
+    for b in blocks.iter().filter(|b| usize::from(b.group) == plan.group) {
         t.extend_from_slice(&b.t_source_ns);
         for row in b.values.chunks_exact(n.max(1)) {
-            for (c, v) in row.iter().enumerate() {
-                cols[c].push(*v);
+            for (j, c) in wanted.iter().enumerate() {
+                cols[j].push(row[*c]);
             }
         }
     }
@@ -255,85 +203,11 @@ fn segments(
     let t0 = t[0];
     let lo = from_s.map_or(i64::MIN, |s| t0 + (s * 1e9) as i64);
     let hi = to_s.map_or(i64::MAX, |s| t0 + (s * 1e9) as i64);
-    let mut steps: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_unstable();
-    let median = steps[steps.len() / 2].max(1);
-    let rate_hz = 1e9 / median as f64;
-    let mut out = Vec::new();
-    let mut start = None;
-    for k in 0..=t.len() {
-        let inside = k < t.len() && (lo..hi).contains(&t[k]);
-        let gap = k > 0 && k < t.len() && (t[k] - t[k - 1]) as f64 > 1.5 * median as f64;
-        if let Some(s) = start
-            && (!inside || gap)
-        {
-            out.push(dataset(
-                &t, &cols, s, k, rate_hz, input_col, input_kind, &outputs,
-            ));
-            start = None;
-        }
-        if inside && start.is_none() {
-            start = Some(k);
-        }
-    }
+    let out = plan.segments(&t, &cols, lo, hi);
     if out.is_empty() {
         bail!("no samples between --from-s and --to-s");
     }
-    let names = outputs
-        .iter()
-        .map(|(c, q, h)| (q.clone(), *h, group.channels[*c].name.clone()))
-        .collect();
-    Ok((out, names))
-}
-
-/// Key the per-channel figures by the recording's channel names (the fit
-/// names them by model output).
-fn name_channels(rig: &Rig, r: &mut Identification, names: &OutputNames) -> Result<()> {
-    let ss = Model::from_rig(rig)?.ss;
-    let rename = |map: &mut std::collections::BTreeMap<String, f64>| {
-        for (q, h, name) in names {
-            let model_name = ss
-                .outputs
-                .iter()
-                .find(|o| o.quantity == q && o.harvester.is_none_or(|x| x == *h))
-                .map(|o| o.name.clone());
-            if let Some(m) = model_name
-                && let Some(v) = map.remove(&m)
-            {
-                map.insert(name.clone(), v);
-            }
-        }
-    };
-    rename(&mut r.fit.nrmse);
-    rename(&mut r.fit.noise);
-    Ok(())
-}
-
-#[allow(clippy::too_many_arguments)]
-fn dataset(
-    t: &[i64],
-    cols: &[Vec<f64>],
-    a: usize,
-    b: usize,
-    rate_hz: f64,
-    input: usize,
-    kind: BaseInput,
-    outputs: &[(usize, String, usize)],
-) -> Dataset {
-    Dataset {
-        rate_hz,
-        t0_ns: t[a],
-        input: cols[input][a..b].to_vec(),
-        input_kind: kind,
-        outputs: outputs
-            .iter()
-            .map(|(c, q, h)| MeasuredChannel {
-                quantity: q.clone(),
-                harvester: *h,
-                values: cols[*c][a..b].to_vec(),
-            })
-            .collect(),
-    }
+    Ok((out, plan))
 }
 
 fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {

@@ -2,8 +2,9 @@
 //! Ctrl-C or `--duration-s`, with a live status line.
 
 use super::RigArgs;
+use super::live::IdentifyLiveArgs;
 use super::recordings::{
-    McapArgs, conclude, mcap_sink, meta, run_pipeline_with_status, viewer_sink,
+    McapArgs, conclude, mcap_sink_with_fit, meta, run_pipeline_with_status, viewer_and_fit_sinks,
 };
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
@@ -19,6 +20,7 @@ Examples:
   rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
   rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap
   rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap --viewer spawn
+  rigscope record --rig rigs/thesis-2dof-shaker.toml --out run.mcap --duration-s 30 --identify --viewer spawn
 
 Sources come from the rig file's [source] / [[source]] tables; --source NAME picks some of
 them, and --source sim is the simulated rig (the rig's model driven by --excitation, at real
@@ -52,6 +54,8 @@ pub struct RecordArgs {
     pub viewer: String,
     #[command(flatten)]
     pub mcap: McapArgs,
+    #[command(flatten)]
+    pub live: IdentifyLiveArgs,
 }
 
 pub fn run(args: &RecordArgs) -> Result<bool> {
@@ -70,17 +74,20 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
     let kinds: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
     extra.insert("sources".into(), kinds.join(","));
     let groups = all_groups(&sources);
-    let mut sinks = vec![mcap_sink(
+    let live = args.live.plan(&rig)?;
+    let mut sinks = vec![mcap_sink_with_fit(
         &args.out,
         &args.mcap,
         &groups,
         &meta(&rig, extra),
+        live.as_ref().map(|l| l.shared.clone()),
     )?];
-    sinks.extend(viewer_sink(
+    sinks.extend(viewer_and_fit_sinks(
         Some(&args.viewer),
         &groups,
         &rig,
         args.out.with_extension("rrd"),
+        live.as_ref(),
     )?);
     eprintln!(
         "recording {} from {} to {} (Ctrl-C to stop)",
@@ -89,7 +96,11 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         args.out.display()
     );
     let report = run_pipeline_with_status(sources, sinks, args.duration_s, true)?;
-    conclude(&report)
+    let lost = conclude(&report)?;
+    if let Some(l) = &live {
+        l.print_summary(None);
+    }
+    Ok(lost)
 }
 
 fn source_specs(rig: &Rig, args: &RecordArgs) -> Result<Vec<SourceSpec>> {

@@ -1,17 +1,19 @@
 //! Recording commands and the shared running of the pipeline: MCAP sinks,
 //! Ctrl-C and SIGTERM handling, status, and `replay`, `info`, `recover`.
 
+use super::live::{IdentifyLiveArgs, LivePlan};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::acquire::Stop;
+use rigscope::pipeline::live_fit::LiveFitShared;
 use rigscope::pipeline::overlay::OverlaySink;
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
 use rigscope::pipeline::{
     self, Finishing, LiveStats, PipelineReport, SinkPolicy, SinkSpec, Source,
 };
 use rigscope::recording::{
-    self, ChannelGroup, Event, RecordingError, RecordingMeta, RecordingOptions, SampleBlock,
-    SampleSink, create_recording,
+    self, ChannelGroup, Event, META_IDENTIFICATION, RecordingError, RecordingMeta,
+    RecordingOptions, SampleBlock, SampleSink, create_recording,
 };
 use rigscope::rig::Rig;
 use rigscope::viewer::{ViewerOptions, ViewerTarget, live_view};
@@ -80,6 +82,21 @@ pub fn mcap_sink(
     groups: &[ChannelGroup],
     meta: &RecordingMeta,
 ) -> Result<SinkSpec> {
+    mcap_sink_with_fit(path, args, groups, meta, None)
+}
+
+/// How long a finishing recording waits for a live fit's last estimate.
+const FINAL_FIT_WAIT: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// The MCAP file sink; with `fit`, the live identification's result is
+/// written into it (metadata `rigscope.identification`) when it finishes.
+pub fn mcap_sink_with_fit(
+    path: &Path,
+    args: &McapArgs,
+    groups: &[ChannelGroup],
+    meta: &RecordingMeta,
+    fit: Option<Arc<LiveFitShared>>,
+) -> Result<SinkSpec> {
     let file = create_recording(path, args.force, groups, meta, args.options()?)
         .map_err(|e| match e {
             RecordingError::Exists { path } => anyhow::anyhow!(
@@ -91,7 +108,15 @@ pub fn mcap_sink(
         .with_context(|| format!("cannot start recording {}", path.display()))?;
     let sink = Finishing {
         sink: file,
-        finish: Box::new(|f| {
+        finish: Box::new(move |mut f| {
+            if let Some(fit) = fit {
+                if !fit.wait_done(FINAL_FIT_WAIT) {
+                    eprintln!(
+                        "live identification still running: its last estimate is not in the recording"
+                    );
+                }
+                f.write_metadata(META_IDENTIFICATION, fit.metadata())?;
+            }
             let done = f.finish()?;
             Ok(format!(
                 "{}: {} rows, {} samples, {} events, {} bytes",
@@ -298,7 +323,8 @@ pub fn conclude(report: &PipelineReport) -> Result<bool> {
 Examples:
   rigscope replay run.mcap --max-speed
   rigscope replay run.mcap --speed 4 --from-s 10 --to-s 20 --out slice.mcap
-  rigscope replay run.mcap --viewer spawn")]
+  rigscope replay run.mcap --viewer spawn
+  rigscope replay recordings/shaker-table-3-1.mcap --max-speed --identify --rig rigs/thesis-2dof-halbach.toml")]
 pub struct ReplayArgs {
     /// The recording to play.
     pub file: PathBuf,
@@ -320,8 +346,35 @@ pub struct ReplayArgs {
     /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
     #[arg(long, value_name = "TARGET", default_value = "none")]
     pub viewer: String,
+    /// Rig for the view's model overlay and the live fit's starting values
+    /// (default: the rig stored in the recording).
+    #[arg(long, value_name = "FILE")]
+    pub rig: Option<PathBuf>,
+    /// Override one key of that rig; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     #[command(flatten)]
     pub mcap: McapArgs,
+    #[command(flatten)]
+    pub live: IdentifyLiveArgs,
+}
+
+/// The rig a replay's view and live fit use: `--rig`, else the recording's
+/// own (with `--set` applied to either).
+fn replay_rig(args: &ReplayArgs, rig_toml: &str) -> Result<Option<Rig>> {
+    if let Some(path) = &args.rig {
+        return super::load_rig(path, &args.set).map(Some);
+    }
+    let origin = format!("<rig stored in {}>", args.file.display());
+    let overrides = super::parse_overrides(&args.set)?;
+    match Rig::parse(rig_toml, &origin, &overrides) {
+        Ok(rig) => Ok(Some(rig)),
+        Err(e) if args.live.identify || !args.set.is_empty() => {
+            Err(anyhow::Error::new(e)
+                .context("the recording's rig cannot be used; pass --rig FILE"))
+        }
+        Err(_) => Ok(None),
+    }
 }
 
 pub fn replay(args: &ReplayArgs) -> Result<bool> {
@@ -355,12 +408,16 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         },
     };
     let groups = source.groups();
+    let view_rig = replay_rig(args, &rig_toml)?;
+    let live = match &view_rig {
+        Some(rig) => args.live.plan(rig)?,
+        None => None,
+    };
     let mut sinks = vec![counting_sink()];
     if let Some(out) = &args.out {
-        let rig = Rig::parse(&rig_toml, &format!("<rig of {}>", args.file.display()), &[]).ok();
         let mut extra = BTreeMap::new();
         extra.insert("replayed_from".into(), args.file.display().to_string());
-        let m = match &rig {
+        let m = match &view_rig {
             Some(r) => meta(r, extra),
             None => RecordingMeta {
                 rig_toml: rig_toml.clone(),
@@ -371,19 +428,25 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
                 extra,
             },
         };
-        sinks.push(mcap_sink(out, &args.mcap, &groups, &m)?);
+        // The re-recorded file gets the live fit's result.
+        let fit = live.as_ref().map(|l| l.shared.clone());
+        sinks.push(mcap_sink_with_fit(out, &args.mcap, &groups, &m, fit)?);
     }
-    let view_rig = Rig::parse(&rig_toml, "<recording>", &[]).ok();
     if let Some(rig) = &view_rig {
-        sinks.extend(viewer_sink(
+        sinks.extend(viewer_and_fit_sinks(
             Some(&args.viewer),
             &groups,
             rig,
             args.file.with_extension("rrd"),
+            live.as_ref(),
         )?);
     }
     let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
-    conclude(&report)
+    let lost = conclude(&report)?;
+    if let Some(l) = &live {
+        l.print_summary(None);
+    }
+    Ok(lost)
 }
 
 #[derive(Args, Debug)]
@@ -470,13 +533,25 @@ pub fn viewer_sink(
     rig: &Rig,
     fallback_rrd: PathBuf,
 ) -> Result<Vec<SinkSpec>> {
-    let Some(text) = target else {
-        return Ok(Vec::new());
-    };
+    viewer_and_fit_sinks(target, groups, rig, fallback_rrd, None)
+}
+
+/// The live view (as [`viewer_sink`]) and, with `live`, the live fit: its
+/// estimates go to the view and the overlay runs them.
+pub fn viewer_and_fit_sinks(
+    target: Option<&str>,
+    groups: &[ChannelGroup],
+    rig: &Rig,
+    fallback_rrd: PathBuf,
+    live: Option<&LivePlan>,
+) -> Result<Vec<SinkSpec>> {
+    let text = target.unwrap_or("none");
     let Some(target) =
         ViewerTarget::parse(text).map_err(|e| anyhow::anyhow!("--viewer {text}: {e}"))?
     else {
-        return Ok(Vec::new());
+        // No view: the live fit (if any) still runs, for the summary and
+        // the recording.
+        return live.map(|l| l.sink(groups, None)).into_iter().collect();
     };
     // A viewer needs a display: without one (a CI runner, ssh without X),
     // `spawn` saves the view instead, as it does without a viewer.
@@ -496,6 +571,7 @@ pub fn viewer_sink(
     let mut options = ViewerOptions {
         fallback_rrd,
         batch_s: 0.25,
+        params: live.map(|l| l.names()).unwrap_or_default(),
         ..ViewerOptions::default()
     };
     for g in groups {
@@ -512,7 +588,14 @@ pub fn viewer_sink(
         eprintln!("{notice}");
     }
     let mut sinks = vec![view.spec];
+    if let Some(l) = live {
+        sinks.push(l.sink(groups, Some(view.handle.clone()))?);
+    }
     if let Some(overlay) = OverlaySink::new(rig, groups, view.handle) {
+        let overlay = match live {
+            Some(l) => overlay.follow(l.shared.clone()),
+            None => overlay,
+        };
         sinks.push(SinkSpec {
             name: "model overlay".into(),
             policy: SinkPolicy::Lossy,

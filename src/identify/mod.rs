@@ -18,12 +18,14 @@
 mod bench;
 mod fit;
 mod freqfit;
+pub mod live;
 mod lm;
 pub mod nonparam;
 mod params;
+pub mod plan;
 mod result;
 mod start;
-mod synth;
+pub(crate) mod synth;
 mod timefit;
 mod uncertainty;
 mod validate;
@@ -32,8 +34,10 @@ mod validate;
 mod tests;
 
 pub use bench::{BenchFigures, bench};
+pub use live::{LiveFitStats, LiveFitter, LiveOptions, LiveWindow};
 pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, welch_h1};
 pub use params::{DEFAULT_KEYS, display_name};
+pub use plan::{FitChannels, FitOutput, OUTPUT_QUANTITIES};
 pub use result::{FitSummary, Identification, ModalSummary, ParameterEstimate, WarmStart};
 
 use crate::rig::Rig;
@@ -112,6 +116,12 @@ impl Default for Options {
 pub enum IdentifyError {
     #[error("no segments to identify from")]
     NoSegments,
+    #[error(
+        "no base motion channel (quantity base_displacement or base_acceleration): the input of the fit is missing"
+    )]
+    NoBaseMotion,
+    #[error("group {group} has no channel the model predicts (quantities {quantities})")]
+    NoOutputChannel { group: String, quantities: String },
     #[error("segment {segment}: the input (base motion) channel is missing or empty")]
     MissingInput { segment: usize },
     #[error(
@@ -191,6 +201,12 @@ pub fn identify(
     options: &Options,
 ) -> Result<Identification, IdentifyError> {
     fit::identify(rig, segments, options)
+}
+
+/// Check that `keys` are numeric, positive keys of `rig` (what `--fit`
+/// names), before any data arrives.
+pub fn check_keys(rig: &Rig, keys: &[String]) -> Result<(), IdentifyError> {
+    params::ParamSpace::new(rig, keys).map(|_| ())
 }
 
 /// Refit from a previous result (e.g. the last window of a live sliding

@@ -12,6 +12,7 @@
 
 pub mod can;
 pub mod files;
+pub mod live_fit;
 pub mod overlay;
 pub mod replay;
 pub mod sim;

@@ -5,11 +5,13 @@
 //! recording, and when it falls behind the router drops for it.
 
 use super::Sink;
+use super::live_fit::LiveFitShared;
 use crate::model::{Discrete, Hold, InputBlock, Model, Simulator};
 use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
 use crate::rig::Rig;
 use crate::viewer::ViewerHandle;
 use nalgebra::DMatrix;
+use std::sync::Arc;
 
 /// The quantities a rig usually measures, overlaid (every model output
 /// would multiply the view's data for little gain).
@@ -33,6 +35,10 @@ struct Plan {
 
 pub struct OverlaySink {
     model: Model,
+    /// The rig the model came from; a live fit's values replace its keys.
+    rig: Rig,
+    /// A live fit to follow, and the estimate version last applied.
+    follow: Option<(Arc<LiveFitShared>, u64)>,
     plan: Plan,
     view: ViewerHandle,
     sim: Option<Simulator>,
@@ -94,6 +100,8 @@ impl OverlaySink {
             let history = vec![Default::default(); plan.outputs.len() + 1];
             Some(OverlaySink {
                 model: model.clone(),
+                rig: rig.clone(),
+                follow: None,
                 history,
                 plan,
                 view: view.clone(),
@@ -107,6 +115,41 @@ impl OverlaySink {
 }
 
 impl OverlaySink {
+    /// Run the newest estimate of a live fit instead of the rig file's
+    /// values, from the moment it is published (the state carries over).
+    pub fn follow(mut self, fit: Arc<LiveFitShared>) -> OverlaySink {
+        self.follow = Some((fit, 0));
+        self
+    }
+
+    fn apply_estimate(&mut self) {
+        let Some((fit, seen)) = &mut self.follow else {
+            return;
+        };
+        let (version, values) = {
+            let s = fit.state();
+            (s.version, s.fitted.clone())
+        };
+        if version == *seen {
+            return;
+        }
+        *seen = version;
+        let mut rig = self.rig.clone();
+        for (key, v) in values {
+            match rig.with_value(&key, v) {
+                Ok(r) => rig = r,
+                Err(_) => return,
+            }
+        }
+        let Ok(model) = Model::from_rig(&rig) else {
+            return;
+        };
+        if let Some(sim) = &mut self.sim {
+            sim.disc = Discrete::new(&model.ss, 1.0 / sim.disc.dt_s, Hold::First);
+        }
+        self.model = model;
+    }
+
     /// Keep the window's samples; every few seconds of data, estimate H1
     /// (Welch, with coherence) from the base input to each channel and send
     /// it with the model's analytic FRF at the same frequencies.
@@ -159,6 +202,7 @@ impl Sink for OverlaySink {
         if block.group != self.plan.group || block.rows() < 2 && self.sim.is_none() {
             return Ok(());
         }
+        self.apply_estimate();
         // Blocks dropped for this lossy sink break the input: start over
         // from rest (the transient shows in the residual).
         if self.next_seq.is_some_and(|s| s != block.first_seq) {

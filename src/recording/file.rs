@@ -121,6 +121,17 @@ impl RecordingFile {
         self.writer.close_chunk().map_err(|e| self.wrap(e))
     }
 
+    /// See [`RecordingWriter::write_metadata`].
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        metadata: std::collections::BTreeMap<String, String>,
+    ) -> Result<(), RecordingError> {
+        self.writer
+            .write_metadata(name, metadata)
+            .map_err(|e| self.wrap(e))
+    }
+
     /// Finishes the file, syncs it to disk and renames it into place.
     pub fn finish(self) -> Result<FinishedFile, RecordingError> {
         let before = self.writer.stats();

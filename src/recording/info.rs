@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use super::error::RecordingError;
 use super::mcap_read::{Assembler, Decoded, parse_groups, parse_meta};
+use super::mcap_write::META_IDENTIFICATION;
 use super::sample::{EventKind, SampleBlock};
 use super::scan;
 
@@ -64,6 +65,9 @@ pub struct RecordingInfo {
     pub drop_events: u64,
     /// Sum of `count` over all `Drop` events.
     pub dropped_samples: u64,
+    /// A live identification's record (`rigscope.identification`), its
+    /// JSON values parsed.
+    pub identification: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
 #[derive(Default)]
@@ -146,6 +150,14 @@ pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
     }
     let meta = parse_meta(&asm.metadata, asm.rig_toml.take())?;
     let groups = parse_groups(&asm.metadata)?;
+    let identification = asm.metadata.get(META_IDENTIFICATION).map(|m| {
+        m.iter()
+            .map(|(k, v)| {
+                let value = serde_json::from_str(v).unwrap_or(serde_json::Value::String(v.clone()));
+                (k.clone(), value)
+            })
+            .collect()
+    });
     drop(asm);
     let summaries = groups
         .iter()
@@ -170,6 +182,7 @@ pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
         events,
         drop_events,
         dropped_samples: drops.values().sum(),
+        identification,
     })
 }
 
@@ -306,8 +319,63 @@ impl fmt::Display for RecordingInfo {
             f,
             "events:    {} ({} drop events, {} samples dropped)",
             self.events, self.drop_events, self.dropped_samples
-        )
+        )?;
+        if let Some(id) = &self.identification {
+            write_identification(f, id)?;
+        }
+        Ok(())
     }
+}
+
+/// Five significant digits, in exponent form only when very large or small.
+fn sig(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-3) {
+        format!("{v:.4e}")
+    } else {
+        let digits = (4 - v.abs().log10().floor() as i32).clamp(0, 9) as usize;
+        format!("{v:.digits$}")
+    }
+}
+
+/// The live identification's final estimate, one line per parameter.
+fn write_identification(
+    f: &mut fmt::Formatter<'_>,
+    id: &serde_json::Map<String, serde_json::Value>,
+) -> fmt::Result {
+    let window = id
+        .get("final_window_s")
+        .and_then(|w| w.as_array())
+        .map(|w| w.iter().filter_map(|x| x.as_f64()).collect::<Vec<_>>())
+        .filter(|w| w.len() == 2)
+        .map_or(String::new(), |w| {
+            format!(" (window {:.1}-{:.1} s)", w[0], w[1])
+        });
+    write!(f, "\nidentified live{window}:")?;
+    let params = id
+        .get("final")
+        .and_then(|v| v.get("parameters"))
+        .and_then(|p| p.as_object());
+    let Some(params) = params else {
+        return write!(f, " no estimate");
+    };
+    for (key, p) in params {
+        let num = |k: &str| p.get(k).and_then(|v| v.as_f64());
+        let ci = p.get("ci95").and_then(|c| c.as_array());
+        let lo = ci.and_then(|c| c.first()).and_then(|v| v.as_f64());
+        let hi = ci.and_then(|c| c.get(1)).and_then(|v| v.as_f64());
+        match (num("value"), lo, hi) {
+            (Some(v), Some(lo), Some(hi)) => write!(
+                f,
+                "\n  {key:<22} {:>12}  95 % [{}, {}]",
+                sig(v),
+                sig(lo),
+                sig(hi)
+            )?,
+            (Some(v), _, _) => write!(f, "\n  {key:<22} {:>12}  not identifiable", sig(v))?,
+            _ => write!(f, "\n  {key:<22} -")?,
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -22,6 +22,10 @@ pub const EVENTS_TOPIC: &str = "/rigscope/events";
 pub const META_RECORDING: &str = "rigscope.recording";
 /// Name of the metadata record describing every group and channel (JSON).
 pub const META_CHANNELS: &str = "rigscope.channels";
+/// Name of the metadata record a live identification leaves at the end of
+/// a run (keys `final`: the estimate as `identify --format json` prints it,
+/// `final_window_s`, `stats`, `history`, `errors`; JSON values).
+pub const META_IDENTIFICATION: &str = "rigscope.identification";
 /// Name of the rig description attachment.
 pub const RIG_ATTACHMENT: &str = "rig.toml";
 /// Value of the `format` key of [`META_RECORDING`].
@@ -431,6 +435,20 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.mcap().flush()?;
         self.chunk_bytes = 0;
         self.chunk_start_ns.iter_mut().for_each(|s| *s = None);
+        Ok(())
+    }
+
+    /// Writes a metadata record (e.g. a live fit's result at the end of a
+    /// run); names starting `rigscope.` are rigscope's.
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), RecordingError> {
+        self.mcap().write_metadata(&Metadata {
+            name: name.to_string(),
+            metadata,
+        })?;
         Ok(())
     }
 

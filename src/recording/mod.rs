@@ -29,8 +29,8 @@ pub use file::{FinishedFile, RecordingFile, create_recording, partial_path};
 pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info, utc};
 pub use mcap_read::{Recording, read_recording};
 pub use mcap_write::{
-    Compression, EVENTS_TOPIC, RecordingMeta, RecordingOptions, RecordingWriter, WriteStats,
-    group_topic,
+    Compression, EVENTS_TOPIC, META_IDENTIFICATION, RecordingMeta, RecordingOptions,
+    RecordingWriter, WriteStats, group_topic,
 };
 pub use recover::{RecoverReport, recover};
 pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};

@@ -129,6 +129,8 @@ pub struct Layout {
     pub signals: Vec<Vec<Trace>>,
     /// Per group, per derived channel.
     pub derived: Vec<Vec<Trace>>,
+    /// Parameters a live fit will estimate (one panel each), if any.
+    pub params: Vec<String>,
 }
 
 impl Layout {
@@ -176,7 +178,11 @@ impl Layout {
                     .collect()
             })
             .collect();
-        Layout { signals, derived }
+        Layout {
+            signals,
+            derived,
+            params: Vec::new(),
+        }
     }
 
     /// Quantity families present, in panel order.
@@ -267,6 +273,27 @@ fn describe(kind: &super::derived::DerivedKind) -> String {
     }
 }
 
+/// The parameter estimates: one tab per fitted parameter (their scales
+/// differ by orders of magnitude), or one panel when none is announced.
+fn parameters(keys: &[String]) -> ContainerLike {
+    if keys.is_empty() {
+        return TimeSeriesView::new("parameters")
+            .with_contents(["params/**"])
+            .into();
+    }
+    let tabs: Vec<ContainerLike> = keys
+        .iter()
+        .map(|k| {
+            let path = param_path(k, "value");
+            let parent = path.parent().map_or(path.to_string(), |p| p.to_string());
+            TimeSeriesView::new(format!("{k} (95 %)"))
+                .with_contents([format!("{parent}/**")])
+                .into()
+        })
+        .collect();
+    Tabs::new(tabs).into()
+}
+
 /// The default blueprint: time series per family on the left (stacked),
 /// spectra / parameters / events / channel table on the right.
 pub fn blueprint(layout: &Layout) -> Blueprint {
@@ -300,9 +327,7 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     let spectra: Vec<ContainerLike> = spectra.into_iter().chain(frfs).collect();
     let right = Vertical::new([
         Tabs::new(spectra).into(),
-        TimeSeriesView::new("parameters")
-            .with_contents(["params/**"])
-            .into(),
+        parameters(&layout.params),
         TextLogView::new("events")
             .with_contents([EVENTS_PATH])
             .into(),

@@ -53,6 +53,8 @@ pub struct ViewerOptions {
     pub fallback_rrd: PathBuf,
     /// The `rerun` executable for `Spawn` (`None`: from `PATH`).
     pub rerun_executable: Option<String>,
+    /// Parameters a live fit will stream (`params/<key>`), one panel each.
+    pub params: Vec<String>,
 }
 
 impl Default for ViewerOptions {
@@ -71,6 +73,7 @@ impl Default for ViewerOptions {
             fallback_rrd: std::env::temp_dir()
                 .join(format!("rigscope-live-{}.rrd", std::process::id())),
             rerun_executable: None,
+            params: Vec::new(),
         }
     }
 }
@@ -239,8 +242,25 @@ impl ViewerHandle {
                 });
             }
         }
+        // A band that is not known (a parameter the data cannot identify)
+        // is left out rather than drawn at NaN.
         for (part, v) in [("value", value), ("lo", lo), ("hi", hi)] {
-            self.send(layout::param_path(key, part), vec![t_ns], vec![v]);
+            if v.is_finite() {
+                self.send(layout::param_path(key, part), vec![t_ns], vec![v]);
+            }
+        }
+    }
+
+    /// A line in the events log at source time `t_ns` (a warning when
+    /// `warn`, else information).
+    pub fn log_note(&self, t_ns: i64, warn: bool, text: String) {
+        let level = if warn {
+            TextLogLevel::WARN
+        } else {
+            TextLogLevel::INFO
+        };
+        if !self.push(Command::Text { t_ns, level, text }) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
 
@@ -314,7 +334,9 @@ impl RerunSink {
             .iter()
             .map(|g| derived::plan(g, &options.loads_ohm))
             .collect();
-        let layout = Arc::new(Layout::new(groups, &plans));
+        let mut layout = Layout::new(groups, &plans);
+        layout.params = options.params.clone();
+        let layout = Arc::new(layout);
         let opened = worker::open(
             &options.app_id,
             target,

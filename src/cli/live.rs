@@ -1,0 +1,176 @@
+//! `--identify` on `record`, `replay` and `demo`: the flags, the live fit
+//! sink they add, and the closing summary of the final estimate.
+
+use super::identify::dotted_key;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options, display_name};
+use rigscope::pipeline::live_fit::{LiveFitShared, LiveFitSink};
+use rigscope::pipeline::{SinkPolicy, SinkSpec};
+use rigscope::recording::ChannelGroup;
+use rigscope::rig::Rig;
+use rigscope::viewer::ViewerHandle;
+use std::sync::Arc;
+
+#[derive(Args, Debug, Clone)]
+pub struct IdentifyLiveArgs {
+    /// Identify the rig's parameters while the data comes in: a sliding
+    /// window refitted every few seconds (warm-started from the last fit),
+    /// streamed to the live view as params/<key> with 95 % bands and a
+    /// fitted-model overlay; the final estimate goes into the recording
+    /// (metadata rigscope.identification) and the closing summary.
+    #[arg(long)]
+    pub identify: bool,
+    /// Rig keys fitted live, comma separated (default bl_tm, c1_ns_per_m,
+    /// c2_ns_per_m, k1_n_per_m, k2_n_per_m).
+    #[arg(
+        long,
+        value_name = "KEYS",
+        value_delimiter = ',',
+        requires = "identify"
+    )]
+    pub fit: Vec<String>,
+    /// Length of the sliding window, seconds of data.
+    #[arg(long, value_name = "T", default_value_t = 10.0, requires = "identify")]
+    pub identify_window_s: f64,
+    /// Refit every this many seconds of data.
+    #[arg(long, value_name = "T", default_value_t = 2.0, requires = "identify")]
+    pub identify_every_s: f64,
+}
+
+impl IdentifyLiveArgs {
+    /// The live fit these flags ask for, starting from `rig`.
+    pub fn plan(&self, rig: &Rig) -> Result<Option<LivePlan>> {
+        if !self.identify {
+            return Ok(None);
+        }
+        LivePlan::new(
+            rig,
+            &self.fit,
+            self.identify_window_s,
+            self.identify_every_s,
+        )
+        .map(Some)
+    }
+}
+
+/// A live fit to run: where it starts and how.
+pub struct LivePlan {
+    /// The starting values (the rig file's, or the demo's wrong ones).
+    pub start: Rig,
+    pub options: LiveOptions,
+    pub shared: Arc<LiveFitShared>,
+}
+
+impl LivePlan {
+    /// Checks the flags and the keys against `start`.
+    pub fn new(start: &Rig, keys: &[String], window_s: f64, every_s: f64) -> Result<LivePlan> {
+        if !(every_s > 0.0 && every_s.is_finite()) {
+            bail!("--identify-every-s must be > 0, got {every_s}");
+        }
+        if !(window_s >= every_s && window_s.is_finite()) {
+            bail!(
+                "--identify-window-s must be at least --identify-every-s ({every_s}), got {window_s}"
+            );
+        }
+        let keys: Vec<String> = if keys.is_empty() {
+            DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
+        } else {
+            keys.iter()
+                .map(|k| dotted_key(start, k))
+                .collect::<Result<_>>()?
+        };
+        rigscope::identify::check_keys(start, &keys)
+            .with_context(|| format!("--fit with {}", start.origin))?;
+        Ok(LivePlan {
+            start: start.clone(),
+            options: LiveOptions {
+                window_s,
+                every_s,
+                fit: Options {
+                    keys,
+                    ..Options::default()
+                },
+                ..LiveOptions::default()
+            },
+            shared: Arc::new(LiveFitShared::default()),
+        })
+    }
+
+    /// Parameter names as results and the view show them.
+    pub fn names(&self) -> Vec<String> {
+        self.options
+            .fit
+            .keys
+            .iter()
+            .map(|k| display_name(k))
+            .collect()
+    }
+
+    /// The sink that fits, sending estimates to `view` when there is one.
+    pub fn sink(&self, groups: &[ChannelGroup], view: Option<ViewerHandle>) -> Result<SinkSpec> {
+        let sink = LiveFitSink::new(
+            &self.start,
+            groups,
+            self.options.clone(),
+            view,
+            self.shared.clone(),
+        )
+        .context("--identify")?;
+        Ok(SinkSpec {
+            name: "live identification".into(),
+            policy: SinkPolicy::Lossy,
+            sink: Box::new(sink),
+        })
+    }
+
+    /// The closing summary: the final window's estimates with their
+    /// intervals and start values (and the truth, when known).
+    pub fn print_summary(&self, truth: Option<&Rig>) {
+        let s = self.shared.state();
+        let Some(last) = &s.last else {
+            println!(
+                "live identification: no estimate ({} fits failed{})",
+                s.stats.failures,
+                s.errors
+                    .first()
+                    .map(|e| format!("; first error: {e}"))
+                    .unwrap_or_default()
+            );
+            return;
+        };
+        let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
+        println!(
+            "live identification: {} fits ({} full, {} warm-started, {} failed); final window {a:.1}-{b:.1} s:",
+            s.stats.fits, s.stats.full_fits, s.stats.warm_fits, s.stats.failures
+        );
+        let header_truth = if truth.is_some() {
+            "   truth   error"
+        } else {
+            ""
+        };
+        println!(
+            "  {:<16} {:>12} {:>29} {:>12}{header_truth}",
+            "parameter", "value", "95 % interval", "started at"
+        );
+        for ((name, p), key) in last.parameters.iter().zip(&self.options.fit.keys) {
+            let sig = super::frf::sig;
+            let ci = if p.identifiable {
+                format!("[{}, {}]", sig(p.ci95[0]), sig(p.ci95[1]))
+            } else {
+                "not identifiable".into()
+            };
+            let vs_truth = truth.and_then(|t| t.value(key)).map_or(String::new(), |t| {
+                format!(" {:>9} {:>+6.2} %", sig(t), (p.value / t - 1.0) * 100.0)
+            });
+            println!(
+                "  {name:<16} {:>12} {ci:>29} {:>12}{vs_truth}",
+                sig(p.value),
+                sig(p.initial)
+            );
+        }
+        for (channel, e) in &last.fit.nrmse {
+            println!("  nrmse {channel}: {e:.4}");
+        }
+    }
+}

@@ -1,0 +1,328 @@
+//! Live identification: a sliding window over the incoming samples and the
+//! refit policy that runs on it while a test goes on.
+//!
+//! [`LiveWindow`] keeps the last `window_s` of the fit's columns (input and
+//! outputs of one group) and says when a refit is due, every `every_s` of
+//! data. Samples a lossy consumer missed leave a gap in the times, and
+//! gaps split the window into segments (each with its own initial state),
+//! as they do offline.
+//!
+//! [`LiveFitter`] decides how to fit a window: the first time, and while a
+//! parameter is not identifiable or the last fit did not converge, the full
+//! identification (non-parametric start, frequency-domain restarts, time
+//! domain); otherwise a warm-started time-domain refit from the last
+//! values, a few iterations. A warm refit that fails, does not converge or
+//! fits clearly worse than the last window (summed NRMSE up by half) is
+//! redone in full and the better of the two kept, so a wrong local minimum
+//! cannot persist. Pure: blocks in, estimates out; the threads that run it
+//! live in `pipeline::live_fit`.
+
+use super::{Dataset, FitChannels, Identification, IdentifyError, Options, WarmStart};
+use crate::recording::SampleBlock;
+use crate::rig::Rig;
+use std::collections::VecDeque;
+
+/// How the live refit runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiveOptions {
+    /// Length of the sliding window, s of data.
+    pub window_s: f64,
+    /// A refit every this many s of data.
+    pub every_s: f64,
+    /// Levenberg-Marquardt iterations of a warm refit.
+    pub max_iterations: usize,
+    /// The full identification's options (keys to fit, restarts).
+    pub fit: Options,
+}
+
+impl Default for LiveOptions {
+    fn default() -> LiveOptions {
+        LiveOptions {
+            window_s: 10.0,
+            every_s: 2.0,
+            max_iterations: 10,
+            fit: Options::default(),
+        }
+    }
+}
+
+/// The last `window_s` of one group's fit columns.
+#[derive(Clone, Debug)]
+pub struct LiveWindow {
+    pub plan: FitChannels,
+    /// Columns of the group (row stride of its blocks).
+    stride: usize,
+    columns: Vec<usize>,
+    t: VecDeque<i64>,
+    values: Vec<VecDeque<f64>>,
+    window_ns: i64,
+    every_ns: i64,
+    last_due_ns: Option<i64>,
+}
+
+impl LiveWindow {
+    pub fn new(plan: FitChannels, stride: usize, options: &LiveOptions) -> LiveWindow {
+        let columns = plan.columns();
+        LiveWindow {
+            values: vec![VecDeque::new(); columns.len()],
+            columns,
+            plan,
+            stride,
+            t: VecDeque::new(),
+            window_ns: (options.window_s * 1e9) as i64,
+            every_ns: (options.every_s * 1e9) as i64,
+            last_due_ns: None,
+        }
+    }
+
+    /// Take a block's rows if it is the fit's group; forget what fell out
+    /// of the window.
+    pub fn push(&mut self, block: &SampleBlock) {
+        if usize::from(block.group) != self.plan.group || self.stride == 0 {
+            return;
+        }
+        for (k, row) in block.values.chunks_exact(self.stride).enumerate() {
+            self.t.push_back(block.t_source_ns[k]);
+            for (v, c) in self.values.iter_mut().zip(&self.columns) {
+                v.push_back(row[*c]);
+            }
+        }
+        let Some(&last) = self.t.back() else { return };
+        while self.t.front().is_some_and(|t0| last - t0 >= self.window_ns) {
+            self.t.pop_front();
+            self.values.iter_mut().for_each(|v| {
+                v.pop_front();
+            });
+        }
+    }
+
+    /// Source time of the newest sample.
+    pub fn end_ns(&self) -> Option<i64> {
+        self.t.back().copied()
+    }
+
+    /// Seconds of data in the window.
+    pub fn span_s(&self) -> f64 {
+        match (self.t.front(), self.t.back()) {
+            (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+            _ => 0.0,
+        }
+    }
+
+    /// Whether `every_s` of data arrived since the last due window (the
+    /// first is due once the window holds `every_s`); marks it taken.
+    pub fn take_due(&mut self) -> bool {
+        let Some(end) = self.end_ns() else {
+            return false;
+        };
+        let due = match self.last_due_ns {
+            None => self.span_s() * 1e9 >= self.every_ns as f64,
+            Some(last) => end - last >= self.every_ns,
+        };
+        if due {
+            self.last_due_ns = Some(end);
+        }
+        due
+    }
+
+    /// Whether data arrived since the last due window.
+    pub fn has_new_data(&self) -> bool {
+        self.end_ns().is_some() && self.last_due_ns != self.end_ns()
+    }
+
+    /// The window's segments (split at gaps).
+    pub fn segments(&self) -> Vec<Dataset> {
+        let t: Vec<i64> = self.t.iter().copied().collect();
+        let cols: Vec<Vec<f64>> = self
+            .values
+            .iter()
+            .map(|v| v.iter().copied().collect())
+            .collect();
+        self.plan.segments(&t, &cols, i64::MIN, i64::MAX)
+    }
+}
+
+/// Counts of what the live fitter did.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LiveFitStats {
+    pub fits: usize,
+    pub full_fits: usize,
+    pub warm_fits: usize,
+    /// Warm refits redone in full.
+    pub redone: usize,
+    pub failures: usize,
+}
+
+/// The refit policy (module docs).
+#[derive(Clone, Debug)]
+pub struct LiveFitter {
+    rig: Rig,
+    options: LiveOptions,
+    last: Option<Identification>,
+    pub stats: LiveFitStats,
+}
+
+impl LiveFitter {
+    /// `rig` holds the starting values (the rig file's, however wrong).
+    pub fn new(rig: Rig, options: LiveOptions) -> LiveFitter {
+        LiveFitter {
+            rig,
+            options,
+            last: None,
+            stats: LiveFitStats::default(),
+        }
+    }
+
+    pub fn last(&self) -> Option<&Identification> {
+        self.last.as_ref()
+    }
+
+    /// Fit one window's segments.
+    pub fn fit(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
+        let result = self.fit_inner(segments);
+        match &result {
+            Ok(r) => {
+                self.stats.fits += 1;
+                self.last = Some(r.clone());
+            }
+            Err(_) => self.stats.failures += 1,
+        }
+        result
+    }
+
+    fn fit_inner(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
+        let settled = self
+            .last
+            .as_ref()
+            .filter(|l| l.fit.converged && l.parameters.iter().all(|(_, p)| p.identifiable));
+        let Some(last) = settled else {
+            self.stats.full_fits += 1;
+            return super::identify(&self.rig, segments, &self.options.fit);
+        };
+        let previous = nrmse_sum(last);
+        let warm: WarmStart = last.warm.clone();
+        self.stats.warm_fits += 1;
+        let refit = super::refit(&self.rig, segments, &warm, self.options.max_iterations);
+        let good = refit
+            .as_ref()
+            .is_ok_and(|r| r.fit.converged && nrmse_sum(r) <= 1.5 * previous);
+        if good {
+            return refit;
+        }
+        self.stats.redone += 1;
+        self.stats.full_fits += 1;
+        let full = super::identify(&self.rig, segments, &self.options.fit);
+        match (refit, full) {
+            (Ok(a), Ok(b)) => Ok(if nrmse_sum(&a) < nrmse_sum(&b) { a } else { b }),
+            (Ok(a), Err(_)) => Ok(a),
+            (Err(_), full) => full,
+        }
+    }
+}
+
+fn nrmse_sum(r: &Identification) -> f64 {
+    r.fit.nrmse.values().sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::synth::{self, Recipe};
+    use super::super::{BaseInput, DEFAULT_KEYS};
+    use super::*;
+    use crate::recording::{ChannelGroup, ChannelInfo};
+
+    fn truth() -> Rig {
+        Rig::parse(
+            include_str!("../../rigs/thesis-2dof-halbach.toml"),
+            "halbach",
+            &[],
+        )
+        .expect("rig")
+    }
+
+    /// A synthesised 24 s record at 1 kHz as blocks of 100 rows.
+    fn blocks(rig: &Rig) -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
+        let quantities = ["voltage", "top_acceleration"];
+        let d = synth::dataset(
+            rig,
+            &Recipe {
+                excitation: "random:from_hz=1,to_hz=40,rms_m=0.001,seed=3",
+                duration_s: 24.0,
+                skip_s: 0.0,
+                rate_hz: 1000.0,
+                input_kind: BaseInput::Displacement,
+                quantities: &quantities,
+                noise: 0.01,
+                seed: 3,
+            },
+        );
+        let groups = vec![ChannelGroup {
+            name: "daq".into(),
+            channels: vec![
+                ChannelInfo::new("zb", "base_displacement", "m"),
+                ChannelInfo::new("u", "voltage", "V"),
+                ChannelInfo::new("a", "top_acceleration", "m/s^2"),
+            ],
+        }];
+        let mut out = Vec::new();
+        for start in (0..d.samples()).step_by(100) {
+            let mut b = SampleBlock::new(0, start as u64, 0);
+            for k in start..(start + 100).min(d.samples()) {
+                let row = [d.input[k], d.outputs[0].values[k], d.outputs[1].values[k]];
+                b.push_row(k as i64 * 1_000_000, &row);
+            }
+            out.push(b);
+        }
+        (groups, out)
+    }
+
+    #[test]
+    fn the_window_slides_and_refits_are_due_every_few_seconds() {
+        let rig = truth();
+        let (groups, blocks) = blocks(&rig);
+        let plan = FitChannels::find(&rig, &groups).expect("plan");
+        let options = LiveOptions::default();
+        let mut w = LiveWindow::new(plan, 3, &options);
+        let mut due_at = Vec::new();
+        for b in &blocks {
+            w.push(b);
+            if w.take_due() {
+                due_at.push(w.end_ns().unwrap_or(0) / 1_000_000);
+            }
+        }
+        assert_eq!(due_at.first(), Some(&2099));
+        assert!(due_at.windows(2).all(|p| p[1] - p[0] == 2000), "{due_at:?}");
+        assert!((w.span_s() - 9.999).abs() < 1e-9, "{}", w.span_s());
+        let s = w.segments();
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].samples(), 10_000);
+        assert_eq!(s[0].t0_ns, 14_000_000_000);
+    }
+
+    #[test]
+    fn the_fitter_converges_from_wrong_values_and_then_refits_warm() {
+        let truth = truth();
+        let wrong = synth::perturbed(&truth, &DEFAULT_KEYS, &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5]);
+        let (groups, blocks) = blocks(&truth);
+        let plan = FitChannels::find(&wrong, &groups).expect("plan");
+        let options = LiveOptions::default();
+        let mut w = LiveWindow::new(plan, 3, &options);
+        let mut fitter = LiveFitter::new(wrong, options);
+        let mut last = None;
+        for b in &blocks {
+            w.push(b);
+            if w.take_due() {
+                last = Some(fitter.fit(&w.segments()).expect("fit"));
+            }
+        }
+        let last = last.expect("fitted");
+        for (key, v) in DEFAULT_KEYS.iter().zip(&last.warm.values) {
+            let t = truth.value(key).expect("key");
+            assert!((v / t - 1.0).abs() < 0.01, "{key}: {v} vs {t}");
+        }
+        let s = &fitter.stats;
+        assert_eq!(s.fits, 11, "{s:?}");
+        assert!(s.warm_fits >= 8, "later windows refit warm: {s:?}");
+        assert_eq!(s.failures, 0);
+    }
+}

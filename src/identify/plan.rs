@@ -1,0 +1,230 @@
+//! Which recorded channels feed a fit, and how recorded columns become
+//! [`Dataset`] segments: the group holding the base motion (a
+//! `base_displacement` channel, else `base_acceleration`), every channel
+//! of that group the model predicts as an output, and the split of a
+//! time series at its gaps (a step over 1.5 times the median step; gaps
+//! are never bridged). Shared by the offline `identify` command and the
+//! live sliding-window refit. Owns the mapping; it must not fit or read
+//! files.
+
+use super::{BaseInput, Dataset, Identification, IdentifyError, MeasuredChannel};
+use crate::model::StateSpace;
+use crate::recording::ChannelGroup;
+use crate::rig::Rig;
+use std::collections::BTreeMap;
+
+/// Quantities the model predicts, usable as fit outputs.
+pub const OUTPUT_QUANTITIES: &[&str] = &[
+    "voltage",
+    "current",
+    "force",
+    "relative_displacement",
+    "relative_velocity",
+    "top_displacement",
+    "top_acceleration",
+    "bottom_displacement",
+    "bottom_acceleration",
+    "base_force",
+];
+
+/// One recorded channel used as a fit output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitOutput {
+    /// Column in its group.
+    pub column: usize,
+    pub quantity: String,
+    /// The rig channel's harvester (0 for a quarter car).
+    pub harvester: usize,
+    /// The recorded channel's name.
+    pub name: String,
+}
+
+/// The channels of one group that a fit uses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitChannels {
+    pub group: usize,
+    /// Column of the base motion.
+    pub input: usize,
+    pub input_kind: BaseInput,
+    pub outputs: Vec<FitOutput>,
+}
+
+impl FitChannels {
+    /// Find the input and outputs among `groups`, naming what is missing.
+    pub fn find(rig: &Rig, groups: &[ChannelGroup]) -> Result<FitChannels, IdentifyError> {
+        let find = |q: &str| {
+            groups.iter().enumerate().find_map(|(g, grp)| {
+                grp.channels
+                    .iter()
+                    .position(|c| c.quantity == q)
+                    .map(|c| (g, c))
+            })
+        };
+        let ((group, input), input_kind) =
+            match (find("base_displacement"), find("base_acceleration")) {
+                (Some(i), _) => (i, BaseInput::Displacement),
+                (None, Some(i)) => (i, BaseInput::Acceleration),
+                (None, None) => return Err(IdentifyError::NoBaseMotion),
+            };
+        let grp = &groups[group];
+        let outputs: Vec<FitOutput> = grp
+            .channels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| OUTPUT_QUANTITIES.contains(&c.quantity.as_str()))
+            .map(|(column, c)| FitOutput {
+                column,
+                quantity: c.quantity.clone(),
+                harvester: rig
+                    .channels
+                    .iter()
+                    .find(|rc| rc.name == c.name)
+                    .map_or(0, |rc| rc.harvester),
+                name: c.name.clone(),
+            })
+            .collect();
+        if outputs.is_empty() {
+            return Err(IdentifyError::NoOutputChannel {
+                group: grp.name.clone(),
+                quantities: OUTPUT_QUANTITIES.join(", "),
+            });
+        }
+        Ok(FitChannels {
+            group,
+            input,
+            input_kind,
+            outputs,
+        })
+    }
+
+    /// The columns a fit reads, input first, then the outputs in order.
+    pub fn columns(&self) -> Vec<usize> {
+        std::iter::once(self.input)
+            .chain(self.outputs.iter().map(|o| o.column))
+            .collect()
+    }
+
+    /// Key a result's per-channel figures (NRMSE, noise) by the recorded
+    /// channel names; the fit names them by model output.
+    pub fn name_results(&self, ss: &StateSpace, r: &mut Identification) {
+        let rename = |map: &mut BTreeMap<String, f64>| {
+            for o in &self.outputs {
+                let model_name = ss
+                    .outputs
+                    .iter()
+                    .find(|m| {
+                        m.quantity == o.quantity && m.harvester.is_none_or(|h| h == o.harvester)
+                    })
+                    .map(|m| m.name.clone());
+                if let Some(m) = model_name
+                    && let Some(v) = map.remove(&m)
+                {
+                    map.insert(o.name.clone(), v);
+                }
+            }
+        };
+        rename(&mut r.fit.nrmse);
+        rename(&mut r.fit.noise);
+    }
+
+    /// Segments of the samples with times in `lo..hi`, split at gaps.
+    /// `columns[j]` is the series of `self.columns()[j]`, as long as `t`.
+    pub fn segments(&self, t: &[i64], columns: &[Vec<f64>], lo: i64, hi: i64) -> Vec<Dataset> {
+        if t.len() < 2 {
+            return Vec::new();
+        }
+        let mut steps: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        steps.sort_unstable();
+        let median = steps[steps.len() / 2].max(1);
+        let rate_hz = 1e9 / median as f64;
+        let mut out = Vec::new();
+        let mut start = None;
+        for k in 0..=t.len() {
+            let inside = k < t.len() && (lo..hi).contains(&t[k]);
+            let gap = k > 0 && k < t.len() && (t[k] - t[k - 1]) as f64 > 1.5 * median as f64;
+            if let Some(s) = start
+                && (!inside || gap)
+            {
+                out.push(self.dataset(t, columns, s, k, rate_hz));
+                start = None;
+            }
+            if inside && start.is_none() {
+                start = Some(k);
+            }
+        }
+        out
+    }
+
+    fn dataset(&self, t: &[i64], columns: &[Vec<f64>], a: usize, b: usize, rate: f64) -> Dataset {
+        Dataset {
+            rate_hz: rate,
+            t0_ns: t[a],
+            input: columns[0][a..b].to_vec(),
+            input_kind: self.input_kind,
+            outputs: self
+                .outputs
+                .iter()
+                .zip(&columns[1..])
+                .map(|(o, values)| MeasuredChannel {
+                    quantity: o.quantity.clone(),
+                    harvester: o.harvester,
+                    values: values[a..b].to_vec(),
+                })
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::ChannelInfo;
+
+    fn plan() -> FitChannels {
+        let rig = crate::rig::Rig::parse(
+            include_str!("../../rigs/thesis-2dof-halbach.toml"),
+            "halbach",
+            &[],
+        )
+        .expect("rig");
+        let groups = vec![ChannelGroup {
+            name: "daq".into(),
+            channels: vec![
+                ChannelInfo::new("temp", "temperature", "C"),
+                ChannelInfo::new("zb", "base_displacement", "m"),
+                ChannelInfo::new("u", "voltage", "V"),
+            ],
+        }];
+        FitChannels::find(&rig, &groups).expect("plan")
+    }
+
+    #[test]
+    fn finds_the_input_and_the_predicted_outputs_only() {
+        let p = plan();
+        assert_eq!((p.group, p.input), (0, 1));
+        assert_eq!(p.columns(), vec![1, 2]);
+        assert_eq!(p.outputs[0].name, "u");
+    }
+
+    #[test]
+    fn splits_at_gaps_and_honours_the_range() {
+        let p = plan();
+        // 10 samples at 1 ms, a 5 ms gap, then 10 more.
+        let t: Vec<i64> = (0..10)
+            .map(|k| k * 1_000_000)
+            .chain((0..10).map(|k| 14_000_000 + k * 1_000_000))
+            .collect();
+        let cols = vec![(0..20).map(f64::from).collect::<Vec<_>>(), vec![0.5; 20]];
+        let s = p.segments(&t, &cols, i64::MIN, i64::MAX);
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].samples(), s[1].samples()), (10, 10));
+        assert_eq!(s[1].t0_ns, 14_000_000);
+        assert_eq!(s[1].input[0], 10.0);
+        assert!((s[0].rate_hz - 1000.0).abs() < 1e-9);
+        let s = p.segments(&t, &cols, 2_000_000, 16_000_000);
+        assert_eq!(
+            s.iter().map(|d| d.samples()).collect::<Vec<_>>(),
+            vec![8, 2]
+        );
+    }
+}

@@ -1,0 +1,344 @@
+//! The live identification sink (`--identify`): keeps the sliding window
+//! of `identify::LiveWindow`, hands due windows to a fitting thread, and
+//! publishes each estimate: to the live view (`params/<key>` with its
+//! 95 % band, a line in the events log), to the model overlay (which then
+//! runs the fitted values) and to a shared record that the MCAP sink
+//! writes into the recording when it finishes and the command prints in
+//! its closing summary.
+//!
+//! A lossy sink: it never slows the recording. Fits run beside it on one
+//! thread with a one-window queue; a window that comes due while a fit is
+//! still running is skipped (counted), so a slow fit delays estimates but
+//! never grows memory. At the end the newest data gets one last fit.
+//! Owns the threads and the hand-over; the policy is `identify::live`'s.
+
+use super::Sink;
+use crate::identify::{
+    Dataset, FitChannels, Identification, IdentifyError, LiveFitStats, LiveFitter, LiveOptions,
+    LiveWindow,
+};
+use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
+use crate::rig::Rig;
+use crate::viewer::ViewerHandle;
+use std::collections::BTreeMap;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::Duration;
+
+pub use crate::recording::META_IDENTIFICATION;
+
+/// One window's estimate, as kept in the recording.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct WindowEstimate {
+    /// Window, s of source time.
+    pub from_s: f64,
+    pub to_s: f64,
+    /// Per parameter: `[value, ci95 lo, ci95 hi]` (NaN bounds: not
+    /// identifiable).
+    pub parameters: BTreeMap<String, [f64; 3]>,
+    pub iterations: usize,
+    pub converged: bool,
+}
+
+/// What the fitting thread has published so far.
+#[derive(Clone, Debug, Default)]
+pub struct LiveFitState {
+    /// Bumped on every estimate; the overlay follows it.
+    pub version: u64,
+    /// The newest fitted values as (dotted rig key, value).
+    pub fitted: Vec<(String, f64)>,
+    pub last: Option<Identification>,
+    /// The newest window, s.
+    pub last_window_s: Option<(f64, f64)>,
+    pub history: Vec<WindowEstimate>,
+    pub stats: LiveFitStats,
+    /// Windows handed to the fitting thread.
+    pub submitted: u64,
+    /// Windows skipped because a fit was still running.
+    pub skipped: u64,
+    /// Distinct error messages (at most `MAX_ERRORS`).
+    pub errors: Vec<String>,
+    /// The sink has finished (or is gone): nothing more will come.
+    pub done: bool,
+}
+
+const MAX_ERRORS: usize = 20;
+/// History entries kept in the recording at most (the oldest go first).
+const MAX_HISTORY: usize = 10_000;
+
+/// The hand-over between the fitting thread and its readers.
+#[derive(Debug, Default)]
+pub struct LiveFitShared {
+    state: Mutex<LiveFitState>,
+    finished: Condvar,
+}
+
+impl LiveFitShared {
+    pub fn state(&self) -> MutexGuard<'_, LiveFitState> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Wait until the sink has finished (its final fit included), at most
+    /// `timeout`; whether it had.
+    pub fn wait_done(&self, timeout: Duration) -> bool {
+        let guard = self.state();
+        let (guard, _) = self
+            .finished
+            .wait_timeout_while(guard, timeout, |s| !s.done)
+            .unwrap_or_else(|e| e.into_inner());
+        guard.done
+    }
+
+    fn mark_done(&self) {
+        self.state().done = true;
+        self.finished.notify_all();
+    }
+
+    /// The metadata record for the recording: the final estimate as the
+    /// JSON of `rigscope identify --format json`, its window, the counts
+    /// and the history of every window.
+    pub fn metadata(&self) -> BTreeMap<String, String> {
+        let s = self.state();
+        let mut m = BTreeMap::new();
+        let json = |v: serde_json::Result<String>| v.unwrap_or_else(|e| format!("\"{e}\""));
+        if let Some(last) = &s.last {
+            m.insert("final".into(), json(serde_json::to_string(last)));
+        }
+        if let Some((a, b)) = s.last_window_s {
+            m.insert("final_window_s".into(), format!("[{a}, {b}]"));
+        }
+        m.insert("stats".into(), json(serde_json::to_string(&s.stats)));
+        m.insert("skipped_windows".into(), s.skipped.to_string());
+        m.insert("history".into(), json(serde_json::to_string(&s.history)));
+        m.insert("errors".into(), json(serde_json::to_string(&s.errors)));
+        m
+    }
+}
+
+struct Job {
+    segments: Vec<Dataset>,
+    from_ns: i64,
+    to_ns: i64,
+}
+
+pub struct LiveFitSink {
+    window: LiveWindow,
+    jobs: Option<SyncSender<Job>>,
+    worker: Option<std::thread::JoinHandle<()>>,
+    shared: Arc<LiveFitShared>,
+    /// Source time of the first sample seen (the windows' zero).
+    t0_ns: Option<i64>,
+}
+
+impl LiveFitSink {
+    /// A live fit of `options.fit.keys` starting from `rig`'s values, on
+    /// the group of `groups` that holds the base motion, publishing into
+    /// `shared`. `view`, when given, gets the estimates.
+    pub fn new(
+        rig: &Rig,
+        groups: &[ChannelGroup],
+        options: LiveOptions,
+        view: Option<ViewerHandle>,
+        shared: Arc<LiveFitShared>,
+    ) -> Result<LiveFitSink, IdentifyError> {
+        let plan = FitChannels::find(rig, groups)?;
+        // Checks the keys now, so a bad --fit fails at start-up.
+        crate::identify::check_keys(rig, &options.fit.keys)?;
+        let stride = groups[plan.group].channels.len();
+        let window = LiveWindow::new(plan, stride, &options);
+        let (tx, rx) = sync_channel::<Job>(1);
+        let fitter = LiveFitter::new(rig.clone(), options);
+        let ss = crate::model::Model::from_rig(rig)
+            .map_err(|e| IdentifyError::Model(e.to_string()))?
+            .ss;
+        let plan = window.plan.clone();
+        let worker_shared = shared.clone();
+        let worker = std::thread::Builder::new()
+            .name("live identification".into())
+            .spawn(move || work(rx, fitter, worker_shared, view, (plan, ss)))
+            .map_err(|e| IdentifyError::Model(format!("cannot start the fitting thread: {e}")))?;
+        Ok(LiveFitSink {
+            window,
+            jobs: Some(tx),
+            worker: Some(worker),
+            shared,
+            t0_ns: None,
+        })
+    }
+
+    fn job(&self) -> Option<Job> {
+        let segments = self.window.segments();
+        let from_ns = segments.first()?.t0_ns;
+        let to_ns = self.window.end_ns()?;
+        Some(Job {
+            segments,
+            from_ns: from_ns - self.t0_ns.unwrap_or(0),
+            to_ns: to_ns - self.t0_ns.unwrap_or(0),
+        })
+    }
+}
+
+fn work(
+    rx: Receiver<Job>,
+    mut fitter: LiveFitter,
+    shared: Arc<LiveFitShared>,
+    view: Option<ViewerHandle>,
+    (plan, ss): (FitChannels, crate::model::StateSpace),
+) {
+    for job in rx {
+        let result = fitter.fit(&job.segments).map(|mut r| {
+            plan.name_results(&ss, &mut r);
+            r
+        });
+        let t_end = job.segments.last().map_or(0, |d| {
+            d.t0_ns + ((d.samples().saturating_sub(1)) as f64 / d.rate_hz * 1e9) as i64
+        });
+        let window = (job.from_ns as f64 * 1e-9, job.to_ns as f64 * 1e-9);
+        let mut s = shared.state();
+        s.stats = fitter.stats.clone();
+        match result {
+            Ok(r) => {
+                if let Some(v) = &view {
+                    publish(v, t_end, window, &r);
+                }
+                s.version += 1;
+                s.fitted = r.overrides();
+                s.last_window_s = Some(window);
+                if s.history.len() >= MAX_HISTORY {
+                    s.history.remove(0);
+                }
+                s.history.push(estimate(window, &r));
+                s.last = Some(r);
+            }
+            Err(e) => {
+                let text = format!(
+                    "live identification, window {:.1}-{:.1} s: {e}",
+                    window.0, window.1
+                );
+                if let Some(v) = &view {
+                    v.log_note(t_end, true, text);
+                }
+                let e = e.to_string();
+                if s.errors.len() < MAX_ERRORS && !s.errors.contains(&e) {
+                    s.errors.push(e);
+                }
+            }
+        }
+    }
+}
+
+fn estimate(window: (f64, f64), r: &Identification) -> WindowEstimate {
+    WindowEstimate {
+        from_s: window.0,
+        to_s: window.1,
+        parameters: r
+            .parameters
+            .iter()
+            .map(|(k, p)| (k.clone(), [p.value, p.ci95[0], p.ci95[1]]))
+            .collect(),
+        iterations: r.fit.iterations,
+        converged: r.fit.converged,
+    }
+}
+
+/// Each parameter with its band, and one line in the events log.
+fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identification) {
+    let mut parts = Vec::new();
+    for (key, p) in &r.parameters {
+        let (lo, hi) = if p.identifiable {
+            (p.ci95[0], p.ci95[1])
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        view.log_parameter(key, t_ns, p.value, lo, hi);
+        parts.push(if p.identifiable {
+            format!("{key} {:.4}", Sig(p.value))
+        } else {
+            format!("{key} not identifiable")
+        });
+    }
+    let text = format!(
+        "fit {:.1}-{:.1} s ({} iterations{}): {}",
+        window.0,
+        window.1,
+        r.fit.iterations,
+        if r.fit.converged {
+            ""
+        } else {
+            ", not converged"
+        },
+        parts.join(", ")
+    );
+    view.log_note(t_ns, !r.fit.converged, text);
+}
+
+/// Four significant digits, whatever the magnitude.
+struct Sig(f64);
+
+impl std::fmt::Display for Sig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v != 0.0 && (v.abs() >= 1e5 || v.abs() < 1e-3) {
+            write!(f, "{v:.3e}")
+        } else {
+            let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 8) as usize;
+            write!(f, "{v:.digits$}")
+        }
+    }
+}
+
+impl Sink for LiveFitSink {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        if self.t0_ns.is_none() && usize::from(block.group) == self.window.plan.group {
+            self.t0_ns = block.t_source_ns.first().copied();
+        }
+        self.window.push(block);
+        if !self.window.take_due() {
+            return Ok(());
+        }
+        let Some(job) = self.job() else { return Ok(()) };
+        if let Some(tx) = &self.jobs {
+            match tx.try_send(job) {
+                Ok(()) => self.shared.state().submitted += 1,
+                Err(TrySendError::Full(_)) => self.shared.state().skipped += 1,
+                Err(TrySendError::Disconnected(_)) => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+        Ok(())
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<String, RecordingError> {
+        // The newest data gets a last fit (waiting for a free slot).
+        if self.window.has_new_data()
+            && let (Some(tx), Some(job)) = (&self.jobs, self.job())
+            && tx.send(job).is_ok()
+        {
+            self.shared.state().submitted += 1;
+        }
+        self.jobs = None;
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+        self.shared.mark_done();
+        let s = self.shared.state();
+        Ok(format!(
+            "live identification: {} fits ({} full, {} warm), {} failed, {} windows skipped while busy",
+            s.stats.fits, s.stats.full_fits, s.stats.warm_fits, s.stats.failures, s.skipped
+        ))
+    }
+}
+
+impl Drop for LiveFitSink {
+    fn drop(&mut self) {
+        // Readers must never wait for a sink that is gone.
+        self.shared.mark_done();
+    }
+}
+
+#[cfg(test)]
+#[path = "live_fit_tests.rs"]
+mod tests;

@@ -1,0 +1,198 @@
+//! The live fit end to end in memory: blocks of a synthesised shaker test
+//! into the fit sink, the model overlay following it and a memory live
+//! view; what the view and the shared record hold afterwards.
+
+use super::*;
+use crate::identify::synth::{self, Recipe};
+use crate::identify::{BaseInput, DEFAULT_KEYS, display_name};
+use crate::pipeline::overlay::OverlaySink;
+use crate::recording::ChannelInfo;
+use crate::viewer::readback::Readback;
+use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
+use std::time::Instant;
+
+const FS: f64 = 1000.0;
+
+fn truth() -> Rig {
+    Rig::parse(
+        include_str!("../../rigs/thesis-2dof-halbach.toml"),
+        "halbach",
+        &[],
+    )
+    .expect("rig")
+}
+
+fn groups() -> Vec<ChannelGroup> {
+    vec![ChannelGroup {
+        name: "daq".into(),
+        channels: vec![
+            ChannelInfo::new("zb", "base_displacement", "m"),
+            ChannelInfo::new("u", "voltage", "V"),
+            ChannelInfo::new("a", "top_acceleration", "m/s^2"),
+        ],
+    }]
+}
+
+/// 16 s of broadband shaking at 1 kHz in blocks of 100 rows, 1 % noise.
+fn blocks(rig: &Rig) -> Vec<SampleBlock> {
+    let quantities = ["voltage", "top_acceleration"];
+    let d = synth::dataset(
+        rig,
+        &Recipe {
+            excitation: "random:from_hz=1,to_hz=40,rms_m=0.001,seed=11",
+            duration_s: 16.0,
+            skip_s: 0.0,
+            rate_hz: FS,
+            input_kind: BaseInput::Displacement,
+            quantities: &quantities,
+            noise: 0.01,
+            seed: 11,
+        },
+    );
+    (0..d.samples())
+        .step_by(100)
+        .map(|start| {
+            let mut b = SampleBlock::new(0, start as u64, 0);
+            for k in start..(start + 100).min(d.samples()) {
+                let row = [d.input[k], d.outputs[0].values[k], d.outputs[1].values[k]];
+                b.push_row((k as f64 / FS * 1e9) as i64, &row);
+            }
+            b
+        })
+        .collect()
+}
+
+/// Wait until the fitting thread has done every window handed to it, so
+/// the test sees each window fitted (a live run may skip some).
+fn settle(shared: &LiveFitShared) {
+    let t = Instant::now();
+    loop {
+        let s = shared.state();
+        if (s.stats.fits + s.stats.failures) as u64 >= s.submitted {
+            return;
+        }
+        drop(s);
+        assert!(t.elapsed().as_secs() < 60, "the fit hangs");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+fn rms(x: &[(i64, f64)]) -> f64 {
+    (x.iter().map(|p| p.1 * p.1).sum::<f64>() / x.len().max(1) as f64).sqrt()
+}
+
+#[test]
+fn estimates_stream_to_the_view_and_the_overlay_follows_them() {
+    let truth = truth();
+    let wrong = synth::perturbed(&truth, &DEFAULT_KEYS, &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5]);
+    let groups = groups();
+    let names: Vec<String> = DEFAULT_KEYS.iter().map(|k| display_name(k)).collect();
+    let options = ViewerOptions {
+        max_points_per_s: None,
+        params: names.clone(),
+        ..ViewerOptions::default()
+    };
+    let mut view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).expect("view");
+    let storage = view.memory().expect("memory sink");
+    let shared = Arc::new(LiveFitShared::default());
+    let live = LiveOptions::default();
+    let mut fit = LiveFitSink::new(&wrong, &groups, live, Some(view.handle()), shared.clone())
+        .expect("fit sink");
+    let mut overlay = OverlaySink::new(&wrong, &groups, view.handle())
+        .expect("overlay")
+        .follow(shared.clone());
+    for b in blocks(&truth) {
+        fit.write_block(&b).expect("fit");
+        settle(&shared);
+        overlay.write_block(&b).expect("overlay");
+        view.write_block(&b).expect("view");
+    }
+    let summary = Box::new(fit).finish().expect("finish");
+    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
+    Box::new(overlay).finish().expect("overlay finish");
+    view.finish_view().expect("view finish");
+    let r = Readback::from_msgs(storage.take());
+
+    let s = shared.state().clone();
+    // Due every 2 s of data from 2.1 s on: 2.1, 4.1, ..., 14.1, and the
+    // final fit at 16 s.
+    assert_eq!(s.submitted, 8, "{summary}");
+    assert_eq!((s.stats.fits, s.stats.failures, s.skipped), (8, 0, 0));
+    assert_eq!(s.history.len(), 8);
+    let last = s.last.as_ref().expect("an estimate");
+    for (name, key) in names.iter().zip(DEFAULT_KEYS) {
+        let t = truth.value(key).expect("key");
+        let p = last.parameter(name).expect("estimated");
+        assert!(
+            (p.value / t - 1.0).abs() < 0.01,
+            "{name}: {} vs {t}",
+            p.value
+        );
+        assert!(p.ci95[0] < p.value && p.value < p.ci95[1]);
+        // One point per fit on each of value, lo and hi (the first window
+        // may leave some parameter without a band).
+        let path = |part: &str| format!("/params/{name}/{part}");
+        let values = &r.series[&path("value")];
+        assert_eq!(values.len(), 8, "{name}");
+        assert_eq!(values.last().map(|p| p.1), Some(p.value));
+        assert_eq!(r.series[&path("hi")].last().map(|p| p.1), Some(p.ci95[1]));
+        assert!(r.series[&path("lo")].len() >= 7);
+    }
+    assert!(
+        r.texts.iter().any(|(_, t)| t.starts_with("fit 0.0-2.1 s")),
+        "{:?}",
+        r.texts
+    );
+    // Before the first fit the overlay runs the wrong rig; at the end the
+    // fitted one: the voltage residual drops to the noise (1 % of RMS).
+    let residual = &r.series["/residual/u"];
+    let signal = rms(&r.series["/signals/u"]);
+    let early: Vec<_> = residual
+        .iter()
+        .filter(|p| p.0 < 2_000_000_000)
+        .copied()
+        .collect();
+    let late: Vec<_> = residual
+        .iter()
+        .filter(|p| p.0 > 12_000_000_000)
+        .copied()
+        .collect();
+    assert!(rms(&early) > 0.3 * signal, "{} vs {signal}", rms(&early));
+    assert!(rms(&late) < 0.03 * signal, "{} vs {signal}", rms(&late));
+    let meta = shared.metadata();
+    let final_json: serde_json::Value = serde_json::from_str(&meta["final"]).expect("json");
+    let bl = final_json["parameters"]["bl_tm"]["value"].as_f64();
+    assert_eq!(bl, Some(last.parameter("bl_tm").expect("bl").value));
+    let window: Vec<f64> = serde_json::from_str(&meta["final_window_s"]).expect("json");
+    assert!((window[0] - 6.0).abs() < 1e-9 && (window[1] - 15.999).abs() < 1e-9);
+}
+
+#[test]
+fn a_rig_without_base_motion_or_with_an_unknown_key_fails_at_start() {
+    let rig = truth();
+    let no_input = vec![ChannelGroup {
+        name: "daq".into(),
+        channels: vec![ChannelInfo::new("u", "voltage", "V")],
+    }];
+    let shared = Arc::new(LiveFitShared::default());
+    let e = LiveFitSink::new(
+        &rig,
+        &no_input,
+        LiveOptions::default(),
+        None,
+        shared.clone(),
+    );
+    assert!(
+        matches!(e, Err(IdentifyError::NoBaseMotion)),
+        "{:?}",
+        e.err()
+    );
+    let mut options = LiveOptions::default();
+    options.fit.keys = vec!["model.nonsense".into()];
+    let e = LiveFitSink::new(&rig, &groups(), options, None, shared);
+    assert!(
+        matches!(e, Err(IdentifyError::UnknownKey { .. })),
+        "{:?}",
+        e.err()
+    );
+}
