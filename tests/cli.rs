@@ -429,3 +429,117 @@ fn every_shipped_rig_is_built_in_by_name() {
         assert!(o.status.success(), "built-in {name}: {}", stderr(&o));
     }
 }
+
+/// Thesis Table 3.1: the truth of the example recording and the demo rig.
+const TABLE_3_1: [(&str, f64); 5] = [
+    ("bl_tm", 2.8),
+    ("c1_ns_per_m", 12.0),
+    ("c2_ns_per_m", 50.0),
+    ("k1_n_per_m", 9188.0),
+    ("k2_n_per_m", 8666.0),
+];
+
+/// The live fit's final estimate stored in a recording, checked against
+/// Table 3.1 within `tolerance` (relative).
+fn assert_recorded_estimate(recording: &Path, tolerance: f64) {
+    let o = rigscope(&["info", s(recording), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let id = &v["identification"];
+    assert!(id["history"].as_array().is_some_and(|h| !h.is_empty()), "{id}");
+    for (key, truth) in TABLE_3_1 {
+        let value = id["final"]["parameters"][key]["value"].as_f64().unwrap();
+        assert!(
+            (value / truth - 1.0).abs() < tolerance,
+            "{key} = {value}, truth {truth}"
+        );
+    }
+    let text = stdout(&rigscope(&["info", s(recording)]));
+    assert!(text.contains("identified live (window"), "{text}");
+}
+
+#[test]
+fn demo_identifies_live_from_deliberately_wrong_values() {
+    let dir = scratch("demo-identify");
+    let o = rigscope(&[
+        "demo",
+        "--duration-s",
+        "20",
+        "--max-speed",
+        "--viewer",
+        "none",
+        "--out-dir",
+        s(&dir),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("starting from deliberately wrong values: bl_tm 5.600 (truth 2.800)"),
+        "{text}"
+    );
+    // The closing summary: one line per parameter ending in its error.
+    let errors: Vec<f64> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("live identification:"))
+        .filter(|l| l.trim_end().ends_with('%') && !l.contains("interval"))
+        .map(|l| {
+            let words: Vec<&str> = l.split_whitespace().collect();
+            words[words.len() - 2].parse::<f64>().unwrap()
+        })
+        .collect();
+    assert_eq!(errors.len(), 5, "{text}");
+    assert!(errors.iter().all(|e| e.abs() < 0.5), "{errors:?}\n{text}");
+    let recording = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .unwrap();
+    assert_recorded_estimate(&recording, 0.005);
+}
+
+#[test]
+fn replay_identifies_live_and_records_the_estimate() {
+    let dir = scratch("replay-identify");
+    let out = dir.join("again.mcap");
+    let o = rigscope(&[
+        "replay",
+        "recordings/shaker-table-3-1.mcap",
+        "--max-speed",
+        "--identify",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--set",
+        "harvester.bl_tm=6",
+        "--set",
+        "model.k2_n_per_m=4000",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("final window 20.0-30.0 s"), "{text}");
+    assert_recorded_estimate(&out, 0.005);
+}
+
+#[test]
+fn live_fit_flags_are_checked_before_anything_runs() {
+    let o = rigscope(&[
+        "record", "--rig", "thesis-2dof-shaker", "--out", "/tmp/never.mcap", "--fit", "bl_tm",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--identify"), "{}", stderr(&o));
+    let o = rigscope(&[
+        "record",
+        "--rig",
+        "thesis-2dof-shaker",
+        "--out",
+        "/tmp/never.mcap",
+        "--identify",
+        "--fit",
+        "no_such_key",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("--fit no_such_key") && e.contains("k1_n_per_m"), "{e}");
+    assert!(!Path::new("/tmp/never.mcap").exists());
+}
