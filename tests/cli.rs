@@ -446,7 +446,10 @@ fn assert_recorded_estimate(recording: &Path, tolerance: f64) {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let id = &v["identification"];
-    assert!(id["history"].as_array().is_some_and(|h| !h.is_empty()), "{id}");
+    assert!(
+        id["history"].as_array().is_some_and(|h| !h.is_empty()),
+        "{id}"
+    );
     for (key, truth) in TABLE_3_1 {
         let value = id["final"]["parameters"][key]["value"].as_f64().unwrap();
         assert!(
@@ -524,7 +527,13 @@ fn replay_identifies_live_and_records_the_estimate() {
 #[test]
 fn live_fit_flags_are_checked_before_anything_runs() {
     let o = rigscope(&[
-        "record", "--rig", "thesis-2dof-shaker", "--out", "/tmp/never.mcap", "--fit", "bl_tm",
+        "record",
+        "--rig",
+        "thesis-2dof-shaker",
+        "--out",
+        "/tmp/never.mcap",
+        "--fit",
+        "bl_tm",
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--identify"), "{}", stderr(&o));
@@ -540,6 +549,33 @@ fn live_fit_flags_are_checked_before_anything_runs() {
     ]);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("--fit no_such_key") && e.contains("k1_n_per_m"), "{e}");
+    assert!(
+        e.contains("--fit no_such_key") && e.contains("k1_n_per_m"),
+        "{e}"
+    );
     assert!(!Path::new("/tmp/never.mcap").exists());
+}
+
+#[test]
+fn identify_draws_the_fitted_model_over_the_recording() {
+    let dir = scratch("identify-view");
+    let rrd = dir.join("fit.rrd");
+    let o = rigscope(&[
+        "identify",
+        "recordings/shaker-table-3-1.mcap",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--viewer",
+        &format!("save={}", s(&rrd)),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("fitted model over the data"),
+        "{}",
+        stdout(&o)
+    );
+    // 30 s of four channels at 1 kHz plus the overlays: well over 500 kB.
+    let size = std::fs::metadata(&rrd).unwrap().len();
+    assert!(size > 500_000, "{size} bytes");
+    assert!(stderr(&o).contains("0 dropped"), "{}", stderr(&o));
 }

@@ -23,6 +23,7 @@ Examples:
   rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --format json
   rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m --from-s 5 --to-s 65
   rigscope identify daq.csv --rig rigs/thesis-2dof-bench.toml --write-rig fitted.toml
+  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --viewer spawn
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model
@@ -51,6 +52,11 @@ pub struct IdentifyArgs {
     /// Overwrite an existing --write-rig file.
     #[arg(long)]
     pub force: bool,
+    /// Show the recording with the fitted model, residuals and parameter
+    /// bands: spawn (saves FILE.fit.rrd without a viewer or display) |
+    /// connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "none")]
+    pub viewer: String,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -108,6 +114,15 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         write_rig(&rig, &result, out, args.force)?;
         eprintln!("wrote {}", out.display());
     }
+    let shown = super::identify_view::Shown {
+        rig: &rig,
+        result: &result,
+        groups: &groups,
+        blocks: &blocks,
+        segments: &segments,
+        plan: &plan,
+    };
+    super::identify_view::show(&args.viewer, &args.file, &shown)?;
     Ok(())
 }
 

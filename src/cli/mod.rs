@@ -7,6 +7,7 @@ pub mod convert;
 pub mod demo;
 pub mod frf;
 pub mod identify;
+pub mod identify_view;
 pub mod live;
 pub mod output;
 pub mod record;

@@ -523,6 +523,55 @@ pub fn recover(args: &RecoverArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--viewer` parsed (`none`: `None`). A viewer needs a display: without
+/// one (a CI runner, ssh without X), `spawn` saves to `fallback_rrd`
+/// instead, as it does without a viewer, and says so.
+pub fn resolve_viewer(text: &str, fallback_rrd: &Path) -> Result<Option<ViewerTarget>> {
+    let Some(target) =
+        ViewerTarget::parse(text).map_err(|e| anyhow::anyhow!("--viewer {text}: {e}"))?
+    else {
+        return Ok(None);
+    };
+    let headless = cfg!(target_os = "linux")
+        && std::env::var_os("DISPLAY").is_none()
+        && std::env::var_os("WAYLAND_DISPLAY").is_none();
+    if target == ViewerTarget::Spawn && headless {
+        eprintln!(
+            "no display to open a viewer on: saving the live view to {} (open it with `rerun {}`)",
+            fallback_rrd.display(),
+            fallback_rrd.display()
+        );
+        return Ok(Some(ViewerTarget::Save(fallback_rrd.to_path_buf())));
+    }
+    Ok(Some(target))
+}
+
+/// The view's options for `rig`: power across the rig's load for every
+/// voltage channel, a panel per parameter in `params`.
+pub fn viewer_options(
+    groups: &[ChannelGroup],
+    rig: &Rig,
+    fallback_rrd: PathBuf,
+    params: Vec<String>,
+) -> ViewerOptions {
+    let mut options = ViewerOptions {
+        fallback_rrd,
+        batch_s: 0.25,
+        params,
+        ..ViewerOptions::default()
+    };
+    for g in groups {
+        for c in &g.channels {
+            if c.quantity == "voltage" {
+                options
+                    .loads_ohm
+                    .insert(c.name.clone(), rig.harvester.load_resistance_ohm);
+            }
+        }
+    }
+    options
+}
+
 /// The Rerun live view, from `--viewer` (`none` or absent: no view).
 /// Power is derived for voltage channels across the rig's load.
 /// With a view, the rig's model overlay runs beside it (`model/`,
@@ -546,43 +595,13 @@ pub fn viewer_and_fit_sinks(
     live: Option<&LivePlan>,
 ) -> Result<Vec<SinkSpec>> {
     let text = target.unwrap_or("none");
-    let Some(target) =
-        ViewerTarget::parse(text).map_err(|e| anyhow::anyhow!("--viewer {text}: {e}"))?
-    else {
+    let Some(target) = resolve_viewer(text, &fallback_rrd)? else {
         // No view: the live fit (if any) still runs, for the summary and
         // the recording.
         return live.map(|l| l.sink(groups, None)).into_iter().collect();
     };
-    // A viewer needs a display: without one (a CI runner, ssh without X),
-    // `spawn` saves the view instead, as it does without a viewer.
-    let headless = cfg!(target_os = "linux")
-        && std::env::var_os("DISPLAY").is_none()
-        && std::env::var_os("WAYLAND_DISPLAY").is_none();
-    let target = if target == ViewerTarget::Spawn && headless {
-        eprintln!(
-            "no display to open a viewer on: saving the live view to {} (open it with `rerun {}`)",
-            fallback_rrd.display(),
-            fallback_rrd.display()
-        );
-        ViewerTarget::Save(fallback_rrd.clone())
-    } else {
-        target
-    };
-    let mut options = ViewerOptions {
-        fallback_rrd,
-        batch_s: 0.25,
-        params: live.map(|l| l.names()).unwrap_or_default(),
-        ..ViewerOptions::default()
-    };
-    for g in groups {
-        for c in &g.channels {
-            if c.quantity == "voltage" {
-                options
-                    .loads_ohm
-                    .insert(c.name.clone(), rig.harvester.load_resistance_ohm);
-            }
-        }
-    }
+    let params = live.map(|l| l.names()).unwrap_or_default();
+    let options = viewer_options(groups, rig, fallback_rrd, params);
     let view = live_view(groups, &target, &options).with_context(|| format!("--viewer {text}"))?;
     if let Some(notice) = &view.notice {
         eprintln!("{notice}");

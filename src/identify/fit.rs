@@ -21,7 +21,10 @@ use super::freqfit::FreqProblem;
 use super::lm::{self, LmOptions, LmOutcome};
 use super::nonparam::{self, FrfEstimate};
 use super::params::{ParamSpace, display_name};
-use super::result::{FitSummary, Identification, ModalSummary, ParameterEstimate, WarmStart};
+use super::result::{
+    FitSummary, Identification, ModalSummary, ParameterEstimate, PredictedChannel,
+    SegmentPrediction, WarmStart,
+};
 use super::start::{self, ChannelFrf};
 use super::timefit::TimeProblem;
 use super::uncertainty::{self, Z95};
@@ -124,6 +127,44 @@ pub fn refit(
     let out = lm::minimise(&problem.residual_fn(), theta, &opts).ok_or(IdentifyError::NotFinite)?;
     let iterations = out.iterations;
     Ok(finish(&c, &problem, out, iterations, noise))
+}
+
+/// The response of the model with `fitted`'s values to each segment,
+/// from its best initial state (what the fit matched to the data).
+pub fn predict(
+    rig: &Rig,
+    segments: &[Dataset],
+    fitted: &WarmStart,
+) -> Result<Vec<SegmentPrediction>, IdentifyError> {
+    let c = check(rig, segments, &fitted.keys)?;
+    let rms = channel_rms(&c.channels, &c.prepared);
+    let noise: Vec<f64> = c
+        .channels
+        .iter()
+        .zip(&rms)
+        .map(|(ch, r)| fitted.noise.get(&ch.name).copied().unwrap_or(*r))
+        .collect();
+    let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
+    let theta = DVector::from_iterator(fitted.values.len(), fitted.values.iter().map(|v| v.ln()));
+    let fits = problem.predict(&theta).ok_or(IdentifyError::NotFinite)?;
+    Ok(c.prepared
+        .iter()
+        .zip(fits)
+        .map(|(p, fit)| SegmentPrediction {
+            t0_ns: p.source.t0_ns,
+            rate_hz: p.source.rate_hz,
+            channels: p
+                .channels
+                .iter()
+                .zip(fit.predicted)
+                .map(|((ch, _), values)| PredictedChannel {
+                    quantity: c.channels[*ch].quantity.clone(),
+                    harvester: c.channels[*ch].harvester,
+                    values,
+                })
+                .collect(),
+        })
+        .collect())
 }
 
 impl TimeProblem<'_> {

@@ -38,7 +38,10 @@ pub use live::{LiveFitStats, LiveFitter, LiveOptions, LiveWindow};
 pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, welch_h1};
 pub use params::{DEFAULT_KEYS, display_name};
 pub use plan::{FitChannels, FitOutput, OUTPUT_QUANTITIES};
-pub use result::{FitSummary, Identification, ModalSummary, ParameterEstimate, WarmStart};
+pub use result::{
+    FitSummary, Identification, ModalSummary, ParameterEstimate, PredictedChannel,
+    SegmentPrediction, WarmStart,
+};
 
 use crate::rig::Rig;
 
@@ -201,6 +204,16 @@ pub fn identify(
     options: &Options,
 ) -> Result<Identification, IdentifyError> {
     fit::identify(rig, segments, options)
+}
+
+/// The response of the model with `fitted`'s values to each segment, from
+/// its best initial state (for drawing the fit over the data).
+pub fn predict(
+    rig: &Rig,
+    segments: &[Dataset],
+    fitted: &WarmStart,
+) -> Result<Vec<SegmentPrediction>, IdentifyError> {
+    fit::predict(rig, segments, fitted)
 }
 
 /// Check that `keys` are numeric, positive keys of `rig` (what `--fit`

@@ -52,6 +52,22 @@ pub struct WarmStart {
     pub noise: BTreeMap<String, f64>,
 }
 
+/// The fitted model's response to one segment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SegmentPrediction {
+    pub t0_ns: i64,
+    pub rate_hz: f64,
+    /// The segment's fitted channels, in its order.
+    pub channels: Vec<PredictedChannel>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PredictedChannel {
+    pub quantity: String,
+    pub harvester: usize,
+    pub values: Vec<f64>,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Identification {
     /// In fit order; keys named by `display_name`.

@@ -264,6 +264,16 @@ impl ViewerHandle {
         }
     }
 
+    /// Wait (at most `timeout`) until the worker's queue is at most half
+    /// full: for offline views, which must not drop what they send.
+    pub fn wait_for_room(&self, timeout: Duration) {
+        let start = Instant::now();
+        let half = self.tx.capacity().unwrap_or(usize::MAX) / 2;
+        while self.tx.len() > half && start.elapsed() < timeout {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// Points dropped through this handle (and its clones) so far.
     pub fn dropped_points(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
