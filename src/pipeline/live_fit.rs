@@ -54,6 +54,9 @@ pub struct LiveFitState {
     pub stats: LiveFitStats,
     /// Windows handed to the fitting thread.
     pub submitted: u64,
+    /// Wall-clock time of the fits, total and longest, ms.
+    pub fit_ms_total: f64,
+    pub fit_ms_max: f64,
     /// Windows skipped because a fit was still running.
     pub skipped: u64,
     /// Distinct error messages (at most `MAX_ERRORS`).
@@ -109,6 +112,7 @@ impl LiveFitShared {
         }
         m.insert("stats".into(), json(serde_json::to_string(&s.stats)));
         m.insert("skipped_windows".into(), s.skipped.to_string());
+        m.insert("fit_ms_max".into(), format!("{:.3}", s.fit_ms_max));
         m.insert("history".into(), json(serde_json::to_string(&s.history)));
         m.insert("errors".into(), json(serde_json::to_string(&s.errors)));
         m
@@ -186,6 +190,7 @@ fn work(
     (plan, ss): (FitChannels, crate::model::StateSpace),
 ) {
     for job in rx {
+        let started = std::time::Instant::now();
         let result = fitter.fit(&job.segments).map(|mut r| {
             plan.name_results(&ss, &mut r);
             r
@@ -194,8 +199,11 @@ fn work(
             d.t0_ns + ((d.samples().saturating_sub(1)) as f64 / d.rate_hz * 1e9) as i64
         });
         let window = (job.from_ns as f64 * 1e-9, job.to_ns as f64 * 1e-9);
+        let ms = started.elapsed().as_secs_f64() * 1e3;
         let mut s = shared.state();
         s.stats = fitter.stats.clone();
+        s.fit_ms_total += ms;
+        s.fit_ms_max = s.fit_ms_max.max(ms);
         match result {
             Ok(r) => {
                 if let Some(v) = &view {
@@ -325,9 +333,16 @@ impl Sink for LiveFitSink {
         }
         self.shared.mark_done();
         let s = self.shared.state();
+        let tried = (s.stats.fits + s.stats.failures).max(1) as f64;
         Ok(format!(
-            "live identification: {} fits ({} full, {} warm), {} failed, {} windows skipped while busy",
-            s.stats.fits, s.stats.full_fits, s.stats.warm_fits, s.stats.failures, s.skipped
+            "live identification: {} fits ({} full, {} warm), {} failed, {} windows skipped while busy; {:.0} ms a fit on average, {:.0} ms the longest",
+            s.stats.fits,
+            s.stats.full_fits,
+            s.stats.warm_fits,
+            s.stats.failures,
+            s.skipped,
+            s.fit_ms_total / tried,
+            s.fit_ms_max
         ))
     }
 }
