@@ -159,6 +159,15 @@ fn estimates_stream_to_the_view_and_the_overlay_follows_them() {
         .collect();
     assert!(rms(&early) > 0.3 * signal, "{} vs {signal}", rms(&early));
     assert!(rms(&late) < 0.03 * signal, "{} vs {signal}", rms(&late));
+    // Right after the first estimate (2.1 s) the overlay restarts warm on
+    // the new values instead of ringing on from the wrong rig's state.
+    let soon: Vec<_> = residual
+        .iter()
+        .filter(|p| (2_300_000_000..3_300_000_000).contains(&p.0))
+        .copied()
+        .collect();
+    eprintln!("residual soon after the first fit: {}", rms(&soon) / signal);
+    assert!(rms(&soon) < 0.1 * signal, "{} vs {signal}", rms(&soon));
     let meta = shared.metadata();
     let final_json: serde_json::Value = serde_json::from_str(&meta["final"]).expect("json");
     let bl = final_json["parameters"]["bl_tm"]["value"].as_f64();

@@ -56,6 +56,8 @@ pub struct OverlaySink {
 const FRF_WINDOW_S: f64 = 20.0;
 const FRF_EVERY_S: f64 = 4.0;
 const FRF_MAX_HZ: f64 = 50.0;
+/// A new estimate's simulator starts from rest this long before now.
+const WARM_UP_S: f64 = 5.0;
 
 impl OverlaySink {
     /// An overlay for the first group that records a base displacement and
@@ -144,10 +146,25 @@ impl OverlaySink {
         let Ok(model) = Model::from_rig(&rig) else {
             return;
         };
-        if let Some(sim) = &mut self.sim {
-            sim.disc = Discrete::new(&model.ss, 1.0 / sim.disc.dt_s, Hold::First);
+        if let Some(sim) = &self.sim {
+            self.sim = Some(self.warmed_up(&model, 1.0 / sim.disc.dt_s));
         }
         self.model = model;
+    }
+
+    /// A simulator of `model` in the state the recent input leaves it:
+    /// run from rest over the last `WARM_UP_S` of input (the old model's
+    /// state would ring on as a transient that is neither's response).
+    fn warmed_up(&self, model: &Model, rate: f64) -> Simulator {
+        let mut sim = Simulator::new(Discrete::new(&model.ss, rate, Hold::First));
+        let recent = &self.history[0];
+        let n = recent.len().min((WARM_UP_S * rate) as usize);
+        if n < 2 {
+            return sim;
+        }
+        let u: Vec<f64> = recent.iter().skip(recent.len() - n).copied().collect();
+        let _ = sim.run(&base_input(&u, u[0], rate));
+        sim
     }
 
     /// Keep the window's samples; every few seconds of data, estimate H1
@@ -197,6 +214,27 @@ impl OverlaySink {
     }
 }
 
+/// The model's input for displacements `u` following `previous`: the
+/// base velocity by differences (the damper's feedthrough); the base
+/// acceleration output is not overlaid.
+fn base_input(u: &[f64], previous: f64, rate: f64) -> InputBlock {
+    let n = u.len();
+    let mut prev = previous;
+    let v: Vec<f64> = u
+        .iter()
+        .map(|x| {
+            let d = (x - prev) * rate;
+            prev = *x;
+            d
+        })
+        .collect();
+    InputBlock {
+        displacement: DMatrix::from_row_slice(1, n, u),
+        velocity: DMatrix::from_row_slice(1, n, &v),
+        acceleration: DMatrix::zeros(1, n),
+    }
+}
+
 impl Sink for OverlaySink {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         if block.group != self.plan.group || block.rows() < 2 && self.sim.is_none() {
@@ -225,23 +263,8 @@ impl Sink for OverlaySink {
         let u: Vec<f64> = (0..n)
             .map(|k| block.values[k * self.plan.channels + self.plan.input])
             .collect();
-        // Base velocity by differences (the tyre damper's feedthrough); the
-        // base acceleration output is not overlaid.
-        let mut prev = self.last_input.unwrap_or(u[0]);
-        let v: Vec<f64> = u
-            .iter()
-            .map(|x| {
-                let d = (x - prev) * rate;
-                prev = *x;
-                d
-            })
-            .collect();
+        let input = base_input(&u, self.last_input.unwrap_or(u[0]), rate);
         self.last_input = u.last().copied();
-        let input = InputBlock {
-            displacement: DMatrix::from_row_slice(1, n, &u),
-            velocity: DMatrix::from_row_slice(1, n, &v),
-            acceleration: DMatrix::zeros(1, n),
-        };
         let y = sim.run(&input);
         for (col, row, name) in &self.plan.outputs {
             let model: Vec<f64> = (0..n).map(|k| y[(*row, k)]).collect();
