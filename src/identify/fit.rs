@@ -78,9 +78,11 @@ pub fn identify(
     };
     let rms: Vec<f64> = channel_rms(&c.channels, &c.prepared);
     let first = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&rms));
+    // One step, for the noise levels: its end Jacobian would go unused.
     let opts = LmOptions {
         max_iterations: 1,
         cost_tolerance: 1e-6,
+        final_jacobian: false,
         ..LmOptions::default()
     };
     let pass1 =

@@ -15,7 +15,7 @@ pub type Residuals<'a> = dyn Fn(&DVector<f64>) -> Option<DVector<f64>> + 'a;
 pub struct LmOptions {
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this
-    /// fraction.
+    /// fraction, or the next Gauss-Newton step promises less.
     pub cost_tolerance: f64,
     /// Stop when the largest step component is below this.
     pub step_tolerance: f64,
@@ -23,6 +23,9 @@ pub struct LmOptions {
     pub fd_step: f64,
     /// Largest step component (log-parameters: a factor e^1).
     pub max_step: f64,
+    /// Whether the outcome needs the Jacobian at its `theta`; without,
+    /// an iteration limit leaves the last step's (one Jacobian fewer).
+    pub final_jacobian: bool,
 }
 
 impl Default for LmOptions {
@@ -33,6 +36,7 @@ impl Default for LmOptions {
             step_tolerance: 1e-9,
             fd_step: 1e-6,
             max_step: 1.0,
+            final_jacobian: true,
         }
     }
 }
@@ -41,7 +45,7 @@ impl Default for LmOptions {
 pub struct LmOutcome {
     pub theta: DVector<f64>,
     pub residual: DVector<f64>,
-    /// Jacobian at `theta`.
+    /// Jacobian at `theta` (or at the last step, see `final_jacobian`).
     pub jacobian: DMatrix<f64>,
     /// Sum of squared residuals.
     pub cost: f64,
@@ -75,15 +79,14 @@ pub fn minimise(f: &Residuals, theta0: DVector<f64>, opts: &LmOptions) -> Option
     let mut r = f(&theta).filter(|r| r.iter().all(|v| v.is_finite()))?;
     let mut cost = r.norm_squared();
     let mut jac = jacobian(f, &theta, &r, opts.fd_step)?;
+    let mut normal = Normal::new(&jac, &r);
     let mut lambda = 1e-3;
     let (mut iterations, mut converged) = (0, false);
     while iterations < opts.max_iterations && !converged {
         iterations += 1;
-        let jtj = jac.tr_mul(&jac);
-        let g = jac.tr_mul(&r);
         let mut accepted = false;
         for _ in 0..12 {
-            let Some(delta) = damped_step(&jtj, &g, lambda, opts.max_step) else {
+            let Some(delta) = damped_step(&normal.jtj, &normal.g, lambda, opts.max_step) else {
                 lambda *= 10.0;
                 continue;
             };
@@ -104,14 +107,24 @@ pub fn minimise(f: &Residuals, theta0: DVector<f64>, opts: &LmOptions) -> Option
                 _ => lambda *= 4.0,
             }
         }
+        if !accepted {
+            // No step lowers the cost: a (local) minimum to working
+            // precision (theta, and so the Jacobian, did not move).
+            converged = true;
+            break;
+        }
+        if iterations == opts.max_iterations && !opts.final_jacobian {
+            break;
+        }
         match jacobian(f, &theta, &r, opts.fd_step) {
             Some(j) => jac = j,
             None => break,
         }
-        if !accepted {
-            // No step lowers the cost: a (local) minimum to working precision.
-            converged = true;
-        }
+        normal = Normal::new(&jac, &r);
+        // Stop as soon as even the full Gauss-Newton step would gain less
+        // than the tolerance: the step that would show it costs a whole
+        // Jacobian.
+        converged |= normal.gauss_newton_gain() <= opts.cost_tolerance * cost;
     }
     Some(LmOutcome {
         theta,
@@ -121,6 +134,30 @@ pub fn minimise(f: &Residuals, theta0: DVector<f64>, opts: &LmOptions) -> Option
         iterations,
         converged,
     })
+}
+
+/// The normal equations of the linearised problem, `J^T J` and `g = J^T r`.
+struct Normal {
+    jtj: DMatrix<f64>,
+    g: DVector<f64>,
+}
+
+impl Normal {
+    fn new(jac: &DMatrix<f64>, r: &DVector<f64>) -> Normal {
+        Normal {
+            jtj: jac.tr_mul(jac),
+            g: jac.tr_mul(r),
+        }
+    }
+
+    /// The cost decrease the undamped step promises, `g^T (J^T J)^-1 g`
+    /// (infinite when `J^T J` is singular).
+    fn gauss_newton_gain(&self) -> f64 {
+        match self.jtj.clone().cholesky() {
+            Some(ch) => self.g.dot(&ch.solve(&self.g)),
+            None => f64::INFINITY,
+        }
+    }
 }
 
 fn damped_step(
