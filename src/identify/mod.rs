@@ -7,10 +7,10 @@
 //! grey-box fit (`freqfit` on the H1 estimate for a cheap start, then
 //! `fit`: Levenberg-Marquardt, `lm`, of the exactly discretised model to
 //! the time series, with the unknown initial state estimated by variable
-//! projection), and the uncertainty of the result (`uncertainty`). The
-//! parameters are rig keys (`params`); the result is a serialisable
-//! [`Identification`] (`result`); bad records are caught first
-//! (`validate`).
+//! projection, `timefit`, its per-sample loops in `kernel`), and the
+//! uncertainty of the result (`uncertainty`). The parameters are rig keys
+//! (`params`); the result is a serialisable [`Identification`]
+//! (`result`); bad records are caught first (`validate`).
 //!
 //! Pure: datasets and rigs in, numbers out. This module must not read
 //! files, parse command lines or print; the CLI does that.
@@ -18,6 +18,7 @@
 mod bench;
 mod fit;
 mod freqfit;
+mod kernel;
 mod lm;
 pub mod nonparam;
 mod params;

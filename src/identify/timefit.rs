@@ -15,12 +15,14 @@
 //! input, `u'` and `u''` (tyre damper and base acceleration feedthrough)
 //! are fourth-order central differences of the data.
 //!
-//! Owns the residual; the iteration is `lm`'s.
+//! Owns the residual; the per-sample loops are `kernel`'s, the iteration
+//! `lm`'s.
 
-use super::BaseInput;
+use super::kernel::{Fit, Inputs, Small};
 use super::params::ParamSpace;
 use super::validate::{Channel, Prepared};
-use crate::model::{Discrete, Hold, InputBlock, Simulator, StateSpace};
+use super::{BaseInput, Dataset};
+use crate::model::{Discrete, Hold, StateSpace};
 use nalgebra::{DMatrix, DVector};
 
 pub struct TimeProblem<'a> {
@@ -29,13 +31,8 @@ pub struct TimeProblem<'a> {
     pub segments: &'a [Prepared],
     /// Per channel: 1 / noise level.
     pub weights: Vec<f64>,
-    derivatives: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)>,
-}
-
-/// The model's prediction of one segment.
-pub struct SegmentFit {
-    /// Per channel of the segment (same order).
-    pub predicted: Vec<Vec<f64>>,
+    /// Per segment: its inputs, compensated and differentiated once.
+    inputs: Vec<Inputs>,
 }
 
 impl<'a> TimeProblem<'a> {
@@ -45,28 +42,13 @@ impl<'a> TimeProblem<'a> {
         segments: &'a [Prepared],
         weights: Vec<f64>,
     ) -> TimeProblem<'a> {
-        let derivatives = segments
-            .iter()
-            .map(|p| {
-                let d = &p.source;
-                let u = DMatrix::from_row_slice(1, d.input.len(), &d.input);
-                match d.input_kind {
-                    BaseInput::Displacement => {
-                        let v = derivative(&d.input, d.rate_hz);
-                        let a = derivative(&v, d.rate_hz);
-                        let row = |x: Vec<f64>| DMatrix::from_row_slice(1, x.len(), &x);
-                        (u, row(v), row(a))
-                    }
-                    BaseInput::Acceleration => (u, DMatrix::zeros(1, 0), DMatrix::zeros(1, 0)),
-                }
-            })
-            .collect();
+        let inputs = segments.iter().map(|p| segment_inputs(&p.source)).collect();
         TimeProblem {
             space,
             channels,
             segments,
             weights,
-            derivatives,
+            inputs,
         }
     }
 
@@ -78,67 +60,131 @@ impl<'a> TimeProblem<'a> {
     }
 
     /// Weighted residuals `w_c (y - y_model)`, segment by segment, channel
-    /// by channel; `None` when the model cannot be built or diverges.
+    /// by channel, each segment with its best initial state; `None` when
+    /// the model cannot be built or diverges.
     pub fn residual(&self, theta: &DVector<f64>) -> Option<DVector<f64>> {
-        let fits = self.predict(theta)?;
-        let mut r = Vec::with_capacity(self.residual_len());
-        for (p, fit) in self.segments.iter().zip(&fits) {
-            for ((c, y), yhat) in p.channels.iter().zip(&fit.predicted) {
-                let w = self.weights[*c];
-                r.extend(y.iter().zip(yhat).map(|(a, b)| w * (a - b)));
-            }
+        let values: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
+        let model = self.space.model(&values).ok()?;
+        let mut r = DVector::zeros(self.residual_len());
+        let mut at = 0;
+        for (p, inp) in self.segments.iter().zip(&self.inputs) {
+            let len = p.channels.len() * p.source.samples();
+            self.segment_residual(&model.ss, p, inp, &mut r.as_mut_slice()[at..at + len])?;
+            at += len;
         }
-        let r = DVector::from_vec(r);
         r.iter().all(|v| v.is_finite()).then_some(r)
     }
 
-    /// Simulate every segment with its best initial state.
-    pub fn predict(&self, theta: &DVector<f64>) -> Option<Vec<SegmentFit>> {
-        let values: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
-        let model = self.space.model(&values).ok()?;
-        self.segments
-            .iter()
-            .zip(&self.derivatives)
-            .map(|(p, derivs)| self.predict_segment(&model.ss, p, derivs))
-            .collect()
-    }
-
-    fn predict_segment(
+    fn segment_residual(
         &self,
         ss: &StateSpace,
         p: &Prepared,
-        (u, v, a): &(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>),
-    ) -> Option<SegmentFit> {
+        inp: &Inputs,
+        out: &mut [f64],
+    ) -> Option<()> {
         let rows: Vec<usize> = p
             .channels
             .iter()
             .map(|(c, _)| self.channels[*c].output)
             .collect();
         let sel = select_outputs(ss, &rows);
-        let kind = p.source.input_kind;
-        let eff = match kind {
-            BaseInput::Displacement => sel.clone(),
+        let eff = match p.source.input_kind {
+            BaseInput::Displacement => sel,
             BaseInput::Acceleration => augment(&sel),
         };
         let disc = Discrete::new(&eff, p.source.rate_hz, Hold::First);
-        let compensated = interpolation_compensated(u);
-        let block = InputBlock {
-            displacement: compensated.clone(),
-            velocity: v.clone(),
-            acceleration: a.clone(),
-        };
-        let mut forced = Simulator::new(disc.clone()).run(&block);
-        // The feedthrough sees the sample itself, not the compensated one.
-        forced.gemm(1.0, &eff.d, &(u - &compensated), 1.0);
         let weights: Vec<f64> = p.channels.iter().map(|(c, _)| self.weights[*c]).collect();
         let measured: Vec<&[f64]> = p.channels.iter().map(|(_, y)| y.as_slice()).collect();
-        let x0 = initial_state(&disc, &forced, &measured, &weights)?;
-        add_free_response(&disc, &x0, &mut forced);
-        let predicted = (0..rows.len())
-            .map(|c| forced.row(c).iter().copied().collect())
-            .collect();
-        Some(SegmentFit { predicted })
+        let fit = SegmentFit {
+            disc: &disc,
+            d: &eff.d,
+            inputs: inp,
+            measured: &measured,
+            weights: &weights,
+        };
+        // Exact sizes for the shipped layouts; larger ones padded. A
+        // quarter car has far fewer than 16 states.
+        macro_rules! fixed {
+            ($($n:literal)*; $($m:literal => $pad:literal)*) => {
+                match disc.states() {
+                    $($n => fit.run::<$n>(out),)*
+                    $($m => fit.run::<$pad>(out),)*
+                    _ => None,
+                }
+            };
+        }
+        fixed!(1 2 3 4 5 6 7 8 9 10; 11 => 12 12 => 12 13 => 16 14 => 16 15 => 16 16 => 16)
     }
+}
+
+/// One segment's residual at one parameter vector.
+struct SegmentFit<'s> {
+    disc: &'s Discrete,
+    /// Continuous-time feedthrough of the realisation.
+    d: &'s DMatrix<f64>,
+    inputs: &'s Inputs,
+    measured: &'s [&'s [f64]],
+    weights: &'s [f64],
+}
+
+impl SegmentFit<'_> {
+    fn run<const N: usize>(&self, out: &mut [f64]) -> Option<()> {
+        let small = Small::<N>::new(self.disc, self.d);
+        let mut forced = vec![0.0; out.len()];
+        small.forced(self.inputs, &mut forced);
+        let fit = Fit {
+            measured: self.measured,
+            weights: self.weights,
+            forced: &forced,
+        };
+        let samples = self.inputs.u.len();
+        let horizon = decay_horizon(&self.disc.phi, samples);
+        let h = small.horner(&fit, horizon);
+        let n = self.disc.states();
+        let x0 = initial_state(self.disc, self.weights, samples, &h[..n])?;
+        small.residual(&fit, x0.as_slice(), horizon, out);
+        Some(())
+    }
+}
+
+/// Samples after which the free response is below rounding: the first
+/// power of two `K` with `|Phi^K| <= 1e-24` (infinity norm), else
+/// `samples` (an unstable or slowly decaying `Phi`, e.g. the undamped
+/// base states of an acceleration input). Past it, every free response
+/// `C Phi^k x0` and every term of the initial-state right-hand side is at
+/// most `1e-24` of its bound at `k = 0` times the transient growth of a
+/// stable `Phi`: far below a double's resolution of the data. On a long
+/// record this skips the tail of two of the three passes.
+fn decay_horizon(phi: &DMatrix<f64>, samples: usize) -> usize {
+    let mut pow = phi.clone();
+    let mut k = 1;
+    while k < samples {
+        let norm = pow.row_iter().map(|r| r.abs().sum()).fold(0.0, f64::max);
+        if !norm.is_finite() {
+            return samples;
+        }
+        if norm <= 1e-24 {
+            return k;
+        }
+        pow = &pow * &pow;
+        k *= 2;
+    }
+    samples
+}
+
+/// The inputs as the realisation sees them (module docs).
+fn segment_inputs(d: &Dataset) -> Inputs {
+    let u = d.input.clone();
+    let uc = interpolation_compensated(&u);
+    let (v, a) = match d.input_kind {
+        BaseInput::Displacement => {
+            let v = derivative(&u, d.rate_hz);
+            let a = derivative(&v, d.rate_hz);
+            (v, a)
+        }
+        BaseInput::Acceleration => (vec![0.0; u.len()], vec![0.0; u.len()]),
+    };
+    Inputs { u, uc, v, a }
 }
 
 /// The realisation with only `rows` of the outputs.
@@ -179,106 +225,20 @@ pub fn augment(ss: &StateSpace) -> StateSpace {
     }
 }
 
-/// Weighted least-squares initial state `x0` of the realisation `disc`
-/// for the residual `measured - forced`: the normal equations
-/// `G x0 = h` with `G = sum_k (Phi^T)^k C^T W^2 C Phi^k` (summed by
-/// doubling, O(n^3 log N)) and `h = sum_k (Phi^T)^k C^T W^2 r_k` (Horner,
-/// backwards from the last sample, O(n^2 N)).
+/// Weighted least-squares initial state `x0` of the realisation `disc`:
+/// the normal equations `G x0 = h` with `G = sum_k (Phi^T)^k C^T W^2 C
+/// Phi^k` (summed by doubling, O(n^3 log N)) and `h = sum_k (Phi^T)^k C^T
+/// W^2 r_k` of the forced residual `r` (`Small::horner`, O(n^2 N)).
 fn initial_state(
     disc: &Discrete,
-    forced: &DMatrix<f64>,
-    measured: &[&[f64]],
     weights: &[f64],
+    samples: usize,
+    h: &[f64],
 ) -> Option<DVector<f64>> {
-    let (p, n, samples) = (disc.c.nrows(), disc.states(), forced.ncols());
+    let (p, n) = (disc.c.nrows(), disc.states());
     let cw = DMatrix::from_fn(p, n, |i, j| disc.c[(i, j)] * weights[i]);
     let g = gramian(&disc.phi, &cw.tr_mul(&cw), samples);
-    // ct[j p + c] = C[c, j] w_c^2, so g_k = C^T W^2 r_k is a dot per j.
-    let ct: Vec<f64> = (0..n * p)
-        .map(|idx| {
-            let (j, c) = (idx / p, idx % p);
-            disc.c[(c, j)] * weights[c] * weights[c]
-        })
-        .collect();
-    let mut h = vec![0.0; n];
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match n {
-                $($n if p <= 8 => horner::<$n>(&disc.phi, &ct, forced, measured, &mut h),)*
-                _ => horner_dyn(&disc.phi, &ct, forced, measured, &mut h),
-            }
-        };
-    }
-    fixed!(2 3 4 5 6 7 8 9 10);
-    solve_scaled(g, DVector::from_vec(h))
-}
-
-/// `h = sum_k (Phi^T)^k g_k`, `g_k = ct r_k`, backwards (Horner), for
-/// `N` states and at most 8 outputs.
-fn horner<const N: usize>(
-    phi: &DMatrix<f64>,
-    ct: &[f64],
-    forced: &DMatrix<f64>,
-    measured: &[&[f64]],
-    h: &mut [f64],
-) {
-    let p = measured.len();
-    // pt[j][i] = Phi[i, j].
-    let mut pt = [[0.0; N]; N];
-    for (j, row) in pt.iter_mut().enumerate() {
-        for (i, v) in row.iter_mut().enumerate() {
-            *v = phi[(i, j)];
-        }
-    }
-    let mut s = [0.0; N];
-    let mut r = [0.0; 8];
-    for k in (0..forced.ncols()).rev() {
-        for c in 0..p {
-            r[c] = measured[c][k] - forced[(c, k)];
-        }
-        let mut next = [0.0; N];
-        for j in 0..N {
-            let mut v = 0.0;
-            for i in 0..N {
-                v += pt[j][i] * s[i];
-            }
-            for c in 0..p {
-                v += ct[j * p + c] * r[c];
-            }
-            next[j] = v;
-        }
-        s = next;
-    }
-    h.copy_from_slice(&s);
-}
-
-/// [`horner`] for any state count (and more than 8 outputs).
-fn horner_dyn(
-    phi: &DMatrix<f64>,
-    ct: &[f64],
-    forced: &DMatrix<f64>,
-    measured: &[&[f64]],
-    h: &mut [f64],
-) {
-    let (n, p) = (phi.nrows(), measured.len());
-    let phi = phi.as_slice();
-    let (mut s, mut next) = (vec![0.0; n], vec![0.0; n]);
-    let mut r = vec![0.0; p];
-    for k in (0..forced.ncols()).rev() {
-        for c in 0..p {
-            r[c] = measured[c][k] - forced[(c, k)];
-        }
-        for j in 0..n {
-            // (Phi^T s)_j = sum_i Phi[i, j] s_i; Phi is column-major.
-            let col = &phi[j * n..(j + 1) * n];
-            let mut v: f64 = col.iter().zip(&s).map(|(a, b)| a * b).sum();
-            let crow = &ct[j * p..(j + 1) * p];
-            v += crow.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>();
-            next[j] = v;
-        }
-        std::mem::swap(&mut s, &mut next);
-    }
-    h.copy_from_slice(&s);
+    solve_scaled(g, DVector::from_column_slice(h))
 }
 
 /// `sum_{k < count} (Phi^T)^k Q Phi^k` by binary doubling.
@@ -302,69 +262,6 @@ fn gramian(phi: &DMatrix<f64>, q: &DMatrix<f64>, count: usize) -> DMatrix<f64> {
         }
     }
     total
-}
-
-/// `y_k += C Phi^k x0` for every output row of `y`.
-fn add_free_response(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match disc.states() {
-                $($n => free_fixed::<$n>(disc, x0, y),)*
-                _ => free_dyn(disc, x0, y),
-            }
-        };
-    }
-    fixed!(2 3 4 5 6 7 8 9 10);
-}
-
-fn free_fixed<const N: usize>(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
-    let p = disc.c.nrows();
-    let mut phi = [[0.0; N]; N];
-    for (i, row) in phi.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = disc.phi[(i, j)];
-        }
-    }
-    let mut z = [0.0; N];
-    z.copy_from_slice(x0.as_slice());
-    let rows: Vec<[f64; N]> = (0..p)
-        .map(|r| std::array::from_fn(|j| disc.c[(r, j)]))
-        .collect();
-    for k in 0..y.ncols() {
-        for (r, c) in rows.iter().enumerate() {
-            let mut v = 0.0;
-            for j in 0..N {
-                v += c[j] * z[j];
-            }
-            y[(r, k)] += v;
-        }
-        let mut next = [0.0; N];
-        for i in 0..N {
-            for j in 0..N {
-                next[i] += phi[i][j] * z[j];
-            }
-        }
-        z = next;
-    }
-}
-
-fn free_dyn(disc: &Discrete, x0: &DVector<f64>, y: &mut DMatrix<f64>) {
-    let (p, n) = (disc.c.nrows(), disc.states());
-    let phi = disc.phi.as_slice();
-    let c = disc.c.as_slice();
-    let (mut z, mut next) = (x0.as_slice().to_vec(), vec![0.0; n]);
-    for k in 0..y.ncols() {
-        for (row, v) in y.column_mut(k).iter_mut().enumerate() {
-            *v += (0..n).map(|j| c[j * p + row] * z[j]).sum::<f64>();
-        }
-        next.fill(0.0);
-        for (j, zj) in z.iter().enumerate() {
-            for (i, nv) in next.iter_mut().enumerate() {
-                *nv += phi[j * n + i] * zj;
-            }
-        }
-        std::mem::swap(&mut z, &mut next);
-    }
 }
 
 /// Solve the normal equations `g x = h` with Jacobi scaling and a
@@ -392,11 +289,10 @@ fn solve_scaled(g: DMatrix<f64>, h: DVector<f64>) -> Option<DVector<f64>> {
 /// ...` (at 14 Hz and 2 kHz, 1.6e-4: a bias the fit sees at 1 % noise).
 /// Subtracting a twelfth of the second difference multiplies by
 /// `1 + (w h)^2 / 12 + ...`, leaving an error of order `(w h)^4`.
-pub fn interpolation_compensated(u: &DMatrix<f64>) -> DMatrix<f64> {
-    let n = u.ncols();
-    let mut out = u.clone();
-    for k in 1..n.saturating_sub(1) {
-        out[(0, k)] -= (u[(0, k + 1)] - 2.0 * u[(0, k)] + u[(0, k - 1)]) / 12.0;
+pub fn interpolation_compensated(u: &[f64]) -> Vec<f64> {
+    let mut out = u.to_vec();
+    for k in 1..u.len().saturating_sub(1) {
+        out[k] -= (u[k + 1] - 2.0 * u[k] + u[k - 1]) / 12.0;
     }
     out
 }
