@@ -81,9 +81,11 @@ pub fn identify(
     };
     let rms: Vec<f64> = channel_rms(&c.channels, &c.prepared);
     let first = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&rms));
+    // One step, for the noise levels: its end Jacobian would go unused.
     let opts = LmOptions {
         max_iterations: 1,
         cost_tolerance: 1e-6,
+        final_jacobian: false,
         ..LmOptions::default()
     };
     let pass1 =
@@ -146,25 +148,34 @@ pub fn predict(
         .collect();
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
     let theta = DVector::from_iterator(fitted.values.len(), fitted.values.iter().map(|v| v.ln()));
-    let fits = problem.predict(&theta).ok_or(IdentifyError::NotFinite)?;
-    Ok(c.prepared
-        .iter()
-        .zip(fits)
-        .map(|(p, fit)| SegmentPrediction {
+    // The residual is w (y - y_model), segment by segment, channel by
+    // channel: the prediction is y - r / w.
+    let r = problem.residual(&theta).ok_or(IdentifyError::NotFinite)?;
+    let mut at = 0;
+    let mut out = Vec::with_capacity(c.prepared.len());
+    for p in &c.prepared {
+        let mut channels = Vec::with_capacity(p.channels.len());
+        for (ch, y) in &p.channels {
+            let w = problem.weights[*ch];
+            let values = y
+                .iter()
+                .zip(r.rows(at, y.len()).iter())
+                .map(|(y, r)| y - r / w)
+                .collect();
+            at += y.len();
+            channels.push(PredictedChannel {
+                quantity: c.channels[*ch].quantity.clone(),
+                harvester: c.channels[*ch].harvester,
+                values,
+            });
+        }
+        out.push(SegmentPrediction {
             t0_ns: p.source.t0_ns,
             rate_hz: p.source.rate_hz,
-            channels: p
-                .channels
-                .iter()
-                .zip(fit.predicted)
-                .map(|((ch, _), values)| PredictedChannel {
-                    quantity: c.channels[*ch].quantity.clone(),
-                    harvester: c.channels[*ch].harvester,
-                    values,
-                })
-                .collect(),
-        })
-        .collect())
+            channels,
+        });
+    }
+    Ok(out)
 }
 
 impl TimeProblem<'_> {

@@ -173,6 +173,11 @@ impl LiveFitter {
         }
     }
 
+    /// The rig the fits start from.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
     pub fn last(&self) -> Option<&Identification> {
         self.last.as_ref()
     }
@@ -308,17 +313,45 @@ mod tests {
         let options = LiveOptions::default();
         let mut w = LiveWindow::new(plan, 3, &options);
         let mut fitter = LiveFitter::new(wrong, options);
-        let mut last = None;
+        let (mut last, mut fitted) = (None, Vec::new());
         for b in &blocks {
             w.push(b);
             if w.take_due() {
-                last = Some(fitter.fit(&w.segments()).expect("fit"));
+                fitted = w.segments();
+                last = Some(fitter.fit(&fitted).expect("fit"));
             }
         }
         let last = last.expect("fitted");
         for (key, v) in DEFAULT_KEYS.iter().zip(&last.warm.values) {
             let t = truth.value(key).expect("key");
             assert!((v / t - 1.0).abs() < 0.01, "{key}: {v} vs {t}");
+        }
+        // The prediction of the fitted model leaves exactly the fit's
+        // residual (NRMSE per channel).
+        let segments = fitted;
+        let predicted =
+            super::super::predict(fitter.rig(), &segments, &last.warm).expect("predict");
+        for (ch, measured) in predicted[0].channels.iter().zip(&segments[0].outputs) {
+            let e2: f64 = ch
+                .values
+                .iter()
+                .zip(&measured.values)
+                .map(|(p, y)| (y - p).powi(2))
+                .sum();
+            let y2: f64 = measured.values.iter().map(|y| y * y).sum();
+            let nrmse = (e2 / y2).sqrt();
+            let reported = last
+                .fit
+                .nrmse
+                .iter()
+                .find(|(k, _)| k.starts_with(&ch.quantity))
+                .map(|(_, v)| *v)
+                .expect("reported");
+            assert!(
+                (nrmse - reported).abs() < 1e-6 * reported,
+                "{}: {nrmse} vs {reported}",
+                ch.quantity
+            );
         }
         let s = &fitter.stats;
         assert_eq!(s.fits, 11, "{s:?}");
