@@ -429,3 +429,233 @@ fn every_shipped_rig_is_built_in_by_name() {
         assert!(o.status.success(), "built-in {name}: {}", stderr(&o));
     }
 }
+
+/// A 2-DOF mass-spring-damper (thesis Table 3.1 masses and springs, light
+/// dashpots so that both modes are resonances half-power can read) struck
+/// on the top mass by a hammer: 8 ms half-sine pulses, six hits of
+/// different strength 10 s apart, at 1 kHz with 1 % noise on every
+/// channel. The response is the exact zero-order-hold discretisation at
+/// 20 kHz (force at each step's midpoint) sampled every 20th step. Returns
+/// the CSV text and each mode's (natural frequency, loss factor) from the
+/// eigenvalues of the state matrix (loss factor = 2 zeta, eq 3.9).
+fn impact_test_csv() -> (String, Vec<(f64, f64)>) {
+    use nalgebra::{DMatrix, DVector};
+    use rand::{RngExt, SeedableRng};
+    let (m1, m2, k1, k2, c1, c2) = (3.99, 1.59, 9188.0, 8666.0, 15.0, 2.0);
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(4, 4, &[
+        0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+        -(k1 + k2) / m1, k2 / m1, -(c1 + c2) / m1, c2 / m1,
+        k2 / m2, -k2 / m2, c2 / m2, -c2 / m2,
+    ]);
+    let mut modes: Vec<(f64, f64)> = a
+        .complex_eigenvalues()
+        .iter()
+        .filter(|l| l.im > 0.0)
+        .map(|l| {
+            (
+                l.norm() / (2.0 * std::f64::consts::PI),
+                -2.0 * l.re / l.norm(),
+            )
+        })
+        .collect();
+    modes.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let (fine, every) = (20_000.0, 20);
+    let h = 1.0 / fine;
+    let mut aug = DMatrix::zeros(5, 5);
+    aug.view_mut((0, 0), (4, 4)).copy_from(&(&a * h));
+    aug[(3, 4)] = h / m2;
+    let e = aug.exp();
+    let phi = e.view((0, 0), (4, 4)).into_owned();
+    let gamma: DVector<f64> = e.view((0, 4), (4, 1)).column(0).into_owned();
+    let (width, spacing) = (0.008, 10.0);
+    let strength = [100.0, 70.0, 130.0, 90.0, 110.0, 80.0];
+    let force = |t: f64| {
+        let i = ((t - 1.0) / spacing).floor();
+        let s = t - 1.0 - i * spacing;
+        if i < 0.0 || i as usize >= strength.len() || s >= width {
+            return 0.0;
+        }
+        strength[i as usize] * (std::f64::consts::PI * s / width).sin()
+    };
+    let samples = 61_000;
+    let mut x = DVector::zeros(4);
+    let mut rows = Vec::with_capacity(samples);
+    for k in 0..samples {
+        let t = k as f64 / 1000.0;
+        let f = force(t);
+        let a1 = (-(k1 + k2) * x[0] + k2 * x[1] - (c1 + c2) * x[2] + c2 * x[3]) / m1;
+        let a2 = (k2 * x[0] - k2 * x[1] + c2 * x[2] - c2 * x[3] + f) / m2;
+        rows.push([t, f, a1, a2]);
+        for j in 0..every {
+            let u = force(t + (j as f64 + 0.5) * h);
+            x = &phi * &x + &gamma * u;
+        }
+    }
+    // Uniform noise with an RMS of 1 % of each channel's peak.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut text = String::from("t_s,f_hammer,a_bottom,a_top\n");
+    let peaks: Vec<f64> = (1..4)
+        .map(|c| rows.iter().fold(0.0, |m: f64, r| m.max(r[c].abs())))
+        .collect();
+    for r in &rows {
+        let mut line = format!("{:.6}", r[0]);
+        for c in 1..4 {
+            let noise = 0.01 * 3f64.sqrt() * peaks[c - 1] * rng.random_range(-1.0..1.0);
+            line.push_str(&format!(",{:.9e}", r[c] + noise));
+        }
+        text.push_str(&line);
+        text.push('\n');
+    }
+    (text, modes)
+}
+
+const HAMMER_CHANNELS: &str = "\n[source]\nkind = \"file\"\npath = \"hammer.csv\"\ntime_field = \"t_s\"\n\
+    \n[[channel]]\nname = \"f_hammer\"\nquantity = \"impact_force\"\nunit = \"N\"\nfield = \"f_hammer\"\n\
+    \n[[channel]]\nname = \"a_bottom\"\nquantity = \"bottom_acceleration\"\nunit = \"m/s^2\"\nfield = \"a_bottom\"\n\
+    \n[[channel]]\nname = \"a_top\"\nquantity = \"top_acceleration\"\nunit = \"m/s^2\"\nfield = \"a_top\"\n";
+
+#[test]
+fn identify_modal_reads_natural_frequencies_and_loss_factors_of_an_impact_test() {
+    let dir = scratch("modal");
+    let (text, modes) = impact_test_csv();
+    let csv = dir.join("hammer.csv");
+    std::fs::write(&csv, text).unwrap();
+    let rig = dir.join("hammer.toml");
+    let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap() + HAMMER_CHANNELS;
+    std::fs::write(&rig, body).unwrap();
+    // The truth: 6.14 Hz with loss factor 0.057 and 14.6 Hz with 0.036.
+    assert_eq!(modes.len(), 2);
+    assert!((modes[0].0 - 6.14).abs() < 0.01 && (modes[1].0 - 14.62).abs() < 0.01);
+    // Why these figures should hold: the slowest decay, 1 / (zeta_1 w_1) =
+    // 0.92 s, is 11 times shorter than the 10 s between hits, so each
+    // record holds the whole transient (no exponential window, no leakage,
+    // the added damping zero) and its DFT samples the true spectrum. The
+    // records' 0.1 Hz resolution would give the half-power bandwidths,
+    // 0.35 and 0.53 Hz, only 3.5 and 5 bins; zero padding to 65536 points
+    // interpolates the decayed transient's spectrum to a 0.015 Hz grid,
+    // over 20 points a bandwidth. What remains is the half-power method's
+    // own bias on an accelerance with two modes (a few %), and the noise
+    // over six averages: hence 1 % on frequency, 10 % on loss factor.
+    let o = rigscope(&[
+        "identify",
+        s(&csv),
+        "--rig",
+        s(&rig),
+        "--modal",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["input"], "f_hammer");
+    assert_eq!(v["method"], "impact");
+    assert_eq!(v["averages"], 6);
+    assert!((v["rate_hz"].as_f64().unwrap() - 1000.0).abs() < 1e-6);
+    // Above the modes the top mass's accelerance is its mass line, where
+    // the short pulse's response competes with ten seconds of noise: the
+    // ripple is left out as unresolved peaks, the only warning.
+    for w in v["warnings"].as_array().unwrap() {
+        assert!(w.as_str().unwrap().contains("left out as noise"), "{w}");
+    }
+    for channel in ["a_top", "a_bottom"] {
+        let found = v["modal"][channel].as_array().unwrap();
+        assert_eq!(found.len(), 2, "{channel}: {found:?}");
+        for (p, (f_n, eta)) in found.iter().zip(&modes) {
+            let f = p["natural_frequency_hz"].as_f64().unwrap();
+            let loss = p["loss_factor"].as_f64().unwrap();
+            let zeta = p["damping_ratio"].as_f64().unwrap();
+            eprintln!(
+                "{channel}: f_n {f:.4} Hz (truth {f_n:.4}), loss factor {loss:.4} (truth {eta:.4}), coherence {}",
+                p["coherence"]
+            );
+            assert!((f / f_n - 1.0).abs() < 0.01, "{channel}: {f} vs {f_n}");
+            assert!((loss / eta - 1.0).abs() < 0.1, "{channel}: {loss} vs {eta}");
+            assert!((zeta - loss / 2.0).abs() < 1e-12);
+            assert!(p["coherence"].as_f64().unwrap() > 0.9, "{p}");
+            assert!(p["magnitude"].as_f64().unwrap() > 0.0);
+        }
+    }
+    // The table names the channels and the figures.
+    let o = rigscope(&["identify", s(&csv), "--rig", s(&rig), "--modal"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = stdout(&o);
+    assert!(
+        table.contains("a_top (top_acceleration") && table.contains("loss factor"),
+        "{table}"
+    );
+}
+
+#[test]
+fn identify_modal_errors_name_the_channel_and_the_file() {
+    let dir = scratch("modal-errors");
+    let csv = dir.join("hammer.csv");
+    let mut text = String::from("t_s,f_hammer,a_bottom,a_top\n");
+    for k in 0..2000 {
+        let f = if k % 500 < 5 { 50.0 } else { 0.0 };
+        let a = (k as f64 * 0.3).sin() * (-((k % 500) as f64) / 100.0).exp();
+        text.push_str(&format!("{},{f},{a},0.25\n", k as f64 / 1000.0));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let rig = dir.join("hammer.toml");
+    let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap() + HAMMER_CHANNELS;
+    std::fs::write(&rig, body).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["identify", s(&csv), "--rig", s(&rig), "--modal"];
+        args.extend_from_slice(extra);
+        let o = rigscope(&args);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {}", stdout(&o));
+        stderr(&o)
+    };
+    let err = run(&["--output", "a_top"]);
+    assert!(
+        err.contains("a_top") && err.contains("flat") && err.contains("hammer.csv"),
+        "{err}"
+    );
+    let err = run(&["--input", "f_hamer"]);
+    assert!(
+        err.contains("--input f_hamer") && err.contains("f_hammer"),
+        "{err}"
+    );
+    let err = run(&["--output", "a_side"]);
+    assert!(
+        err.contains("a_side") && err.contains("hammer.csv"),
+        "{err}"
+    );
+    let err = run(&["--to-s", "0.02"]);
+    assert!(
+        err.contains("too short") && err.contains("hammer.csv"),
+        "{err}"
+    );
+    // By default the flat a_top is left out with a warning, a_bottom read.
+    let o = rigscope(&[
+        "identify",
+        s(&csv),
+        "--rig",
+        s(&rig),
+        "--modal",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(
+        v["modal"].get("a_top").is_none() && v["modal"].get("a_bottom").is_some(),
+        "{v}"
+    );
+    assert!(v["warnings"][0].as_str().unwrap().contains("a_top"), "{v}");
+    // Without an impact_force (or force) channel, the error says how to name one.
+    let plain = dir.join("plain.toml");
+    let body = std::fs::read_to_string(&rig)
+        .unwrap()
+        .replace("quantity = \"impact_force\"", "quantity = \"hammer\"");
+    std::fs::write(&plain, body).unwrap();
+    let o = rigscope(&["identify", s(&csv), "--rig", s(&plain), "--modal"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("impact_force") && err.contains("--input") && err.contains("hammer.csv"),
+        "{err}"
+    );
+}

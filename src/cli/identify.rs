@@ -37,12 +37,18 @@ Examples:
   rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --format json
   rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m --from-s 5 --to-s 65
   rigscope identify daq.csv --rig rigs/thesis-2dof-bench.toml --write-rig fitted.toml
+  rigscope identify hammer.csv --rig hammer.toml --modal --output a_top --to-hz 40
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model
 predicts (voltage, current, force, relative_displacement, relative_velocity, top_/bottom_
 displacement and acceleration), each weighted by its own noise level. Defaults fit bl_tm,
-c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig keys.")]
+c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig keys.
+
+--modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
+force (quantity impact_force, else force, or --input) in, every acceleration channel of its
+clock (or --output) out; H1 and coherence averaged over the hits, and per resonance its natural
+frequency, half-power loss factor (eq 3.9) and damping ratio.")]
 pub struct IdentifyArgs {
     /// The recording: .mcap, or .csv, .wav, .log (candump) through the rig's mapping.
     pub file: PathBuf,
@@ -65,6 +71,30 @@ pub struct IdentifyArgs {
     /// Overwrite an existing --write-rig file.
     #[arg(long)]
     pub force: bool,
+    /// Impact-hammer modal analysis: natural frequencies, loss factors and
+    /// damping ratios from force in, accelerations out (no fit).
+    #[arg(long, conflicts_with_all = ["fit", "write_rig"])]
+    pub modal: bool,
+    /// --modal: the hammer force channel (default: the channel of quantity
+    /// impact_force, else force).
+    #[arg(long, value_name = "CHANNEL", requires = "modal")]
+    pub input: Option<String>,
+    /// --modal: response channels, comma separated (default: every
+    /// acceleration channel of the input's clock).
+    #[arg(
+        long,
+        value_name = "CH1,CH2",
+        value_delimiter = ',',
+        requires = "modal"
+    )]
+    pub output: Vec<String>,
+    /// --modal: lowest frequency searched for resonances, Hz (default 0.3).
+    #[arg(long, value_name = "F0", requires = "modal")]
+    pub from_hz: Option<f64>,
+    /// --modal: highest frequency searched, Hz (default: where the hammer's
+    /// force spectrum has fallen 10 dB, at most 0.45 x the rate).
+    #[arg(long, value_name = "F1", requires = "modal")]
+    pub to_hz: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -99,6 +129,9 @@ pub fn dotted_key(rig: &Rig, key: &str) -> Result<String> {
 }
 
 pub fn run(args: &IdentifyArgs) -> Result<()> {
+    if args.modal {
+        return super::modal::run(args);
+    }
     let rig = args.rig.load()?;
     let (groups, blocks) = load(&args.file, &rig)?;
     let (segments, names) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
@@ -126,7 +159,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
 }
 
 /// Groups and blocks of any file rigscope reads.
-fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
+pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if ext == "mcap" {
         let bytes =

@@ -7,6 +7,7 @@ pub mod convert;
 pub mod demo;
 pub mod frf;
 pub mod identify;
+pub mod modal;
 pub mod output;
 pub mod record;
 pub mod recordings;

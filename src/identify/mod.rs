@@ -32,7 +32,7 @@ mod validate;
 mod tests;
 
 pub use bench::{BenchFigures, bench};
-pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, welch_h1};
+pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, resolved_modes, welch_h1};
 pub use params::{DEFAULT_KEYS, display_name};
 pub use result::{FitSummary, Identification, ModalSummary, ParameterEstimate, WarmStart};
 

@@ -44,8 +44,9 @@ pub struct Channel {
     /// `base_acceleration`, `top_displacement`, `top_acceleration`,
     /// `bottom_displacement`, `bottom_acceleration`,
     /// `relative_displacement`, `relative_velocity`, `voltage`, `current`,
-    /// `force`) or any other word (e.g. `temperature`), which is recorded
-    /// but not modelled.
+    /// `force`), `impact_force` (an impact hammer's force transducer, N:
+    /// the input of `rigscope identify --modal`; not modelled), or any
+    /// other word (e.g. `temperature`), which is recorded but not modelled.
     pub quantity: String,
     /// `unit` (required), e.g. `V`, `m/s^2`, `m`, `N`, `degC`.
     pub unit: String,
