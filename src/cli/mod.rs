@@ -9,6 +9,7 @@ pub mod frf;
 pub mod identify;
 pub mod identify_view;
 pub mod live;
+pub mod modal;
 pub mod output;
 pub mod record;
 pub mod recordings;
