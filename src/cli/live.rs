@@ -119,7 +119,8 @@ impl LivePlan {
         .context("--identify")?;
         Ok(SinkSpec {
             name: "live identification".into(),
-            policy: SinkPolicy::Lossy,
+            // Taking a block never waits for a fit (see `live_fit`).
+            policy: SinkPolicy::Lossless,
             sink: Box::new(sink),
         })
     }

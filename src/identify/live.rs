@@ -14,7 +14,8 @@
 //! values, a few iterations. A warm refit that fails, does not converge or
 //! fits clearly worse than the last window (summed NRMSE up by half) is
 //! redone in full and the better of the two kept, so a wrong local minimum
-//! cannot persist. Pure: blocks in, estimates out; the threads that run it
+//! cannot persist. Segments too short to fit (a few periods of the lowest
+//! mode, between gaps) are left out of a window rather than failing it. Pure: blocks in, estimates out; the threads that run it
 //! live in `pipeline::live_fit`.
 
 use super::{Dataset, FitChannels, Identification, IdentifyError, Options, WarmStart};
@@ -157,6 +158,8 @@ pub struct LiveFitStats {
 #[derive(Clone, Debug)]
 pub struct LiveFitter {
     rig: Rig,
+    /// Shorter segments (between gaps) are left out of a window's fit.
+    min_segment_s: f64,
     options: LiveOptions,
     last: Option<Identification>,
     pub stats: LiveFitStats,
@@ -166,6 +169,7 @@ impl LiveFitter {
     /// `rig` holds the starting values (the rig file's, however wrong).
     pub fn new(rig: Rig, options: LiveOptions) -> LiveFitter {
         LiveFitter {
+            min_segment_s: min_segment_s(&rig),
             rig,
             options,
             last: None,
@@ -182,9 +186,18 @@ impl LiveFitter {
         self.last.as_ref()
     }
 
-    /// Fit one window's segments.
+    /// Fit one window's segments (those long enough: see `min_segment`).
     pub fn fit(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
-        let result = self.fit_inner(segments);
+        let long: Vec<Dataset> = segments
+            .iter()
+            .filter(|d| d.samples() as f64 / d.rate_hz >= self.min_segment_s)
+            .cloned()
+            .collect();
+        let result = if long.is_empty() {
+            Err(IdentifyError::NoSegments)
+        } else {
+            self.fit_inner(&long)
+        };
         match &result {
             Ok(r) => {
                 self.stats.fits += 1;
@@ -223,6 +236,21 @@ impl LiveFitter {
             (Err(_), full) => full,
         }
     }
+}
+
+/// 1 s, or three periods of the rig's lowest mode if longer (what
+/// `validate` asks of every segment), with a margin for the start values'
+/// error.
+fn min_segment_s(rig: &Rig) -> f64 {
+    let lowest = crate::model::Model::from_rig(rig)
+        .ok()
+        .and_then(|m| {
+            crate::model::frf::modes(&m.ss)
+                .first()
+                .map(|m| m.natural_freq_hz)
+        })
+        .filter(|f| *f > 0.0);
+    lowest.map_or(1.0, |f| (1.5 * super::validate::PERIODS / f).max(1.0))
 }
 
 fn nrmse_sum(r: &Identification) -> f64 {
@@ -302,6 +330,35 @@ mod tests {
         assert_eq!(s.len(), 1);
         assert_eq!(s[0].samples(), 10_000);
         assert_eq!(s[0].t0_ns, 14_000_000_000);
+    }
+
+    #[test]
+    fn a_short_segment_between_gaps_is_left_out_rather_than_failing_the_fit() {
+        let rig = truth();
+        let (groups, mut blocks) = blocks(&rig);
+        // 100 ms blocks: lose 15.0-15.2 s and 15.4-15.6 s, which leaves a
+        // 0.2 s segment between the gaps (less than 3 periods at 6 Hz).
+        for k in [155, 154, 151, 150] {
+            blocks.remove(k);
+        }
+        let plan = FitChannels::find(&rig, &groups).expect("plan");
+        let options = LiveOptions::default();
+        let mut w = LiveWindow::new(plan, 3, &options);
+        blocks.iter().for_each(|b| w.push(b));
+        let segments = w.segments();
+        let lengths: Vec<usize> = segments.iter().map(|d| d.samples()).collect();
+        assert_eq!(lengths, vec![1000, 200, 8400], "{lengths:?}");
+        let direct = super::super::identify(&rig, &segments, &options.fit);
+        assert!(
+            matches!(direct, Err(IdentifyError::TooShort { segment: 1, .. })),
+            "{direct:?}"
+        );
+        let mut fitter = LiveFitter::new(rig.clone(), options);
+        let r = fitter
+            .fit(&segments)
+            .expect("the short segment is left out");
+        let bl = r.parameter("bl_tm").expect("bl").value;
+        assert!((bl / 2.8 - 1.0).abs() < 0.01, "{bl}");
     }
 
     #[test]

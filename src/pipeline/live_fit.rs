@@ -6,10 +6,13 @@
 //! writes into the recording when it finishes and the command prints in
 //! its closing summary.
 //!
-//! A lossy sink: it never slows the recording. Fits run beside it on one
-//! thread with a one-window queue; a window that comes due while a fit is
-//! still running is skipped (counted), so a slow fit delays estimates but
-//! never grows memory. At the end the newest data gets one last fit.
+//! A lossless sink that never waits for a fit: taking a block only copies
+//! it into the window, so it keeps up with any source (a lossy one would
+//! leave gaps in the window whenever a fast replay outran it). Fits run
+//! beside it on one thread with a one-window queue; a window that comes
+//! due while a fit is still running is skipped (counted), so a slow fit
+//! delays estimates but never slows the recording or grows memory. At the
+//! end the newest data gets one last fit.
 //! Owns the threads and the hand-over; the policy is `identify::live`'s.
 
 use super::Sink;
