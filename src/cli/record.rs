@@ -20,7 +20,7 @@ Examples:
   rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
   rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap
   rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap --viewer spawn
-  rigscope record --rig rigs/thesis-2dof-shaker.toml --out run.mcap --duration-s 30 --identify --viewer spawn
+  rigscope record --rig thesis-2dof-shaker --out run.mcap --duration-s 30 --identify --viewer spawn
 
 Sources come from the rig file's [source] / [[source]] tables; --source NAME picks some of
 them, and --source sim is the simulated rig (the rig's model driven by --excitation, at real
