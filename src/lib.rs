@@ -9,6 +9,7 @@
 
 pub mod acquire;
 pub mod excitation;
+pub mod format;
 pub mod identify;
 pub mod model;
 pub mod pipeline;

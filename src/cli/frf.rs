@@ -250,15 +250,5 @@ fn table(
 
 /// Four significant figures, fixed where readable, else scientific.
 pub fn sig(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 || (1e-3..1e5).contains(&a) {
-        let decimals = if a == 0.0 {
-            4
-        } else {
-            (3 - a.log10().floor() as i32).max(0) as usize
-        };
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.3e}")
-    }
+    rigscope::format::sig(v, 4)
 }

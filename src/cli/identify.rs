@@ -3,6 +3,7 @@
 //! fitted rig file.
 
 use super::RigArgs;
+use super::frf::sig;
 use super::recordings::{conclude, run_pipeline};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -349,10 +350,6 @@ fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> 
         let _ = writeln!(s, "warning: {w}");
     }
     Ok(s)
-}
-
-fn sig(v: f64) -> String {
-    super::frf::sig(v)
 }
 
 /// The rig file with each fitted key's value replaced and its interval in

@@ -5,6 +5,7 @@
 //! half-power loss factor (eq 3.9) and damping ratio. No model, no fit:
 //! the numbers come from `rigscope::identify::nonparam`.
 
+use super::frf::sig;
 use super::identify::{Format, IdentifyArgs, load};
 use anyhow::{Result, bail};
 use rigscope::identify::nonparam::{self, FrfEstimate, ModalPeak};
@@ -505,8 +506,4 @@ fn opt(v: f64) -> String {
     } else {
         "-".into()
     }
-}
-
-fn sig(v: f64) -> String {
-    super::frf::sig(v)
 }

@@ -263,7 +263,7 @@ fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identificatio
         };
         view.log_parameter(key, t_ns, p.value, lo, hi);
         parts.push(if p.identifiable {
-            format!("{key} {:.4}", Sig(p.value))
+            format!("{key} {}", crate::format::sig(p.value, 4))
         } else {
             format!("{key} not identifiable")
         });
@@ -281,21 +281,6 @@ fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identificatio
         parts.join(", ")
     );
     view.log_note(t_ns, !r.fit.converged, text);
-}
-
-/// Four significant digits, whatever the magnitude.
-struct Sig(f64);
-
-impl std::fmt::Display for Sig {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let v = self.0;
-        if v != 0.0 && (v.abs() >= 1e5 || v.abs() < 1e-3) {
-            write!(f, "{v:.3e}")
-        } else {
-            let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 8) as usize;
-            write!(f, "{v:.digits$}")
-        }
-    }
 }
 
 impl Sink for LiveFitSink {

@@ -327,14 +327,8 @@ impl fmt::Display for RecordingInfo {
     }
 }
 
-/// Five significant digits, in exponent form only when very large or small.
 fn sig(v: f64) -> String {
-    if v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-3) {
-        format!("{v:.4e}")
-    } else {
-        let digits = (4 - v.abs().log10().floor() as i32).clamp(0, 9) as usize;
-        format!("{v:.digits$}")
-    }
+    crate::format::sig(v, 5)
 }
 
 /// The live identification's final estimate, one line per parameter.
