@@ -109,18 +109,8 @@ pub fn refit(
     max_iterations: usize,
 ) -> Result<Identification, IdentifyError> {
     let c = check(rig, segments, &previous.keys)?;
-    let rms = channel_rms(&c.channels, &c.prepared);
-    let noise: Vec<f64> = c
-        .channels
-        .iter()
-        .zip(&rms)
-        .map(|(ch, r)| previous.noise.get(&ch.name).copied().unwrap_or(*r))
-        .collect();
+    let (noise, theta) = warm_start(&c, previous);
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
-    let theta = DVector::from_iterator(
-        previous.values.len(),
-        previous.values.iter().map(|v| v.ln()),
-    );
     let opts = LmOptions {
         max_iterations,
         cost_tolerance: 1e-8,
@@ -131,6 +121,23 @@ pub fn refit(
     Ok(finish(&c, &problem, out, iterations, noise))
 }
 
+/// A previous result's noise level per channel (a channel it did not see:
+/// its RMS) and its values as log-parameters.
+fn warm_start(c: &Checked, previous: &WarmStart) -> (Vec<f64>, DVector<f64>) {
+    let rms = channel_rms(&c.channels, &c.prepared);
+    let noise = c
+        .channels
+        .iter()
+        .zip(&rms)
+        .map(|(ch, r)| previous.noise.get(&ch.name).copied().unwrap_or(*r))
+        .collect();
+    let theta = DVector::from_iterator(
+        previous.values.len(),
+        previous.values.iter().map(|v| v.ln()),
+    );
+    (noise, theta)
+}
+
 /// The response of the model with `fitted`'s values to each segment,
 /// from its best initial state (what the fit matched to the data).
 pub fn predict(
@@ -139,15 +146,8 @@ pub fn predict(
     fitted: &WarmStart,
 ) -> Result<Vec<SegmentPrediction>, IdentifyError> {
     let c = check(rig, segments, &fitted.keys)?;
-    let rms = channel_rms(&c.channels, &c.prepared);
-    let noise: Vec<f64> = c
-        .channels
-        .iter()
-        .zip(&rms)
-        .map(|(ch, r)| fitted.noise.get(&ch.name).copied().unwrap_or(*r))
-        .collect();
+    let (noise, theta) = warm_start(&c, fitted);
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
-    let theta = DVector::from_iterator(fitted.values.len(), fitted.values.iter().map(|v| v.ln()));
     // The residual is w (y - y_model), segment by segment, channel by
     // channel: the prediction is y - r / w.
     let r = problem.residual(&theta).ok_or(IdentifyError::NotFinite)?;
