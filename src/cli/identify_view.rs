@@ -68,9 +68,7 @@ pub fn show(target: &str, file: &Path, shown: &Shown) -> Result<()> {
 fn overlay(view: &ViewerHandle, s: &Shown) -> Result<()> {
     let predictions = identify::predict(s.rig, s.segments, &s.result.warm)?;
     for (d, p) in s.segments.iter().zip(&predictions) {
-        let t: Vec<i64> = (0..d.samples())
-            .map(|k| d.t0_ns + (k as f64 / d.rate_hz * 1e9).round() as i64)
-            .collect();
+        let t: Vec<i64> = (0..d.samples()).map(|k| d.time_ns(k)).collect();
         for ch in &p.channels {
             let Some((o, measured)) = s
                 .plan
@@ -102,9 +100,10 @@ fn overlay(view: &ViewerHandle, s: &Shown) -> Result<()> {
 /// Each estimate with its band, from the first to the last sample fitted.
 fn parameters(view: &ViewerHandle, s: &Shown) {
     let first = s.segments.first().map_or(0, |d| d.t0_ns);
-    let last = s.segments.last().map_or(0, |d| {
-        d.t0_ns + (d.samples().saturating_sub(1) as f64 / d.rate_hz * 1e9) as i64
-    });
+    let last = s
+        .segments
+        .last()
+        .map_or(0, |d| d.time_ns(d.samples().saturating_sub(1)));
     for (name, p) in &s.result.parameters {
         let (lo, hi) = if p.identifiable {
             (p.ci95[0], p.ci95[1])

@@ -86,6 +86,11 @@ impl Dataset {
     pub fn time_s(&self, k: usize) -> f64 {
         self.t0_ns as f64 * 1e-9 + k as f64 / self.rate_hz
     }
+
+    /// Time of sample `k` in ns, on the uniform grid from `t0_ns`.
+    pub fn time_ns(&self, k: usize) -> i64 {
+        self.t0_ns + (k as f64 / self.rate_hz * 1e9).round() as i64
+    }
 }
 
 /// How to identify.

@@ -124,8 +124,11 @@ impl LiveFitShared {
 
 struct Job {
     segments: Vec<Dataset>,
-    from_ns: i64,
-    to_ns: i64,
+    /// Source time of the window's newest sample (where the view shows
+    /// the estimate).
+    end_ns: i64,
+    /// The window, s from the first sample seen (for messages).
+    window_s: (f64, f64),
 }
 
 pub struct LiveFitSink {
@@ -176,11 +179,12 @@ impl LiveFitSink {
     fn job(&self) -> Option<Job> {
         let segments = self.window.segments();
         let from_ns = segments.first()?.t0_ns;
-        let to_ns = self.window.end_ns()?;
+        let end_ns = self.window.end_ns()?;
+        let t0 = self.t0_ns.unwrap_or(0);
         Some(Job {
             segments,
-            from_ns: from_ns - self.t0_ns.unwrap_or(0),
-            to_ns: to_ns - self.t0_ns.unwrap_or(0),
+            end_ns,
+            window_s: ((from_ns - t0) as f64 * 1e-9, (end_ns - t0) as f64 * 1e-9),
         })
     }
 }
@@ -198,10 +202,7 @@ fn work(
             plan.name_results(&ss, &mut r);
             r
         });
-        let t_end = job.segments.last().map_or(0, |d| {
-            d.t0_ns + ((d.samples().saturating_sub(1)) as f64 / d.rate_hz * 1e9) as i64
-        });
-        let window = (job.from_ns as f64 * 1e-9, job.to_ns as f64 * 1e-9);
+        let (t_end, window) = (job.end_ns, job.window_s);
         let ms = started.elapsed().as_secs_f64() * 1e3;
         let mut s = shared.state();
         s.stats = fitter.stats.clone();
