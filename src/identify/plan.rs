@@ -75,11 +75,7 @@ impl FitChannels {
             .map(|(column, c)| FitOutput {
                 column,
                 quantity: c.quantity.clone(),
-                harvester: rig
-                    .channels
-                    .iter()
-                    .find(|rc| rc.name == c.name)
-                    .map_or(0, |rc| rc.harvester),
+                harvester: rig.harvester_of(&c.name),
                 name: c.name.clone(),
             })
             .collect();
@@ -112,9 +108,7 @@ impl FitChannels {
                 let model_name = ss
                     .outputs
                     .iter()
-                    .find(|m| {
-                        m.quantity == o.quantity && m.harvester.is_none_or(|h| h == o.harvester)
-                    })
+                    .find(|m| m.measures(&o.quantity, o.harvester))
                     .map(|m| m.name.clone());
                 if let Some(m) = model_name
                     && let Some(v) = map.remove(&m)

@@ -27,6 +27,15 @@ pub struct OutputDef {
     pub harvester: Option<usize>,
 }
 
+impl OutputDef {
+    /// Whether a channel of `quantity` on harvester `harvester` measures
+    /// this output (outputs of no harvester, such as the body's, match
+    /// any).
+    pub fn measures(&self, quantity: &str, harvester: usize) -> bool {
+        self.quantity == quantity && self.harvester.is_none_or(|h| h == harvester)
+    }
+}
+
 /// Continuous-time realisation with named outputs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StateSpace {

@@ -79,14 +79,12 @@ impl OverlaySink {
                 .enumerate()
                 .filter(|(i, c)| *i != input && OVERLAID.contains(&c.quantity.as_str()))
                 .filter_map(|(i, c)| {
-                    let harvester = rig
-                        .channels
+                    let harvester = rig.harvester_of(&c.name);
+                    let row = model
+                        .ss
+                        .outputs
                         .iter()
-                        .find(|rc| rc.name == c.name)
-                        .map_or(0, |rc| rc.harvester);
-                    let row = model.ss.outputs.iter().position(|o| {
-                        o.quantity == c.quantity && o.harvester.is_none_or(|h| h == harvester)
-                    })?;
+                        .position(|o| o.measures(&c.quantity, harvester))?;
                     Some((i, row, c.name.clone()))
                 })
                 .collect();

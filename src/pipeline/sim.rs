@@ -63,10 +63,7 @@ pub fn sim_channels(ss: &StateSpace, channels: &[Channel]) -> Vec<SimChannel> {
 
 fn matches_channel(ss: &StateSpace, c: &Column, ch: &Channel) -> bool {
     match c.kind {
-        ColumnKind::Output(i) => {
-            let o = &ss.outputs[i];
-            o.quantity == ch.quantity && o.harvester.is_none_or(|h| h == ch.harvester)
-        }
+        ColumnKind::Output(i) => ss.outputs[i].measures(&ch.quantity, ch.harvester),
         ColumnKind::Power(h) => ch.quantity == "power" && h == ch.harvester,
         ColumnKind::TotalPower => false,
     }

@@ -334,6 +334,15 @@ pub struct Harvester {
 }
 
 impl Rig {
+    /// The harvester (corner) of the `[[channel]]` named `name`; 0 for a
+    /// channel the rig file does not declare.
+    pub fn harvester_of(&self, name: &str) -> usize {
+        self.channels
+            .iter()
+            .find(|c| c.name == name)
+            .map_or(0, |c| c.harvester)
+    }
+
     /// Parse and check a rig file's text; `origin` names it in errors
     /// (usually its path; relative `path` and `dbc` keys of sources are
     /// resolved against its directory, or the current directory for an
