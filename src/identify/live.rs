@@ -297,16 +297,7 @@ mod tests {
                 ChannelInfo::new("a", "top_acceleration", "m/s^2"),
             ],
         }];
-        let mut out = Vec::new();
-        for start in (0..d.samples()).step_by(100) {
-            let mut b = SampleBlock::new(0, start as u64, 0);
-            for k in start..(start + 100).min(d.samples()) {
-                let row = [d.input[k], d.outputs[0].values[k], d.outputs[1].values[k]];
-                b.push_row(k as i64 * 1_000_000, &row);
-            }
-            out.push(b);
-        }
-        (groups, out)
+        (groups, synth::blocks(&d, 100))
     }
 
     #[test]

@@ -14,6 +14,25 @@ use crate::rig::Rig;
 use crate::simulation::Run;
 use rand::{RngExt, SeedableRng};
 
+/// `d` as a source would deliver it: blocks of `rows` rows in group 0,
+/// the input first and then the outputs, at the dataset's sample times.
+#[cfg(test)]
+pub fn blocks(d: &Dataset, rows: usize) -> Vec<crate::recording::SampleBlock> {
+    (0..d.samples())
+        .step_by(rows.max(1))
+        .map(|start| {
+            let mut b = crate::recording::SampleBlock::new(0, start as u64, 0);
+            for k in start..(start + rows).min(d.samples()) {
+                let row: Vec<f64> = std::iter::once(d.input[k])
+                    .chain(d.outputs.iter().map(|o| o.values[k]))
+                    .collect();
+                b.push_row(d.time_ns(k), &row);
+            }
+            b
+        })
+        .collect()
+}
+
 /// What to synthesise.
 #[derive(Clone, Debug)]
 pub struct Recipe<'a> {

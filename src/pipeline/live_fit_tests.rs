@@ -49,17 +49,7 @@ fn blocks(rig: &Rig) -> Vec<SampleBlock> {
             seed: 11,
         },
     );
-    (0..d.samples())
-        .step_by(100)
-        .map(|start| {
-            let mut b = SampleBlock::new(0, start as u64, 0);
-            for k in start..(start + 100).min(d.samples()) {
-                let row = [d.input[k], d.outputs[0].values[k], d.outputs[1].values[k]];
-                b.push_row((k as f64 / FS * 1e9) as i64, &row);
-            }
-            b
-        })
-        .collect()
+    synth::blocks(&d, 100)
 }
 
 /// Wait until the fitting thread has done every window handed to it, so
