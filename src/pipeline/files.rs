@@ -246,6 +246,7 @@ impl Source for SerialSource {
                     l.bad_lines(),
                     stats.reconnects
                 ),
+                ..Default::default()
             })
         })
     }

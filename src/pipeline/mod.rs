@@ -61,6 +61,9 @@ pub struct SourceReport {
     pub dropped_rows: u64,
     /// Free text: parse errors, reconnects, ...
     pub detail: String,
+    /// What the source read and could not read (files and line-based
+    /// sources fill it in).
+    pub input: crate::acquire::report::InputReport,
 }
 
 /// A consumer of blocks on its own thread.
