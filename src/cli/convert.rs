@@ -10,7 +10,7 @@ use clap::Args;
 use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
-use rigscope::recording::{self, Recording};
+use rigscope::recording::{self, ChannelGroup, SampleBlock};
 use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -116,18 +116,33 @@ fn file_to_mcap(args: &ConvertArgs, format: FileFormat) -> Result<bool> {
 }
 
 fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
-    let bytes = std::fs::read(&args.input)
+    // Streamed a chunk at a time: memory does not grow with the recording.
+    let file = std::fs::File::open(&args.input)
         .with_context(|| format!("cannot read {}", args.input.display()))?;
-    let rec = recording::read_recording(&bytes)
+    let rec = recording::RecordingReader::open(file)
         .with_context(|| format!("{} is not a readable recording", args.input.display()))?;
+    let groups = rec.groups().to_vec();
     let mut out = OutputFile::create(&args.out, args.mcap.force)?;
-    let rows: u64 = rec.blocks.iter().map(|b| b.rows() as u64).sum();
-    let bar = progress(rows, "exporting");
-    if args.wide {
-        write_wide(&rec, &mut out, &bar, &args.input)?;
+    // The writer's totals give the bar its length (0 for older files).
+    let total: u64 = rec
+        .metadata()
+        .get(recording::META_STATS)
+        .and_then(recording::Totals::from_metadata)
+        .map_or(0, |t| t.groups.iter().map(|g| g.rows).sum());
+    let bar = progress(total, "exporting");
+    let blocks = rec
+        .read(recording::Window::default())
+        .filter_map(|item| match item {
+            Ok(recording::Item::Block(b)) => Some(Ok(b)),
+            Ok(recording::Item::Event(_)) => None,
+            Err(e) => Some(Err(e)),
+        });
+    let mut blocks = blocks.map(|b| b.with_context(|| format!("reading {}", args.input.display())));
+    let rows = if args.wide {
+        write_wide(&groups, &mut blocks, &mut out, &bar, &args.input)?
     } else {
-        write_long(&rec, &mut out, &bar)?;
-    }
+        write_long(&groups, &mut blocks, &mut out, &bar)?
+    };
     bar.finish_and_clear();
     out.finish()?;
     eprintln!(
@@ -139,11 +154,18 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_long(rec: &Recording, out: &mut OutputFile, bar: &indicatif::ProgressBar) -> Result<()> {
+fn write_long(
+    groups: &[ChannelGroup],
+    blocks: &mut dyn Iterator<Item = Result<SampleBlock>>,
+    out: &mut OutputFile,
+    bar: &indicatif::ProgressBar,
+) -> Result<u64> {
     out.write_all(b"time_ns,channel,value\n")?;
     let mut text = String::new();
-    for b in &rec.blocks {
-        let g = &rec.groups[usize::from(b.group)];
+    let mut rows = 0u64;
+    for b in blocks {
+        let b = b?;
+        let g = &groups[usize::from(b.group)];
         let n = g.channels.len();
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
@@ -153,18 +175,20 @@ fn write_long(rec: &Recording, out: &mut OutputFile, bar: &indicatif::ProgressBa
         }
         out.write_all(text.as_bytes())?;
         bar.inc(b.rows() as u64);
+        rows += b.rows() as u64;
     }
-    Ok(())
+    Ok(rows)
 }
 
 fn write_wide(
-    rec: &Recording,
+    groups: &[ChannelGroup],
+    blocks: &mut dyn Iterator<Item = Result<SampleBlock>>,
     out: &mut OutputFile,
     bar: &indicatif::ProgressBar,
     input: &Path,
-) -> Result<()> {
-    if rec.groups.len() != 1 {
-        let names: Vec<&str> = rec.groups.iter().map(|g| g.name.as_str()).collect();
+) -> Result<u64> {
+    if groups.len() != 1 {
+        let names: Vec<&str> = groups.iter().map(|g| g.name.as_str()).collect();
         bail!(
             "{} has {} channel groups with their own clocks ({}); --wide needs one shared clock: use the long format",
             input.display(),
@@ -172,7 +196,7 @@ fn write_wide(
             names.join(", ")
         );
     }
-    let g = &rec.groups[0];
+    let g = &groups[0];
     let mut header = String::from("time_ns");
     for ch in &g.channels {
         let _ = write!(header, ",{}", ch.name);
@@ -181,7 +205,9 @@ fn write_wide(
     out.write_all(header.as_bytes())?;
     let n = g.channels.len();
     let mut text = String::new();
-    for b in &rec.blocks {
+    let mut rows = 0u64;
+    for b in blocks {
+        let b = b?;
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
             let _ = write!(text, "{t}");
@@ -192,6 +218,7 @@ fn write_wide(
         }
         out.write_all(text.as_bytes())?;
         bar.inc(b.rows() as u64);
+        rows += b.rows() as u64;
     }
-    Ok(())
+    Ok(rows)
 }

@@ -11,7 +11,9 @@ use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
 use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec};
-use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
+use rigscope::recording::{
+    ChannelGroup, Event, Item, RecordingError, SampleBlock, SampleSink, Window,
+};
 use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -131,8 +133,14 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         return super::modal::run(args);
     }
     let rig = args.rig.load()?;
-    let (groups, blocks) = load(&args.file, &rig)?;
-    let (segments, plan) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
+    let (groups, blocks, t0) = match load_slice(&args.file, &rig, args.from_s, args.to_s)? {
+        Some(slice) => slice,
+        None => {
+            let (groups, blocks) = load(&args.file, &rig)?;
+            (groups, blocks, None)
+        }
+    };
+    let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
         .with_context(|| format!("{}", args.file.display()))?;
     let mut options = Options::default();
     if !args.fit.is_empty() {
@@ -169,14 +177,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
 pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if ext == "mcap" {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let rec = rigscope::recording::read_recording(&bytes).with_context(|| {
-            format!(
-                "{} is not a readable recording (try `rigscope info` or `rigscope recover`)",
-                path.display()
-            )
-        })?;
+        let rec = super::recordings::open_recording(path)?
+            .read_all()
+            .with_context(|| format!("reading {}", path.display()))?;
         return Ok((rec.groups, rec.blocks));
     }
     let format = match ext {
@@ -210,6 +213,42 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
     Ok((groups, blocks))
 }
 
+/// For an `.mcap` and a `--from-s`/`--to-s` slice: the groups and only the
+/// fit group's blocks that can hold the slice (the reader seeks to them by
+/// the chunk index), with the group's first sample time the slice counts
+/// from. `None` for other files or without a slice.
+fn load_slice(
+    path: &Path,
+    rig: &Rig,
+    from_s: Option<f64>,
+    to_s: Option<f64>,
+) -> Result<Option<(Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>)>> {
+    let mcap = path.extension().and_then(|e| e.to_str()) == Some("mcap");
+    if !mcap || (from_s.is_none() && to_s.is_none()) {
+        return Ok(None);
+    }
+    let mut rec = super::recordings::open_recording(path)?;
+    let groups = rec.groups().to_vec();
+    let group = FitChannels::find(rig, &groups)?.group as u16;
+    let reading = || format!("reading {}", path.display());
+    let Some(t0) = rec.first_sample_ns(Some(group)).with_context(reading)? else {
+        return Ok(Some((groups, Vec::new(), None)));
+    };
+    let window = Window {
+        from_ns: from_s.map(|s| t0 + (s * 1e9) as i64),
+        to_ns: to_s.map(|s| t0 + (s * 1e9) as i64),
+    };
+    let mut blocks = Vec::new();
+    for item in rec.read(window) {
+        if let Item::Block(b) = item.with_context(reading)?
+            && b.group == group
+        {
+            blocks.push(b);
+        }
+    }
+    Ok(Some((groups, blocks, Some(t0))))
+}
+
 struct Collect(Arc<Mutex<Vec<SampleBlock>>>);
 
 impl SampleSink for Collect {
@@ -226,13 +265,14 @@ impl SampleSink for Collect {
 }
 
 /// The identification data: the group with the base input, its model
-/// outputs, sliced in time and split at gaps.
+/// outputs, sliced in time (seconds from `t0`, default the first block's
+/// first sample) and split at gaps.
 fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
-    from_s: Option<f64>,
-    to_s: Option<f64>,
+    (from_s, to_s): (Option<f64>, Option<f64>),
+    t0: Option<i64>,
 ) -> Result<(Vec<Dataset>, FitChannels)> {
     let plan = FitChannels::find(rig, groups)?;
     let group = &groups[plan.group];
@@ -254,7 +294,7 @@ fn segments(
             t.len()
         );
     }
-    let t0 = t[0];
+    let t0 = t0.unwrap_or(t[0]);
     let lo = from_s.map_or(i64::MIN, |s| t0 + (s * 1e9) as i64);
     let hi = to_s.map_or(i64::MAX, |s| t0 + (s * 1e9) as i64);
     let out = plan.segments(&t, &cols, lo, hi);

@@ -377,15 +377,20 @@ fn replay_rig(args: &ReplayArgs, rig_toml: &str) -> Result<Option<Rig>> {
     }
 }
 
-pub fn replay(args: &ReplayArgs) -> Result<bool> {
-    let bytes = std::fs::read(&args.file)
-        .with_context(|| format!("cannot read {}", args.file.display()))?;
-    let rec = recording::read_recording(&bytes).with_context(|| {
+/// Opens a recording for streaming, with the error a user can act on.
+pub fn open_recording(path: &Path) -> Result<recording::RecordingReader<std::fs::File>> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    recording::RecordingReader::open(file).with_context(|| {
         format!(
             "{} is not a readable recording (try `rigscope info` or `rigscope recover`)",
-            args.file.display()
+            path.display()
         )
-    })?;
+    })
+}
+
+pub fn replay(args: &ReplayArgs) -> Result<bool> {
+    let rec = open_recording(&args.file)?;
     let speed = match (args.max_speed, args.speed) {
         (true, _) => None,
         (false, Some(x)) if x > 0.0 && x.is_finite() => Some(x),
@@ -397,10 +402,10 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
     {
         bail!("--to-s ({b}) must be after --from-s ({a})");
     }
-    let rig_toml = rec.meta.rig_toml.clone();
+    let rig_toml = rec.meta().rig_toml.clone();
     let source = ReplaySource {
         name: "replay".into(),
-        recording: rec,
+        reader: rec,
         options: ReplayOptions {
             speed,
             from_s: args.from_s,
@@ -462,9 +467,9 @@ pub struct InfoArgs {
 }
 
 pub fn info(args: &InfoArgs) -> Result<()> {
-    let bytes = std::fs::read(&args.file)
+    let file = std::fs::File::open(&args.file)
         .with_context(|| format!("cannot read {}", args.file.display()))?;
-    let info = recording::recording_info(&bytes).map_err(|e| {
+    let info = recording::recording_info_from(file).map_err(|e| {
         anyhow::anyhow!(
             "{}: {e}\nhint: `rigscope recover {} --out FIXED.mcap` rebuilds what it can",
             args.file.display(),
@@ -495,11 +500,11 @@ pub struct RecoverArgs {
 }
 
 pub fn recover(args: &RecoverArgs) -> Result<()> {
-    let bytes = std::fs::read(&args.file)
+    let file = std::fs::File::open(&args.file)
         .with_context(|| format!("cannot read {}", args.file.display()))?;
     let mut out = super::output::OutputFile::create(&args.out, args.force)?;
     let mut buf = std::io::Cursor::new(Vec::new());
-    let report = recording::recover(&bytes, &mut buf)
+    let report = recording::recover_from(file, &mut buf)
         .with_context(|| format!("recovering {}", args.file.display()))?;
     out.write_all(buf.get_ref())?;
     out.finish()?;
@@ -517,6 +522,16 @@ pub fn recover(args: &RecoverArgs) -> Result<()> {
             .map(|r| format!(" ({r})"))
             .unwrap_or_default()
     );
+    for lost in &report.lost {
+        println!(
+            "lost {} (damaged bytes {}..{}: {}); recorded as a gap event",
+            lost.times(),
+            lost.from_offset,
+            lost.to_offset
+                .map_or("the end".to_string(), |o| o.to_string()),
+            lost.reason
+        );
+    }
     if let Some(t) = report.last_time_ns {
         println!("last sample kept at t = {:.3} s", t as f64 / 1e9);
     }

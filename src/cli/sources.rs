@@ -198,14 +198,14 @@ fn file_source(
             }))
         }
         FileFormat::Mcap => {
-            let bytes = std::fs::read(path)
+            let file = std::fs::File::open(path)
                 .with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
-            let recording = rigscope::recording::read_recording(&bytes)
+            let reader = rigscope::recording::RecordingReader::open(file)
                 .with_context(|| format!("reading {}", path.display()))?;
             let speed = (spec.pacing == Pacing::Realtime).then_some(1.0);
             Ok(Box::new(ReplaySource {
                 name: spec.name.clone(),
-                recording,
+                reader,
                 options: ReplayOptions {
                     speed,
                     from_s: None,

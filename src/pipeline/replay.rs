@@ -1,9 +1,13 @@
 //! A recording played back through the pipeline: at a multiple of real time
-//! or as fast as possible, optionally a time slice of it.
+//! or as fast as possible, optionally a time slice of it. The recording is
+//! streamed from its file (`recording::RecordingReader`) on a reader
+//! thread a few chunks ahead of the pacing loop, so memory does not grow
+//! with the recording; a slice starts at its chunk, found by the index.
 
 use super::{BoxFuture, PipelineError, Source, SourceReport};
 use crate::acquire::{Overflow, SourceOutput, Stop};
-use crate::recording::{ChannelGroup, Event, Recording, SampleBlock};
+use crate::recording::{ChannelGroup, Item, RecordingError, RecordingReader, SampleBlock, Window};
+use std::io::{Read, Seek};
 use std::time::Duration;
 
 /// Replay options.
@@ -16,20 +20,21 @@ pub struct ReplayOptions {
     pub to_s: Option<f64>,
 }
 
-pub struct ReplaySource {
+/// Batches of items handed from the reader thread to the pacing loop.
+const BATCH: usize = 256;
+/// Batches in flight: a few chunks' worth.
+const BATCHES_AHEAD: usize = 8;
+
+pub struct ReplaySource<R = std::fs::File> {
     pub name: String,
-    pub recording: Recording,
+    pub reader: RecordingReader<R>,
     pub options: ReplayOptions,
 }
 
-impl ReplaySource {
+impl<R: Read + Seek> ReplaySource<R> {
     /// First sample time in the recording (ns).
-    pub fn first_ns(&self) -> Option<i64> {
-        self.recording
-            .blocks
-            .iter()
-            .filter_map(|b| b.t_source_ns.first().copied())
-            .min()
+    pub fn first_ns(&mut self) -> Result<Option<i64>, RecordingError> {
+        self.reader.first_sample_ns(None)
     }
 }
 
@@ -54,18 +59,52 @@ fn slice(b: &SampleBlock, lo: i64, hi: i64) -> Option<SampleBlock> {
     Some(out)
 }
 
-enum Item {
-    Block(SampleBlock),
-    Event(Event),
+/// Streams `reader`'s items of `[lo, hi)` into `tx`, cut to the slice and
+/// with groups moved by `group_base`; stops when the receiver is gone.
+fn read_slice<R: Read + Seek>(
+    reader: RecordingReader<R>,
+    window: Window,
+    (lo, hi): (i64, i64),
+    group_base: u16,
+    tx: tokio::sync::mpsc::Sender<Result<Vec<(i64, Item)>, RecordingError>>,
+) {
+    let mut batch = Vec::with_capacity(BATCH);
+    for item in reader.read(window) {
+        let kept = match item {
+            Err(e) => {
+                let _ = tx.blocking_send(Err(e));
+                return;
+            }
+            Ok(Item::Block(b)) => slice(&b, lo, hi).map(|mut s| {
+                s.group += group_base;
+                (s.t_source_ns[0], Item::Block(s))
+            }),
+            Ok(Item::Event(mut e)) => (lo..hi).contains(&e.t_ns).then(|| {
+                e.group = e.group.map(|g| g + group_base);
+                (e.t_ns, Item::Event(e))
+            }),
+        };
+        batch.extend(kept);
+        if batch.len() >= BATCH
+            && tx
+                .blocking_send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))))
+                .is_err()
+        {
+            return;
+        }
+    }
+    if !batch.is_empty() {
+        let _ = tx.blocking_send(Ok(batch));
+    }
 }
 
-impl Source for ReplaySource {
+impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
     fn name(&self) -> String {
         self.name.clone()
     }
 
     fn groups(&self) -> Vec<ChannelGroup> {
-        self.recording.groups.clone()
+        self.reader.groups().to_vec()
     }
 
     fn overflow(&self) -> Overflow {
@@ -73,64 +112,77 @@ impl Source for ReplaySource {
     }
 
     fn run(
-        self: Box<Self>,
+        mut self: Box<Self>,
         group_base: u16,
         mut out: SourceOutput,
         stop: Stop,
     ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
-            let t0 = self.first_ns().unwrap_or(0);
-            let lo = self
-                .options
-                .from_s
-                .map_or(i64::MIN, |s| t0 + (s * 1e9) as i64);
-            let hi = self
-                .options
-                .to_s
-                .map_or(i64::MAX, |s| t0 + (s * 1e9) as i64);
-            let mut items: Vec<(i64, Item)> = Vec::new();
-            for b in &self.recording.blocks {
-                if let Some(mut s) = slice(b, lo, hi) {
-                    s.group += group_base;
-                    items.push((s.t_source_ns[0], Item::Block(s)));
-                }
-            }
-            for e in &self.recording.events {
-                if (lo..hi).contains(&e.t_ns) {
-                    let mut e = e.clone();
-                    e.group = e.group.map(|g| g + group_base);
-                    items.push((e.t_ns, Item::Event(e)));
-                }
-            }
-            // Stable: blocks before events at the same time, file order kept.
-            items.sort_by_key(|(t, _)| *t);
+            let name = self.name.clone();
+            let failed = |e: RecordingError| PipelineError::Source {
+                name: name.clone(),
+                message: e.to_string(),
+            };
+            let t0 = self.first_ns().map_err(failed)?.unwrap_or(0);
+            let from_ns = self.options.from_s.map(|s| t0 + (s * 1e9) as i64);
+            let to_ns = self.options.to_s.map(|s| t0 + (s * 1e9) as i64);
+            let (lo, hi) = (from_ns.unwrap_or(i64::MIN), to_ns.unwrap_or(i64::MAX));
+            let speed = self.options.speed;
+            let reader = self.reader;
+            let (tx, mut rx) = tokio::sync::mpsc::channel(BATCHES_AHEAD);
+            let window = Window { from_ns, to_ns };
+            let thread = std::thread::Builder::new()
+                .name(format!("replay {name}"))
+                .spawn(move || read_slice(reader, window, (lo, hi), group_base, tx))
+                .map_err(|e| PipelineError::Source {
+                    name: name.clone(),
+                    message: format!("cannot start the reader thread: {e}"),
+                })?;
             let start = tokio::time::Instant::now();
             let origin = lo.max(t0);
             let mut report = SourceReport {
-                name: self.name.clone(),
+                name: name.clone(),
                 ..Default::default()
             };
-            for (t, item) in items {
-                if stop.is_stopped() {
-                    break;
-                }
-                if let Some(speed) = self.options.speed {
-                    let due = (t - origin).max(0) as f64 / 1e9 / speed;
-                    tokio::time::sleep_until(start + Duration::from_secs_f64(due)).await;
-                }
-                let sent = match item {
-                    Item::Block(b) => {
-                        report.rows += b.rows() as u64;
-                        out.block(b).await
+            let mut error = None;
+            'play: while let Some(batch) = rx.recv().await {
+                let batch = match batch {
+                    Ok(b) => b,
+                    Err(e) => {
+                        error = Some(e);
+                        break;
                     }
-                    Item::Event(e) => out.event(e).await,
                 };
-                if sent.is_err() {
-                    break;
+                for (t, item) in batch {
+                    if stop.is_stopped() {
+                        break 'play;
+                    }
+                    if let Some(speed) = speed {
+                        let due = (t - origin).max(0) as f64 / 1e9 / speed;
+                        tokio::time::sleep_until(start + Duration::from_secs_f64(due)).await;
+                    }
+                    let sent = match item {
+                        Item::Block(b) => {
+                            report.rows += b.rows() as u64;
+                            out.block(b).await
+                        }
+                        Item::Event(e) => out.event(e).await,
+                    };
+                    if sent.is_err() {
+                        break 'play;
+                    }
                 }
             }
+            drop(rx);
+            let _ = thread.join();
             report.blocks = out.sent_blocks;
-            Ok(report)
+            match error {
+                Some(e) => Err(PipelineError::Source {
+                    name,
+                    message: e.to_string(),
+                }),
+                None => Ok(report),
+            }
         })
     }
 }

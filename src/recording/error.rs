@@ -120,12 +120,27 @@ pub enum RecordingError {
         source: Box<RecordingError>,
     },
 
+    /// Reading the recording failed (not damage in it: the I/O itself).
+    #[error("read failed at byte offset {offset}: {source}")]
+    Read {
+        offset: u64,
+        #[source]
+        source: std::io::Error,
+    },
+
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
+}
+
+impl RecordingError {
+    /// A failing read of the input, as opposed to damage found in it.
+    pub fn is_read(&self) -> bool {
+        matches!(self, RecordingError::Read { .. })
+    }
 }
 
 impl From<mcap::McapError> for RecordingError {

@@ -2,23 +2,24 @@
 //! quantity, unit, sample count, rate, time span and gaps; drop events; the
 //! rig; and whether the file is complete. It reads leniently, so a file cut
 //! short still gets a summary of what it holds, with a note that
-//! `rigscope recover` can rebuild it. It prints nothing itself: the CLI
-//! shows [`RecordingInfo`] through `Display` or as JSON.
+//! `rigscope recover` can rebuild it. A complete file is summarised from
+//! its summary section and metadata alone (see [`recording_info_from`]).
+//! It prints nothing itself: the CLI shows [`RecordingInfo`] through
+//! `Display` or as JSON.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::fmt;
+use std::io::{Read, Seek, SeekFrom};
 
 use serde::Serialize;
 
 use super::error::RecordingError;
 use super::mcap_read::{Assembler, Decoded, parse_groups, parse_meta};
 use super::mcap_write::META_IDENTIFICATION;
-use super::sample::{EventKind, SampleBlock};
+use super::sample::ChannelGroup;
 use super::scan;
-
-/// Gap detection uses the median of the first this many time steps of a
-/// group, so memory stays bounded however long the recording.
-const MEDIAN_STEPS: usize = 1 << 16;
+use super::stats::{GroupTotals, META_STATS, Tally, Totals};
+use super::stream::RecordingReader;
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ChannelSummary {
@@ -70,79 +71,40 @@ pub struct RecordingInfo {
     pub identification: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
-#[derive(Default)]
-struct GroupStats {
-    rows: u64,
-    first: Option<i64>,
-    last: Option<i64>,
-    steps: Vec<i64>,
-    median: Option<i64>,
-    gaps: u64,
-    longest: Option<i64>,
-}
-
-impl GroupStats {
-    fn add(&mut self, b: &SampleBlock) {
-        self.rows += b.rows() as u64;
-        for &t in &b.t_source_ns {
-            if let Some(prev) = self.last {
-                self.step(t.saturating_sub(prev));
-            }
-            self.first.get_or_insert(t);
-            self.last = Some(t);
-        }
-    }
-
-    fn step(&mut self, step: i64) {
-        self.longest = self.longest.max(Some(step));
-        match self.median {
-            Some(m) => self.gaps += u64::from(is_gap(step, m)),
-            None => {
-                self.steps.push(step);
-                if self.steps.len() == MEDIAN_STEPS {
-                    self.settle();
-                }
-            }
-        }
-    }
-
-    /// Fixes the median from the buffered steps and counts their gaps.
-    fn settle(&mut self) {
-        if self.steps.is_empty() {
-            return;
-        }
-        let mid = self.steps.len() / 2;
-        let (_, &mut m, _) = self.steps.select_nth_unstable(mid);
-        self.median = Some(m);
-        self.gaps += self.steps.iter().filter(|&&s| is_gap(s, m)).count() as u64;
-        self.steps = Vec::new();
-    }
-}
-
-fn is_gap(step: i64, median: i64) -> bool {
-    median > 0 && step as f64 > 1.5 * median as f64
+/// Summarises a recording held in memory; see [`recording_info_from`].
+pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
+    recording_info_from(std::io::Cursor::new(bytes))
 }
 
 /// Summarises a recording, complete or not. Errors only for bytes that are
-/// not a rigscope recording at all (bad magic, no rigscope metadata).
-pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
-    let mut stats: HashMap<u16, GroupStats> = HashMap::new();
-    let mut drops: HashMap<Option<u16>, u64> = HashMap::new();
-    let (mut events, mut drop_events) = (0u64, 0u64);
+/// not a rigscope recording at all (bad magic, no rigscope metadata), or
+/// when reading fails.
+///
+/// A complete file written by this rigscope costs the footer, the summary
+/// section, the metadata records and the rig attachment, whatever its
+/// length: the writer stores the totals (`rigscope.stats`). A file without
+/// them (older rigscope, `recover`ed, cut short) is read in one streaming
+/// pass, a chunk at a time.
+pub fn recording_info_from<R: Read + Seek>(mut r: R) -> Result<RecordingInfo, RecordingError> {
+    if let Ok(reader) = RecordingReader::open(&mut r)
+        && let Some(info) = from_index(&reader)
+    {
+        return Ok(info);
+    }
+    r.seek(SeekFrom::Start(0))
+        .map_err(|e| RecordingError::Read {
+            offset: 0,
+            source: e,
+        })?;
+    let mut tally = Tally::default();
     let mut asm = Assembler::new(|d| {
         match d {
-            Decoded::Block(b) => stats.entry(b.group).or_default().add(&b),
-            Decoded::Event(e) => {
-                events += 1;
-                if e.kind == EventKind::Drop {
-                    drop_events += 1;
-                    *drops.entry(e.group).or_default() += e.count;
-                }
-            }
+            Decoded::Block(b) => tally.block(&b),
+            Decoded::Event(e) => tally.event(&e),
         }
         Ok(())
     });
-    let walk = scan::walk(bytes, &mut asm)?;
+    let walk = scan::walk(r, scan::Mode::Strict, &mut asm)?;
     if walk.good_end <= 8
         && let Some(stop) = walk.stop
     {
@@ -150,44 +112,107 @@ pub fn recording_info(bytes: &[u8]) -> Result<RecordingInfo, RecordingError> {
     }
     let meta = parse_meta(&asm.metadata, asm.rig_toml.take())?;
     let groups = parse_groups(&asm.metadata)?;
-    let identification = asm.metadata.get(META_IDENTIFICATION).map(|m| {
+    let identification = identification(&asm.metadata);
+    let bytes = walk.file_len;
+    drop(asm);
+    let totals = tally.totals(groups.len());
+    Ok(summarise(
+        meta,
+        &groups,
+        totals,
+        identification,
+        Layout {
+            bytes,
+            chunks: walk.chunks,
+            complete: walk.complete,
+            incomplete_reason: walk.stop.map(|e| e.to_string()),
+        },
+    ))
+}
+
+/// The cheap summary, when the file is complete and carries the totals.
+fn from_index<R: Read + Seek>(reader: &RecordingReader<R>) -> Option<RecordingInfo> {
+    let index = reader.index();
+    if !index.from_summary || !index.data_end {
+        return None;
+    }
+    let totals = Totals::from_metadata(reader.metadata().get(META_STATS)?)?;
+    if totals.groups.len() != reader.groups().len() {
+        return None;
+    }
+    Some(summarise(
+        reader.meta().clone(),
+        reader.groups(),
+        totals,
+        identification(reader.metadata()),
+        Layout {
+            bytes: reader.len(),
+            chunks: index.chunks.len() as u64,
+            complete: true,
+            incomplete_reason: None,
+        },
+    ))
+}
+
+fn identification(
+    metadata: &BTreeMap<String, BTreeMap<String, String>>,
+) -> Option<serde_json::Map<String, serde_json::Value>> {
+    metadata.get(META_IDENTIFICATION).map(|m| {
         m.iter()
             .map(|(k, v)| {
                 let value = serde_json::from_str(v).unwrap_or(serde_json::Value::String(v.clone()));
                 (k.clone(), value)
             })
             .collect()
-    });
-    drop(asm);
+    })
+}
+
+struct Layout {
+    bytes: u64,
+    chunks: u64,
+    complete: bool,
+    incomplete_reason: Option<String>,
+}
+
+fn summarise(
+    meta: super::mcap_write::RecordingMeta,
+    groups: &[ChannelGroup],
+    totals: Totals,
+    identification: Option<serde_json::Map<String, serde_json::Value>>,
+    layout: Layout,
+) -> RecordingInfo {
     let summaries = groups
         .iter()
+        .zip(&totals.groups)
         .enumerate()
-        .map(|(i, g)| {
-            let mut s = stats.remove(&(i as u16)).unwrap_or_default();
-            s.settle();
-            let dropped = drops.get(&Some(i as u16)).copied().unwrap_or(0);
-            group_summary(g, s, dropped)
+        .map(|(i, (g, t))| {
+            let dropped = totals
+                .dropped_by_group
+                .get(&(i as u16))
+                .copied()
+                .unwrap_or(0);
+            group_summary(g, t, dropped)
         })
         .collect();
-    Ok(RecordingInfo {
+    RecordingInfo {
         rig_name: meta.rig_name,
         rigscope_version: meta.rigscope_version,
         command_line: meta.command_line,
         start_time_ns: meta.start_time_ns,
-        bytes: bytes.len() as u64,
-        chunks: walk.chunks,
-        complete: walk.complete,
-        incomplete_reason: walk.stop.map(|e| e.to_string()),
+        bytes: layout.bytes,
+        chunks: layout.chunks,
+        complete: layout.complete,
+        incomplete_reason: layout.incomplete_reason,
         groups: summaries,
-        events,
-        drop_events,
-        dropped_samples: drops.values().sum(),
+        events: totals.events,
+        drop_events: totals.drop_events,
+        dropped_samples: totals.dropped_samples,
         identification,
-    })
+    }
 }
 
-fn group_summary(g: &super::sample::ChannelGroup, s: GroupStats, dropped: u64) -> GroupSummary {
-    let span_ns = match (s.first, s.last) {
+fn group_summary(g: &ChannelGroup, s: &GroupTotals, dropped: u64) -> GroupSummary {
+    let span_ns = match (s.first_time_ns, s.last_time_ns) {
         (Some(a), Some(b)) => b.saturating_sub(a),
         _ => 0,
     };
@@ -196,13 +221,13 @@ fn group_summary(g: &super::sample::ChannelGroup, s: GroupStats, dropped: u64) -
         name: g.name.clone(),
         topic: super::mcap_write::group_topic(&g.name),
         rows: s.rows,
-        first_time_ns: s.first,
-        last_time_ns: s.last,
+        first_time_ns: s.first_time_ns,
+        last_time_ns: s.last_time_ns,
         duration_s,
         mean_rate_hz: (s.rows >= 2 && span_ns > 0).then(|| (s.rows - 1) as f64 / duration_s),
-        median_step_ns: s.median,
+        median_step_ns: s.median_step_ns,
         gaps: s.gaps,
-        longest_step_ns: s.longest,
+        longest_step_ns: s.longest_step_ns,
         dropped_samples: dropped,
         channels: g
             .channels

@@ -27,14 +27,14 @@ pub struct Recording {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum ChannelKind {
+pub(crate) enum ChannelKind {
     Block { group: u16 },
     Events,
 }
 
-struct ChannelEntry {
-    topic: String,
-    kind: ChannelKind,
+pub(crate) struct ChannelEntry {
+    pub topic: String,
+    pub kind: ChannelKind,
 }
 
 /// A decoded rigscope message.
@@ -64,82 +64,95 @@ impl<F: FnMut(Decoded) -> Result<(), RecordingError>> Assembler<F> {
         }
     }
 
-    fn channel(&self, c: &mcap::records::Channel) -> Result<ChannelEntry, RecordingError> {
-        let foreign = |why: String| RecordingError::NotRigscope { reason: why };
-        let (name, encoding) = self.schemas.get(&c.schema_id).ok_or_else(|| {
-            foreign(format!(
-                "channel {} has unknown schema id {}",
-                c.topic, c.schema_id
-            ))
-        })?;
-        if encoding != proto::SCHEMA_ENCODING || c.message_encoding != proto::MESSAGE_ENCODING {
-            return Err(foreign(format!(
-                "channel {} uses schema encoding {encoding:?} and message encoding {:?}",
-                c.topic, c.message_encoding
-            )));
-        }
-        let kind = match name.as_str() {
-            proto::SAMPLE_BLOCK_SCHEMA => {
-                let group = c
-                    .metadata
-                    .get("group_index")
-                    .and_then(|g| g.parse().ok())
-                    .ok_or_else(|| foreign(format!("channel {} has no group_index", c.topic)))?;
-                ChannelKind::Block { group }
-            }
-            proto::EVENT_SCHEMA if c.topic == EVENTS_TOPIC => ChannelKind::Events,
-            other => {
-                return Err(foreign(format!(
-                    "channel {} uses schema {other:?}",
-                    c.topic
-                )));
-            }
-        };
-        Ok(ChannelEntry {
-            topic: c.topic.clone(),
-            kind,
-        })
-    }
-
     fn message(
         &mut self,
         header: &mcap::records::MessageHeader,
         data: &[u8],
     ) -> Result<(), RecordingError> {
-        let entry =
-            self.channels
-                .get(&header.channel_id)
-                .ok_or_else(|| RecordingError::NotRigscope {
-                    reason: format!("message on unknown channel id {}", header.channel_id),
-                })?;
-        let bad = |reason: String| RecordingError::BadMessage {
-            topic: entry.topic.clone(),
-            sequence: header.sequence,
-            reason,
-        };
-        let decoded = match entry.kind {
-            ChannelKind::Block { group } => {
-                let w = proto::decode_block(data).map_err(bad)?;
-                let rows = w.t_ns.len();
-                if rows.checked_mul(w.n_channels as usize) != Some(w.values.len()) {
-                    return Err(bad(format!(
-                        "{rows} rows of {} channels but {} values",
-                        w.n_channels,
-                        w.values.len()
-                    )));
-                }
-                Decoded::Block(SampleBlock {
-                    group,
-                    first_seq: w.first_seq,
-                    t_source_ns: w.t_ns,
-                    t_host_ns: w.t_host_ns,
-                    values: w.values,
-                })
-            }
-            ChannelKind::Events => Decoded::Event(proto::decode_event(data).map_err(bad)?),
-        };
+        let decoded = decode_message(&self.channels, header, data)?;
         (self.on_message)(decoded)
     }
+}
+
+/// What a channel carries, checked against its schema: `NotRigscope` for
+/// a channel rigscope did not write.
+pub(crate) fn channel_entry(
+    schemas: &HashMap<u16, (String, String)>,
+    c: &mcap::records::Channel,
+) -> Result<ChannelEntry, RecordingError> {
+    let foreign = |why: String| RecordingError::NotRigscope { reason: why };
+    let (name, encoding) = schemas.get(&c.schema_id).ok_or_else(|| {
+        foreign(format!(
+            "channel {} has unknown schema id {}",
+            c.topic, c.schema_id
+        ))
+    })?;
+    if encoding != proto::SCHEMA_ENCODING || c.message_encoding != proto::MESSAGE_ENCODING {
+        return Err(foreign(format!(
+            "channel {} uses schema encoding {encoding:?} and message encoding {:?}",
+            c.topic, c.message_encoding
+        )));
+    }
+    let kind = match name.as_str() {
+        proto::SAMPLE_BLOCK_SCHEMA => {
+            let group = c
+                .metadata
+                .get("group_index")
+                .and_then(|g| g.parse().ok())
+                .ok_or_else(|| foreign(format!("channel {} has no group_index", c.topic)))?;
+            ChannelKind::Block { group }
+        }
+        proto::EVENT_SCHEMA if c.topic == EVENTS_TOPIC => ChannelKind::Events,
+        other => {
+            return Err(foreign(format!(
+                "channel {} uses schema {other:?}",
+                c.topic
+            )));
+        }
+    };
+    Ok(ChannelEntry {
+        topic: c.topic.clone(),
+        kind,
+    })
+}
+
+/// Decodes one message on a known channel.
+pub(crate) fn decode_message(
+    channels: &HashMap<u16, ChannelEntry>,
+    header: &mcap::records::MessageHeader,
+    data: &[u8],
+) -> Result<Decoded, RecordingError> {
+    let entry = channels
+        .get(&header.channel_id)
+        .ok_or_else(|| RecordingError::NotRigscope {
+            reason: format!("message on unknown channel id {}", header.channel_id),
+        })?;
+    let bad = |reason: String| RecordingError::BadMessage {
+        topic: entry.topic.clone(),
+        sequence: header.sequence,
+        reason,
+    };
+    Ok(match entry.kind {
+        ChannelKind::Block { group } => {
+            let w = proto::decode_block(data).map_err(bad)?;
+            let rows = w.t_ns.len();
+            if rows.checked_mul(w.n_channels as usize) != Some(w.values.len()) {
+                return Err(bad(format!(
+                    "{rows} rows of {} channels but {} values",
+                    w.n_channels,
+                    w.values.len()
+                )));
+            }
+            Decoded::Block(SampleBlock {
+                group,
+                first_seq: w.first_seq,
+                t_source_ns: w.t_ns,
+                t_host_ns: w.t_host_ns,
+                values: w.values,
+            })
+        }
+        ChannelKind::Events => Decoded::Event(proto::decode_event(data).map_err(bad)?),
+    })
 }
 
 impl<F: FnMut(Decoded) -> Result<(), RecordingError>> Visitor for Assembler<F> {
@@ -150,7 +163,7 @@ impl<F: FnMut(Decoded) -> Result<(), RecordingError>> Visitor for Assembler<F> {
                     .insert(header.id, (header.name, header.encoding));
             }
             Record::Channel(c) => {
-                let entry = self.channel(&c)?;
+                let entry = channel_entry(&self.schemas, &c)?;
                 self.channels.insert(c.id, entry);
             }
             Record::Message { header, data } => self.message(&header, &data)?,
@@ -220,7 +233,10 @@ pub(crate) fn parse_groups(
 }
 
 /// Checks that every block fits its group.
-fn check_blocks(groups: &[ChannelGroup], blocks: &[SampleBlock]) -> Result<(), RecordingError> {
+pub(crate) fn check_blocks(
+    groups: &[ChannelGroup],
+    blocks: &[SampleBlock],
+) -> Result<(), RecordingError> {
     for b in blocks {
         let g = groups
             .get(usize::from(b.group))
@@ -252,7 +268,7 @@ pub fn read_recording(bytes: &[u8]) -> Result<Recording, RecordingError> {
         }
         Ok(())
     });
-    let walk: Walk = scan::walk(bytes, &mut asm)?;
+    let walk: Walk = scan::walk_bytes(bytes, &mut asm)?;
     if let Some(stop) = walk.stop {
         return Err(stop);
     }

@@ -15,6 +15,7 @@ use super::error::RecordingError;
 use super::proto;
 use super::sample::{ChannelGroup, Event, SampleBlock};
 use super::sink::SampleSink;
+use super::stats::{META_STATS, Tally};
 
 /// The topic of the events channel.
 pub const EVENTS_TOPIC: &str = "/rigscope/events";
@@ -150,6 +151,8 @@ pub struct RecordingWriter<W: Write + Seek> {
     buf: Vec<u8>,
     stats: WriteStats,
     bytes: Arc<AtomicU64>,
+    /// What `rigscope info` shows, kept as the blocks go by.
+    tally: Tally,
 }
 
 fn write_options(options: &RecordingOptions, meta: &RecordingMeta) -> mcap::WriteOptions {
@@ -315,6 +318,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             buf: Vec::new(),
             stats: WriteStats::default(),
             bytes,
+            tally: Tally::default(),
         })
     }
 
@@ -385,6 +389,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .expect("RecordingWriter used after finish");
         mcap.write_to_known_channel(&header, &self.buf)?;
         self.chunk_bytes += self.buf.len() as u64;
+        self.tally.block(b);
         self.stats.blocks += 1;
         self.stats.rows_written += rows as u64;
         self.stats.samples_written += b.values.len() as u64;
@@ -421,6 +426,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .expect("RecordingWriter used after finish");
         mcap.write_to_known_channel(&header, &self.buf)?;
         self.chunk_bytes += self.buf.len() as u64;
+        self.tally.event(e);
         self.stats.events += 1;
         Ok(())
     }
@@ -464,12 +470,26 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.stats.chunks += 1;
         }
         let mut mcap = self.mcap.take().expect("finish consumes the writer");
+        write_totals(&mut mcap, &self.tally, self.groups.len())?;
         mcap.finish()?;
         let mut counting = mcap.into_inner();
         counting.flush().map_err(RecordingError::Write)?;
         let stats = self.stats();
         Ok((counting.inner, stats))
     }
+}
+
+/// The totals `rigscope info` shows (`rigscope.stats`), at the end.
+fn write_totals<W: Write + Seek>(
+    mcap: &mut mcap::Writer<W>,
+    tally: &Tally,
+    groups: usize,
+) -> Result<(), RecordingError> {
+    mcap.write_metadata(&Metadata {
+        name: META_STATS.into(),
+        metadata: tally.totals(groups).to_metadata(),
+    })?;
+    Ok(())
 }
 
 fn write_header_records<W: Write + Seek>(
@@ -516,7 +536,9 @@ impl<W: Write + Seek> Drop for RecordingWriter<W> {
         // Last resort: an unfinished writer (early return, panic) still gets
         // a summary so the file is complete, and a failure is at least said.
         if let Some(mut mcap) = self.mcap.take()
-            && let Err(e) = mcap.finish()
+            && let Err(e) = write_totals(&mut mcap, &self.tally, self.groups.len())
+                .map_err(|e| e.to_string())
+                .and_then(|()| mcap.finish().map_err(|e| e.to_string()))
         {
             eprintln!("rigscope: recording dropped without finish(), and finishing it failed: {e}");
         }

@@ -12,26 +12,35 @@
 mod bench;
 mod error;
 mod file;
+mod index;
 mod info;
+mod input;
 mod mcap_read;
 mod mcap_write;
 mod proto;
 mod recover;
+mod resync;
 mod sample;
 mod scan;
 mod sink;
+mod stats;
+mod stream;
 #[cfg(test)]
 mod testutil;
 
 pub use bench::{BenchFigures, bench_write, bench_write_with};
 pub use error::RecordingError;
 pub use file::{FinishedFile, RecordingFile, create_recording, partial_path};
-pub use info::{ChannelSummary, GroupSummary, RecordingInfo, recording_info, utc};
+pub use info::{
+    ChannelSummary, GroupSummary, RecordingInfo, recording_info, recording_info_from, utc,
+};
 pub use mcap_read::{Recording, read_recording};
 pub use mcap_write::{
     Compression, EVENTS_TOPIC, META_IDENTIFICATION, RecordingMeta, RecordingOptions,
     RecordingWriter, WriteStats, group_topic,
 };
-pub use recover::{RecoverReport, recover};
+pub use recover::{LostRange, RecoverReport, recover, recover_from};
 pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
 pub use sink::{MemorySink, SampleSink};
+pub use stats::{GroupTotals, META_STATS, Totals};
+pub use stream::{Item, Items, RecordingReader, Window};

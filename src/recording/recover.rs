@@ -1,18 +1,24 @@
 //! `rigscope recover`: rebuilds a readable, indexed MCAP file from one that
 //! was cut short (killed process, full disk) or damaged. It keeps every
-//! whole, CRC-valid chunk and every whole record outside chunks up to the
-//! first damage, drops the rest, and writes a new file with a fresh summary.
-//! Chunk boundaries are kept as they were. It works on bytes and a
-//! `Write + Seek`; choosing file names is the caller's job.
+//! whole, CRC-valid chunk and every whole record outside chunks; a damaged
+//! chunk (bad CRC, bad length, failed decompression) is skipped and reading
+//! goes on at the next record that checks out (`scan`'s skipping walk), so
+//! one flipped bit loses one chunk, not the rest of the file. Each lost
+//! stretch is reported with its time range and recorded in the rebuilt
+//! file as a `Gap` event. It writes a new file with a fresh summary; chunk
+//! boundaries are kept as they were. It reads any `Read + Seek` (a chunk at
+//! a time) and writes a `Write + Seek`; choosing file names is the
+//! caller's job.
 
 use std::collections::{HashMap, HashSet};
-use std::io::{Seek, Write};
+use std::io::{Read, Seek, Write};
 
 use mcap::records::{Record, op};
 use serde::Serialize;
 
 use super::error::RecordingError;
 use super::proto;
+use super::sample::{Event, EventKind};
 use super::scan::{self, Visitor};
 
 /// What `recover` kept and dropped.
@@ -32,6 +38,36 @@ pub struct RecoverReport {
     pub input_complete: bool,
     /// Why reading stopped before the end, if it did.
     pub stop_reason: Option<String>,
+    /// Damaged stretches skipped, in file order.
+    pub lost: Vec<LostRange>,
+}
+
+/// A damaged stretch `recover` skipped, and the data time it held.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct LostRange {
+    /// Byte offsets: from the end of the last good record to where reading
+    /// went on (`None`: nothing good followed).
+    pub from_offset: u64,
+    pub to_offset: Option<u64>,
+    /// Data time lost: after the last sample kept before the damage, up to
+    /// the first one kept after it (`None`: not known, or the end).
+    pub from_ns: Option<i64>,
+    pub to_ns: Option<i64>,
+    pub reason: String,
+}
+
+impl LostRange {
+    /// `12.300 s to 12.400 s`, in seconds of source time.
+    pub fn times(&self) -> String {
+        let s = |t: Option<i64>, none: &str| {
+            t.map_or(none.to_string(), |t| format!("{:.3} s", t as f64 * 1e-9))
+        };
+        format!(
+            "{} to {}",
+            s(self.from_ns, "the start"),
+            s(self.to_ns, "the end")
+        )
+    }
 }
 
 struct Rewriter<W: Write + Seek> {
@@ -41,6 +77,11 @@ struct Rewriter<W: Write + Seek> {
     channels: HashMap<u16, u16>,
     block_channels: HashSet<u16>,
     block_schemas: HashSet<u16>,
+    /// The rebuilt file's events channel, once known.
+    events_channel: Option<u16>,
+    events_sequence: u32,
+    /// A skipped stretch whose end time is the next kept message's.
+    open_loss: Option<usize>,
     report: RecoverReport,
 }
 
@@ -82,6 +123,17 @@ impl<W: Write + Seek> Rewriter<W> {
             return Ok(());
         };
         header.channel_id = id;
+        let first = if self.block_channels.contains(&old) {
+            proto::decode_block(data)
+                .ok()
+                .and_then(|b| b.t_ns.first().copied())
+        } else {
+            i64::try_from(header.log_time).ok()
+        };
+        if let Some(i) = self.open_loss.take() {
+            self.report.lost[i].to_ns = first;
+            self.write_loss_event(offset, i)?;
+        }
         self.writer(offset, op::MESSAGE)?
             .write_to_known_channel(&header, data)?;
         let r = &mut self.report;
@@ -122,6 +174,9 @@ impl<W: Write + Seek> Visitor for Rewriter<W> {
                     &c.metadata,
                 )?;
                 self.channels.insert(c.id, id);
+                if c.topic == super::mcap_write::EVENTS_TOPIC {
+                    self.events_channel = Some(id);
+                }
                 if self.block_schemas.contains(&c.schema_id) {
                     self.block_channels.insert(c.id);
                 }
@@ -148,11 +203,79 @@ impl<W: Write + Seek> Visitor for Rewriter<W> {
         self.report.chunks_kept += 1;
         Ok(())
     }
+
+    fn skipped(&mut self, skip: &scan::Skip) -> Result<(), RecordingError> {
+        if let Some(i) = self.open_loss.take() {
+            // Two damaged stretches with nothing kept between them.
+            self.write_loss_event(skip.from, i)?;
+        }
+        let header_end = skip.log_times.and_then(|(_, end)| i64::try_from(end).ok());
+        self.report.lost.push(LostRange {
+            from_offset: skip.from,
+            to_offset: skip.to,
+            from_ns: self.report.last_time_ns,
+            to_ns: header_end,
+            reason: skip.error.to_string(),
+        });
+        self.open_loss = Some(self.report.lost.len() - 1);
+        Ok(())
+    }
+}
+
+impl<W: Write + Seek> Rewriter<W> {
+    /// Records lost range `i` as a `Gap` event in the rebuilt file (when it
+    /// has an events channel and a writer).
+    fn write_loss_event(&mut self, offset: u64, i: usize) -> Result<(), RecordingError> {
+        let (Some(channel), Some(_)) = (self.events_channel, self.writer.as_ref()) else {
+            return Ok(());
+        };
+        let lost = &self.report.lost[i];
+        let t = lost.from_ns.or(lost.to_ns).unwrap_or(0);
+        let event = Event {
+            t_ns: t,
+            kind: EventKind::Gap,
+            group: None,
+            count: 0,
+            message: format!(
+                "recover: data from {} lost (damaged bytes {}..{}: {})",
+                lost.times(),
+                lost.from_offset,
+                lost.to_offset.map_or("end".into(), |o| o.to_string()),
+                lost.reason
+            ),
+        };
+        let mut buf = Vec::new();
+        proto::encode_event(&mut buf, &event);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.events_sequence,
+            log_time: u64::try_from(t).unwrap_or(0),
+            publish_time: u64::try_from(t).unwrap_or(0),
+        };
+        self.events_sequence = self.events_sequence.wrapping_add(1);
+        self.writer(offset, op::MESSAGE)?
+            .write_to_known_channel(&header, &buf)?;
+        Ok(())
+    }
 }
 
 /// Rebuilds `broken` into `out`. Fails only when nothing can be kept (no
 /// MCAP magic or header) or `out` cannot be written.
 pub fn recover<W: Write + Seek>(broken: &[u8], out: W) -> Result<RecoverReport, RecordingError> {
+    recover_from(std::io::Cursor::new(broken), out)
+}
+
+/// [`recover`] from any `Read + Seek`, a chunk at a time.
+pub fn recover_from<R: Read + Seek, W: Write + Seek>(
+    mut broken: R,
+    out: W,
+) -> Result<RecoverReport, RecordingError> {
+    let len = broken
+        .seek(std::io::SeekFrom::End(0))
+        .map_err(|e| RecordingError::Read {
+            offset: 0,
+            source: e,
+        })?;
     let mut rw = Rewriter {
         out: Some(out),
         writer: None,
@@ -160,9 +283,15 @@ pub fn recover<W: Write + Seek>(broken: &[u8], out: W) -> Result<RecoverReport, 
         channels: HashMap::new(),
         block_channels: HashSet::new(),
         block_schemas: HashSet::new(),
+        events_channel: None,
+        events_sequence: 0,
+        open_loss: None,
         report: RecoverReport::default(),
     };
-    let walk = scan::walk(broken, &mut rw)?;
+    let walk = scan::walk(broken, scan::Mode::SkipDamage, &mut rw)?;
+    if let Some(i) = rw.open_loss.take() {
+        rw.write_loss_event(walk.good_end, i)?;
+    }
     let Some(mut writer) = rw.writer.take() else {
         return Err(walk.stop.unwrap_or(RecordingError::BadRecord {
             offset: 8,
@@ -176,11 +305,17 @@ pub fn recover<W: Write + Seek>(broken: &[u8], out: W) -> Result<RecoverReport, 
     let mut report = rw.report;
     report.input_complete = walk.complete;
     report.last_good_offset = walk.good_end;
-    report.bytes_dropped = if walk.complete {
-        0
-    } else {
-        (broken.len() as u64).saturating_sub(walk.good_end)
+    let skipped: u64 = walk
+        .skipped
+        .iter()
+        .map(|s| s.to.unwrap_or(len).saturating_sub(s.from))
+        .sum();
+    let tail = match walk.skipped.last() {
+        Some(s) if s.to.is_none() => 0,
+        _ if walk.data_end_seen && walk.stop.is_none() => 0,
+        _ => len.saturating_sub(walk.good_end),
     };
+    report.bytes_dropped = skipped + tail;
     report.stop_reason = walk.stop.map(|e| e.to_string());
     Ok(report)
 }

@@ -1,25 +1,31 @@
-//! A bounds-checked walk over the records of an MCAP file held in memory,
-//! shared by the reader, `info` and `recover`. It frames every record
-//! itself (opcode u8, length u64 LE, body), decompresses each chunk and
-//! checks its CRC before handing any of its records on, so a visitor sees
-//! whole chunks or nothing; it checks the data-section and summary CRCs and
-//! both magics. It stops at the first damaged record and says where, so
-//! lenient callers keep everything before it. Record bodies are parsed by
-//! the `mcap` crate, after checks that keep its parser away from lengths
-//! that would make it slice out of bounds.
+//! A bounds-checked, streaming walk over the records of an MCAP file on any
+//! `Read + Seek`, shared by the reader, `info` and `recover`. It frames
+//! every record itself (opcode u8, length u64 LE, body), reading one record
+//! at a time, so memory is bounded by the largest record (a chunk), not by
+//! the file. It decompresses each chunk and checks its CRC before handing
+//! any of its records on, so a visitor sees whole chunks or nothing; it
+//! checks the data-section and summary CRCs and both magics. A strict walk
+//! stops at the first damaged record and says where, so lenient callers
+//! keep everything before it; a [`Mode::SkipDamage`] walk (for `recover`)
+//! steps over a damaged stretch to the next record that checks out (see
+//! `resync`) and reports what it skipped. Record bodies are parsed by the
+//! `mcap` crate, after checks that keep its parser away from lengths that
+//! would make it slice out of bounds.
 
-use std::io::Read;
+use std::io::{Read, Seek};
 
 use mcap::records::{Record, op};
 
 use super::error::RecordingError;
+use super::input::Input;
+use super::resync;
 
 /// The largest uncompressed chunk accepted. rigscope writes chunks of at
 /// most a few MiB; the bound stops a damaged size field from asking for an
 /// absurd allocation.
 pub const CHUNK_LIMIT: u64 = 512 << 20;
 
-const RECORD_HEAD: u64 = 9;
+pub const RECORD_HEAD: u64 = 9;
 
 /// Receives records in file order.
 pub trait Visitor {
@@ -31,12 +37,42 @@ pub trait Visitor {
     fn chunk_end(&mut self, _offset: u64) -> Result<(), RecordingError> {
         Ok(())
     }
+
+    /// A [`Mode::SkipDamage`] walk stepped over damaged bytes.
+    fn skipped(&mut self, _skip: &Skip) -> Result<(), RecordingError> {
+        Ok(())
+    }
+}
+
+/// Whether damage ends the walk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Stop at the first damaged record.
+    Strict,
+    /// Skip a damaged stretch and go on at the next chunk (or metadata,
+    /// attachment or data end record) that checks out.
+    SkipDamage,
+}
+
+/// A damaged stretch a [`Mode::SkipDamage`] walk stepped over.
+#[derive(Debug)]
+pub struct Skip {
+    /// Where the damaged stretch starts (the end of the last good record).
+    pub from: u64,
+    /// Where reading went on (`None`: nothing good followed).
+    pub to: Option<u64>,
+    /// What was wrong at the first damaged record.
+    pub error: RecordingError,
+    /// The log-time range of the damaged chunk, from its header, when the
+    /// header itself could still be parsed.
+    pub log_times: Option<(u64, u64)>,
 }
 
 /// How far a walk got.
 #[derive(Debug, Default)]
 pub struct Walk {
-    /// Header, data end, summary, footer and end magic all present and valid.
+    /// Header, data end, summary, footer and end magic all present and valid
+    /// (and, for a skipping walk, nothing was skipped).
     pub complete: bool,
     /// The damage that stopped the walk, if it stopped early.
     pub stop: Option<RecordingError>,
@@ -45,6 +81,10 @@ pub struct Walk {
     pub good_end: u64,
     pub chunks: u64,
     pub data_end_seen: bool,
+    /// Damaged stretches stepped over ([`Mode::SkipDamage`] only).
+    pub skipped: Vec<Skip>,
+    /// The length of the file walked.
+    pub file_len: u64,
 }
 
 enum Stop {
@@ -58,12 +98,24 @@ impl From<RecordingError> for Stop {
     }
 }
 
-/// Walks `bytes`. Damage ends the walk and is reported in [`Walk::stop`];
-/// an error returned by the visitor is returned as `Err`.
-pub fn walk(bytes: &[u8], v: &mut impl Visitor) -> Result<Walk, RecordingError> {
-    let mut w = Walk::default();
-    match walk_inner(bytes, v, &mut w) {
+/// Walks the file in `r` from its start. Damage ends the walk (or, with
+/// [`Mode::SkipDamage`], is stepped over) and is reported in the [`Walk`];
+/// an error returned by the visitor, or a failing read, is returned as `Err`.
+pub fn walk<R: Read + Seek>(
+    r: R,
+    mode: Mode,
+    v: &mut impl Visitor,
+) -> Result<Walk, RecordingError> {
+    let mut input = Input::new(r)?;
+    let mut w = Walk {
+        file_len: input.len(),
+        ..Walk::default()
+    };
+    match walk_inner(&mut input, mode, v, &mut w) {
         Ok(()) => Ok(w),
+        Err(Stop::Data(RecordingError::Read { offset, source })) => {
+            Err(RecordingError::Read { offset, source })
+        }
         Err(Stop::Data(e)) => {
             w.stop = Some(e);
             Ok(w)
@@ -72,9 +124,12 @@ pub fn walk(bytes: &[u8], v: &mut impl Visitor) -> Result<Walk, RecordingError> 
     }
 }
 
-pub fn check_magic(bytes: &[u8], offset: u64) -> Result<(), RecordingError> {
-    let start = usize::try_from(offset).unwrap_or(usize::MAX);
-    let have = bytes.get(start..).unwrap_or(&[]);
+/// Walks a file held in memory.
+pub fn walk_bytes(bytes: &[u8], v: &mut impl Visitor) -> Result<Walk, RecordingError> {
+    walk(std::io::Cursor::new(bytes), Mode::Strict, v)
+}
+
+pub fn check_magic(have: &[u8], offset: u64) -> Result<(), RecordingError> {
     let n = have.len().min(mcap::MAGIC.len());
     if have[..n] != mcap::MAGIC[..n] {
         return Err(RecordingError::BadMagic { offset });
@@ -87,31 +142,6 @@ pub fn check_magic(bytes: &[u8], offset: u64) -> Result<(), RecordingError> {
         });
     }
     Ok(())
-}
-
-/// One framed record: opcode, body, offset of the next record.
-fn frame(bytes: &[u8], pos: u64) -> Result<(u8, &[u8], u64), RecordingError> {
-    let len = bytes.len() as u64;
-    let available = len.saturating_sub(pos);
-    let truncated = |needed| RecordingError::Truncated {
-        offset: pos,
-        needed,
-        available,
-    };
-    if available < RECORD_HEAD {
-        return Err(truncated(RECORD_HEAD));
-    }
-    let p = pos as usize; // pos < len <= usize::MAX
-    let opcode = bytes[p];
-    let mut l = [0u8; 8];
-    l.copy_from_slice(&bytes[p + 1..p + 9]);
-    let body_len = u64::from_le_bytes(l);
-    let needed = RECORD_HEAD.saturating_add(body_len);
-    if needed > available {
-        return Err(truncated(needed));
-    }
-    let body = &bytes[p + 9..p + needed as usize];
-    Ok((opcode, body, pos + needed))
 }
 
 fn u32_at(b: &[u8], at: usize) -> Option<u32> {
@@ -192,8 +222,8 @@ fn decompress(
     Ok(out)
 }
 
-/// The records inside the chunk at `offset`, all parsed and owned.
-fn chunk_records(offset: u64, body: &[u8]) -> Result<Vec<Record<'static>>, RecordingError> {
+/// The decompressed, CRC-checked contents of the chunk record at `offset`.
+pub fn chunk_data(offset: u64, body: &[u8]) -> Result<Vec<u8>, RecordingError> {
     let Record::Chunk { header, data } = parse(offset, op::CHUNK, body)? else {
         unreachable!("parse_record maps the chunk opcode to a chunk")
     };
@@ -208,95 +238,187 @@ fn chunk_records(offset: u64, body: &[u8]) -> Result<Vec<Record<'static>>, Recor
             });
         }
     }
+    Ok(inner)
+}
+
+/// The records inside a decompressed chunk (from [`chunk_data`] of the
+/// chunk at `offset`), all parsed, borrowing from `inner`.
+pub fn chunk_records(offset: u64, inner: &[u8]) -> Result<Vec<Record<'_>>, RecordingError> {
     let mut records = Vec::new();
-    let mut pos = 0u64;
-    while pos < inner.len() as u64 {
+    let mut pos = 0usize;
+    while pos < inner.len() {
         // Offsets inside a chunk are reported as the chunk's own offset.
-        let (opcode, body, next) = frame(&inner, pos).map_err(|_| RecordingError::BadRecord {
+        let overrun = || RecordingError::BadRecord {
             offset,
             opcode: op::CHUNK,
             reason: format!("record at byte {pos} of the decompressed chunk runs past its end"),
-        })?;
-        records.push(parse(offset, opcode, body)?.into_owned());
-        pos = next;
+        };
+        let head = inner
+            .get(pos..pos + RECORD_HEAD as usize)
+            .ok_or_else(overrun)?;
+        let mut l = [0u8; 8];
+        l.copy_from_slice(&head[1..9]);
+        let len = usize::try_from(u64::from_le_bytes(l)).map_err(|_| overrun())?;
+        let start = pos + RECORD_HEAD as usize;
+        let end = start.checked_add(len).ok_or_else(overrun)?;
+        let body = inner.get(start..end).ok_or_else(overrun)?;
+        records.push(parse(offset, head[0], body)?);
+        pos = end;
     }
     Ok(records)
 }
 
-fn walk_inner(bytes: &[u8], v: &mut impl Visitor, w: &mut Walk) -> Result<(), Stop> {
-    check_magic(bytes, 0)?;
+/// Decompresses, checks and delivers the chunk whose body is `body`.
+fn deliver_chunk(offset: u64, body: &[u8], v: &mut impl Visitor) -> Result<(), Stop> {
+    let inner = chunk_data(offset, body)?;
+    for r in chunk_records(offset, &inner)? {
+        v.record(offset, r).map_err(Stop::Visitor)?;
+    }
+    v.chunk_end(offset).map_err(Stop::Visitor)
+}
+
+/// The data section, from the start magic through the data end record.
+/// Returns false when a skipping walk found nothing good after damage.
+fn data_section<R: Read + Seek>(
+    input: &mut Input<R>,
+    mode: Mode,
+    v: &mut impl Visitor,
+    w: &mut Walk,
+) -> Result<bool, Stop> {
     let mut pos = mcap::MAGIC.len() as u64;
     w.good_end = pos;
     loop {
-        let (opcode, body, next) = frame(bytes, pos)?;
-        match opcode {
-            op::CHUNK => {
-                for r in chunk_records(pos, body)? {
-                    v.record(pos, r).map_err(Stop::Visitor)?;
-                }
-                v.chunk_end(pos).map_err(Stop::Visitor)?;
-                w.chunks += 1;
+        let record = input.frame(pos);
+        let outcome = match record {
+            Ok((opcode, body, next)) => {
+                let done = match opcode {
+                    op::CHUNK => deliver_chunk(pos, &body, v).map(|()| {
+                        w.chunks += 1;
+                        false
+                    }),
+                    // A skipping walk checks them: a chunk whose opcode
+                    // byte was damaged into this one must not pass silently.
+                    op::MESSAGE_INDEX if mode == Mode::SkipDamage => {
+                        parse(pos, opcode, &body).map(|_| false).map_err(Stop::Data)
+                    }
+                    op::MESSAGE_INDEX => Ok(false),
+                    op::DATA_END => {
+                        let skipped = !w.skipped.is_empty();
+                        check_data_crc(input, pos, &body, skipped).map(|()| true)
+                    }
+                    op::FOOTER => Err(Stop::Data(RecordingError::BadRecord {
+                        offset: pos,
+                        opcode,
+                        reason: "footer before the data end record".into(),
+                    })),
+                    _ if mode == Mode::SkipDamage && !resync::known_opcode(opcode) => {
+                        Err(Stop::Data(RecordingError::BadRecord {
+                            offset: pos,
+                            opcode,
+                            reason: "unknown opcode".into(),
+                        }))
+                    }
+                    _ => parse(pos, opcode, &body)
+                        .map_err(Stop::Data)
+                        .and_then(|r| v.record(pos, r).map_err(Stop::Visitor))
+                        .map(|()| false),
+                };
+                done.map(|d| (d, next))
             }
-            op::MESSAGE_INDEX => {}
-            op::DATA_END => {
-                check_data_crc(bytes, pos, body)?;
-                w.data_end_seen = true;
+            Err(e) => Err(Stop::Data(e)),
+        };
+        match outcome {
+            Ok((data_end, next)) => {
                 w.good_end = next;
                 pos = next;
-                break;
+                if data_end {
+                    w.data_end_seen = true;
+                    input.start_summary(pos);
+                    return Ok(true);
+                }
             }
-            op::FOOTER => {
-                return Err(Stop::Data(RecordingError::BadRecord {
-                    offset: pos,
-                    opcode,
-                    reason: "footer before the data end record".into(),
-                }));
+            Err(Stop::Data(e)) if mode == Mode::SkipDamage && !e.is_read() => {
+                let log_times = input.chunk_log_times_at(pos);
+                let to = resync::next_good(input, w.good_end, pos)?;
+                let skip = Skip {
+                    from: w.good_end,
+                    to,
+                    error: e,
+                    log_times,
+                };
+                v.skipped(&skip).map_err(Stop::Visitor)?;
+                w.skipped.push(skip);
+                match to {
+                    Some(to) => pos = to,
+                    None => return Ok(false),
+                }
             }
-            _ => {
-                let r = parse(pos, opcode, body)?;
-                v.record(pos, r).map_err(Stop::Visitor)?;
-            }
+            Err(e) => return Err(e),
         }
-        w.good_end = next;
-        pos = next;
+    }
+}
+
+fn walk_inner<R: Read + Seek>(
+    input: &mut Input<R>,
+    mode: Mode,
+    v: &mut impl Visitor,
+    w: &mut Walk,
+) -> Result<(), Stop> {
+    let magic = input.read_at(0, mcap::MAGIC.len())?;
+    check_magic(&magic, 0)?;
+    input.hash(0, &magic);
+    if !data_section(input, mode, v, w)? {
+        return Ok(());
     }
     // Summary section: framed and skipped (the data section held it all),
     // up to the footer, whose CRC covers it.
+    let mut pos = w.good_end;
     loop {
-        let (opcode, body, next) = frame(bytes, pos)?;
+        let (opcode, body, next) = input.frame(pos)?;
         if opcode == op::FOOTER {
-            check_footer(bytes, pos, body)?;
-            check_magic(bytes, next)?;
+            check_footer(input, pos, &body)?;
+            let magic = input.read_at(next, mcap::MAGIC.len())?;
+            check_magic(&magic, next)?;
             let end = next + mcap::MAGIC.len() as u64;
-            if end != bytes.len() as u64 {
+            if end != input.len() {
                 return Err(Stop::Data(RecordingError::TrailingBytes { offset: end }));
             }
-            w.complete = true;
+            w.complete = w.skipped.is_empty();
             return Ok(());
         }
         pos = next;
     }
 }
 
-fn check_data_crc(bytes: &[u8], offset: u64, body: &[u8]) -> Result<(), RecordingError> {
+fn check_data_crc<R: Read + Seek>(
+    input: &mut Input<R>,
+    offset: u64,
+    body: &[u8],
+    skipped: bool,
+) -> Result<(), Stop> {
     let Record::DataEnd(end) = parse(offset, op::DATA_END, body)? else {
         unreachable!("parse_record maps the data end opcode to data end")
     };
     let saved = end.data_section_crc;
-    if saved != 0 {
-        let calculated = crc32fast::hash(&bytes[..offset as usize]);
-        if calculated != saved {
-            return Err(RecordingError::BadDataCrc {
+    // After a skip the CRC cannot match; the skip is already reported.
+    if saved != 0 && !skipped {
+        let calculated = input.data_crc(offset);
+        if calculated != Some(saved) {
+            return Err(Stop::Data(RecordingError::BadDataCrc {
                 offset,
                 saved,
-                calculated,
-            });
+                calculated: calculated.unwrap_or(0),
+            }));
         }
     }
     Ok(())
 }
 
-fn check_footer(bytes: &[u8], offset: u64, body: &[u8]) -> Result<(), RecordingError> {
+fn check_footer<R: Read + Seek>(
+    input: &mut Input<R>,
+    offset: u64,
+    body: &[u8],
+) -> Result<(), RecordingError> {
     let Record::Footer(f) = parse(offset, op::FOOTER, body)? else {
         unreachable!("parse_record maps the footer opcode to a footer")
     };
@@ -311,10 +433,7 @@ fn check_footer(bytes: &[u8], offset: u64, body: &[u8]) -> Result<(), RecordingE
         f.summary_start
     };
     let end = offset + RECORD_HEAD + 16;
-    let covered = usize::try_from(start)
-        .ok()
-        .and_then(|s| bytes.get(s..end as usize));
-    let calculated = covered.map(crc32fast::hash);
+    let calculated = input.crc_of(start, end)?;
     if calculated != Some(f.summary_crc) {
         return Err(RecordingError::BadRecord {
             offset,
