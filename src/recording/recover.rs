@@ -327,6 +327,7 @@ mod tests {
     use super::*;
     use crate::recording::mcap_read::read_recording;
     use crate::recording::mcap_write::RecordingOptions;
+    use crate::recording::sample::EventKind;
     use crate::recording::testutil;
 
     fn ten_ms() -> RecordingOptions {
@@ -461,5 +462,156 @@ mod tests {
             errors > 400,
             "only {errors} of 500 damaged files were refused"
         );
+    }
+
+    /// Offsets and lengths of the chunk records of a file.
+    fn chunks(bytes: &[u8]) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let mut pos = 8;
+        while pos + 9 <= bytes.len() {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            match bytes[pos] {
+                op::CHUNK => out.push((pos, len)),
+                op::DATA_END => break,
+                _ => {}
+            }
+            pos += 9 + len;
+        }
+        out
+    }
+
+    fn rows(bytes: &[u8]) -> usize {
+        read_recording(bytes)
+            .unwrap()
+            .blocks
+            .iter()
+            .map(|b| b.rows())
+            .sum()
+    }
+
+    /// One damaged chunk in the middle: the chunks on both sides are kept,
+    /// the lost range is reported and recorded as a gap event.
+    fn check_middle_damage(damage: impl Fn(&mut Vec<u8>, usize, usize)) {
+        // 2 s at 1 kHz in 5-row blocks, 10 ms chunks: 200 data chunks.
+        let blocks = testutil::sim_blocks(2.0, 5, 0);
+        let bytes = testutil::write(&blocks, &[], ten_ms());
+        let all = chunks(&bytes);
+        let (at, len) = all[all.len() / 2];
+        let mut damaged = bytes.clone();
+        damage(&mut damaged, at, len);
+        assert!(read_recording(&damaged).is_err());
+        let (report, out) = recovered(&damaged);
+        assert!(!report.input_complete);
+        assert_eq!(report.chunks_kept as usize, all.len() - 1, "{report:?}");
+        assert_eq!(report.lost.len(), 1, "{report:?}");
+        let lost = &report.lost[0];
+        assert_eq!(lost.from_offset, at as u64);
+        assert_eq!(
+            lost.to_offset,
+            Some((at + 9 + len) as u64 + message_index_len(&bytes, at + 9 + len))
+        );
+        let r = read_recording(&out).unwrap();
+        // Exactly one chunk (10 ms, two blocks) lost; order kept.
+        assert_eq!(r.blocks.len(), blocks.len() - 2);
+        let kept: usize = r.blocks.iter().map(|b| b.rows()).sum();
+        assert_eq!(kept, 2000 - 10);
+        let gap = r
+            .blocks
+            .windows(2)
+            .find(|w| w[1].t_source_ns[0] - *w[0].t_source_ns.last().unwrap() > 1_000_000)
+            .unwrap();
+        let before = *gap[0].t_source_ns.last().unwrap();
+        let after = gap[1].t_source_ns[0];
+        assert_eq!(after - before, 11_000_000);
+        assert_eq!((lost.from_ns, lost.to_ns), (Some(before), Some(after)));
+        assert_eq!(r.events.len(), 1);
+        let e = &r.events[0];
+        assert_eq!((e.kind, e.t_ns, e.group), (EventKind::Gap, before, None));
+        assert!(e.message.contains(&lost.times()), "{}", e.message);
+        assert!(r.blocks.iter().all(|b| blocks.contains(b)));
+    }
+
+    /// Length of the message index records right after a chunk.
+    fn message_index_len(bytes: &[u8], mut pos: usize) -> u64 {
+        let start = pos;
+        while bytes[pos] == op::MESSAGE_INDEX {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            pos += 9 + len;
+        }
+        (pos - start) as u64
+    }
+
+    #[test]
+    fn a_flipped_bit_in_a_middle_chunk_loses_only_that_chunk() {
+        check_middle_damage(|b, at, len| b[at + len - 20] ^= 0x04);
+    }
+
+    #[test]
+    fn a_damaged_chunk_length_is_stepped_over_to_the_next_chunk() {
+        check_middle_damage(|b, at, _| b[at + 3] ^= 0x01);
+        check_middle_damage(|b, at, _| b[at + 8] ^= 0x80);
+    }
+
+    #[test]
+    fn a_damaged_chunk_crc_field_is_stepped_over() {
+        // The uncompressed CRC sits after start, end and size.
+        check_middle_damage(|b, at, _| b[at + 9 + 24] ^= 0x10);
+    }
+
+    /// Over 30 seeded single-bit flips anywhere in a 10 s, 100-chunk file,
+    /// recover keeps almost all of it (the whole-file walk that stopped at
+    /// the first damage kept 52 % on average and 0.3 % at worst on the
+    /// issue's files). Prints the figures with `--nocapture`.
+    #[test]
+    fn thirty_seeded_flips_keep_the_chunks_around_the_damage() {
+        let blocks = testutil::sim_blocks(10.0, 10, 0);
+        let bytes = testutil::write(&blocks, &testutil::events(), RecordingOptions::default());
+        let total = rows(&bytes) as f64;
+        let mut rng = testutil::XorShift(0x0f1e_2d3c_4b5a_6978);
+        let (mut kept, mut worst, mut stopped) = (Vec::new(), 1.0f64, Vec::new());
+        for _ in 0..30 {
+            let mut v = bytes.clone();
+            let i = rng.below(v.len() as u64) as usize;
+            v[i] ^= 1 << rng.below(8);
+            let (_, out) = recovered(&v);
+            let k = match read_recording(&out) {
+                Ok(r) => r.blocks.iter().map(|b| b.rows()).sum::<usize>() as f64 / total,
+                Err(_) => 0.0,
+            };
+            // What stopping at the first damage keeps: the strict walk.
+            let mut count = Count(0);
+            let walk = scan::walk(std::io::Cursor::new(&v), scan::Mode::Strict, &mut count);
+            let s = walk.map_or(0.0, |_| count.0 as f64 / total);
+            worst = worst.min(k);
+            kept.push(k);
+            stopped.push(s.min(1.0));
+        }
+        let mean = kept.iter().sum::<f64>() / 30.0;
+        let mean_stopped = stopped.iter().sum::<f64>() / 30.0;
+        let worst_stopped = stopped.iter().copied().fold(1.0, f64::min);
+        eprintln!(
+            "30 seeded flips: recover kept {:.1} % on average, {:.1} % at worst \
+             (stopping at the first damage: {:.1} % and {:.1} %)",
+            mean * 100.0,
+            worst * 100.0,
+            mean_stopped * 100.0,
+            worst_stopped * 100.0
+        );
+        assert!(mean > 0.95, "mean {mean}");
+        assert!(worst > 0.9, "worst {worst}");
+    }
+
+    /// Counts sample rows delivered by a walk.
+    struct Count(usize);
+
+    impl Visitor for Count {
+        fn record(&mut self, _: u64, r: Record<'_>) -> Result<(), RecordingError> {
+            if let Record::Message { data, .. } = r
+                && let Ok(b) = proto::decode_block(&data)
+            {
+                self.0 += b.t_ns.len();
+            }
+            Ok(())
+        }
     }
 }

@@ -227,6 +227,21 @@ pub fn chunk_data(offset: u64, body: &[u8]) -> Result<Vec<u8>, RecordingError> {
     let Record::Chunk { header, data } = parse(offset, op::CHUNK, body)? else {
         unreachable!("parse_record maps the chunk opcode to a chunk")
     };
+    // The compressed data must end the record: a damaged record length
+    // that still holds the data would otherwise pass, and the walk would
+    // go on in the middle of later records.
+    let header_len = 8 + 8 + 8 + 4 + 4 + header.compression.len() + 8;
+    if (header_len as u64).checked_add(header.compressed_size) != Some(body.len() as u64) {
+        return Err(RecordingError::BadRecord {
+            offset,
+            opcode: op::CHUNK,
+            reason: format!(
+                "chunk record of {} bytes holds {} compressed bytes after a {header_len}-byte header",
+                body.len(),
+                header.compressed_size
+            ),
+        });
+    }
     let inner = decompress(offset, &header.compression, &data, header.uncompressed_size)?;
     if header.uncompressed_crc != 0 {
         let calculated = crc32fast::hash(&inner);

@@ -354,6 +354,13 @@ pub struct Items<R> {
     failed: bool,
 }
 
+impl<R> Items<R> {
+    /// Chunks read so far.
+    pub fn chunks_read(&self) -> usize {
+        self.next
+    }
+}
+
 impl<R: Read + Seek> Items<R> {
     /// Whether the earliest held item may go: nothing still to read can
     /// come before it.
@@ -397,3 +404,7 @@ impl<R: Read + Seek> Iterator for Items<R> {
         self.held.pop().map(|Reverse(h)| Ok(h.item))
     }
 }
+
+#[cfg(test)]
+#[path = "stream_tests.rs"]
+mod tests;
