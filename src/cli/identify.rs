@@ -213,6 +213,9 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
     Ok((groups, blocks))
 }
 
+/// Groups, blocks and the time a slice counts from.
+type Loaded = (Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>);
+
 /// For an `.mcap` and a `--from-s`/`--to-s` slice: the groups and only the
 /// fit group's blocks that can hold the slice (the reader seeks to them by
 /// the chunk index), with the group's first sample time the slice counts
@@ -222,7 +225,7 @@ fn load_slice(
     rig: &Rig,
     from_s: Option<f64>,
     to_s: Option<f64>,
-) -> Result<Option<(Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>)>> {
+) -> Result<Option<Loaded>> {
     let mcap = path.extension().and_then(|e| e.to_str()) == Some("mcap");
     if !mcap || (from_s.is_none() && to_s.is_none()) {
         return Ok(None);

@@ -146,7 +146,7 @@ fn from_index<R: Read + Seek>(reader: &RecordingReader<R>) -> Option<RecordingIn
         totals,
         identification(reader.metadata()),
         Layout {
-            bytes: reader.len(),
+            bytes: reader.file_len(),
             chunks: index.chunks.len() as u64,
             complete: true,
             incomplete_reason: None,

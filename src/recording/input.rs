@@ -35,6 +35,7 @@ impl<R: Read + Seek> Input<R> {
         })
     }
 
+    #[allow(clippy::len_without_is_empty)] // a file length, not a collection
     pub fn len(&self) -> u64 {
         self.len
     }

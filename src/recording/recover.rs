@@ -182,6 +182,9 @@ impl<W: Write + Seek> Visitor for Rewriter<W> {
                 }
             }
             Record::Message { header, data } => self.message(offset, header, &data)?,
+            // The writer's totals describe the file as written, not what is
+            // kept: `info` recounts a recovered file.
+            Record::Metadata(m) if m.name == super::stats::META_STATS => {}
             Record::Metadata(m) => self.writer(offset, op::METADATA)?.write_metadata(&m)?,
             Record::Attachment { header, data, .. } => self
                 .writer(offset, op::ATTACHMENT)?

@@ -134,7 +134,7 @@ impl<R: Read + Seek> RecordingReader<R> {
     }
 
     /// The file size in bytes.
-    pub fn len(&self) -> u64 {
+    pub fn file_len(&self) -> u64 {
         self.input.len()
     }
 
