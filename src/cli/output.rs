@@ -51,6 +51,12 @@ impl OutputFile {
         Ok(())
     }
 
+    /// The file itself, for writers that seek (an MCAP writer goes back to
+    /// fill in lengths). Bytes written through it are not counted.
+    pub fn seekable(&mut self) -> &mut BufWriter<File> {
+        self.writer.as_mut().expect("not finished")
+    }
+
     /// Flush, sync and rename into place.
     pub fn finish(mut self) -> Result<u64> {
         let w = self.writer.take().expect("finish once");

@@ -503,10 +503,9 @@ pub fn recover(args: &RecoverArgs) -> Result<()> {
     let file = std::fs::File::open(&args.file)
         .with_context(|| format!("cannot read {}", args.file.display()))?;
     let mut out = super::output::OutputFile::create(&args.out, args.force)?;
-    let mut buf = std::io::Cursor::new(Vec::new());
-    let report = recording::recover_from(file, &mut buf)
+    // Read a chunk at a time and written straight to the file.
+    let report = recording::recover_from(file, out.seekable())
         .with_context(|| format!("recovering {}", args.file.display()))?;
-    out.write_all(buf.get_ref())?;
     out.finish()?;
     println!(
         "recovered {}: {} chunks, {} messages, {} samples kept; {} bytes dropped after offset {}{}",

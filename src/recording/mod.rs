@@ -3,10 +3,13 @@
 //! This module owns the in-memory shape of logged data ([`SampleBlock`],
 //! [`Event`], [`ChannelGroup`]), the sink boundary that blocks leave through
 //! ([`SampleSink`], with [`MemorySink`] for tests), the MCAP encoding of a
-//! recording (writer, reader, summary for `rigscope info`, and `recover` for
-//! truncated files) and the one path-level helper that creates a file
-//! safely. Everything except `file` works on `Write + Seek` values and byte
-//! slices; only `file` touches paths. It must not talk to devices, own a
+//! recording (writer; the streaming [`RecordingReader`], which reads a chunk
+//! at a time and seeks by the summary's chunk index; the whole-file
+//! [`read_recording`]; the summary for `rigscope info`, from the summary
+//! section alone on a complete file; and `recover` for cut or damaged
+//! files) and the one path-level helper that creates a file safely.
+//! Everything except `file` works on `Read + Seek` / `Write + Seek` values
+//! and byte slices; only `file` touches paths. It must not talk to devices, own a
 //! clock or know about rig physics: sources hand it timestamps and values.
 
 mod bench;
