@@ -7,7 +7,7 @@
 //! attachment by its offset lives here too. Nothing here decompresses a
 //! chunk or decodes a message.
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::io::{Read, Seek};
 
 use mcap::records::{Channel, Record, op};
@@ -16,21 +16,28 @@ use super::error::RecordingError;
 use super::input::Input;
 use super::scan::{self, RECORD_HEAD};
 
-/// One chunk: where it is and what it holds.
-#[derive(Clone, Debug, PartialEq)]
+/// One chunk: where it is and what it holds. Kept small (32 bytes): an
+/// 8-hour file at 100 ms chunks has 288,000 of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChunkRef {
     pub offset: u64,
     /// Log times of its earliest and latest message.
     pub start: u64,
     pub end: u64,
-    /// Channel ids with messages in it (`None`: not known, any may).
-    pub channels: Option<BTreeSet<u16>>,
+    /// Bit `i` set: channel id `i` has messages in it. All bits set when
+    /// not known, or when it holds a channel id of 64 or more.
+    pub channels: u64,
 }
 
 impl ChunkRef {
     pub fn may_hold(&self, channel: u16) -> bool {
-        self.channels.as_ref().is_none_or(|c| c.contains(&channel))
+        channel >= 64 || self.channels & (1 << channel) != 0
     }
+}
+
+/// The channel mask of a chunk index's channel ids.
+fn mask(ids: impl Iterator<Item = u16>) -> u64 {
+    ids.fold(0, |m, id| if id < 64 { m | 1 << id } else { u64::MAX })
 }
 
 /// What the summary (or the framing pass) says about a file.
@@ -108,6 +115,7 @@ pub fn from_summary<R: Read + Seek>(input: &mut Input<R>) -> Result<Option<Index
         pos = next;
     }
     index.chunks.sort_by_key(|c| c.offset);
+    index.chunks.shrink_to_fit();
     index.data_end = summary_start >= RECORD_HEAD + 4 + 8
         && input.head(summary_start - RECORD_HEAD - 4).ok() == Some((op::DATA_END, 4));
     Ok(Some(index))
@@ -120,7 +128,7 @@ impl Index {
                 offset: c.chunk_start_offset,
                 start: c.message_start_time,
                 end: c.message_end_time,
-                channels: Some(c.message_index_offsets.keys().copied().collect()),
+                channels: mask(c.message_index_offsets.keys().copied()),
             }),
             Record::Statistics(s) => self.stats = Some(s),
             Record::MetadataIndex(m) => self.metadata.push((m.name, m.offset)),
@@ -159,7 +167,7 @@ pub fn by_framing<R: Read + Seek>(input: &mut Input<R>) -> Result<Index, Recordi
                     offset: pos,
                     start,
                     end,
-                    channels: None,
+                    channels: u64::MAX,
                 });
             }
             op::METADATA | op::ATTACHMENT => {

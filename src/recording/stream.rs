@@ -197,20 +197,13 @@ impl<R: Read + Seek> RecordingReader<R> {
             .collect();
         let mut first: Option<i64> = None;
         let mut seen = vec![false; wanted.len()];
-        let offsets: Vec<(u64, Vec<usize>)> = self
-            .index
-            .chunks
-            .iter()
-            .map(|c| {
-                let holds = (0..wanted.len()).filter(|&i| c.may_hold(wanted[i].0));
-                (c.offset, holds.collect())
-            })
-            .collect();
-        for (offset, holds) in offsets {
-            if holds.iter().all(|&i| seen[i]) {
+        for k in 0..self.index.chunks.len() {
+            let chunk = self.index.chunks[k];
+            let news = (0..wanted.len()).any(|i| !seen[i] && chunk.may_hold(wanted[i].0));
+            if !news {
                 continue;
             }
-            for item in self.chunk_items(offset)? {
+            for item in self.chunk_items(chunk.offset)? {
                 if let Item::Block(b) = item
                     && let Some(i) = wanted.iter().position(|(_, g)| *g == b.group)
                     && !seen[i]
@@ -232,7 +225,7 @@ impl<R: Read + Seek> RecordingReader<R> {
     /// each group, the last chunk before them that holds the group (its
     /// last block may run past `from`; a group's blocks follow each other
     /// in time, so no earlier one can).
-    fn chunks_for(&self, w: Window) -> Vec<usize> {
+    fn chunks_for(&self, w: Window) -> Vec<u32> {
         let chunks = &self.index.chunks;
         let before_to = |c: &ChunkRef| w.to_ns.is_none_or(|to| to <= 0 || c.start < log_time(to));
         let from = w.from_ns.map(log_time).unwrap_or(0);
@@ -248,7 +241,9 @@ impl<R: Read + Seek> RecordingReader<R> {
                 }
             }
         }
-        (0..chunks.len()).filter(|&i| keep[i]).collect()
+        (0..chunks.len() as u32)
+            .filter(|&i| keep[i as usize])
+            .collect()
     }
 
     /// Blocks and events that can hold times in `w`, in log-time order.
@@ -258,7 +253,7 @@ impl<R: Read + Seek> RecordingReader<R> {
         // The earliest start among the chunks from position i on.
         let mut bound = vec![u64::MAX; order.len() + 1];
         for i in (0..order.len()).rev() {
-            bound[i] = bound[i + 1].min(self.index.chunks[order[i]].start);
+            bound[i] = bound[i + 1].min(self.index.chunks[order[i] as usize].start);
         }
         Items {
             reader: self,
@@ -346,7 +341,7 @@ impl Ord for Held {
 pub struct Items<R> {
     reader: RecordingReader<R>,
     /// Index positions of the chunks to read, in file order.
-    order: Vec<usize>,
+    order: Vec<u32>,
     bound: Vec<u64>,
     next: usize,
     held: BinaryHeap<Reverse<Held>>,
@@ -372,7 +367,7 @@ impl<R: Read + Seek> Items<R> {
     }
 
     fn load_next(&mut self) -> Result<(), RecordingError> {
-        let offset = self.reader.index.chunks[self.order[self.next]].offset;
+        let offset = self.reader.index.chunks[self.order[self.next] as usize].offset;
         self.next += 1;
         for item in self.reader.chunk_items(offset)? {
             let is_event = matches!(item, Item::Event(_));
