@@ -94,6 +94,8 @@ KNOWN_DIFFERENCES = [
      "20-bit samples in 24-bit containers: refused with the bit depth"),
     ("wav", "scipy/test-8000Hz-le-5ch-9S-5bit.wav", "refused-named",
      "5-bit samples in 8-bit containers: refused with the bit depth"),
+    ("wav", "scipy/*-be*.wav", "refused-named",
+     "big-endian RIFX files (SciPy writes them; DAQ exports do not): refused naming RIFX"),
 ]
 
 CLASS_HELP = {
@@ -108,6 +110,7 @@ CLASS_HELP = {
     "count": "frame or sample counts differ",
     "payload": "payload bytes differ",
     "duplicate": "rigscope gave a value twice for one frame",
+    "name": "a channel named otherwise than cantools names the signal",
 }
 
 # The rig boilerplate rigscope needs on main (model and harvester tables);
@@ -134,9 +137,6 @@ T0_US = 1_700_000_000_000_000  # first frame time of generated logs, microsecond
 STEP_US = 1000  # one frame a millisecond: every frame has its own time
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 FILE_LINE = re.compile(r"(line \d+|:\d+(:\d+)?\b)")
-FORMAT_WORDS = re.compile(
-    r"(?i)(u-?law|µ-?law|mu-?law|a-?law|rf64|rifx|\d+[- ]?bits?\b|format|extensible|"
-    r"adpcm|compressed|not a wav|riff|wave)")
 
 
 def q(s):
@@ -393,12 +393,14 @@ def dbc_source(log, dbc, fmt, all_signals, source_name="can"):
     return "\n".join(lines) + "\n"
 
 
-def explicit_channels(signal_names, units):
+def explicit_channels(signal_names, units, aliases=None):
+    """One [[channel]] per signal, named as cantools names it, mapped to
+    the name the DBC file gives it (`aliases`, where the two differ)."""
     out = []
     for full in signal_names:
         out.append("[[channel]]\n"
                    f"name = {q(full)}\nquantity = \"signal\"\nunit = {q(units.get(full, ''))}\n"
-                   f"dbc_signal = {q(full)}\n")
+                   f"dbc_signal = {q((aliases or {}).get(full, full))}\n")
     return out
 
 
@@ -415,6 +417,23 @@ def regex_signals(path):
             if s and msg:
                 names.append(f"{msg}.{s.group(1)}")
     return list(dict.fromkeys(names))
+
+
+def short_names(path, db):
+    """{cantools "Message.Signal": the file's own "Message.Signal"}: they
+    differ where the DBC gives `SystemMessageLongSymbol` /
+    `SystemSignalLongSymbol` attributes, which cantools applies."""
+    with open(path, encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    msg_short = {int(i) & 0x1FFFFFFF: n for i, n in re.findall(r"(?m)^\s*BO_\s+(\d+)\s+(\w+)\s*:", text)}
+    sig_short = {(int(i) & 0x1FFFFFFF, long): short for i, short, long in re.findall(
+        r'BA_\s+"SystemSignalLongSymbol"\s+SG_\s+(\d+)\s+(\w+)\s+"([^"]*)"', text)}
+    out = {}
+    for m in db.messages:
+        short_msg = msg_short.get(m.frame_id, m.name)
+        for s in m.signals:
+            out[f"{m.name}.{s.name}"] = f"{short_msg}.{sig_short.get((m.frame_id, s.name), s.name)}"
+    return out
 
 
 def probe_signals_all(binary, work):
@@ -483,7 +502,8 @@ def check_dbc(path, rel, args, rep, work):
             if full not in units:
                 names.append(full)
                 units[full] = s.unit or ""
-    chans = [] if args.signals_all else explicit_channels(names, units)
+    aliases = {k: v for k, v in short_names(path, db).items() if k != v}
+    chans = [] if args.signals_all else explicit_channels(names, units, aliases)
     with open(rig, "w") as f:
         f.write(rig_text(stem, dbc_source(log, path, "candump", args.signals_all), chans))
     ok, err, rows = convert_to_rows(args.bin, log, rig, work, stem)
@@ -491,13 +511,21 @@ def check_dbc(path, rel, args, rep, work):
         tally["rigscope refuses"] += 1
         rep.disagree("dbc", rel, "refused", "convert", first_lines(err), f"cantools loads ({mode})")
         return
-    compare_dbc(frames, times, rows, rel, rep)
+    compare_dbc(frames, times, rows, rel, rep, aliases)
 
 
-def compare_dbc(frames, times, rows, rel, rep):
+def compare_dbc(frames, times, rows, rel, rep, aliases):
     tally = rep.tally["dbc"]
+    # A channel named by the DBC's short name where cantools uses the long
+    # one: one [name] disagreement per signal, then compared by value.
+    long_of = {v: k for k, v in aliases.items()}
+    named = set()
     got = defaultdict(dict)
     for t, ch, v in rows:
+        if ch in long_of and ch not in named:
+            named.add(ch)
+            rep.disagree("dbc", rel, "name", "channel name (the DBC's long-name attribute)", ch, long_of[ch])
+        ch = long_of.get(ch, ch)
         if ch in got[t]:
             rep.disagree("dbc", rel, "duplicate", f"t={t} {ch}", v, got[t][ch])
         got[t][ch] = v
@@ -669,6 +697,64 @@ def peer_by_key_flat(d):
 # WAV
 # ---------------------------------------------------------------------------
 
+WAVE_TAGS = {1: "pcm", 3: "float", 6: "a-law", 7: "u-law", 0xFFFE: "extensible"}
+FORMAT_NAMES = {
+    "rf64": r"rf64",
+    "rifx": r"rifx|big[- ]endian",
+    "u-law": r"[uµ]-?law|mu-?law|g\.?711",
+    "a-law": r"a-?law|g\.?711",
+}
+
+
+def wav_header(path):
+    """The container tag, format tag (the subformat's for EXTENSIBLE), bits
+    per sample and block alignment, as far as the header can be read."""
+    with open(path, "rb") as f:
+        head = f.read(4096)
+    info = {"tag": head[:4].decode("latin-1")}
+    endian = "big" if info["tag"] == "RIFX" else "little"
+    pos = 12
+    while pos + 8 <= len(head):
+        cid, size = head[pos:pos + 4], int.from_bytes(head[pos + 4:pos + 8], endian)
+        if cid == b"fmt " and pos + 24 <= len(head):
+            body = head[pos + 8:pos + 8 + size]
+            tag = int.from_bytes(body[0:2], endian)
+            if tag == 0xFFFE and len(body) >= 26:
+                tag = int.from_bytes(body[24:26], endian)
+            info.update(fmt=WAVE_TAGS.get(tag, f"format tag {tag:#x}"),
+                        bits=int.from_bytes(body[14:16], endian),
+                        align=int.from_bytes(body[12:14], endian),
+                        channels=int.from_bytes(body[2:4], endian))
+            break
+        pos += 8 + size + (size & 1)
+    return info
+
+
+def format_pattern(info):
+    """What a message must say to name this file's format: the container
+    (RF64, RIFX), the encoding (u-law, A-law, an unknown format tag) or an
+    odd sample width; None for an ordinary PCM/float layout."""
+    if info["tag"] in ("RF64", "RIFX"):
+        return FORMAT_NAMES[info["tag"].lower()]
+    fmt = info.get("fmt")
+    if fmt in FORMAT_NAMES:
+        return FORMAT_NAMES[fmt]
+    if fmt is not None and fmt.startswith("format tag"):
+        return re.escape(fmt.split()[-1]) + r"|format tag|wave format"
+    bits = info.get("bits")
+    if bits is not None and (bits % 8 or (fmt == "pcm" and bits > 32)):
+        return rf"\b{bits}[- ]?bits?\b"
+    return None
+
+
+def names_format(err, info, path):
+    """Does the message name the format (the file's own name, which often
+    does, does not count)?"""
+    err = err.replace(path, "<file>").replace(os.path.basename(path), "<file>")
+    pattern = format_pattern(info)
+    return bool(re.search(pattern or r"\bwav\b", err, re.IGNORECASE))
+
+
 def check_wav(path, rel, args, rep, work):
     tally = rep.tally["wav"]
     tally["files"] += 1
@@ -693,7 +779,7 @@ def check_wav(path, rel, args, rep, work):
         elif ok:
             rep.disagree("wav", rel, "accepted", "WAV soundfile refuses", "exit 0, no values",
                          first_lines(peer_err, 1))
-        elif FORMAT_WORDS.search(err):
+        elif names_format(err, wav_header(path), path):
             tally["files agreeing"] += 1
             tally["both refuse"] += 1
         else:
@@ -701,7 +787,8 @@ def check_wav(path, rel, args, rep, work):
                          first_lines(err), first_lines(peer_err, 1))
         return
     if not ok:
-        cls = "refused-named" if FORMAT_WORDS.search(err) else "refused"
+        info = wav_header(path)
+        cls = "refused-named" if format_pattern(info) and names_format(err, info, path) else "refused"
         rep.disagree("wav", rel, cls, "convert", first_lines(err),
                      f"soundfile reads {data.shape[0]} frames x {nch} at {rate} Hz")
         tally["rigscope refuses"] += 1
