@@ -189,7 +189,8 @@ class Report:
                 print(f"    [{it[2]}] {it[3]}: {it[4]} | {it[5]}")
             if len(its) > self.max_print:
                 print(f"    ... {len(its) - self.max_print} more")
-        stale = [k for i, k in enumerate(KNOWN_DIFFERENCES) if i not in self.used_known]
+        stale = [k for i, k in enumerate(KNOWN_DIFFERENCES)
+                 if i not in self.used_known and k[0] in self.kinds]
         if stale:
             print()
             print("== known differences that did not occur (stale entries, or not run)")
@@ -393,6 +394,13 @@ def dbc_source(log, dbc, fmt, all_signals, source_name="can"):
     return "\n".join(lines) + "\n"
 
 
+def can_source(dbc, all_signals, source_name="can"):
+    lines = ["[[source]]", f"name = {q(source_name)}", 'kind = "can"', 'interface = "can0"', f"dbc = {q(dbc)}"]
+    if all_signals:
+        lines.append('signals = "all"')
+    return "\n".join(lines) + "\n"
+
+
 def explicit_channels(signal_names, units, aliases=None):
     """One [[channel]] per signal, named as cantools names it, mapped to
     the name the DBC file gives it (`aliases`, where the two differ)."""
@@ -494,14 +502,9 @@ def check_dbc(path, rel, args, rep, work):
         rep.notes["dbc"].append(f"{rel}: no signals to decode")
         return
     times = write_candump(frames, log)
-    units = {}
-    names = []
-    for m in db.messages:
-        for s in m.signals:
-            full = f"{m.name}.{s.name}"
-            if full not in units:
-                names.append(full)
-                units[full] = s.unit or ""
+    if times != [f[0] for f in frames]:
+        raise RuntimeError(f"{rel}: python-can wrote other times than asked")
+    names, units = signal_names(db)
     aliases = {k: v for k, v in short_names(path, db).items() if k != v}
     chans = [] if args.signals_all else explicit_channels(names, units, aliases)
     with open(rig, "w") as f:
@@ -511,10 +514,13 @@ def check_dbc(path, rel, args, rep, work):
         tally["rigscope refuses"] += 1
         rep.disagree("dbc", rel, "refused", "convert", first_lines(err), f"cantools loads ({mode})")
         return
-    compare_dbc(frames, times, rows, rel, rep, aliases)
+    compare_dbc(frames, rows, rel, rep, aliases)
 
 
-def compare_dbc(frames, times, rows, rel, rep, aliases):
+def compare_dbc(frames, rows, rel, rep, aliases):
+    """frames: [(time_ns, message, data, cantools' values or None, how)];
+    rows: rigscope's (time_ns, "Message.Signal", value). Frames are matched
+    by (time, message): a real log may hold several frames at one time."""
     tally = rep.tally["dbc"]
     # A channel named by the DBC's short name where cantools uses the long
     # one: one [name] disagreement per signal, then compared by value.
@@ -526,45 +532,112 @@ def compare_dbc(frames, times, rows, rel, rep, aliases):
             named.add(ch)
             rep.disagree("dbc", rel, "name", "channel name (the DBC's long-name attribute)", ch, long_of[ch])
         ch = long_of.get(ch, ch)
-        if ch in got[t]:
-            rep.disagree("dbc", rel, "duplicate", f"t={t} {ch}", v, got[t][ch])
-        got[t][ch] = v
+        key = (t, ch.split(".", 1)[0])
+        if ch in got[key]:
+            rep.disagree("dbc", rel, "duplicate", f"t={t} {ch}", v, got[key][ch])
+        got[key][ch] = v
     file_ok = True
-    wanted_times = set()
-    for (t_gen, m, data, expected, how), t_log in zip(frames, times):
-        if t_gen != t_log:
-            raise RuntimeError(f"{rel}: python-can wrote time {t_log} for {t_gen}")
-        wanted_times.add(t_log)
+    wanted = set()
+    for t, m, data, expected, how in frames:
+        key = (t, m.name)
+        if key in wanted:
+            tally["frames of one message at one time (skipped)"] += 1
+            continue
+        wanted.add(key)
         tally["frames"] += 1
         if expected is None:
             tally["frames cantools cannot decode (skipped)"] += 1
             continue
         if how != "strict":
             tally[f"frames decoded {how} by cantools"] += 1
-        have = got.get(t_log, {})
+        have = got.get(key, {})
         frame_ok = True
         for sig, pv in expected.items():
             full = f"{m.name}.{sig}"
             tally["values"] += 1
             if full not in have:
-                rep.disagree("dbc", rel, "missing", f"t={t_log} {m.frame_id:#x} {full} (data {data.hex()})",
+                rep.disagree("dbc", rel, "missing", f"t={t} {m.frame_id:#x} {full} (data {data.hex()})",
                              "-", pv)
                 frame_ok = False
             elif not same_value(have[full], pv):
-                rep.disagree("dbc", rel, "value", f"t={t_log} {full} (data {data.hex()})", have[full], pv)
+                rep.disagree("dbc", rel, "value", f"t={t} {full} (data {data.hex()})", have[full], pv)
                 frame_ok = False
             else:
                 tally["values agreeing"] += 1
         for full, v in have.items():
-            if full.split(".", 1)[-1] not in expected or not full.startswith(m.name + "."):
-                rep.disagree("dbc", rel, "extra", f"t={t_log} {full} (data {data.hex()})", v, "-")
+            if full.split(".", 1)[-1] not in expected:
+                rep.disagree("dbc", rel, "extra", f"t={t} {full} (data {data.hex()})", v, "-")
                 frame_ok = False
         tally["frames agreeing"] += frame_ok
         file_ok &= frame_ok
-    for t in sorted(set(got) - wanted_times)[:50]:
-        rep.disagree("dbc", rel, "time", f"rows at t={t}, no frame then", len(got[t]), "-")
+    for key in sorted(set(got) - wanted)[:50]:
+        rep.disagree("dbc", rel, "extra", f"rows of {key[1]} at t={key[0]}, no frame then", len(got[key]), "-")
         file_ok = False
     tally["files agreeing"] += file_ok
+
+
+def real_logs(corpus):
+    """(log, dbc) pairs of folders holding a DBC beside candump logs (a
+    real vehicle's bus with its author's DBC)."""
+    pairs = []
+    for d in sorted(glob.glob(os.path.join(corpus, "*", ""))):
+        dbcs = sorted(glob.glob(os.path.join(d, "*.dbc")))
+        logs = sorted(glob.glob(os.path.join(d, "*.log")))
+        if len(dbcs) == 1:
+            pairs += [(log, dbcs[0]) for log in logs]
+    return pairs
+
+
+def check_real_log(log, dbc, rel, args, rep, work):
+    """A real candump log with its DBC: python-can reads the frames,
+    cantools decodes each (`db.decode_message(id, data)`), rigscope converts
+    the log with a rig mapping every signal."""
+    tally = rep.tally["dbc"]
+    tally["real logs"] += 1
+    try:
+        db = cantools.database.load_file(dbc)
+    except Exception:
+        db = cantools.database.load_file(dbc, strict=False)
+    frames = []
+    for msg in can.LogReader(log):
+        if msg.is_error_frame or msg.is_remote_frame:
+            continue
+        try:
+            m = db.get_message_by_frame_id(msg.arbitration_id)
+        except KeyError:
+            tally["real-log frames of ids not in the DBC"] += 1
+            continue
+        if msg.is_extended_id != m.is_extended_frame:
+            tally["real-log frames whose extended flag differs from the DBC's"] += 1
+        try:
+            expected = db.decode_message(msg.arbitration_id, bytes(msg.data), decode_choices=False)
+            how = "strict"
+        except Exception:
+            expected, how = peer_decode(m, bytes(msg.data))
+        frames.append((round(msg.timestamp * 1e6) * 1000, m, bytes(msg.data), expected, how))
+    stem = re.sub(r"\W", "_", rel)
+    rig = os.path.join(work, stem + ".toml")
+    names, units = signal_names(db)
+    aliases = {k: v for k, v in short_names(dbc, db).items() if k != v}
+    chans = [] if args.signals_all else explicit_channels(names, units, aliases)
+    with open(rig, "w") as f:
+        f.write(rig_text(stem, dbc_source(log, dbc, "candump", args.signals_all), chans))
+    ok, err, rows = convert_to_rows(args.bin, log, rig, work, stem)
+    if not ok:
+        rep.disagree("dbc", rel, "refused", "convert", first_lines(err), f"python-can reads {len(frames)} frames")
+        return
+    compare_dbc(frames, rows, rel, rep, aliases)
+
+
+def signal_names(db):
+    units, names = {}, []
+    for m in db.messages:
+        for s in m.signals:
+            full = f"{m.name}.{s.name}"
+            if full not in units:
+                names.append(full)
+                units[full] = s.unit or ""
+    return names, units
 
 
 # ---------------------------------------------------------------------------
@@ -605,6 +678,15 @@ def check_log(path, rel, args, rep, work):
         return
     data_frames = [m for m in msgs if not m.is_error_frame and not m.is_remote_frame]
     tally["remote/error frames (not compared)"] += len(msgs) - len(data_frames)
+    # python-can's synthetic BLF files hold "standard" frames with 27-bit
+    # ids: no DBC can name them (cantools refuses to write one), so they
+    # are not compared.
+    impossible = [m for m in data_frames if not m.is_extended_id and m.arbitration_id > 0x7FF]
+    if impossible:
+        tally["frames with a standard id above 0x7FF (not compared)"] += len(impossible)
+        rep.notes["logs"].append(f"{rel}: {len(impossible)} standard frames with ids above 0x7FF "
+                                 f"(e.g. {impossible[0].arbitration_id:#x}) not compared")
+        data_frames = [m for m in data_frames if m not in impossible]
     lengths = {}
     for m in data_frames:
         k = (m.arbitration_id, bool(m.is_extended_id))
@@ -629,6 +711,15 @@ def check_log(path, rel, args, rep, work):
         with open(rig, "w") as fh:
             fh.write(rig_text(stem, dbc_source(src, dbc, f, args.signals_all, "log"), chans))
         ok, err, rows = convert_to_rows(args.bin, src, rig, work, f"{stem}_{label[:2]}")
+        if not ok and f is None and re.search(r"\.toml:\d+:\d+: .*format", err):
+            # This build's rig files want a `format` for a .txt path: the
+            # rig names the DBC on a CAN source instead, and `convert` alone
+            # must recognise the log.
+            rep.notes["logs"].append(f"{rel} ({label}): rig refused a file source without `format`; "
+                                     "DBC given on a CAN source instead")
+            with open(rig, "w") as fh:
+                fh.write(rig_text(stem, can_source(dbc, args.signals_all), chans))
+            ok, err, rows = convert_to_rows(args.bin, src, rig, work, f"{stem}_{label[:2]}")
         what = f"{label}"
         tally[f"runs ({label})"] += 1
         if not ok:
@@ -659,7 +750,12 @@ def compare_log(peer, rows, rel, label, args, rep):
         if len(peer) != len(frames):
             rep.disagree("logs", rel, "count", f"{label}: data frames", len(frames), len(peer))
         return not peer and not frames
-    offset = min(t for t, _ in frames) - min(t for t, _ in peer_by_key_flat(peer_by_key))
+    # The one constant offset: the median over the frames paired per id
+    # (robust to a missing frame; python-can's float seconds are off by up
+    # to a few hundred ns, so the deviation is checked against a tolerance).
+    diffs = sorted(rt - pt for key in peer_by_key
+                   for (pt, _), (rt, _) in zip(peer_by_key[key], rig_by_key.get(key, [])))
+    offset = diffs[len(diffs) // 2] if diffs else 0
     max_dev = 0
     for key in sorted(set(peer_by_key) | set(rig_by_key)):
         p, r = peer_by_key.get(key, []), rig_by_key.get(key, [])
@@ -686,11 +782,6 @@ def compare_log(peer, rows, rel, label, args, rep):
             tally["values"] += len(pdata)
     rep.notes["logs"].append(f"{rel} ({label}): time offset {offset} ns, max deviation {max_dev} ns")
     return ok
-
-
-def peer_by_key_flat(d):
-    for v in d.values():
-        yield from v
 
 
 # ---------------------------------------------------------------------------
@@ -854,6 +945,7 @@ def main():
     os.makedirs(work, exist_ok=True)
     rep = Report(args.max_print)
     kinds = args.kinds.split(",")
+    rep.kinds = kinds
     version = run([args.bin, "--version"])[1].strip()
     print(f"corpus cross-check: {version} ({args.bin}); cantools {cantools.__version__}, "
           f"python-can {can.__version__}, soundfile {soundfile.__version__} "
@@ -874,6 +966,9 @@ def main():
             for p in paths:
                 if p.lower().endswith(".dbc") and args.only in rel(p):
                     check_dbc(p, rel(p), args, rep, work)
+            for log, dbc in real_logs(corpus):
+                if args.only in rel(log):
+                    check_real_log(log, dbc, rel(log), args, rep, work)
         if "logs" in kinds:
             for p in log_files(corpus):
                 if args.only in rel(p):
