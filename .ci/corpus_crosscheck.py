@@ -706,6 +706,7 @@ def check_log(path, rel, args, rep, work):
     txt = os.path.join(work, stem + ".txt")
     shutil.copyfile(path, txt)
     runs = [("by extension", path, fmt), ("renamed .txt", txt, None)]
+    agreeing = 0
     for label, src, f in runs:
         rig = os.path.join(work, f"{stem}_{label[:2]}.toml")
         with open(rig, "w") as fh:
@@ -727,6 +728,8 @@ def check_log(path, rel, args, rep, work):
             continue
         if compare_log(data_frames, rows, rel, label, args, rep):
             tally[f"runs agreeing ({label})"] += 1
+            agreeing += 1
+    tally["files agreeing"] += agreeing == len(runs)
     tally["frames"] += len(data_frames)
 
 
@@ -779,7 +782,7 @@ def compare_log(peer, rows, rel, label, args, rep):
             else:
                 tally["frames agreeing"] += 1
                 tally["values agreeing"] += len(pdata)
-            tally["values"] += len(pdata)
+            tally["values"] += len(pdata)  # payload bytes, counted per run
     rep.notes["logs"].append(f"{rel} ({label}): time offset {offset} ns, max deviation {max_dev} ns")
     return ok
 
@@ -986,7 +989,9 @@ def main():
         t = rep.tally[kind]
         if not t:
             continue
-        print(f"{kind}: " + ", ".join(f"{k} {v}" for k, v in t.items()))
+        print(f"{kind}: {t['files agreeing']} of {t['files']} files agree, "
+              f"{t['values agreeing']} of {t['values']} values agree")
+        print("    " + ", ".join(f"{k} {v}" for k, v in t.items()))
         for n in rep.notes[kind]:
             print(f"    {n}")
     unexplained = rep.print()
