@@ -81,21 +81,9 @@ except ImportError as e:  # pragma: no cover - the venv of .ci/crosscheck has th
 # brackets in the disagreement lines.
 # ---------------------------------------------------------------------------
 KNOWN_DIFFERENCES = [
-    # WAV formats rigscope does not read (issue 10: "Formats that are still
-    # refused (u-law, A-law, 12/20-bit, RF64, ...) say which format it is").
-    # libsndfile reads them; rigscope refuses them naming the format.
-    ("wav", "scipy/test-8000Hz-le-1ch-1byte-ulaw.wav", "refused-named",
-     "u-law (G.711) is not a DAQ sample format; refused with its name"),
-    ("wav", "scipy/*-rf64.wav", "refused-named",
-     "RF64 (64-bit chunk sizes) is not read; refused with its name"),
-    ("wav", "scipy/test-8000Hz-le-4ch-9S-12bit.wav", "refused-named",
-     "12-bit samples in 16-bit containers: refused with the bit depth"),
-    ("wav", "scipy/test-1234Hz-le-1ch-10S-20bit-extra.wav", "refused-named",
-     "20-bit samples in 24-bit containers: refused with the bit depth"),
-    ("wav", "scipy/test-8000Hz-le-5ch-9S-5bit.wav", "refused-named",
-     "5-bit samples in 8-bit containers: refused with the bit depth"),
-    ("wav", "scipy/*-be*.wav", "refused-named",
-     "big-endian RIFX files (SciPy writes them; DAQ exports do not): refused naming RIFX"),
+    # (none: with the readers of issue 10 every corpus file agrees.) Shape:
+    # ("wav", "scipy/test-8000Hz-le-1ch-1byte-ulaw.wav", "refused-named",
+    #  "why rigscope may refuse it, naming its format"),
 ]
 
 CLASS_HELP = {
@@ -810,6 +798,8 @@ def wav_header(path):
     pos = 12
     while pos + 8 <= len(head):
         cid, size = head[pos:pos + 4], int.from_bytes(head[pos + 4:pos + 8], endian)
+        if cid == b"fmt " and pos + 8 + size > os.path.getsize(path):
+            break  # a fmt chunk cut short: there is no format to name
         if cid == b"fmt " and pos + 24 <= len(head):
             body = head[pos + 8:pos + 8 + size]
             tag = int.from_bytes(body[0:2], endian)
