@@ -500,7 +500,9 @@ def check_dbc(path, rel, args, rep, work):
     ok, err, rows = convert_to_rows(args.bin, log, rig, work, stem)
     if not ok:
         tally["rigscope refuses"] += 1
-        rep.disagree("dbc", rel, "refused", "convert", first_lines(err), f"cantools loads ({mode})")
+        names = "names" if os.path.basename(path) in err and FILE_LINE.search(err) else "does not name"
+        rep.disagree("dbc", rel, "refused", f"convert (the message {names} the file and a line)",
+                     first_lines(err), f"cantools loads ({mode})")
         return
     compare_dbc(frames, rows, rel, rep, aliases)
 
