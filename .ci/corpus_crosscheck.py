@@ -81,9 +81,12 @@ except ImportError as e:  # pragma: no cover - the venv of .ci/crosscheck has th
 # brackets in the disagreement lines.
 # ---------------------------------------------------------------------------
 KNOWN_DIFFERENCES = [
-    # (none: with the readers of issue 10 every corpus file agrees.) Shape:
-    # ("wav", "scipy/test-8000Hz-le-1ch-1byte-ulaw.wav", "refused-named",
-    #  "why rigscope may refuse it, naming its format"),
+    # Issue 10: "Add J1939 where the DBC declares it: match the PGN, ...
+    # and record the source address". rigscope adds a channel
+    # `Message.source_address` to every J1939 message; cantools decodes no
+    # such signal. The value itself is checked against the frame id.
+    ("dbc", "*", "j1939-source-address",
+     "rigscope records the J1939 source address as its own channel; cantools has no such signal"),
 ]
 
 CLASS_HELP = {
@@ -99,6 +102,8 @@ CLASS_HELP = {
     "payload": "payload bytes differ",
     "duplicate": "rigscope gave a value twice for one frame",
     "name": "a channel named otherwise than cantools names the signal",
+    "csv": "rigscope's long CSV has a row of more than three fields",
+    "j1939-source-address": "rigscope's source-address channel of a J1939 message",
 }
 
 # The rig boilerplate rigscope needs on main (model and harvester tables);
@@ -217,10 +222,29 @@ def convert_to_rows(binary, src, rig, work, stem, extra=()):
         header = f.readline().strip()
         if header != "time_ns,channel,value":
             return False, f"unexpected CSV header {header!r}", []
+        bad = None
         for line in f:
-            t, ch, v = line.rstrip("\n").split(",")
+            fields = line.rstrip("\n").split(",")
+            if len(fields) != 3 and bad is None:
+                bad = line.strip()
+            t, ch, v = fields[0], ",".join(fields[1:-1]), fields[-1]
             rows.append((int(t), ch.rsplit("/", 1)[-1], float(v)))
+    if bad is not None:
+        # Parsed here as time, channel, value all the same, but a CSV
+        # reader would not: reported by the caller.
+        err = f"{CSV_COMMAS}: {bad[:120]}\n" + err
     return True, err, rows
+
+
+CSV_COMMAS = "unquoted comma in a long-CSV channel name"
+
+
+def csv_check(kind, rel, err, rep):
+    """One [csv] disagreement per file whose long CSV has more than three
+    fields in a row (a channel or group name with a comma, not quoted)."""
+    if err.startswith(CSV_COMMAS):
+        rep.disagree(kind, rel, "csv", "MCAP -> CSV row", err.split("\n", 1)[0][len(CSV_COMMAS) + 2:],
+                     "3 fields: time_ns,channel,value")
 
 
 def same_value(rig, peer):
@@ -504,6 +528,7 @@ def check_dbc(path, rel, args, rep, work):
         rep.disagree("dbc", rel, "refused", f"convert (the message {names} the file and a line)",
                      first_lines(err), f"cantools loads ({mode})")
         return
+    csv_check("dbc", rel, err, rep)
     compare_dbc(frames, rows, rel, rep, aliases)
 
 
@@ -555,9 +580,23 @@ def compare_dbc(frames, rows, rel, rep, aliases):
             else:
                 tally["values agreeing"] += 1
         for full, v in have.items():
-            if full.split(".", 1)[-1] not in expected:
-                rep.disagree("dbc", rel, "extra", f"t={t} {full} (data {data.hex()})", v, "-")
-                frame_ok = False
+            sig = full.split(".", 1)[-1]
+            if sig in expected:
+                continue
+            if sig == "source_address" and not any(s.name == sig for s in m.signals):
+                # rigscope's own channel on a J1939 message (issue 10): the
+                # id's low byte (the frames carry the DBC's id).
+                if v != float(m.frame_id & 0xFF):
+                    rep.disagree("dbc", rel, "value", f"t={t} {full} (id {m.frame_id:#x})", v,
+                                 m.frame_id & 0xFF)
+                    frame_ok = False
+                    continue
+                rep.disagree("dbc", rel, "j1939-source-address", f"t={t} {full} (id {m.frame_id:#x})",
+                             v, "-")
+                tally["J1939 source-address values (not in the DBC)"] += 1
+                continue
+            rep.disagree("dbc", rel, "extra", f"t={t} {full} (data {data.hex()})", v, "-")
+            frame_ok = False
         tally["frames agreeing"] += frame_ok
         file_ok &= frame_ok
     for key in sorted(set(got) - wanted)[:50]:
@@ -616,6 +655,7 @@ def check_real_log(log, dbc, rel, args, rep, work):
     if not ok:
         rep.disagree("dbc", rel, "refused", "convert", first_lines(err), f"python-can reads {len(frames)} frames")
         return
+    csv_check("dbc", rel, err, rep)
     compare_dbc(frames, rows, rel, rep, aliases)
 
 
@@ -651,6 +691,12 @@ def log_files(corpus):
     return out
 
 
+def asc_relative(path):
+    with open(path, errors="replace") as f:
+        head = "".join(f.readline() for _ in range(5))
+    return re.search(r"(?im)^\s*base\s+\w+\s+timestamps\s+relative", head) is not None
+
+
 def key_name(arb, ext):
     return f"F{arb:08X}x" if ext else f"F{arb:03X}s"
 
@@ -666,6 +712,15 @@ def check_log(path, rel, args, rep, work):
         tally["python-can refuses"] += 1
         rep.notes["logs"].append(f"{rel}: python-can refuses ({type(e).__name__}: {e}); not compared")
         return
+    if ext == ".asc" and asc_relative(path):
+        # `timestamps relative`: each time is the delta to the event before
+        # (Vector's meaning, and rigscope's); python-can 4.6.1 returns the
+        # deltas as they are, so the peer's times are their running sum.
+        total = 0.0
+        for m in msgs:
+            total += m.timestamp
+            m.timestamp = total
+        rep.notes["logs"].append(f"{rel}: `timestamps relative`: python-can's deltas summed")
     data_frames = [m for m in msgs if not m.is_error_frame and not m.is_remote_frame]
     tally["remote/error frames (not compared)"] += len(msgs) - len(data_frames)
     # python-can's synthetic BLF files hold "standard" frames with 27-bit
