@@ -761,8 +761,7 @@ def check_log(path, rel, args, rep, work):
             # This build's rig files want a `format` for a .txt path: the
             # rig names the DBC on a CAN source instead, and `convert` alone
             # must recognise the log.
-            rep.notes["logs"].append(f"{rel} ({label}): rig refused a file source without `format`; "
-                                     "DBC given on a CAN source instead")
+            tally["renamed .txt runs with the DBC on a CAN source (rig refused a path without format)"] += 1
             with open(rig, "w") as fh:
                 fh.write(rig_text(stem, can_source(dbc, args.signals_all), chans))
             ok, err, rows = convert_to_rows(args.bin, src, rig, work, f"{stem}_{label[:2]}")
