@@ -188,8 +188,14 @@ fn file_source(
         }
         FileFormat::Wav => {
             let channels = channels_for(rig, spec, |c| c.mapping.wav_channel.is_some());
-            let decoder = WavDecoder::new(std::io::BufReader::new(open()?), &channels, &spec.name)
-                .with_context(|| format!("reading {}", path.display()))?;
+            let stream = path.display().to_string();
+            let decoder = WavDecoder::open(
+                std::io::BufReader::new(open()?),
+                &stream,
+                &channels,
+                &spec.name,
+            )
+            .with_context(|| format!("reading {}", path.display()))?;
             Ok(Box::new(WavSource {
                 name: spec.name.clone(),
                 decoder,

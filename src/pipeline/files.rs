@@ -59,16 +59,26 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
                         name: this.name.clone(),
                         message: e.to_string(),
                     })?;
+                for event in this.decoder.take_events() {
+                    if out.event(event).await.is_err() {
+                        return Ok(report);
+                    }
+                }
                 let Some(block) = block else { break };
                 if this.pacing == Pacing::Realtime {
                     let due = (block.first_seq + block.rows() as u64) as f64 / rate;
                     tokio::time::sleep_until(start + Duration::from_secs_f64(due)).await;
                 }
                 report.rows += block.rows() as u64;
+                report.input = this.decoder.input().clone();
                 if out.block(block).await.is_err() {
                     break;
                 }
             }
+            for event in this.decoder.take_events() {
+                let _ = out.event(event).await;
+            }
+            report.input = this.decoder.input().clone();
             report.blocks = out.sent_blocks;
             Ok(report)
         })

@@ -1,10 +1,17 @@
 //! Multichannel WAV files as DAQ front ends export them: integer (8 to 32
 //! bit) or float samples, each channel scaled by its full-scale value from
 //! the rig (`wav_channel`, `full_scale`), then the channel's `scale` and
-//! `offset`. Generic over `Read`; owns no paths.
+//! `offset`. Generic over `Read`; owns no paths (the caller names the
+//! stream for messages). The container is read by [`riff`]; a file cut
+//! short keeps its whole frames and says where its data ends, in an event
+//! and in the [`InputReport`].
 
-use crate::recording::{ChannelGroup, ChannelInfo, SampleBlock};
+pub mod riff;
+
+use crate::acquire::report::InputReport;
+use crate::recording::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
 use crate::rig::Channel;
+use riff::{Counting, RiffError, WavFormat};
 use std::io::Read;
 
 #[derive(Debug, thiserror::Error)]
@@ -22,10 +29,13 @@ pub enum WavError {
     NoFullScale { origin: String, channel: String },
     #[error("no channel of the rig maps a wav_channel")]
     NoChannels,
-    #[error("bad WAV data: {0}")]
-    Wav(#[from] hound::Error),
-    #[error("the WAV file ends inside a frame after {rows} whole frames")]
-    PartialFrame { rows: u64 },
+    /// The container or its samples cannot be read.
+    #[error("{stream}: {source}")]
+    Riff {
+        stream: String,
+        #[source]
+        source: RiffError,
+    },
 }
 
 /// One rig channel read from the file.
@@ -39,35 +49,63 @@ struct Mapped {
 
 /// Decodes a WAV stream into blocks of one channel group.
 pub struct WavDecoder<R: Read> {
-    reader: hound::WavReader<R>,
-    spec: hound::WavSpec,
+    reader: Counting<R>,
+    format: WavFormat,
+    stream: String,
+    /// Data bytes not yet read (`None`: to the end of the file).
+    remaining: Option<u64>,
+    done: bool,
     mapped: Vec<Mapped>,
     group: ChannelGroup,
     next_row: u64,
     frame: Vec<f64>,
+    raw: Vec<u8>,
+    last_t_ns: i64,
+    events: Vec<Event>,
+    input: InputReport,
 }
 
 impl<R: Read> WavDecoder<R> {
-    /// Open the stream and map the rig's channels that name a `wav_channel`.
+    /// Open the stream and map the rig's channels that name a
+    /// `wav_channel`; messages call the stream "the WAV input" (see
+    /// [`WavDecoder::open`]).
     pub fn new(
         reader: R,
         channels: &[Channel],
         group_name: &str,
     ) -> Result<WavDecoder<R>, WavError> {
-        let reader = hound::WavReader::new(reader)?;
-        let spec = reader.spec();
+        Self::open(reader, "the WAV input", channels, group_name)
+    }
+
+    /// As [`WavDecoder::new`], with `stream` (usually the path) naming the
+    /// input in errors, events and the report.
+    pub fn open(
+        reader: R,
+        stream: &str,
+        channels: &[Channel],
+        group_name: &str,
+    ) -> Result<WavDecoder<R>, WavError> {
+        let mut reader = Counting {
+            inner: reader,
+            offset: 0,
+        };
+        let riff = |source| WavError::Riff {
+            stream: stream.to_string(),
+            source,
+        };
+        let (format, notes) = riff::read_header(&mut reader).map_err(riff)?;
         let mut mapped = Vec::new();
         let mut infos = Vec::new();
         for ch in channels {
             let Some(w) = ch.mapping.wav_channel else {
                 continue;
             };
-            if w >= usize::from(spec.channels) {
+            if w >= usize::from(format.channels) {
                 return Err(WavError::NoSuchChannel {
                     origin: ch.origin.to_string(),
                     channel: ch.name.clone(),
                     wav_channel: w,
-                    channels: spec.channels,
+                    channels: format.channels,
                 });
             }
             let full_scale = ch.mapping.full_scale.ok_or_else(|| WavError::NoFullScale {
@@ -82,7 +120,11 @@ impl<R: Read> WavDecoder<R> {
             let mut info = ChannelInfo::new(&ch.name, &ch.quantity, &ch.unit);
             info.scale = ch.scale;
             info.offset = ch.offset;
-            info.description = format!("wav channel {w}, full scale {full_scale} {}", ch.unit);
+            info.description = format!(
+                "wav channel {w}, full scale {full_scale} {} ({})",
+                ch.unit,
+                format.describe()
+            );
             infos.push(info);
         }
         if mapped.is_empty() {
@@ -92,27 +134,66 @@ impl<R: Read> WavDecoder<R> {
             name: group_name.to_string(),
             channels: infos,
         };
+        let events = notes
+            .into_iter()
+            .map(|n| Event {
+                t_ns: 0,
+                kind: EventKind::Info,
+                group: None,
+                count: 0,
+                message: format!("{stream}: {n}"),
+            })
+            .collect();
+        let input = InputReport {
+            format: "wav".into(),
+            ..Default::default()
+        };
         Ok(WavDecoder {
             reader,
-            spec,
+            remaining: format.data_bytes,
+            raw: vec![0; format.frame_bytes()],
+            frame: vec![0.0; usize::from(format.channels)],
+            format,
+            stream: stream.to_string(),
+            done: false,
             mapped,
             group,
             next_row: 0,
-            frame: vec![0.0; usize::from(spec.channels)],
+            last_t_ns: 0,
+            events,
+            input,
         })
     }
 
     pub fn rate_hz(&self) -> f64 {
-        f64::from(self.spec.sample_rate)
+        f64::from(self.format.sample_rate)
     }
 
     pub fn group(&self) -> &ChannelGroup {
         &self.group
     }
 
-    /// Frames left in the file.
+    /// What the header says about the samples.
+    pub fn format(&self) -> &WavFormat {
+        &self.format
+    }
+
+    /// Frames left in the file, as its header declares them (a file cut
+    /// short has fewer; one streamed without sizes: 0).
     pub fn frames(&self) -> u64 {
-        u64::from(self.reader.duration())
+        let frame = self.format.frame_bytes() as u64;
+        self.remaining.map_or(0, |b| b / frame)
+    }
+
+    /// Frames read so far and what could not be read.
+    pub fn input(&self) -> &InputReport {
+        &self.input
+    }
+
+    /// Notes and warnings since the last call: header oddities (Info) and
+    /// where a file cut short ends (ParseError).
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
     }
 
     /// The next up to `rows` frames as a block (`t0_ns` is the time of
@@ -135,42 +216,84 @@ impl<R: Read> WavDecoder<R> {
                 *r = self.frame[m.wav_channel] * m.gain + m.offset;
             }
             let t = t0_ns + (self.next_row as f64 * dt_ns).round() as i64;
+            self.last_t_ns = t;
             block.push_row(t, &row);
             self.next_row += 1;
         }
         Ok((block.rows() > 0).then_some(block))
     }
 
-    /// One interleaved frame, normalised to full scale 1. False at the end.
+    /// One interleaved frame, normalised to full scale 1. False at the end
+    /// of the data (a short file is noted, not an error).
     fn read_frame(&mut self) -> Result<bool, WavError> {
-        let n = self.frame.len();
-        let bits = self.spec.bits_per_sample;
-        for c in 0..n {
-            let v = match self.spec.sample_format {
-                hound::SampleFormat::Float => self
-                    .reader
-                    .samples::<f32>()
-                    .next()
-                    .map(|s| s.map(f64::from)),
-                hound::SampleFormat::Int => {
-                    let full = f64::from(1u32 << (bits - 1));
-                    self.reader
-                        .samples::<i32>()
-                        .next()
-                        .map(|s| s.map(|v| f64::from(v) / full))
-                }
-            };
-            match v {
-                Some(v) => self.frame[c] = v?,
-                None if c == 0 => return Ok(false),
-                None => {
-                    return Err(WavError::PartialFrame {
-                        rows: self.next_row,
-                    });
-                }
+        if self.done {
+            return Ok(false);
+        }
+        let need = self.raw.len() as u64;
+        if let Some(left) = self.remaining
+            && left < need
+        {
+            self.done = true;
+            if left > 0 {
+                self.note(
+                    EventKind::Info,
+                    format!(
+                        "the data chunk ends {left} byte(s) into a frame of {need} at byte                          {}; those bytes are ignored",
+                        self.reader.offset
+                    ),
+                );
             }
+            return Ok(false);
+        }
+        let got = self
+            .reader
+            .fill(&mut self.raw)
+            .map_err(|source| WavError::Riff {
+                stream: self.stream.clone(),
+                source,
+            })?;
+        if got < self.raw.len() {
+            self.done = true;
+            if self.remaining.is_some() || got > 0 {
+                self.cut_short(got);
+            }
+            return Ok(false);
+        }
+        self.remaining = self.remaining.map(|r| r - need);
+        self.input.read += 1;
+        let n = self.format.sample_bytes;
+        for (c, v) in self.frame.iter_mut().enumerate() {
+            *v = self.format.sample(&self.raw[c * n..(c + 1) * n]);
         }
         Ok(true)
+    }
+
+    /// The file ended `got` bytes into a frame (or before a declared one).
+    fn cut_short(&mut self, got: usize) {
+        let end = self.reader.offset;
+        let declared = self
+            .format
+            .data_bytes
+            .map_or(String::new(), |b| format!(" of the {b} declared"));
+        let reason = format!(
+            "the file ends at byte {end}, inside the data chunk: {} data byte(s){declared};              {} whole frame(s) kept",
+            end - self.format.data_offset,
+            self.next_row
+        );
+        self.input.read += 1;
+        self.input
+            .reject(format!("byte {end}"), &self.raw[..got], reason.clone());
+        self.note(EventKind::ParseError, reason);
+    }
+
+    fn note(&mut self, kind: EventKind, message: String) {
+        self.events.push(Event {
+            t_ns: self.last_t_ns,
+            kind,
+            group: None,
+            count: u64::from(kind == EventKind::ParseError),
+            message: format!("{}: {message}", self.stream),
+        });
     }
 }
 
@@ -298,6 +421,6 @@ mod tests {
         )
         .err()
         .unwrap();
-        assert!(matches!(e, WavError::Wav(_)), "{e}");
+        assert!(matches!(e, WavError::Riff { .. }), "{e}");
     }
 }
