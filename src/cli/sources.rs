@@ -189,6 +189,8 @@ fn file_source(
         FileFormat::Wav => {
             let channels = channels_for(rig, spec, |c| c.mapping.wav_channel.is_some());
             let stream = path.display().to_string();
+            // The decoder's errors name the file; the rig's mapping errors
+            // get it from the context.
             let decoder = WavDecoder::open(
                 std::io::BufReader::new(open()?),
                 &stream,
@@ -224,12 +226,17 @@ fn file_source(
                 delimiter,
                 time_field,
                 time_unit,
+                all_fields,
                 ..
             } = &spec.kind
             else {
                 unreachable!("a file source")
             };
-            let channels = channels_for(rig, spec, |c| c.mapping.field.is_some());
+            let mut channels = channels_for(rig, spec, |c| c.mapping.field.is_some());
+            if *all_fields {
+                let more = header_channels(rig, spec, path, &channels)?;
+                channels.extend(more);
+            }
             let config = DecoderConfig::csv_file(
                 &path.display().to_string(),
                 spec.origin.clone(),
@@ -250,6 +257,43 @@ fn file_source(
             }))
         }
     }
+}
+
+/// `fields = "all"`: the channels the CSV header of `path` adds to the
+/// source's explicit `channels`.
+fn header_channels(
+    rig: &Rig,
+    spec: &SourceSpec,
+    path: &Path,
+    channels: &[Channel],
+) -> Result<Vec<Channel>> {
+    use rigscope::acquire::serial::fields::{HEAD_BYTES, header_channels};
+    use std::io::Read;
+    let SourceKind::File {
+        delimiter,
+        time_field,
+        ..
+    } = &spec.kind
+    else {
+        unreachable!("a file source")
+    };
+    let mut head = Vec::with_capacity(HEAD_BYTES);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(HEAD_BYTES as u64).read_to_end(&mut head))
+        .with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
+    let taken: Vec<String> = rig.channels.iter().map(|c| c.name.clone()).collect();
+    Ok(header_channels(
+        &head,
+        head.len() == HEAD_BYTES,
+        &path.display().to_string(),
+        *delimiter,
+        time_field,
+        channels,
+        &taken,
+        &spec.name,
+        &spec.origin,
+    )
+    .with_context(|| format!("{}: `fields = \"all\"`", spec.origin))?)
 }
 
 /// A file source for `path` decoded as the rig's file source of that format
@@ -304,6 +348,14 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
             time_field,
             time_unit,
             dbc: dbc.or(own_dbc).or_else(any_dbc),
+            all_fields: rig.sources.iter().find_map(|s| match &s.kind {
+                SourceKind::File {
+                    format: f,
+                    all_fields,
+                    ..
+                } if *f == format => Some(*all_fields),
+                _ => None,
+            }) == Some(true),
         },
         pacing: Pacing::Max,
         origin: Origin::Override {

@@ -100,6 +100,8 @@ struct Blocks {
     group: u16,
     rows: usize,
     next_seq: u64,
+    /// Time of the last row (stamps the parse-error events).
+    last_t_ns: i64,
     done: Vec<crate::recording::SampleBlock>,
     open: Option<crate::recording::SampleBlock>,
 }
@@ -109,7 +111,9 @@ impl crate::acquire::serial::RowSink for Blocks {
         let block = self.open.get_or_insert_with(|| {
             crate::recording::SampleBlock::new(self.group, self.next_seq, row.t_host_ns)
         });
-        block.push_row(row.t_device_ns.unwrap_or(row.t_host_ns), row.values);
+        let t = row.t_device_ns.unwrap_or(row.t_host_ns);
+        block.push_row(t, row.values);
+        self.last_t_ns = t;
         self.next_seq += 1;
         if block.rows() >= self.rows {
             self.done.extend(self.open.take());
@@ -146,6 +150,7 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 group: group_base,
                 rows: 1000,
                 next_seq: 0,
+                last_t_ns: 0,
                 done: Vec::new(),
                 open: None,
             };
@@ -156,6 +161,9 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
             };
             let start = tokio::time::Instant::now();
             let mut t0: Option<i64> = None;
+            let stream = this.decoder.stream().to_string();
+            // Rejected lines written as events so far (their counts).
+            let mut reported = 0u64;
             loop {
                 if stop.is_stopped() {
                     break;
@@ -170,6 +178,16 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                     this.decoder
                         .feed(&buf[..n], now_ns(), &mut sink)
                         .map_err(|e| fail(&e))?;
+                }
+                for item in this.decoder.take_rejected() {
+                    if reported >= crate::acquire::serial::MAX_PENDING_REJECTS as u64 {
+                        break;
+                    }
+                    reported += 1;
+                    let event = parse_error(sink.last_t_ns, group_base, 1, &stream, &item);
+                    if out.event(event).await.is_err() {
+                        return Ok(report);
+                    }
                 }
                 for block in std::mem::take(&mut sink.done) {
                     if this.pacing == Pacing::Realtime
@@ -189,15 +207,55 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 }
             }
             let s = this.decoder.stats();
+            let unreported = s.error_lines().saturating_sub(reported);
+            if unreported > 0 {
+                let event = crate::recording::Event {
+                    t_ns: sink.last_t_ns,
+                    kind: crate::recording::EventKind::ParseError,
+                    group: Some(group_base),
+                    count: unreported,
+                    message: format!(
+                        "{stream}: {unreported} more lines skipped (field count, UTF-8, length, \
+                         time or values; only the first {} are written one by one)",
+                        crate::acquire::serial::MAX_PENDING_REJECTS
+                    ),
+                };
+                let _ = out.event(event).await;
+            }
             report.blocks = out.sent_blocks;
             report.detail = format!(
-                "; {} lines, {} bad lines, {} lines with bad values",
+                "; {} lines, {} bad lines, {} lines with a bad time, {} lines with bad values",
                 s.lines_ok,
                 s.bad_lines(),
+                s.bad_time,
                 s.lines_with_value_errors
             );
+            report.input = crate::acquire::report::InputReport {
+                format: "csv".into(),
+                ..this.decoder.input_report()
+            };
             Ok(report)
         })
+    }
+}
+
+/// A `ParseError` event for one rejected line of `stream`.
+fn parse_error(
+    t_ns: i64,
+    group: u16,
+    count: u64,
+    stream: &str,
+    item: &crate::acquire::report::RejectedItem,
+) -> crate::recording::Event {
+    crate::recording::Event {
+        t_ns,
+        kind: crate::recording::EventKind::ParseError,
+        group: Some(group),
+        count,
+        message: format!(
+            "{stream} {}: {}: \"{}\"",
+            item.location, item.reason, item.excerpt
+        ),
     }
 }
 

@@ -198,7 +198,9 @@ pub enum SourceKind {
     /// resolved here); format from the extension (.csv, .wav, .log for
     /// candump, .mcap) or `format = "csv" | "wav" | "candump" | "mcap"`;
     /// CSV: `delimiter`, `time_field` (default the first column),
-    /// `time_unit` (default "s"); candump: `dbc`.
+    /// `time_unit` (default "s"), `fields = "all"` (every numeric column
+    /// of the header becomes a channel, next to the `[[channel]]` tables);
+    /// candump: `dbc`.
     File {
         path: std::path::PathBuf,
         format: FileFormat,
@@ -206,6 +208,8 @@ pub enum SourceKind {
         time_field: FieldRef,
         time_unit: TimeUnit,
         dbc: Option<std::path::PathBuf>,
+        /// CSV `fields = "all"`.
+        all_fields: bool,
     },
     /// `kind = "sim"`: `excitation` (a SPEC, required), `rate_hz` (default
     /// 1000), `seed` (default 0, for the sensor noise).

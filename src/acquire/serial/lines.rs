@@ -11,12 +11,20 @@
 //! error; only a layout that cannot work (a field past the end of the line,
 //! a header name that is not there) is, at the first line that shows it.
 
+use crate::acquire::report::{InputReport, RejectedItem, excerpt};
 use crate::rig::{Channel, Delimiter, FieldRef, Origin, TimeUnit};
 use std::io::Read;
 
 /// Longer lines are counted as `too_long` and skipped (a device that lost
 /// its line ends, or binary noise).
 pub const MAX_LINE_BYTES: usize = 4096;
+
+/// Rejected lines kept (with number, excerpt and reason) until taken by
+/// [`LineDecoder::take_rejected`]; the rest are only counted.
+pub const MAX_PENDING_REJECTS: usize = 100;
+
+/// The UTF-8 byte-order mark some tools write before a CSV header.
+const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Whether the first line names the fields.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -224,7 +232,7 @@ struct ChannelField {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Separator {
+pub(super) enum Separator {
     Byte(u8),
     Whitespace,
 }
@@ -257,6 +265,10 @@ pub struct LineDecoder {
     values: Vec<f64>,
     bad_channels: Vec<usize>,
     stats: LineStats,
+    /// The first bytes of the current overlong line, for its excerpt.
+    overlong_head: Vec<u8>,
+    first_rejected: Option<RejectedItem>,
+    pending: Vec<RejectedItem>,
 }
 
 impl LineDecoder {
@@ -312,11 +324,53 @@ impl LineDecoder {
                 value_errors: vec![0; n],
                 ..LineStats::default()
             },
+            overlong_head: Vec::new(),
+            first_rejected: None,
+            pending: Vec::new(),
         })
+    }
+
+    /// The port or file the lines come from.
+    pub fn stream(&self) -> &str {
+        &self.config.stream
     }
 
     pub fn stats(&self) -> &LineStats {
         &self.stats
+    }
+
+    /// The stream's accounting: lines read (data lines, good and bad) and
+    /// rejected, with the first rejected one. `format` is left empty.
+    pub fn input_report(&self) -> InputReport {
+        let s = &self.stats;
+        InputReport {
+            read: s.lines_ok + s.error_lines(),
+            rejected: s.error_lines(),
+            first_rejected: self.first_rejected.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// Rejected lines since the last call (location `line N`, excerpt,
+    /// reason), at most [`MAX_PENDING_REJECTS`] kept between calls; the
+    /// counts in [`stats`](Self::stats) are complete.
+    pub fn take_rejected(&mut self) -> Vec<RejectedItem> {
+        std::mem::take(&mut self.pending)
+    }
+
+    /// Keep one rejected line (the current one) for the report and events.
+    fn reject(&mut self, text: &[u8], reason: String) {
+        let item = RejectedItem {
+            location: format!("line {}", self.line_no),
+            excerpt: excerpt(text),
+            reason,
+        };
+        if self.first_rejected.is_none() {
+            self.first_rejected = Some(item.clone());
+        }
+        if self.pending.len() < MAX_PENDING_REJECTS {
+            self.pending.push(item);
+        }
     }
 
     /// Channel names, in row order.
@@ -344,6 +398,13 @@ impl LineDecoder {
             } else if self.overlong || self.partial.len() + line.len() > MAX_LINE_BYTES {
                 self.line_no += 1;
                 self.stats.too_long += 1;
+                let mut head = std::mem::take(&mut self.overlong_head);
+                if head.is_empty() {
+                    head.extend_from_slice(&self.partial);
+                    head.extend_from_slice(line);
+                }
+                head.truncate(2 * crate::acquire::report::EXCERPT_CHARS);
+                self.reject(&head, format!("longer than {MAX_LINE_BYTES} bytes"));
                 self.partial.clear();
                 self.overlong = false;
             } else if self.partial.is_empty() {
@@ -411,6 +472,11 @@ impl LineDecoder {
             self.stats.resync_bytes += bytes.len() as u64;
         } else if !self.overlong {
             if self.partial.len() + bytes.len() > MAX_LINE_BYTES {
+                self.overlong_head.clear();
+                self.overlong_head.extend_from_slice(&self.partial);
+                self.overlong_head.extend_from_slice(bytes);
+                self.overlong_head
+                    .truncate(2 * crate::acquire::report::EXCERPT_CHARS);
                 self.partial.clear();
                 self.overlong = true;
             } else {
@@ -427,8 +493,13 @@ impl LineDecoder {
     ) -> Result<(), LineError> {
         self.line_no += 1;
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        let raw = match self.line_no {
+            1 => raw.strip_prefix(BOM).unwrap_or(raw),
+            _ => raw,
+        };
         let Ok(text) = std::str::from_utf8(raw) else {
             self.stats.bad_utf8 += 1;
+            self.reject(raw, "not UTF-8".into());
             return Ok(());
         };
         if text.trim().is_empty() {
@@ -559,13 +630,22 @@ impl LineDecoder {
         });
         if count != layout.fields {
             self.stats.bad_field_count += 1;
+            let reason = format!("{count} fields where the first line has {}", layout.fields);
+            self.reject(text.as_bytes(), reason);
         } else if bad_time {
             self.stats.bad_time += 1;
+            let field = layout.time_field.unwrap_or_default();
+            let reason = format!("the time (field {field}) is not a number");
+            self.reject(text.as_bytes(), reason);
         } else if !bad.is_empty() {
             self.stats.lines_with_value_errors += 1;
             for &c in bad.iter() {
                 self.stats.value_errors[c] += 1;
             }
+            let mut names: Vec<&str> = bad.iter().map(|&c| channels[c].name.as_str()).collect();
+            names.dedup();
+            let reason = format!("not a number for channel(s) {}", names.join(", "));
+            self.reject(text.as_bytes(), reason);
         } else {
             self.stats.lines_ok += 1;
             sink.row(Row {
@@ -588,7 +668,7 @@ pub enum DecodeReadError {
 }
 
 /// `Auto`: the first of comma, tab, whitespace that the line contains.
-fn choose_separator(delimiter: Delimiter, text: &str) -> Separator {
+pub(super) fn choose_separator(delimiter: Delimiter, text: &str) -> Separator {
     match delimiter {
         Delimiter::Comma => Separator::Byte(b','),
         Delimiter::Tab => Separator::Byte(b'\t'),
@@ -601,7 +681,11 @@ fn choose_separator(delimiter: Delimiter, text: &str) -> Separator {
 }
 
 /// Calls `f(index, field)` for each field; returns the field count.
-fn for_each_field(text: &str, separator: Separator, mut f: impl FnMut(usize, &str)) -> usize {
+pub(super) fn for_each_field(
+    text: &str,
+    separator: Separator,
+    mut f: impl FnMut(usize, &str),
+) -> usize {
     let mut n = 0;
     match separator {
         Separator::Byte(b) => {

@@ -9,13 +9,14 @@
 
 pub mod bench;
 pub mod clock;
+pub mod fields;
 pub mod lines;
 pub mod source;
 
 pub use clock::ClockOffset;
 pub use lines::{
     DecodeReadError, DecoderConfig, HeaderMode, LineDecoder, LineError, LineErrorKind, LineStats,
-    Row, RowBuffer, RowSink,
+    MAX_PENDING_REJECTS, Row, RowBuffer, RowSink,
 };
 pub use source::{
     PortOpener, SerialError, SerialOpener, SerialStats, SourceOptions, channel_group,

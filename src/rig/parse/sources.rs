@@ -36,6 +36,7 @@ const FILE: &[&str] = &[
     "time_field",
     "time_unit",
     "dbc",
+    "fields",
 ];
 const SIM: &[&str] = &["kind", "name", "excitation", "rate_hz", "seed", "pacing"];
 /// Every key a source accepts for some kind (see `union_is_complete`).
@@ -57,6 +58,7 @@ pub(super) const ANY_SOURCE: &[&str] = &[
     "excitation",
     "rate_hz",
     "seed",
+    "fields",
 ];
 
 /// The file keys per format: CSV reads fields and times, candump decodes
@@ -70,6 +72,7 @@ const FILE_CSV: &[&str] = &[
     "delimiter",
     "time_field",
     "time_unit",
+    "fields",
 ];
 const FILE_CANDUMP: &[&str] = &["kind", "name", "path", "format", "pacing", "dbc"];
 const FILE_OTHER: &[&str] = &["kind", "name", "path", "format", "pacing"];
@@ -103,6 +106,8 @@ const DELIMITERS: &[Delimiter] = &[
 ];
 const TIME_UNIT_NAMES: &[&str] = &["s", "ms", "us", "ns"];
 const TIME_UNITS: &[TimeUnit] = &[TimeUnit::S, TimeUnit::Ms, TimeUnit::Us, TimeUnit::Ns];
+const FIELDS_NAMES: &[&str] = &["all"];
+const FIELDS: &[bool] = &[true];
 
 const RATE: Rule = Rule::positive("a sample rate");
 const DEFAULT_BAUD: u64 = 115_200;
@@ -311,6 +316,12 @@ fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError
         dbc: match format {
             FileFormat::Candump => path(table, "dbc", base)?,
             _ => None,
+        },
+        all_fields: match csv {
+            true => table
+                .choice_or("fields", FIELDS_NAMES, FIELDS)?
+                .unwrap_or(false),
+            false => false,
         },
     })
 }

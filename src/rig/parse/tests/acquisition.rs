@@ -267,6 +267,7 @@ fn file_source_format_from_extension_and_default_names() {
         time_field: FieldRef::Index(0),
         time_unit: TimeUnit::S,
         dbc: None,
+        all_fields: false,
     };
     assert_eq!(rig.sources[0].kind, csv);
     assert_eq!(rig.sources[0].pacing, Pacing::Max);
