@@ -83,7 +83,8 @@ fn wav_to_mcap(args: &ConvertArgs) -> Result<bool> {
     let rig = rig(args)?;
     let file = std::fs::File::open(&args.input)
         .with_context(|| format!("cannot open {}", args.input.display()))?;
-    let decoder = WavDecoder::new(std::io::BufReader::new(file), &rig.channels, "wav")
+    let stream = args.input.display().to_string();
+    let decoder = WavDecoder::open(std::io::BufReader::new(file), &stream, &rig.channels, "wav")
         .with_context(|| format!("reading {}", args.input.display()))?;
     let frames = decoder.frames();
     let source = WavSource {

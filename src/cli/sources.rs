@@ -282,7 +282,7 @@ fn header_channels(
         .and_then(|f| f.take(HEAD_BYTES as u64).read_to_end(&mut head))
         .with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
     let taken: Vec<String> = rig.channels.iter().map(|c| c.name.clone()).collect();
-    Ok(header_channels(
+    header_channels(
         &head,
         head.len() == HEAD_BYTES,
         &path.display().to_string(),
@@ -293,7 +293,7 @@ fn header_channels(
         &spec.name,
         &spec.origin,
     )
-    .with_context(|| format!("{}: `fields = \"all\"`", spec.origin))?)
+    .with_context(|| format!("{}: `fields = \"all\"`", spec.origin))
 }
 
 /// A file source for `path` decoded as the rig's file source of that format

@@ -1,6 +1,6 @@
 //! `fields = "all"` on a CSV file source: the channels a header names.
-//! Given the first bytes of the file, every column whose first data value
-//! is a number becomes a channel (name from the header, quantity `signal`,
+//! Given the first bytes of the file, every column with a number in one of
+//! its first data lines becomes a channel (name from the header, quantity `signal`,
 //! unit from a `name [unit]` or `name (unit)` header, else empty), except
 //! the time column and the columns explicit `[[channel]]` tables read.
 //! Pure: text in, channels out; the caller reads the bytes.
@@ -12,6 +12,9 @@ use crate::rig::{Channel, ChannelMapping, Delimiter, FieldRef, Origin};
 /// first data line fit in it (lines are at most
 /// [`MAX_LINE_BYTES`](super::lines::MAX_LINE_BYTES)).
 pub const HEAD_BYTES: usize = 3 * super::lines::MAX_LINE_BYTES;
+
+/// Data lines looked at to tell numeric columns from text ones.
+const MAX_HEAD_LINES: usize = 100;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FieldsError {
@@ -80,7 +83,7 @@ pub fn header_channels(
     source: &str,
     origin: &Origin,
 ) -> Result<Vec<Channel>, FieldsError> {
-    let mut it = lines(head, cut);
+    let mut it = lines(head, cut).take(MAX_HEAD_LINES);
     let Some((line, header)) = it.next() else {
         return Err(FieldsError::Empty {
             stream: stream.into(),
@@ -100,15 +103,23 @@ pub fn header_channels(
             excerpt: crate::acquire::report::excerpt(header.as_bytes()),
         });
     }
-    let mut numeric = vec![true; names.len()];
-    if let Some((_, data)) = it.next()
-        && let Ok(data) = std::str::from_utf8(data)
-    {
+    // Numeric: a number in any data line of the head (a first row may
+    // have a gap, `***` or `NaN`); with no data line, every column.
+    let mut data_lines = 0;
+    let mut numeric = vec![false; names.len()];
+    for (_, data) in it {
+        let Ok(data) = std::str::from_utf8(data) else {
+            continue;
+        };
+        data_lines += 1;
         for_each_field(data, separator, |i, f| {
             if let Some(n) = numeric.get_mut(i) {
-                *n = f.trim().parse::<f64>().is_ok();
+                *n |= f.trim().parse::<f64>().is_ok();
             }
         });
+    }
+    if data_lines == 0 {
+        numeric.fill(true);
     }
     let index_of = |f: &FieldRef| match f {
         FieldRef::Index(i) => Some(*i),

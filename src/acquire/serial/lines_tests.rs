@@ -207,6 +207,46 @@ fn bad_lines_are_counted_and_skipped() {
     assert_eq!(s.value_errors, vec![1, 1, 1]);
     assert_eq!(s.empty_lines, 2);
     assert_eq!(s.bytes, text.len() as u64);
+    // Every rejected line is kept with its number, excerpt and reason.
+    let r = d.input_report();
+    assert_eq!((r.read, r.rejected), (8, 6));
+    let taken = d.take_rejected();
+    let got: Vec<(&str, &str)> = taken
+        .iter()
+        .map(|i| (i.location.as_str(), i.reason.as_str()))
+        .collect();
+    assert_eq!(
+        got,
+        [
+            ("line 2", "3 fields where the first line has 5"),
+            ("line 3", "not UTF-8"),
+            ("line 4", "longer than 4096 bytes"),
+            ("line 5", "not a number for channel(s) b"),
+            ("line 6", "not a number for channel(s) a, c"),
+            ("line 7", "the time (field 0) is not a number"),
+        ]
+    );
+    assert_eq!(taken[1].excerpt, "\\xFF\\xFE,1,2,3,4");
+    assert_eq!(taken[2].excerpt, format!("{}...", "7".repeat(60)));
+    assert_eq!(taken[6 - 1].excerpt, "12:00,1.5,2,x,3");
+    assert_eq!(r.first_rejected.as_ref(), Some(&taken[0]));
+    assert!(d.take_rejected().is_empty());
+}
+
+#[test]
+fn a_byte_order_mark_before_the_header_is_skipped() {
+    let chans = [channel("v", FieldRef::Name("v".into()), 1.0, 0.0)];
+    let mut d = LineDecoder::new(
+        config(HeaderMode::Auto, Some(FieldRef::Name("t".into()))),
+        &chans,
+    )
+    .unwrap();
+    let rows = decode(&mut d, b"\xEF\xBB\xBFt,v\r\n0.5,2\r\n\xEF\xBB\xBFt,v\r\n");
+    assert_eq!(rows.values, vec![2.0]);
+    assert_eq!(rows.t_device_ns, vec![Some(500_000_000)]);
+    // Only the first line's mark is one; later it is a bad line.
+    assert_eq!(d.stats().header_lines, 1);
+    assert_eq!(d.input_report().rejected, 1);
 }
 
 #[test]

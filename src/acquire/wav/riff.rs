@@ -159,11 +159,11 @@ impl WavFormat {
             Encoding::Pcm if self.sample_bytes == 1 => (f64::from(b[0]) - 128.0) / 128.0,
             Encoding::Pcm => {
                 let n = self.sample_bytes;
-                let mut v: u32 = 0;
-                for k in 0..n {
-                    let byte = if be { b[k] } else { b[n - 1 - k] };
-                    v = (v << 8) | u32::from(byte);
-                }
+                let push = |v: u32, x: &u8| (v << 8) | u32::from(*x);
+                let v = match be {
+                    true => b[..n].iter().fold(0, push),
+                    false => b[..n].iter().rev().fold(0, push),
+                };
                 // Left-align in 32 bits, then the sign comes for free.
                 let v = (v << (32 - 8 * n)) as i32;
                 f64::from(v) / 2147483648.0
