@@ -156,7 +156,11 @@ fn gistemp_with_a_bom_and_fields_all_agrees_with_python_csv() {
             "{} ({line})",
             ev.message
         );
-        assert!(ev.message.contains("***"), "{}", ev.message);
+        assert!(
+            ev.message.contains("not a number for channel(s)"),
+            "{}",
+            ev.message
+        );
     }
 }
 

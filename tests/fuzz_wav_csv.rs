@@ -153,7 +153,10 @@ fn mutated_wavs_give_errors_or_frames_never_panics() {
         match read_wav(&bytes) {
             Ok(_) => read += 1,
             Err(e) => {
-                assert!(e.starts_with("fuzz.wav: ") || e.contains("wav_channel"), "{e}");
+                assert!(
+                    e.starts_with("fuzz.wav: ") || e.contains("wav_channel"),
+                    "{e}"
+                );
                 errors += 1;
             }
         }
@@ -171,8 +174,30 @@ fn random_bytes_behind_a_wav_header_never_panic() {
         if rng.random_bool(0.5) {
             // A plausible fmt chunk, then noise.
             let fmt: [u8; 24] = [
-                b'f', b'm', b't', b' ', 16, 0, 0, 0, 1, 0, 2, 0, 0x44, 0xAC, 0, 0, 0x10, 0xB1, 2,
-                0, 4, 0, rng.random_range(1..70), 0,
+                b'f',
+                b'm',
+                b't',
+                b' ',
+                16,
+                0,
+                0,
+                0,
+                1,
+                0,
+                2,
+                0,
+                0x44,
+                0xAC,
+                0,
+                0,
+                0x10,
+                0xB1,
+                2,
+                0,
+                4,
+                0,
+                rng.random_range(1..70),
+                0,
             ];
             b.splice(12..12, fmt);
         }
@@ -251,7 +276,8 @@ fn mutated_csvs_count_every_line_never_panic() {
                 assert_eq!(taken.len() as u64, r.rejected.min(100));
                 for item in &taken {
                     assert!(item.location.starts_with("line "), "{item:?}");
-                    assert!(item.excerpt.chars().count() <= 63, "{item:?}");
+                    // 60 characters, each at most a 4-character `\xNN` escape.
+                    assert!(item.excerpt.chars().count() <= 4 * 60 + 3, "{item:?}");
                 }
                 rejected += r.rejected;
             }

@@ -531,6 +531,95 @@ fn tag_name(tag: u16) -> &'static str {
 mod tests {
     use super::*;
 
+    /// A RIFF file of `chunks` (id, body), sizes filled in, odd ones padded.
+    fn riff(chunks: &[(&[u8; 4], Vec<u8>)]) -> Vec<u8> {
+        let mut body = b"WAVE".to_vec();
+        for (id, data) in chunks {
+            body.extend_from_slice(*id);
+            body.extend_from_slice(&(data.len() as u32).to_le_bytes());
+            body.extend_from_slice(data);
+            if data.len() % 2 == 1 {
+                body.push(0);
+            }
+        }
+        let mut out = b"RIFF".to_vec();
+        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend(body);
+        out
+    }
+
+    fn pcm16_fmt(channels: u16) -> Vec<u8> {
+        let mut f = Vec::new();
+        for v in [1u16, channels] {
+            f.extend_from_slice(&v.to_le_bytes());
+        }
+        f.extend_from_slice(&8000u32.to_le_bytes());
+        f.extend_from_slice(&(16000 * u32::from(channels)).to_le_bytes());
+        for v in [2 * channels, 16] {
+            f.extend_from_slice(&v.to_le_bytes());
+        }
+        f
+    }
+
+    #[test]
+    fn odd_chunks_are_padded_and_skipped_before_and_after_fmt() {
+        let bytes = riff(&[
+            (b"JUNK", vec![1, 2, 3]),
+            (b"fmt ", pcm16_fmt(1)),
+            (b"LIST", vec![9; 5]),
+            (b"data", vec![0x00, 0x40, 0x00, 0xC0]),
+            (b"afsp", vec![7]),
+        ]);
+        let mut r = Counting {
+            inner: &bytes[..],
+            offset: 0,
+        };
+        let (f, notes) = read_header(&mut r).unwrap();
+        assert!(notes.is_empty(), "{notes:?}");
+        assert_eq!(
+            (f.header, f.encoding, f.sample_bytes),
+            (Header::PcmWaveFormat, Encoding::Pcm, 2)
+        );
+        assert_eq!(
+            (f.data_offset, f.data_bytes, f.frames()),
+            (70, Some(4), Some(2))
+        );
+        assert_eq!(f.sample(&[0x00, 0x40]), 0.5);
+        assert_eq!(f.sample(&[0x00, 0xC0]), -0.5);
+        assert!(
+            f.describe()
+                .starts_with("16-bit integer PCM in 2-byte containers")
+        );
+    }
+
+    #[test]
+    fn refusals_say_which_format() {
+        let mut adpcm = pcm16_fmt(1);
+        adpcm[0] = 2;
+        let mut float16 = pcm16_fmt(1);
+        float16[0] = 3;
+        let cases: [(Vec<u8>, &str); 4] = [
+            (
+                riff(&[(b"fmt ", adpcm), (b"data", vec![0; 4])]),
+                "Microsoft ADPCM (format tag 0x0002)",
+            ),
+            (
+                riff(&[(b"fmt ", float16), (b"data", vec![0; 4])]),
+                "16-bit IEEE float",
+            ),
+            (riff(&[(b"data", vec![0; 4])]), "comes before the fmt chunk"),
+            (b"RIFX\0\0\0\x04AIFF".to_vec(), "form \"AIFF\", not WAVE"),
+        ];
+        for (bytes, says) in cases {
+            let mut r = Counting {
+                inner: &bytes[..],
+                offset: 0,
+            };
+            let e = read_header(&mut r).unwrap_err().to_string();
+            assert!(e.contains(says), "{e}");
+        }
+    }
+
     #[test]
     fn g711_matches_the_reference_values() {
         // libsndfile's tables: u-law 0x8B -> 20860, 0x83 -> 29052, 0xFF -> 0.
