@@ -21,7 +21,7 @@ Examples:
   rigscope identify recordings/shaker-table-3-1.mcap --rig rigs/thesis-2dof-halbach.toml
   rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap --viewer spawn
 
-Exit codes: 0 success, 1 error (the message names the file, line, key or flag), 2 bad usage,\n3 finished but data was lost (drops are counted in the recording and on screen), 130 aborted."
+Exit codes: 0 success, 1 error (the message names the file, line, key or flag; also a run that\ndecoded no samples or mostly garbage), 2 bad usage, 3 finished but data was lost (drops are\ncounted in the recording and on screen), 130 aborted."
 )]
 struct Cli {
     #[command(subcommand)]

@@ -2,15 +2,16 @@
 //! with a progress bar: WAV (and CSV, candump logs as their decoders land)
 //! into MCAP; MCAP into CSV for the tools users already have.
 
+use super::inputs::InputNote;
 use super::output::OutputFile;
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline};
+use super::recordings::{McapArgs, conclude_inputs, mcap_sink, meta, run_pipeline};
 use super::simulate::progress;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::acquire::wav::WavDecoder;
-use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
-use rigscope::recording::{self, Recording};
+use rigscope::pipeline::{PipelineReport, Sink, SinkSpec, Source};
+use rigscope::recording::{self, Event, Recording, RecordingError, SampleBlock};
 use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -94,10 +95,16 @@ fn wav_to_mcap(args: &ConvertArgs) -> Result<bool> {
     };
     let mut extra = BTreeMap::new();
     extra.insert("converted_from".into(), args.input.display().to_string());
-    let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
+    let sink = conversion_sink(mcap_sink(
+        &args.out,
+        &args.mcap,
+        &source.groups(),
+        &meta(&rig, extra),
+    )?);
     eprintln!("converting {} frames of {}", frames, args.input.display());
     let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
-    conclude(&report)
+    let note = InputNote::converted("wav", &args.input, FileFormat::Wav);
+    conclude_conversion(report, &args.out, &[note])
 }
 
 /// A raw file decoded as the rig's file source of that format would be
@@ -109,10 +116,94 @@ fn file_to_mcap(args: &ConvertArgs, format: FileFormat) -> Result<bool> {
     let source = super::sources::build(&rig, &spec, &Default::default())?;
     let mut extra = BTreeMap::new();
     extra.insert("converted_from".into(), args.input.display().to_string());
-    let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
+    let sink = conversion_sink(mcap_sink(
+        &args.out,
+        &args.mcap,
+        &source.groups(),
+        &meta(&rig, extra),
+    )?);
     eprintln!("converting {}", args.input.display());
     let report = run_pipeline(vec![source], vec![sink], None)?;
-    conclude(&report)
+    let note = InputNote::converted(&spec.name, &args.input, format);
+    conclude_conversion(report, &args.out, &[note])
+}
+
+/// Never silent: a conversion that decodes nothing, or mostly garbage,
+/// fails (exit 1) and leaves no output behind, neither the finished file
+/// nor its `.partial`: the input is still there, there is nothing to
+/// `recover` (that is for recordings a crash cut short).
+fn conclude_conversion(
+    mut report: PipelineReport,
+    out: &Path,
+    notes: &[InputNote],
+) -> Result<bool> {
+    let result = conclude_inputs(&mut report, notes);
+    if result.is_err() {
+        // A failed write never renamed its partial file into place (see
+        // `Converted`): `out` is then not ours to remove.
+        if !report.failed() {
+            let _ = std::fs::remove_file(out);
+        }
+        let _ = std::fs::remove_file(recording::partial_path(out));
+        return result
+            .with_context(|| format!("nothing converted ({} not written)", out.display()));
+    }
+    result
+}
+
+/// The MCAP sink of a conversion: once a write fails, the file is not
+/// finished (no truncated output renamed into place), and the error is the
+/// write's own, without a recording's "the partial file is kept, `rigscope
+/// recover` can rebuild it": a conversion is run again instead.
+struct Converted {
+    inner: Box<dyn Sink>,
+    failed: bool,
+}
+
+fn conversion_sink(spec: SinkSpec) -> SinkSpec {
+    SinkSpec {
+        sink: Box::new(Converted {
+            inner: spec.sink,
+            failed: false,
+        }),
+        ..spec
+    }
+}
+
+/// A recording's file error, without its partial-file note.
+fn unwrap_file(e: RecordingError) -> RecordingError {
+    match e {
+        RecordingError::File { source, .. } => *source,
+        e => e,
+    }
+}
+
+impl Converted {
+    fn check(&mut self, r: Result<(), RecordingError>) -> Result<(), RecordingError> {
+        self.failed |= r.is_err();
+        r.map_err(unwrap_file)
+    }
+}
+
+impl Sink for Converted {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        let r = self.inner.write_block(block);
+        self.check(r)
+    }
+
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        let r = self.inner.write_event(event);
+        self.check(r)
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        if self.failed {
+            return Err(RecordingError::Write(std::io::Error::other(
+                "conversion abandoned after a failed write",
+            )));
+        }
+        self.inner.finish().map_err(unwrap_file)
+    }
 }
 
 fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {

@@ -106,6 +106,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         None if args.set.is_empty() => builtin_rig("thesis-2dof-shaker")?,
         None => load_rig(std::path::Path::new("thesis-2dof-shaker"), &args.set)?,
     };
+    let load_ohm = rig
+        .model_for("the demo (it simulates the rig)")?
+        .harvester
+        .load_resistance_ohm;
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
     let run = simulate::plan(
@@ -140,8 +144,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         );
     }
     let groups = source.groups();
-    let (summary_sink, summary) =
-        PowerSummary::sink(&groups, args.rate_hz, rig.harvester.load_resistance_ohm);
+    let (summary_sink, summary) = PowerSummary::sink(&groups, args.rate_hz, load_ohm);
     let mut extra = BTreeMap::new();
     extra.insert("excitation".into(), spec.to_string());
     let mcap = McapArgs {

@@ -79,6 +79,7 @@ pub fn pattern(ss: &StateSpace, wheel: Option<&str>, speed_kmh: f64) -> Result<I
 pub fn run(args: &FrfArgs) -> Result<()> {
     check_band(args)?;
     let rig = args.rig.load()?;
+    rig.model_for("frf")?;
     let model = Model::from_rig(&rig)?;
     let ss = &model.ss;
     let pattern = pattern(ss, args.wheel.as_deref(), args.speed_kmh)?;

@@ -131,6 +131,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         return super::modal::run(args);
     }
     let rig = args.rig.load()?;
+    rig.model_for("identify")?;
     let (groups, blocks) = load(&args.file, &rig)?;
     let (segments, plan) = segments(&rig, &groups, &blocks, args.from_s, args.to_s)
         .with_context(|| format!("{}", args.file.display()))?;

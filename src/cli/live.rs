@@ -44,6 +44,7 @@ impl IdentifyLiveArgs {
         if !self.identify {
             return Ok(None);
         }
+        rig.model_for("--identify (the live fit)")?;
         LivePlan::new(
             rig,
             &self.fit,

@@ -2,9 +2,11 @@
 //! Ctrl-C or `--duration-s`, with a live status line.
 
 use super::RigArgs;
+use super::inputs::InputNote;
 use super::live::IdentifyLiveArgs;
 use super::recordings::{
-    McapArgs, conclude, mcap_sink_with_fit, meta, run_pipeline_with_status, viewer_and_fit_sinks,
+    McapArgs, conclude_inputs, mcap_sink_with_fit, meta, run_pipeline_with_status,
+    viewer_and_fit_sinks,
 };
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
@@ -28,7 +30,9 @@ time, with the channels' noise_rms and resolution). A lone [source] table's keys
 overridden with --set source.KEY=VALUE. Ctrl-C or
 SIGTERM stops the sources, drains the queues and finishes the file; a second Ctrl-C aborts.
 The file is written as .NAME.partial and renamed on finish; `rigscope recover` rebuilds a
-killed recording from the partial file. Exit code 3: finished, but samples were dropped.")]
+killed recording from the partial file. Exit code 3: finished, but samples were dropped.
+Exit code 1 when nothing was decoded, or a file source rejected most of its lines or frames
+(the message names the format, the counts and the first bad line).")]
 pub struct RecordArgs {
     #[command(flatten)]
     pub rig: RigArgs,
@@ -95,8 +99,20 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         kinds.join(", "),
         args.out.display()
     );
-    let report = run_pipeline_with_status(sources, sinks, args.duration_s, true)?;
-    let lost = conclude(&report)?;
+    let mut report = run_pipeline_with_status(sources, sinks, args.duration_s, true)?;
+    let notes: Vec<InputNote> = specs.iter().filter_map(InputNote::of_spec).collect();
+    let lost = match conclude_inputs(&mut report, &notes) {
+        // Never silent: nothing (or mostly garbage) decoded. The file is
+        // complete, so it stays, with its parse-error events.
+        Err(e) if !report.failed() => {
+            return Err(e.context(format!(
+                "recording {} decoded nothing usable (the file is kept: its events list \
+                 what could not be read)",
+                args.out.display()
+            )));
+        }
+        result => result?,
+    };
     if let Some(l) = &live {
         l.print_summary(None);
     }

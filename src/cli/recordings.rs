@@ -1,6 +1,7 @@
 //! Recording commands and the shared running of the pipeline: MCAP sinks,
 //! Ctrl-C and SIGTERM handling, status, and `replay`, `info`, `recover`.
 
+use super::inputs::InputNote;
 use super::live::{IdentifyLiveArgs, LivePlan};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -284,8 +285,21 @@ async fn wait_for_signal() {
     }
 }
 
-/// Print the report; error when a sink failed; `Ok(true)` when data was lost.
+/// Print the report; error when a sink failed, or (never silent) when the
+/// run decoded no samples or a source rejected most of its input; `Ok(true)`
+/// when data was lost.
 pub fn conclude(report: &PipelineReport) -> Result<bool> {
+    conclude_noted(report, &[])
+}
+
+/// As [`conclude`], with what the command knows of its file sources (which
+/// file, how its format was chosen) for the messages.
+pub fn conclude_inputs(report: &mut PipelineReport, notes: &[InputNote]) -> Result<bool> {
+    super::inputs::annotate(report, notes);
+    conclude_noted(report, notes)
+}
+
+fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> {
     for s in &report.sources {
         let dropped = if s.dropped_rows > 0 {
             format!(", DROPPED {} rows", s.dropped_rows)
@@ -299,6 +313,11 @@ pub fn conclude(report: &PipelineReport) -> Result<bool> {
     }
     for e in &report.source_errors {
         eprintln!("source error: {e}");
+    }
+    for s in &report.sources {
+        if let Some(summary) = super::inputs::rejected_summary(s) {
+            eprintln!("{summary}");
+        }
     }
     for (name, n) in &report.lossy_drops {
         if *n > 0 {
@@ -315,6 +334,7 @@ pub fn conclude(report: &PipelineReport) -> Result<bool> {
     if !failed.is_empty() {
         bail!("{}", failed.join("; "));
     }
+    super::inputs::check(report, notes).map_err(anyhow::Error::msg)?;
     Ok(report.lost_rows() > 0 || !report.source_errors.is_empty())
 }
 
@@ -560,12 +580,14 @@ pub fn viewer_options(
         params,
         ..ViewerOptions::default()
     };
+    // A rig without a model has no load: no power is derived.
+    let Some(load_ohm) = rig.load_resistance_ohm() else {
+        return options;
+    };
     for g in groups {
         for c in &g.channels {
             if c.quantity == "voltage" {
-                options
-                    .loads_ohm
-                    .insert(c.name.clone(), rig.harvester.load_resistance_ohm);
+                options.loads_ohm.insert(c.name.clone(), load_ohm);
             }
         }
     }
@@ -600,6 +622,13 @@ pub fn viewer_and_fit_sinks(
         // the recording.
         return live.map(|l| l.sink(groups, None)).into_iter().collect();
     };
+    if rig.model.is_none() {
+        eprintln!(
+            "info: rig {} has no [model] table: the view shows the traces, without a model \
+             overlay, model FRF lines or derived power",
+            rig.origin
+        );
+    }
     let params = live.map(|l| l.names()).unwrap_or_default();
     let options = viewer_options(groups, rig, fallback_rrd, params);
     let view = live_view(groups, &target, &options).with_context(|| format!("--viewer {text}"))?;

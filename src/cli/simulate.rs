@@ -122,6 +122,7 @@ pub fn plan(
 /// Returns whether data was lost (never, offline).
 pub fn run(args: &SimulateArgs) -> Result<bool> {
     let rig = args.rig.load()?;
+    rig.model_for("simulate")?;
     let model = Model::from_rig(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
     let run = plan(

@@ -64,6 +64,7 @@ pub fn build(rig: &Rig, spec: &SourceSpec, sim: &SimOptions) -> Result<Box<dyn S
             rate_hz,
             ..
         } => {
+            rig.model_for(&format!("the simulated source `{}`", spec.name))?;
             let model = Model::from_rig(rig)?;
             let text = sim.excitation.clone().unwrap_or_else(|| excitation.clone());
             let exc: ExcitationSpec = text
@@ -166,8 +167,15 @@ fn file_source(
     dbc: Option<&Path>,
 ) -> Result<Box<dyn Source>> {
     let open = || {
-        std::fs::File::open(path)
-            .with_context(|| format!("{}: cannot open {}", spec.origin, path.display()))
+        std::fs::File::open(path).with_context(|| match &spec.origin {
+            // `convert daq.csv`: the file is the argument; say it once.
+            Origin::Argument { .. } => format!("cannot open {}", path.display()),
+            origin => format!(
+                "{origin}: source `{}`: cannot open {}",
+                spec.name,
+                path.display()
+            ),
+        })
     };
     match format {
         FileFormat::Candump => {
@@ -198,8 +206,14 @@ fn file_source(
             }))
         }
         FileFormat::Mcap => {
-            let bytes = std::fs::read(path)
-                .with_context(|| format!("{}: cannot read {}", spec.origin, path.display()))?;
+            let bytes = std::fs::read(path).with_context(|| match &spec.origin {
+                Origin::Argument { .. } => format!("cannot read {}", path.display()),
+                origin => format!(
+                    "{origin}: source `{}`: cannot read {}",
+                    spec.name,
+                    path.display()
+                ),
+            })?;
             let recording = rigscope::recording::read_recording(&bytes)
                 .with_context(|| format!("reading {}", path.display()))?;
             let speed = (spec.pacing == Pacing::Realtime).then_some(1.0);
@@ -300,8 +314,9 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
             dbc: dbc.or(own_dbc).or_else(any_dbc),
         },
         pacing: Pacing::Max,
-        origin: Origin::Override {
-            argument: path.display().to_string(),
+        // Not a `--set`: the file named on the command line.
+        origin: Origin::Argument {
+            argument: format!("convert {}", path.display()),
         },
     }
 }

@@ -130,11 +130,14 @@ impl ParamSpace {
 
 /// Set a quarter-car field in place; false when the key has no shortcut.
 fn set_field(rig: &mut Rig, key: &str, v: f64) -> bool {
+    let Some(model) = rig.model.as_mut() else {
+        return false;
+    };
     if key == "harvester.bl_tm" {
-        rig.harvester.bl_tm = v;
+        model.harvester.bl_tm = v;
         return true;
     }
-    let Layout::QuarterCar { corner, m2_kg } = &mut rig.layout else {
+    let Layout::QuarterCar { corner, m2_kg } = &mut model.layout else {
         return false;
     };
     let field = match key {

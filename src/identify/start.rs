@@ -82,7 +82,7 @@ pub fn start_values(space: &ParamSpace, channels: &[ChannelFrf]) -> Start {
         set(&mut values, "model.k1_n_per_m", k1);
         set(&mut values, "model.k2_n_per_m", k2);
         let gain_per_bl = gain_per_bl(&model, space.base());
-        let mut bl = values[4].unwrap_or(space.base().harvester.bl_tm);
+        let mut bl = values[4].unwrap_or(bl_tm(space.base()));
         if let Some(g) = gain_from_relative_motion(&model, channels) {
             bl = g / gain_per_bl;
         }
@@ -198,7 +198,13 @@ fn basis() -> (DMatrix<f64>, DMatrix<f64>) {
 
 /// Transducer gain G per unit `bl_tm` (the drive's ratio, eq 4.33).
 fn gain_per_bl(model: &Model, rig: &Rig) -> f64 {
-    model.mechanics.transducers[0].gain_v_s_per_m / rig.harvester.bl_tm
+    model.mechanics.transducers[0].gain_v_s_per_m / bl_tm(rig)
+}
+
+/// The rig's `harvester.bl_tm` (NaN for a rig without a model, which
+/// never gets this far: its model does not build).
+fn bl_tm(rig: &Rig) -> f64 {
+    rig.model.as_ref().map_or(f64::NAN, |m| m.harvester.bl_tm)
 }
 
 /// c1, c2 from the two peaks' loss factors (module docs).
@@ -250,8 +256,8 @@ fn damping(model: &Model, rig: &Rig, k1: f64, k2: f64, two: &[ModalPeak], gain: 
 /// The rig's own c1, c2 (subtracted from the assembled damping to leave
 /// the drive's fixed part).
 fn rig_corner(rig: &Rig) -> Option<(f64, f64)> {
-    match &rig.layout {
-        Layout::QuarterCar { corner, .. } => Some((corner.c1_ns_per_m, corner.c2_ns_per_m)),
+    match rig.model.as_ref().map(|m| &m.layout) {
+        Some(Layout::QuarterCar { corner, .. }) => Some((corner.c1_ns_per_m, corner.c2_ns_per_m)),
         _ => None,
     }
 }

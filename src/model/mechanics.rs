@@ -21,7 +21,7 @@
 //! printed eq 3.6/3.7 have the sign the other way). This module owns the
 //! matrices; it must not discretise or simulate.
 
-use crate::rig::{Body, Corner, Drive, Harvester, Layout, Rig};
+use crate::rig::{Body, Corner, Drive, Harvester, Layout, RigModel};
 use nalgebra::{DMatrix, DVector};
 
 /// One strut's harvester: electrical side and its coupling to `q`.
@@ -163,18 +163,13 @@ impl Assembly {
     }
 }
 
-/// Build the second-order system of a rig.
-pub fn assemble(rig: &Rig) -> Mechanics {
-    match &rig.layout {
-        Layout::QuarterCar { corner, m2_kg } => {
-            quarter_car(corner, *m2_kg, &rig.drive, &rig.harvester)
-        }
-        Layout::HalfCar { body, front, rear } => {
-            half_car(body, front, rear, &rig.drive, &rig.harvester)
-        }
-        Layout::FullCar { body, front, rear } => {
-            full_car(body, front, rear, &rig.drive, &rig.harvester)
-        }
+/// Build the second-order system of a rig's model.
+pub fn assemble(model: &RigModel) -> Mechanics {
+    let (drive, h) = (&model.drive, &model.harvester);
+    match &model.layout {
+        Layout::QuarterCar { corner, m2_kg } => quarter_car(corner, *m2_kg, drive, h),
+        Layout::HalfCar { body, front, rear } => half_car(body, front, rear, drive, h),
+        Layout::FullCar { body, front, rear } => full_car(body, front, rear, drive, h),
     }
 }
 

@@ -24,6 +24,9 @@ use crate::rig::Rig;
 pub enum ModelError {
     #[error("the mass matrix is singular: every coordinate needs a mass or inertia > 0")]
     SingularMass,
+    /// A logging-only rig (no `[model]`).
+    #[error(transparent)]
+    NoModel(#[from] crate::rig::NoModel),
 }
 
 /// A rig's mechanics and state space, built once.
@@ -35,7 +38,7 @@ pub struct Model {
 
 impl Model {
     pub fn from_rig(rig: &Rig) -> Result<Model, ModelError> {
-        let mechanics = mechanics::assemble(rig);
+        let mechanics = mechanics::assemble(rig.model()?);
         let ss = StateSpace::from_mechanics(&mechanics)?;
         Ok(Model { mechanics, ss })
     }

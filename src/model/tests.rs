@@ -405,7 +405,7 @@ fn power_peaks_sit_on_natural_frequencies() {
     let mut rigs = all_rigs();
     for _ in 0..20 {
         let mut rig = table_3_1();
-        if let Layout::QuarterCar { corner, m2_kg } = &mut rig.layout {
+        if let Layout::QuarterCar { corner, m2_kg } = &mut rig.model.as_mut().unwrap().layout {
             let mut jitter = |v: &mut f64| *v *= rng.random_range(0.7..1.3);
             jitter(&mut corner.m1_kg);
             jitter(m2_kg);
@@ -462,7 +462,7 @@ fn undamped_frequencies_match_the_thesis_eigen_analysis() {
 #[test]
 fn zero_inductance_coil_is_a_damper() {
     let mut rig = table_3_1();
-    rig.harvester.coil_inductance_h = 0.0;
+    rig.model.as_mut().unwrap().harvester.coil_inductance_h = 0.0;
     let model = Model::from_rig(&rig).unwrap();
     assert_eq!(model.ss.states(), 4, "no current state without inductance");
     // The voltage follows the relative velocity: V = R Bl v / (R + R_e).

@@ -70,6 +70,8 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
                 }
             }
             report.blocks = out.sent_blocks;
+            report.input.format = "wav".into();
+            report.input.read = report.rows;
             Ok(report)
         })
     }
@@ -180,6 +182,10 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
             }
             let s = this.decoder.stats();
             report.blocks = out.sent_blocks;
+            report.input.format = "csv".into();
+            report.input.read = s.lines_ok + s.error_lines();
+            report.input.rejected = s.error_lines();
+            report.input.first_rejected = this.decoder.first_rejected().cloned();
             report.detail = format!(
                 "; {} lines, {} bad lines, {} lines with bad values",
                 s.lines_ok,

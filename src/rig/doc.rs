@@ -23,6 +23,10 @@ pub enum Origin {
     },
     /// A `--set key=value` command-line argument.
     Override { argument: String },
+    /// Made from another command-line argument, e.g. the file `convert`
+    /// reads (a source the rig file does not declare): shown as written,
+    /// e.g. `convert daq.csv`.
+    Argument { argument: String },
 }
 
 impl fmt::Display for Origin {
@@ -34,6 +38,7 @@ impl fmt::Display for Origin {
                 column,
             } => write!(f, "{origin}:{line}:{column}"),
             Origin::Override { argument } => write!(f, "--set {argument}"),
+            Origin::Argument { argument } => write!(f, "{argument}"),
         }
     }
 }
@@ -328,7 +333,7 @@ impl Locator<'_> {
         // The TOML map is sorted by key; errors read better in file order.
         let position = |e: &Entry| match &e.key_origin {
             Origin::File { line, column, .. } => (*line, *column),
-            Origin::Override { .. } => (usize::MAX, 0),
+            Origin::Override { .. } | Origin::Argument { .. } => (usize::MAX, 0),
         };
         entries.sort_by_key(position);
         Table { entries }
@@ -378,7 +383,9 @@ mod tests {
     fn position(origin: &Origin) -> (usize, usize) {
         match origin {
             Origin::File { line, column, .. } => (*line, *column),
-            Origin::Override { .. } => panic!("expected a file origin, got {origin}"),
+            Origin::Override { .. } | Origin::Argument { .. } => {
+                panic!("expected a file origin, got {origin}")
+            }
         }
     }
 

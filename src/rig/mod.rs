@@ -20,9 +20,11 @@ use std::path::PathBuf;
 pub struct Rig {
     pub name: String,
     pub description: String,
-    pub layout: Layout,
-    pub drive: Drive,
-    pub harvester: Harvester,
+    /// `[model]`, `[drive]` and `[harvester]`: the mechanics and the
+    /// generator. `None` for a rig that only logs (no `[model]` and no
+    /// `[harvester]`): it records, replays and converts, but cannot be
+    /// simulated or identified ([`Rig::model_for`] says so).
+    pub model: Option<RigModel>,
     /// The TOML text exactly as read (recorded into recordings later).
     pub text: String,
     /// Where the text came from (a path, or e.g. "<builtin>").
@@ -224,6 +226,29 @@ pub enum FileFormat {
     Mcap,
 }
 
+/// What a rig with a model has: `[model]` (layout and drive kind),
+/// `[drive]` and `[harvester]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigModel {
+    pub layout: Layout,
+    pub drive: Drive,
+    pub harvester: Harvester,
+}
+
+/// A rig without `[model]` was asked for its model.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "rig {rig} has no [model] table: {purpose} needs the mechanics ([model] with layout, drive, \
+     m1_kg, m2_kg, k1_n_per_m, k2_n_per_m, c1_ns_per_m, c2_ns_per_m) and a [harvester] (bl_tm, \
+     coil_resistance_ohm, coil_inductance_h, load_resistance_ohm); see rigs/thesis-2dof-halbach.toml"
+)]
+pub struct NoModel {
+    /// The rig's origin (its path, or e.g. `<built-in ...>`).
+    pub rig: String,
+    /// What needed it, e.g. "frf", "identify", "the simulated source".
+    pub purpose: String,
+}
+
 /// The mechanical layout. The wheel (bottom) side of every corner is a mass
 /// on a tyre spring and damper to the road; the strut (spring, damper and
 /// harvester) joins it to the body (top) mass.
@@ -334,6 +359,25 @@ pub struct Harvester {
 }
 
 impl Rig {
+    /// The model, or why there is none (a logging-only rig).
+    pub fn model(&self) -> Result<&RigModel, NoModel> {
+        self.model_for("a model of the rig")
+    }
+
+    /// As [`Rig::model`], with `purpose` (e.g. "frf") named in the error.
+    pub fn model_for(&self, purpose: &str) -> Result<&RigModel, NoModel> {
+        self.model.as_ref().ok_or_else(|| NoModel {
+            rig: self.origin.clone(),
+            purpose: purpose.to_string(),
+        })
+    }
+
+    /// The load resistance of the harvester, when the rig has a model
+    /// (for the power derived from voltage channels).
+    pub fn load_resistance_ohm(&self) -> Option<f64> {
+        self.model.as_ref().map(|m| m.harvester.load_resistance_ohm)
+    }
+
     /// The harvester (corner) of the `[[channel]]` named `name`; 0 for a
     /// channel the rig file does not declare.
     pub fn harvester_of(&self, name: &str) -> usize {

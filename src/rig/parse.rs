@@ -174,9 +174,7 @@ pub(super) fn parse_rig(text: &str, origin: &str, overrides: &[Override]) -> Res
     Ok(Rig {
         name: parts.name,
         description: parts.description,
-        layout: parts.layout,
-        drive: parts.drive,
-        harvester: parts.harvester,
+        model: parts.model,
         text: text.to_string(),
         origin: origin.to_string(),
         overrides: overrides.to_vec(),
@@ -210,7 +208,8 @@ pub(super) fn numeric_keys(rig: &Rig) -> Vec<String> {
 /// Calls `f(table, key, value)` for every numeric key of `rig`, in file
 /// order, spelled as the rig file spells it.
 fn visit_numbers(rig: &Rig, f: &mut dyn FnMut(&str, &str, f64)) {
-    match &rig.layout {
+    let Some(model) = &rig.model else { return };
+    match &model.layout {
         Layout::QuarterCar { corner, m2_kg } => {
             f("model", "m1_kg", corner.m1_kg);
             f("model", "m2_kg", *m2_kg);
@@ -220,7 +219,7 @@ fn visit_numbers(rig: &Rig, f: &mut dyn FnMut(&str, &str, f64)) {
             f("model", "c2_ns_per_m", corner.c2_ns_per_m);
         }
         Layout::HalfCar { body, front, rear } | Layout::FullCar { body, front, rear } => {
-            let full = matches!(rig.layout, Layout::FullCar { .. });
+            let full = matches!(model.layout, Layout::FullCar { .. });
             f("model", "body_mass_kg", body.mass_kg);
             f("model", "pitch_inertia_kg_m2", body.pitch_inertia_kg_m2);
             f("model", "front_axle_m", body.front_axle_m);
@@ -239,12 +238,12 @@ fn visit_numbers(rig: &Rig, f: &mut dyn FnMut(&str, &str, f64)) {
             }
         }
     }
-    let h = &rig.harvester;
+    let h = &model.harvester;
     f("harvester", "bl_tm", h.bl_tm);
     f("harvester", "coil_resistance_ohm", h.coil_resistance_ohm);
     f("harvester", "coil_inductance_h", h.coil_inductance_h);
     f("harvester", "load_resistance_ohm", h.load_resistance_ohm);
-    visit_drive(&rig.drive, f);
+    visit_drive(&model.drive, f);
 }
 
 fn visit_drive(drive: &Drive, f: &mut dyn FnMut(&str, &str, f64)) {

@@ -12,6 +12,7 @@
 use std::io::{self, BufRead};
 
 use super::frame::{CAN_ERR_FLAG, CanFrame};
+use crate::acquire::report::{RejectedItem, excerpt};
 
 /// Longest line kept; longer ones are skipped as bad (a binary file fed
 /// by mistake must not grow the line buffer without bound).
@@ -200,6 +201,8 @@ pub struct CandumpReader<R> {
     /// Bad lines kept so far, including those already taken.
     kept: usize,
     bad_lines: u64,
+    /// The first bad line, with a short excerpt of it.
+    first_bad: Option<RejectedItem>,
 }
 
 impl<R: BufRead> CandumpReader<R> {
@@ -211,6 +214,7 @@ impl<R: BufRead> CandumpReader<R> {
             errors: Vec::new(),
             kept: 0,
             bad_lines: 0,
+            first_bad: None,
         }
     }
 
@@ -256,8 +260,20 @@ impl<R: BufRead> CandumpReader<R> {
         std::mem::take(&mut self.errors)
     }
 
+    /// The first bad line: its number, a short printable excerpt and why.
+    pub fn first_bad_line(&self) -> Option<&RejectedItem> {
+        self.first_bad.as_ref()
+    }
+
     fn bad_line(&mut self, reason: &str) {
         self.bad_lines += 1;
+        if self.first_bad.is_none() {
+            self.first_bad = Some(RejectedItem {
+                location: format!("line {}", self.line_no),
+                excerpt: excerpt(&self.line),
+                reason: reason.to_string(),
+            });
+        }
         if self.kept < MAX_KEPT_ERRORS {
             self.kept += 1;
             self.errors.push(CandumpError {

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant, SystemTime};
 use super::candump::CandumpReader;
 use super::decode::{CanDecoder, FrameOutcome};
 use super::frame::CanFrame;
+use crate::acquire::report::InputReport;
 use crate::acquire::{SourceOutput, Stop};
 use crate::recording::{Event, EventKind, SampleBlock};
 
@@ -65,6 +66,13 @@ pub trait FrameSource {
     /// Times the source lost and regained its device.
     fn reconnects(&self) -> u64 {
         0
+    }
+
+    /// What it read and could not read (a file source: its format, the
+    /// first rejected record). Lines read and rejected may be left 0: the
+    /// run fills them from the frames decoded and `bad_records`.
+    fn input_report(&self) -> InputReport {
+        InputReport::default()
     }
 }
 
@@ -129,6 +137,14 @@ impl<R: BufRead> FrameSource for CandumpFile<R> {
     fn bad_records(&self) -> u64 {
         self.reader.bad_lines()
     }
+
+    fn input_report(&self) -> InputReport {
+        InputReport {
+            format: "candump".into(),
+            first_rejected: self.reader.first_bad_line().cloned(),
+            ..InputReport::default()
+        }
+    }
 }
 
 /// How [`run_can_source`] batches and paces.
@@ -177,6 +193,9 @@ pub struct CanRunStats {
     pub out_of_range: Vec<(String, u64)>,
     /// The pipeline closed before the source ended.
     pub closed: bool,
+    /// The source's input accounting: records read (frames and bad
+    /// records) and rejected, the first rejected one.
+    pub input: InputReport,
 }
 
 /// Per-group rows not yet sent.
@@ -531,7 +550,13 @@ fn stats<S: FrameSource>(
     closed: bool,
 ) -> CanRunStats {
     let st = decoder.stats();
+    let mut input = frames.input_report();
+    if input.read == 0 {
+        input.read = st.frames + frames.bad_records();
+        input.rejected = input.rejected.max(frames.bad_records());
+    }
     CanRunStats {
+        input,
         frames: st.frames,
         decoded: st.decoded,
         rows: st.rows,

@@ -11,6 +11,7 @@
 //! error; only a layout that cannot work (a field past the end of the line,
 //! a header name that is not there) is, at the first line that shows it.
 
+use crate::acquire::report::{RejectedItem, excerpt};
 use crate::rig::{Channel, Delimiter, FieldRef, Origin, TimeUnit};
 use std::io::Read;
 
@@ -257,6 +258,8 @@ pub struct LineDecoder {
     values: Vec<f64>,
     bad_channels: Vec<usize>,
     stats: LineStats,
+    /// The first line skipped for an error (number, excerpt, reason).
+    first_rejected: Option<RejectedItem>,
 }
 
 impl LineDecoder {
@@ -312,11 +315,28 @@ impl LineDecoder {
                 value_errors: vec![0; n],
                 ..LineStats::default()
             },
+            first_rejected: None,
         })
     }
 
     pub fn stats(&self) -> &LineStats {
         &self.stats
+    }
+
+    /// The first line skipped for an error: "line N", a short printable
+    /// excerpt, and why.
+    pub fn first_rejected(&self) -> Option<&RejectedItem> {
+        self.first_rejected.as_ref()
+    }
+
+    fn reject(&mut self, raw: &[u8], reason: impl Into<String>) {
+        if self.first_rejected.is_none() {
+            self.first_rejected = Some(RejectedItem {
+                location: format!("line {}", self.line_no),
+                excerpt: excerpt(raw),
+                reason: reason.into(),
+            });
+        }
     }
 
     /// Channel names, in row order.
@@ -344,6 +364,15 @@ impl LineDecoder {
             } else if self.overlong || self.partial.len() + line.len() > MAX_LINE_BYTES {
                 self.line_no += 1;
                 self.stats.too_long += 1;
+                if self.first_rejected.is_none() {
+                    let head = if self.partial.is_empty() {
+                        line
+                    } else {
+                        &self.partial
+                    };
+                    let head = head.to_vec();
+                    self.reject(&head, format!("longer than {MAX_LINE_BYTES} bytes"));
+                }
                 self.partial.clear();
                 self.overlong = false;
             } else if self.partial.is_empty() {
@@ -429,6 +458,7 @@ impl LineDecoder {
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
         let Ok(text) = std::str::from_utf8(raw) else {
             self.stats.bad_utf8 += 1;
+            self.reject(raw, "not UTF-8 text");
             return Ok(());
         };
         if text.trim().is_empty() {
@@ -558,14 +588,25 @@ impl LineDecoder {
             }
         });
         if count != layout.fields {
+            let reason = format!(
+                "{count} fields, not the {} of the first line",
+                layout.fields
+            );
             self.stats.bad_field_count += 1;
+            self.reject(text.as_bytes(), reason);
         } else if bad_time {
             self.stats.bad_time += 1;
+            self.reject(text.as_bytes(), "the time field is not a number");
         } else if !bad.is_empty() {
             self.stats.lines_with_value_errors += 1;
             for &c in bad.iter() {
                 self.stats.value_errors[c] += 1;
             }
+            let reason = format!(
+                "the field of channel `{}` is not a number",
+                channels[bad[0]].name
+            );
+            self.reject(text.as_bytes(), reason);
         } else {
             self.stats.lines_ok += 1;
             sink.row(Row {

@@ -64,7 +64,7 @@ const MAX_EXTENDED_ID: u64 = 0x1FFF_FFFF;
 /// the rig has any).
 pub(super) fn read(
     tables: Vec<Reader<'_>>,
-    layout: &Layout,
+    layout: Option<&Layout>,
     sources: &[SourceSpec],
 ) -> Result<Vec<Channel>, RigError> {
     let mut channels: Vec<Channel> = Vec::with_capacity(tables.len());
@@ -93,7 +93,7 @@ pub(super) fn read(
 fn read_channel(
     table: &mut Reader<'_>,
     name: &str,
-    layout: &Layout,
+    layout: Option<&Layout>,
     sources: &[SourceSpec],
 ) -> Result<Channel, RigError> {
     let origin = table
@@ -120,20 +120,24 @@ fn read_channel(
 }
 
 /// `harvester`: an index below the layout's number of harvesters (one per
-/// strut).
-fn harvester(table: &mut Reader<'_>, layout: &Layout) -> Result<usize, RigError> {
+/// strut); a rig without a model has none, and takes only 0.
+fn harvester(table: &mut Reader<'_>, layout: Option<&Layout>) -> Result<usize, RigError> {
     let Some((index, origin)) =
         table.integer("harvester", "a harvester index", 0..=MAX_EXACT_INTEGER)?
     else {
         return Ok(0);
     };
     let (layout_name, count) = match layout {
-        Layout::QuarterCar { .. } => ("quarter-car", 1),
-        Layout::HalfCar { .. } => ("half-car", 2),
-        Layout::FullCar { .. } => ("full-car", 4),
+        Some(Layout::QuarterCar { .. }) => ("quarter-car", 1),
+        Some(Layout::HalfCar { .. }) => ("half-car", 2),
+        Some(Layout::FullCar { .. }) => ("full-car", 4),
+        None => ("", 1),
     };
     if index >= count {
         let rule = match count {
+            _ if layout.is_none() => {
+                "a rig without a [model] table has no harvesters to tell apart: leave it out".into()
+            }
             1 => format!("a {layout_name} rig has one harvester, index 0"),
             n => format!("a {layout_name} rig has {n} harvesters, 0..={}", n - 1),
         };

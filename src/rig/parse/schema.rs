@@ -14,7 +14,7 @@ use super::RigError;
 use super::reader::{Number, Reader, Rule};
 use super::{channels, sources};
 use crate::rig::doc::Document;
-use crate::rig::{Body, Channel, Corner, Drive, Harvester, Layout, SourceSpec};
+use crate::rig::{Body, Channel, Corner, Drive, Harvester, Layout, RigModel, SourceSpec};
 
 const MASS: Rule = Rule::positive("a mass");
 pub(super) const ADDED_MASS: Rule = Rule::non_negative("a mass");
@@ -224,9 +224,7 @@ const DRIVES: &[DriveKind] = &[
 pub(super) struct Parts {
     pub name: String,
     pub description: String,
-    pub layout: Layout,
-    pub drive: Drive,
-    pub harvester: Harvester,
+    pub model: Option<RigModel>,
     pub sources: Vec<SourceSpec>,
     pub channels: Vec<Channel>,
 }
@@ -239,7 +237,7 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
     // Open every table first, so that a key in the wrong table is reported
     // as such before the table it belongs to reports it missing. Tables open
     // with the keys of every layout or drive; `Reader::only` then narrows.
-    let model = root.required_table("model", ANY_LAYOUT)?;
+    let model = root.table("model", ANY_LAYOUT)?;
     let harvester = root.table("harvester", HARVESTER_INDIRECT)?;
     let drive_table = match root.table("drive", ANY_DRIVE) {
         Err(RigError::WrongType { .. }) if root_drive_is_a_word(doc) => {
@@ -249,6 +247,35 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
     };
     let source_tables = root.tables("source", sources::ANY_SOURCE, true)?;
     let channel_tables = root.tables("channel", channels::CHANNEL, false)?;
+    let model = match (model, harvester, drive_table) {
+        // A rig that only logs: no mechanics at all.
+        (None, None, None) => None,
+        // `[harvester]` or `[drive]` without the mechanics they belong to.
+        (None, ..) => return Err(root.missing_table("model", QUARTER_CAR)),
+        (Some(model), harvester, drive_table) => {
+            Some(read_mechanics(&root, model, harvester, drive_table)?)
+        }
+    };
+    let sources = sources::read(source_tables, &doc.origin)?;
+    let layout = model.as_ref().map(|m| &m.layout);
+    let channels = channels::read(channel_tables, layout, &sources)?;
+    root.finish()?;
+    Ok(Parts {
+        name,
+        description: description.to_string(),
+        model,
+        sources,
+        channels,
+    })
+}
+
+/// `[model]`, `[harvester]` and `[drive]`, once `[model]` is given.
+fn read_mechanics<'d>(
+    root: &Reader<'d>,
+    model: Reader<'d>,
+    harvester: Option<Reader<'d>>,
+    drive_table: Option<Reader<'d>>,
+) -> Result<RigModel, RigError> {
     let (layout, drive_kind) = read_model(model)?;
     let mut harvester =
         harvester.ok_or_else(|| root.missing_table("harvester", harvester_keys(drive_kind)))?;
@@ -257,17 +284,10 @@ pub(super) fn read(doc: &Document) -> Result<Parts, RigError> {
     let mut table = drive_table.unwrap_or_else(|| root.absent("drive", drive_keys(drive_kind)));
     let (drive, harvester) = read_drive(&mut table, drive_kind, coupling)?;
     table.finish()?;
-    let sources = sources::read(source_tables, &doc.origin)?;
-    let channels = channels::read(channel_tables, &layout, &sources)?;
-    root.finish()?;
-    Ok(Parts {
-        name,
-        description: description.to_string(),
+    Ok(RigModel {
         layout,
         drive,
         harvester,
-        sources,
-        channels,
     })
 }
 

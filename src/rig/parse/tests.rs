@@ -6,6 +6,7 @@ use crate::rig::{Body, Corner, Drive, Harvester, Layout, Override, Rig};
 
 mod acquisition;
 mod errors;
+mod logging;
 
 const QUARTER_CAR: &str = r#"name = "thesis-2dof-halbach"
 description = "2-DOF rig with a Halbach harvester"
@@ -182,14 +183,14 @@ fn quarter_car_example_parses_to_typed_values() {
         c2_ns_per_m: 50.0,
     };
     assert_eq!(
-        rig.layout,
+        rig.model.as_ref().unwrap().layout,
         Layout::QuarterCar {
             corner,
             m2_kg: 1.59
         }
     );
     assert_eq!(
-        rig.harvester,
+        rig.model.as_ref().unwrap().harvester,
         Harvester {
             bl_tm: 2.8,
             coil_resistance_ohm: 10.0,
@@ -202,7 +203,7 @@ fn quarter_car_example_parses_to_typed_values() {
         coil_mass_kg: 0.0,
         mechanical_damping_ns_per_m: 0.0,
     };
-    assert_eq!(rig.drive, no_extras);
+    assert_eq!(rig.model.as_ref().unwrap().drive, no_extras);
     assert_eq!(rig.text, QUARTER_CAR);
     assert_eq!(rig.origin, "rigs/t.toml");
 }
@@ -216,8 +217,8 @@ fn description_defaults_to_empty() {
 #[test]
 fn half_car_has_no_roll() {
     let rig = parse(&body_car("half-car", HALF_BODY));
-    let Layout::HalfCar { body, front, rear } = rig.layout else {
-        panic!("not a half car: {:?}", rig.layout)
+    let Layout::HalfCar { body, front, rear } = rig.model.as_ref().unwrap().layout else {
+        panic!("not a half car: {:?}", rig.model.as_ref().unwrap().layout)
     };
     let expected = Body {
         mass_kg: 600.0,
@@ -238,8 +239,8 @@ fn half_car_has_no_roll() {
 #[test]
 fn full_car_reads_roll_and_track() {
     let rig = parse(&body_car("full-car", FULL_BODY));
-    let Layout::FullCar { body, front, rear } = rig.layout else {
-        panic!("not a full car: {:?}", rig.layout)
+    let Layout::FullCar { body, front, rear } = rig.model.as_ref().unwrap().layout else {
+        panic!("not a full car: {:?}", rig.model.as_ref().unwrap().layout)
     };
     assert_eq!(body.mass_kg, 1200.0);
     assert_eq!(body.roll_inertia_kg_m2, 450.0);
@@ -258,7 +259,7 @@ fn direct_drive_reads_its_table() {
         coil_mass_kg: 0.2,
         mechanical_damping_ns_per_m: 4.0,
     };
-    assert_eq!(parse(&text).drive, expected);
+    assert_eq!(parse(&text).model.as_ref().unwrap().drive, expected);
 }
 
 #[test]
@@ -268,7 +269,7 @@ fn double_speed_drive_defaults_and_values() {
         pinion_radius_m,
         amplification,
         ..
-    } = parse(&base).drive
+    } = parse(&base).model.as_ref().unwrap().drive
     else {
         panic!("not double speed")
     };
@@ -283,7 +284,7 @@ fn double_speed_drive_defaults_and_values() {
         amplification: 1.5,
         mechanical_damping_ns_per_m: 32.0,
     };
-    assert_eq!(parse(&text).drive, expected);
+    assert_eq!(parse(&text).model.as_ref().unwrap().drive, expected);
 }
 
 #[test]
@@ -307,9 +308,9 @@ fn indirect_drive_equivalent_mass_from_table_4_3() {
         equivalent_radius_m,
         equivalent_mass_kg,
         loss_damping_ns_per_m,
-    } = rig.drive
+    } = rig.model.as_ref().unwrap().drive
     else {
-        panic!("not indirect: {:?}", rig.drive)
+        panic!("not indirect: {:?}", rig.model.as_ref().unwrap().drive)
     };
     assert_eq!(
         (gear_ratio, rotor_radius_m, equivalent_radius_m),
@@ -341,7 +342,7 @@ fn generator_constant_gives_bl() {
         Some("generator_constant_vs_per_rad = 0.028"),
     );
     let rig = parse(&text);
-    close(rig.harvester.bl_tm, 2.8, 1e-12);
+    close(rig.model.as_ref().unwrap().harvester.bl_tm, 2.8, 1e-12);
     close(rig.value("harvester.bl_tm").unwrap(), 2.8, 1e-12);
     // The loss damping derives from the resolved bl.
     close(
@@ -356,7 +357,7 @@ fn generator_constant_gives_bl() {
 #[test]
 fn numeric_override_wins_and_is_recorded() {
     let rig = with(QUARTER_CAR, &["harvester.bl_tm=86.8", "model.m1_kg=4"]);
-    assert_eq!(rig.harvester.bl_tm, 86.8);
+    assert_eq!(rig.model.as_ref().unwrap().harvester.bl_tm, 86.8);
     assert_eq!(rig.value("model.m1_kg"), Some(4.0));
     assert_eq!(rig.overrides.len(), 2);
     assert_eq!(rig.overrides[0].key, "harvester.bl_tm");
@@ -366,9 +367,9 @@ fn numeric_override_wins_and_is_recorded() {
 fn bare_word_override_is_a_string() {
     let rig = with(QUARTER_CAR, &["model.drive=double-speed", "name=bench 2"]);
     assert!(
-        matches!(rig.drive, Drive::DoubleSpeed { .. }),
+        matches!(rig.model.as_ref().unwrap().drive, Drive::DoubleSpeed { .. }),
         "{:?}",
-        rig.drive
+        rig.model.as_ref().unwrap().drive
     );
     assert_eq!(rig.name, "bench 2");
     let rig = with(QUARTER_CAR, &["description=\"quoted\""]);
@@ -466,7 +467,7 @@ fn override_of_bl_replaces_the_generator_constant() {
         Some("generator_constant_vs_per_rad = 0.028"),
     );
     let rig = parse(&text).with_value("harvester.bl_tm", 3.0).unwrap();
-    assert_eq!(rig.harvester.bl_tm, 3.0);
+    assert_eq!(rig.model.as_ref().unwrap().harvester.bl_tm, 3.0);
 }
 
 // ---- numeric keys ---------------------------------------------------------

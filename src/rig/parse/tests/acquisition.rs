@@ -311,9 +311,18 @@ fn thesis_rig_with_acquisition_tables_keeps_its_values() {
     let origin = "<built-in thesis-2dof-halbach>";
     let plain = Rig::parse(thesis, origin, &[]).unwrap();
     let extended = Rig::parse(&format!("{thesis}{extra}"), origin, &[]).unwrap();
-    assert_eq!(extended.layout, plain.layout);
-    assert_eq!(extended.drive, plain.drive);
-    assert_eq!(extended.harvester, plain.harvester);
+    assert_eq!(
+        extended.model.as_ref().unwrap().layout,
+        plain.model.as_ref().unwrap().layout
+    );
+    assert_eq!(
+        extended.model.as_ref().unwrap().drive,
+        plain.model.as_ref().unwrap().drive
+    );
+    assert_eq!(
+        extended.model.as_ref().unwrap().harvester,
+        plain.model.as_ref().unwrap().harvester
+    );
     assert_eq!(extended.numeric_keys(), plain.numeric_keys());
     for key in plain.numeric_keys() {
         assert_eq!(extended.value(&key), plain.value(&key), "{key}");

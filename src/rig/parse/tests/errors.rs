@@ -208,7 +208,15 @@ fn impossible_values_name_key_value_and_rule() {
         "coil_inductance_h",
         Some("coil_inductance_h = 0"),
     );
-    assert_eq!(parse(&text).harvester.coil_inductance_h, 0.0);
+    assert_eq!(
+        parse(&text)
+            .model
+            .as_ref()
+            .unwrap()
+            .harvester
+            .coil_inductance_h,
+        0.0
+    );
 }
 
 #[test]
