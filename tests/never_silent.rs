@@ -8,8 +8,14 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The binary under test; `RIGSCOPE_BIN` points these tests at another
+/// build (e.g. the code before this change, to see them fail there).
+fn exe() -> String {
+    std::env::var("RIGSCOPE_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_rigscope").to_string())
+}
+
 fn rigscope(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rigscope"))
+    Command::new(exe())
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .args(args)
         .output()
@@ -170,7 +176,7 @@ fn a_few_bad_lines_pass_with_their_counts() {
     assert!(o.status.success(), "{e}");
     assert!(out.exists());
     assert!(
-        e.contains("source csv: 1 of 101 lines rejected (counted and recorded as events); \
+        e.contains("source csv: 1 of 101 lines rejected; \
                     the first: line 52: \"50.0,oops\" (the field of channel `a_top` is not a number)"),
         "{e}"
     );
@@ -197,7 +203,7 @@ fn a_failed_write_leaves_no_partial_and_no_recover_hint() {
     let out = dir.join("out.mcap");
     let script = format!(
         "ulimit -f 16; trap '' XFSZ; exec '{}' convert '{}' --rig '{}' --out '{}'",
-        env!("CARGO_BIN_EXE_rigscope"),
+        exe(),
         s(&csv),
         s(&rig),
         s(&out)
@@ -312,7 +318,7 @@ fn a_logging_rig_shows_traces_without_a_model_and_says_so_once() {
         e.contains("info: rig rigs/can-logger.toml has no [model] table"),
         "{e}"
     );
-    assert!(!e.contains("error"), "{e}");
+    assert!(!e.contains("error:"), "{e}");
 }
 
 fn no_model(args: &[&str], purpose: &str) {

@@ -120,7 +120,7 @@ pub fn rejected_summary(s: &SourceReport) -> Option<String> {
         return None;
     }
     let mut text = format!(
-        "source {}: {} of {} {} rejected (counted and recorded as events)",
+        "source {}: {} of {} {} rejected",
         s.name,
         input.rejected,
         input.read,
@@ -160,7 +160,7 @@ pub fn check(report: &PipelineReport, notes: &[InputNote]) -> Result<(), String>
     }
     if total == 0 {
         for e in &report.source_errors {
-            failures.push(format!("no samples decoded: {e}"));
+            failures.push(format!("no samples decoded: {}", name_file(e, notes)));
         }
         if failures.is_empty() {
             failures.push("no samples decoded: the run had no source".to_string());
@@ -171,6 +171,18 @@ pub fn check(report: &PipelineReport, notes: &[InputNote]) -> Result<(), String>
     } else {
         Err(failures.join("\n"))
     }
+}
+
+/// A source error (`source NAME: ...`) with the file that source read in
+/// front, when a note names it.
+pub fn name_file(error: &str, notes: &[InputNote]) -> String {
+    notes
+        .iter()
+        .find(|n| error.starts_with(&format!("source {}: ", n.source)))
+        .map_or_else(
+            || error.to_string(),
+            |n| format!("{}: {error}", n.path.display()),
+        )
 }
 
 fn explain(s: &SourceReport, note: Option<&InputNote>, why: &str) -> String {
@@ -305,6 +317,12 @@ mod tests {
         let e = check(&errored, &[]).unwrap_err();
         assert!(
             e.contains("no samples decoded: source wav: bad chunk"),
+            "{e}"
+        );
+        let note = InputNote::converted("wav", Path::new("x.wav"), FileFormat::Wav);
+        let e = check(&errored, &[note]).unwrap_err();
+        assert!(
+            e.contains("no samples decoded: x.wav: source wav: bad chunk"),
             "{e}"
         );
     }

@@ -106,8 +106,7 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         // complete, so it stays, with its parse-error events.
         Err(e) if !report.failed() => {
             return Err(e.context(format!(
-                "recording {} decoded nothing usable (the file is kept: its events list \
-                 what could not be read)",
+                "recording {} decoded nothing usable (the file is kept)",
                 args.out.display()
             )));
         }

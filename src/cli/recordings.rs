@@ -312,7 +312,7 @@ fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> 
         );
     }
     for e in &report.source_errors {
-        eprintln!("source error: {e}");
+        eprintln!("source error: {}", super::inputs::name_file(e, notes));
     }
     for s in &report.sources {
         if let Some(summary) = super::inputs::rejected_summary(s) {

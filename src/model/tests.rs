@@ -5,7 +5,7 @@
 
 use super::frf::{self, C64, InputPattern};
 use super::*;
-use crate::rig::{Body, Corner, Drive, Harvester, Layout, Rig};
+use crate::rig::{Body, Corner, Drive, Harvester, Layout, Rig, RigModel};
 use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use std::f64::consts::PI;
@@ -14,27 +14,29 @@ pub(crate) fn table_3_1() -> Rig {
     Rig {
         name: "thesis-2dof-halbach".into(),
         description: String::new(),
-        layout: Layout::QuarterCar {
-            corner: Corner {
-                m1_kg: 3.99,
-                k1_n_per_m: 9188.0,
-                c1_ns_per_m: 12.0,
-                k2_n_per_m: 8666.0,
-                c2_ns_per_m: 50.0,
+        model: Some(RigModel {
+            layout: Layout::QuarterCar {
+                corner: Corner {
+                    m1_kg: 3.99,
+                    k1_n_per_m: 9188.0,
+                    c1_ns_per_m: 12.0,
+                    k2_n_per_m: 8666.0,
+                    c2_ns_per_m: 50.0,
+                },
+                m2_kg: 1.59,
             },
-            m2_kg: 1.59,
-        },
-        drive: Drive::Direct {
-            magnet_mass_kg: 0.0,
-            coil_mass_kg: 0.0,
-            mechanical_damping_ns_per_m: 0.0,
-        },
-        harvester: Harvester {
-            bl_tm: 2.8,
-            coil_resistance_ohm: 10.0,
-            coil_inductance_h: 0.00415,
-            load_resistance_ohm: 10.0,
-        },
+            drive: Drive::Direct {
+                magnet_mass_kg: 0.0,
+                coil_mass_kg: 0.0,
+                mechanical_damping_ns_per_m: 0.0,
+            },
+            harvester: Harvester {
+                bl_tm: 2.8,
+                coil_resistance_ohm: 10.0,
+                coil_inductance_h: 0.00415,
+                load_resistance_ohm: 10.0,
+            },
+        }),
         text: String::new(),
         origin: "<test>".into(),
         overrides: Vec::new(),
@@ -82,12 +84,14 @@ fn indirect() -> Drive {
 fn quarter_car(drive: Drive) -> Rig {
     Rig {
         name: format!("quarter-car {drive:?}"),
-        layout: Layout::QuarterCar {
-            corner: CAR_CORNER,
-            m2_kg: 260.0,
-        },
-        drive,
-        harvester: CAR_HARVESTER,
+        model: Some(RigModel {
+            layout: Layout::QuarterCar {
+                corner: CAR_CORNER,
+                m2_kg: 260.0,
+            },
+            drive,
+            harvester: CAR_HARVESTER,
+        }),
         ..table_3_1()
     }
 }
@@ -107,13 +111,15 @@ fn body(roll: bool) -> Body {
 fn half_car() -> Rig {
     Rig {
         name: "half-car".into(),
-        layout: Layout::HalfCar {
-            body: body(false),
-            front: CAR_CORNER,
-            rear: CAR_CORNER,
-        },
-        drive: indirect(),
-        harvester: CAR_HARVESTER,
+        model: Some(RigModel {
+            layout: Layout::HalfCar {
+                body: body(false),
+                front: CAR_CORNER,
+                rear: CAR_CORNER,
+            },
+            drive: indirect(),
+            harvester: CAR_HARVESTER,
+        }),
         ..table_3_1()
     }
 }
@@ -121,13 +127,15 @@ fn half_car() -> Rig {
 fn full_car() -> Rig {
     Rig {
         name: "full-car".into(),
-        layout: Layout::FullCar {
-            body: body(true),
-            front: CAR_CORNER,
-            rear: CAR_CORNER,
-        },
-        drive: indirect(),
-        harvester: CAR_HARVESTER,
+        model: Some(RigModel {
+            layout: Layout::FullCar {
+                body: body(true),
+                front: CAR_CORNER,
+                rear: CAR_CORNER,
+            },
+            drive: indirect(),
+            harvester: CAR_HARVESTER,
+        }),
         ..table_3_1()
     }
 }

@@ -542,7 +542,8 @@ impl LineDecoder {
                     channel: channel.to_string(),
                     origin: origin.clone(),
                     name: name.clone(),
-                    header: h.join(", "),
+                    // Quoted input: short and printable.
+                    header: excerpt(h.join(", ").as_bytes()),
                     stream: self.config.stream.clone(),
                     line: self.line_no,
                 })
