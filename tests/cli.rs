@@ -426,6 +426,15 @@ fn every_shipped_rig_is_built_in_by_name() {
             .current_dir(std::env::temp_dir())
             .output()
             .unwrap();
+        // A rig for pure logging has no model: frf says so (by name).
+        if !std::fs::read_to_string(&path).unwrap().contains("[model]") {
+            assert!(
+                stderr(&o).contains(&format!("rig <built-in {name}> has no [model] table")),
+                "built-in {name}: {}",
+                stderr(&o)
+            );
+            continue;
+        }
         assert!(o.status.success(), "built-in {name}: {}", stderr(&o));
     }
 }

@@ -57,6 +57,9 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         "thesis-2dof-shaker",
         include_str!("../../rigs/thesis-2dof-shaker.toml"),
     ),
+    // No model: logs a CAN bus (its paths are relative to the rig file, so
+    // by name only from the checkout's top directory).
+    ("can-logger", include_str!("../../rigs/can-logger.toml")),
 ];
 
 /// `--rig` and `--set`, shared by every command that takes a rig.
@@ -65,7 +68,7 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// thesis-2dof-bench, thesis-2dof-shaker).
+    /// thesis-2dof-bench, thesis-2dof-shaker, can-logger).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,
     /// Override one rig key, e.g. `--set harvester.bl_tm=86.8`; repeatable.
