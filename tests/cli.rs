@@ -427,7 +427,8 @@ fn every_shipped_rig_is_built_in_by_name() {
             .output()
             .unwrap();
         // A rig for pure logging has no model: frf says so (by name).
-        if !std::fs::read_to_string(&path).unwrap().contains("[model]") {
+        let text = std::fs::read_to_string(&path).unwrap();
+        if !text.lines().any(|l| l.trim() == "[model]") {
             assert!(
                 stderr(&o).contains(&format!("rig <built-in {name}> has no [model] table")),
                 "built-in {name}: {}",
