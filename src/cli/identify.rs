@@ -133,6 +133,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         return super::modal::run(args);
     }
     let rig = args.rig.load()?;
+    rig.model_for("identify")?;
     let (groups, blocks, t0) = match load_slice(&args.file, &rig, args.from_s, args.to_s)? {
         Some(slice) => slice,
         None => {

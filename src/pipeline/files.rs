@@ -80,6 +80,8 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
             }
             report.input = this.decoder.input().clone();
             report.blocks = out.sent_blocks;
+            report.input.format = "wav".into();
+            report.input.read = report.rows;
             Ok(report)
         })
     }
@@ -223,6 +225,10 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 let _ = out.event(event).await;
             }
             report.blocks = out.sent_blocks;
+            report.input.format = "csv".into();
+            report.input.read = s.lines_ok + s.error_lines();
+            report.input.rejected = s.error_lines();
+            report.input.first_rejected = this.decoder.first_rejected().cloned();
             report.detail = format!(
                 "; {} lines, {} bad lines, {} lines with a bad time, {} lines with bad values",
                 s.lines_ok,

@@ -351,6 +351,12 @@ impl LineDecoder {
         }
     }
 
+    /// The first line skipped for an error: "line N", a short printable
+    /// excerpt, and why.
+    pub fn first_rejected(&self) -> Option<&RejectedItem> {
+        self.first_rejected.as_ref()
+    }
+
     /// Rejected lines since the last call (location `line N`, excerpt,
     /// reason), at most [`MAX_PENDING_REJECTS`] kept between calls; the
     /// counts in [`stats`](Self::stats) are complete.
@@ -583,7 +589,8 @@ impl LineDecoder {
                     channel: channel.to_string(),
                     origin: origin.clone(),
                     name: name.clone(),
-                    header: h.join(", "),
+                    // Quoted input: short and printable.
+                    header: excerpt(h.join(", ").as_bytes()),
                     stream: self.config.stream.clone(),
                     line: self.line_no,
                 })
