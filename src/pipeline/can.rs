@@ -73,6 +73,7 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
                 rows: stats.rows - out.dropped_rows.min(stats.rows),
                 dropped_rows: out.dropped_rows,
                 detail,
+                input: stats.input.clone(),
                 ..Default::default()
             })
         })

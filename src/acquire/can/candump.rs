@@ -6,12 +6,17 @@
 //! id carries `CAN_ERR_FLAG`), `#R` for remote frames, `##<flags>` for CAN
 //! FD, optional `.` between data bytes, and a trailing direction token
 //! (`R`/`T`) or anything else after the frame, which is ignored as
-//! canplayer ignores it. Bad lines are counted with their line numbers and
-//! skipped, never fatal and never a panic. It must not decode signals.
+//! canplayer ignores it. The reader also takes candump's console output
+//! (`candump can0`, [`super::logs::console`]), line by line: a line whose
+//! third field holds a `#` is a log line, any other a console line. Bad
+//! lines are counted with their line numbers (and kept in an
+//! [`InputReport`] with a short excerpt) and skipped, never fatal and never
+//! a panic. It must not decode signals.
 
 use std::io::{self, BufRead};
 
 use super::frame::{CAN_ERR_FLAG, CanFrame};
+use crate::acquire::report::InputReport;
 
 /// Longest line kept; longer ones are skipped as bad (a binary file fed
 /// by mistake must not grow the line buffer without bound).
@@ -26,6 +31,21 @@ pub struct CandumpError {
     /// 1-based line number.
     pub line: u64,
     pub reason: String,
+}
+
+/// Parses one line of a `candump -l` log or of candump's console output.
+pub fn parse_any_line(line: &[u8]) -> Result<Option<CanFrame>, &'static str> {
+    let mut f = line
+        .split(|b| b.is_ascii_whitespace())
+        .filter(|f| !f.is_empty());
+    let log = f.next().is_some_and(|t| t.starts_with(b"("))
+        && f.next().is_some()
+        && f.next().is_some_and(|t| t.contains(&b'#'));
+    if log {
+        parse_line(line)
+    } else {
+        super::logs::console::parse_line(line)
+    }
 }
 
 /// Parses one log line. `Ok(None)` for a blank line; the error is the
@@ -200,6 +220,7 @@ pub struct CandumpReader<R> {
     /// Bad lines kept so far, including those already taken.
     kept: usize,
     bad_lines: u64,
+    report: InputReport,
 }
 
 impl<R: BufRead> CandumpReader<R> {
@@ -211,6 +232,10 @@ impl<R: BufRead> CandumpReader<R> {
             errors: Vec::new(),
             kept: 0,
             bad_lines: 0,
+            report: InputReport {
+                format: "candump".into(),
+                ..Default::default()
+            },
         }
     }
 
@@ -224,10 +249,13 @@ impl<R: BufRead> CandumpReader<R> {
             let parsed = if too_long {
                 Err("line longer than 512 bytes")
             } else {
-                parse_line(&self.line)
+                parse_any_line(&self.line)
             };
             match parsed {
-                Ok(Some(frame)) => return Ok(Some(frame)),
+                Ok(Some(frame)) => {
+                    self.report.read += 1;
+                    return Ok(Some(frame));
+                }
                 Ok(None) => {}
                 Err(reason) => self.bad_line(reason),
             }
@@ -256,8 +284,16 @@ impl<R: BufRead> CandumpReader<R> {
         std::mem::take(&mut self.errors)
     }
 
+    /// Lines read and rejected, the first rejected with an excerpt.
+    pub fn report(&self) -> &InputReport {
+        &self.report
+    }
+
     fn bad_line(&mut self, reason: &str) {
         self.bad_lines += 1;
+        self.report.read += 1;
+        self.report
+            .reject(format!("line {}", self.line_no), &self.line, reason);
         if self.kept < MAX_KEPT_ERRORS {
             self.kept += 1;
             self.errors.push(CandumpError {

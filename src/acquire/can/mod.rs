@@ -14,12 +14,15 @@ pub mod bits;
 pub mod candump;
 pub mod decode;
 pub mod frame;
+pub mod logs;
 pub mod source;
 
 pub use bench::{DecodeBench, bench_decode};
 pub use candump::{CandumpError, CandumpReader};
 pub use decode::{CanDecoder, DecodeStats, DecoderError, FrameOutcome};
 pub use frame::CanFrame;
+pub use logs::{CanLogFormat, CanLogReader, LogFrame};
+pub use source::logfile::CanLogFile;
 #[cfg(feature = "socketcan")]
 pub use source::socket::SocketCanSource;
 pub use source::{

@@ -8,6 +8,7 @@
 //! This is the edge: it reads the clock (block host times, real-time
 //! pacing) and the only place that awaits. It must not decode bits itself.
 
+pub mod logfile;
 #[cfg(feature = "socketcan")]
 pub mod socket;
 
@@ -65,6 +66,11 @@ pub trait FrameSource {
     /// Times the source lost and regained its device.
     fn reconnects(&self) -> u64 {
         0
+    }
+
+    /// What a file source read and rejected (files fill it in).
+    fn input_report(&self) -> Option<crate::acquire::report::InputReport> {
+        None
     }
 }
 
@@ -129,6 +135,10 @@ impl<R: BufRead> FrameSource for CandumpFile<R> {
     fn bad_records(&self) -> u64 {
         self.reader.bad_lines()
     }
+
+    fn input_report(&self) -> Option<crate::acquire::report::InputReport> {
+        Some(self.reader.report().clone())
+    }
 }
 
 /// How [`run_can_source`] batches and paces.
@@ -177,6 +187,8 @@ pub struct CanRunStats {
     pub out_of_range: Vec<(String, u64)>,
     /// The pipeline closed before the source ended.
     pub closed: bool,
+    /// What a file source read and rejected (default for live sources).
+    pub input: crate::acquire::report::InputReport,
 }
 
 /// Per-group rows not yet sent.
@@ -554,6 +566,7 @@ fn stats<S: FrameSource>(
             .map(|(_, n, c)| (n, c))
             .collect(),
         closed,
+        input: frames.input_report().unwrap_or_default(),
     }
 }
 
