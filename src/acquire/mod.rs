@@ -7,6 +7,7 @@
 //! socket) sit at the edge. It must not write files or know about sinks.
 
 pub mod can;
+pub mod detect;
 pub mod report;
 pub mod serial;
 pub mod wav;

@@ -119,6 +119,22 @@ fn decoders() {
         can.frames_per_s / 1e6,
         can.mb_per_s
     );
+    for format in [
+        rigscope::acquire::can::CanLogFormat::Asc,
+        rigscope::acquire::can::CanLogFormat::Blf,
+    ] {
+        let b = rigscope::acquire::can::bench_logs::bench_decode_log(format, 2_000_000);
+        println!(
+            "CAN decoding, {} log with a DBC (same frames; BLF in 128 KiB zlib containers), {} frames",
+            format.name(),
+            b.frames
+        );
+        println!(
+            "  {:.2} million frames/s, {:.0} MB/s of log; target >= 1",
+            b.frames_per_s / 1e6,
+            b.mb_per_s
+        );
+    }
     let lines = rigscope::acquire::serial::bench::bench_lines(2_000_000);
     println!("serial line decoding, `t,a,b,c,d` CSV lines in 4 KiB chunks, 2000000 lines");
     println!("  {:.2} million lines/s; target >= 1", lines / 1e6);

@@ -27,8 +27,9 @@ Examples:
 
 Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig), .csv (a
 time column, `time_field` / `time_unit` of the rig's csv source, default the first column in
-seconds; channels by `field`) or .log (candump -l; channels by `dbc_signal` or inline `can`)
--> .mcap;
+seconds; channels by `field`) or a CAN log (.log candump -l or console output, .asc Vector ASC, .blf Vector BLF, .trc
+PCAN-View TRC, python-can CSV; channels by `dbc_signal` or inline `can`) -> .mcap; any other
+input is recognised from its content;
 .mcap -> .csv. The rig is needed to decode raw files, not to export recordings.")]
 pub struct ConvertArgs {
     /// The file to convert.
@@ -60,7 +61,12 @@ pub fn run(args: &ConvertArgs) -> Result<bool> {
         ("mcap", "csv") => mcap_to_csv(args).map(|()| false),
         ("wav", "mcap") => wav_to_mcap(args),
         ("log" | "candump", "mcap") => file_to_mcap(args, FileFormat::Candump),
-        ("csv" | "txt", "mcap") => file_to_mcap(args, FileFormat::Csv),
+        ("csv", "mcap") => file_to_mcap(args, FileFormat::Csv),
+        // CAN logs by extension; anything else by its content.
+        ("asc", "mcap") => file_to_mcap(args, FileFormat::Asc),
+        ("blf", "mcap") => file_to_mcap(args, FileFormat::Blf),
+        ("trc", "mcap") => file_to_mcap(args, FileFormat::Trc),
+        (_, "mcap") => file_to_mcap(args, FileFormat::Auto),
         (i, o) => bail!(
             "convert {} -> {}: accepted: .wav -> .mcap, .mcap -> .csv (got .{i} -> .{o})",
             args.input.display(),

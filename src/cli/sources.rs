@@ -5,7 +5,7 @@
 use super::simulate::{plan, sim_source};
 use anyhow::{Context, Result, bail};
 use rigscope::acquire::Overflow;
-use rigscope::acquire::can::{CanDecoder, CandumpFile};
+use rigscope::acquire::can::{CanDecoder, CanLogFile, CanLogFormat};
 use rigscope::acquire::serial::{DecoderConfig, LineDecoder};
 use rigscope::acquire::wav::WavDecoder;
 use rigscope::excitation::ExcitationSpec;
@@ -97,7 +97,10 @@ pub fn build(rig: &Rig, spec: &SourceSpec, sim: &SimOptions) -> Result<Box<dyn S
         }
         SourceKind::File {
             path, format, dbc, ..
-        } => file_source(rig, spec, path, *format, dbc.as_deref()),
+        } => {
+            let choice = format_choice(spec, path, *format);
+            file_source(rig, spec, path, *format, dbc.as_deref(), choice)
+        }
         SourceKind::Serial { port, .. } => {
             // Fail before recording starts, not after: a board that is not
             // plugged in is the commonest bench mistake.
@@ -158,33 +161,85 @@ fn live_can(
     )
 }
 
+/// How a file source's format was chosen: (InputReport.format_from,
+/// formats tried first).
+type Choice = (String, Vec<String>);
+
+fn format_choice(spec: &SourceSpec, path: &Path, format: FileFormat) -> Choice {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let by_ext = FileFormat::from_extension(ext) == Some(format);
+    let from = match (&spec.origin, by_ext) {
+        (Origin::Override { .. }, true) => format!("from the extension .{ext}"),
+        (_, true) => format!("from the rig's `format` or the extension .{ext}"),
+        _ => "from the rig's `format`".to_string(),
+    };
+    (from, Vec::new())
+}
+
+fn can_log_format(format: FileFormat) -> Option<CanLogFormat> {
+    Some(match format {
+        FileFormat::Candump => CanLogFormat::Candump,
+        FileFormat::Asc => CanLogFormat::Asc,
+        FileFormat::Blf => CanLogFormat::Blf,
+        FileFormat::Trc => CanLogFormat::Trc,
+        FileFormat::PythonCanCsv => CanLogFormat::PythonCanCsv,
+        _ => return None,
+    })
+}
+
+/// The format of a file whose rig names none, from its first bytes.
+fn detect_file(spec: &SourceSpec, path: &Path) -> Result<(FileFormat, Choice)> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path)
+        .with_context(|| format!("{}: cannot open {}", spec.origin, path.display()))?;
+    let mut head = Vec::with_capacity(rigscope::acquire::detect::HEAD_BYTES);
+    file.take(rigscope::acquire::detect::HEAD_BYTES as u64)
+        .read_to_end(&mut head)
+        .with_context(|| format!("reading {}", path.display()))?;
+    let d = rigscope::acquire::detect::detect(&head).with_context(|| {
+        format!(
+            "{}: cannot recognise the format of {} (give the source a `format`)",
+            spec.origin,
+            path.display()
+        )
+    })?;
+    Ok((d.format, ("from the content".to_string(), d.tried)))
+}
+
 fn file_source(
     rig: &Rig,
     spec: &SourceSpec,
     path: &Path,
     format: FileFormat,
     dbc: Option<&Path>,
+    choice: Choice,
 ) -> Result<Box<dyn Source>> {
     let open = || {
         std::fs::File::open(path)
             .with_context(|| format!("{}: cannot open {}", spec.origin, path.display()))
     };
+    if let Some(log_format) = can_log_format(format) {
+        let channels = channels_for(rig, spec, can_mapped);
+        let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
+        let frames = CanLogFile::new(
+            log_format,
+            std::io::BufReader::with_capacity(1 << 16, open()?),
+            &path.display().to_string(),
+        )
+        .chosen(&choice.0, choice.1);
+        let realtime = spec.pacing == Pacing::Realtime;
+        return Ok(Box::new(CanSource {
+            name: spec.name.clone(),
+            frames,
+            decoder,
+            overflow: Overflow::Wait,
+            realtime,
+        }));
+    }
     match format {
-        FileFormat::Candump => {
-            let channels = channels_for(rig, spec, can_mapped);
-            let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
-            let frames = CandumpFile::new(
-                std::io::BufReader::new(open()?),
-                &path.display().to_string(),
-            );
-            let realtime = spec.pacing == Pacing::Realtime;
-            Ok(Box::new(CanSource {
-                name: spec.name.clone(),
-                frames,
-                decoder,
-                overflow: Overflow::Wait,
-                realtime,
-            }))
+        FileFormat::Auto => {
+            let (detected, choice) = detect_file(spec, path)?;
+            file_source(rig, spec, path, detected, dbc, choice)
         }
         FileFormat::Wav => {
             let channels = channels_for(rig, spec, |c| c.mapping.wav_channel.is_some());
@@ -243,6 +298,7 @@ fn file_source(
                 pacing: spec.pacing,
             }))
         }
+        other => bail!("{}: no reader for format {}", spec.origin, other.name()),
     }
 }
 
@@ -270,9 +326,10 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
     });
     let default_name = match format {
         FileFormat::Csv => "csv",
-        FileFormat::Candump => "can",
         FileFormat::Wav => "wav",
         FileFormat::Mcap => "replay",
+        f if f.is_can_log() => "can",
+        _ => "file",
     };
     let (name, delimiter, time_field, time_unit, own_dbc) = template.unwrap_or_else(|| {
         (

@@ -195,8 +195,10 @@ pub enum SourceKind {
         fd: bool,
     },
     /// `kind = "file"`: `path` (required, relative to the rig file,
-    /// resolved here); format from the extension (.csv, .wav, .log for
-    /// candump, .mcap) or `format = "csv" | "wav" | "candump" | "mcap"`;
+    /// resolved here); `format = "csv" | "wav" | "candump" | "mcap" |
+    /// "asc" | "blf" | "trc" | "python-can-csv"`, else from the extension
+    /// (.csv, .wav, .log for candump, .mcap, .asc, .blf, .trc), else
+    /// recognised from the content when opened ([`FileFormat::Auto`]);
     /// CSV: `delimiter`, `time_field` (default the first column),
     /// `time_unit` (default "s"); candump: `dbc`.
     File {
@@ -222,6 +224,65 @@ pub enum FileFormat {
     Wav,
     Candump,
     Mcap,
+    /// Vector ASC (`format = "asc"`, `.asc`).
+    Asc,
+    /// Vector BLF (`format = "blf"`, `.blf`).
+    Blf,
+    /// PEAK PCAN-View TRC (`format = "trc"`, `.trc`).
+    Trc,
+    /// python-can's CSV log (`format = "python-can-csv"`).
+    PythonCanCsv,
+    /// No `format` and an extension that names none: recognised from the
+    /// content when the file is opened ([`crate::acquire::detect`]).
+    Auto,
+}
+
+impl FileFormat {
+    /// Every format a rig may name, with its `format` value.
+    pub const NAMED: [(FileFormat, &'static str); 8] = [
+        (FileFormat::Csv, "csv"),
+        (FileFormat::Wav, "wav"),
+        (FileFormat::Candump, "candump"),
+        (FileFormat::Mcap, "mcap"),
+        (FileFormat::Asc, "asc"),
+        (FileFormat::Blf, "blf"),
+        (FileFormat::Trc, "trc"),
+        (FileFormat::PythonCanCsv, "python-can-csv"),
+    ];
+
+    /// The rig file's `format` value ("auto" for [`FileFormat::Auto`]).
+    pub fn name(self) -> &'static str {
+        Self::NAMED
+            .iter()
+            .find(|(f, _)| *f == self)
+            .map_or("auto", |(_, n)| n)
+    }
+
+    /// The format an extension names (case-insensitive), if any.
+    pub fn from_extension(ext: &str) -> Option<FileFormat> {
+        match ext.to_ascii_lowercase().as_str() {
+            "csv" => Some(FileFormat::Csv),
+            "wav" => Some(FileFormat::Wav),
+            "log" => Some(FileFormat::Candump),
+            "mcap" => Some(FileFormat::Mcap),
+            "asc" => Some(FileFormat::Asc),
+            "blf" => Some(FileFormat::Blf),
+            "trc" => Some(FileFormat::Trc),
+            _ => None,
+        }
+    }
+
+    /// A CAN log read into frames and decoded with a DBC.
+    pub fn is_can_log(self) -> bool {
+        matches!(
+            self,
+            FileFormat::Candump
+                | FileFormat::Asc
+                | FileFormat::Blf
+                | FileFormat::Trc
+                | FileFormat::PythonCanCsv
+        )
+    }
 }
 
 /// The mechanical layout. The wheel (bottom) side of every corner is a mass

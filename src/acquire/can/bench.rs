@@ -46,7 +46,7 @@ const SIGNALS: [&str; 14] = [
     "HarvesterBlock.Sample31",
 ];
 
-fn bench_channels() -> Vec<Channel> {
+pub(crate) fn bench_channels() -> Vec<Channel> {
     SIGNALS
         .iter()
         .map(|s| Channel {

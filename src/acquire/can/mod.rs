@@ -10,6 +10,7 @@
 //! sockets and clocks. It must not write recordings or know about sinks.
 
 pub mod bench;
+pub mod bench_logs;
 pub mod bits;
 pub mod candump;
 pub mod decode;

@@ -85,12 +85,25 @@ enum Kind {
 const KIND_NAMES: &[&str] = &["serial", "can", "file", "sim"];
 const KINDS: &[Kind] = &[Kind::Serial, Kind::Can, Kind::File, Kind::Sim];
 
-const FORMAT_NAMES: &[&str] = &["csv", "wav", "candump", "mcap"];
+const FORMAT_NAMES: &[&str] = &[
+    "csv",
+    "wav",
+    "candump",
+    "mcap",
+    "asc",
+    "blf",
+    "trc",
+    "python-can-csv",
+];
 const FORMATS: &[FileFormat] = &[
     FileFormat::Csv,
     FileFormat::Wav,
     FileFormat::Candump,
     FileFormat::Mcap,
+    FileFormat::Asc,
+    FileFormat::Blf,
+    FileFormat::Trc,
+    FileFormat::PythonCanCsv,
 ];
 const PACING_NAMES: &[&str] = &["realtime", "max"];
 const PACINGS: &[Pacing] = &[Pacing::Realtime, Pacing::Max];
@@ -276,24 +289,22 @@ fn time_unit(table: &mut Reader<'_>) -> Result<TimeUnit, RigError> {
 
 fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError> {
     let (written, origin) = table.required_word("path")?;
+    let _ = origin;
     let format = match table.choice_or("format", FORMAT_NAMES, FORMATS)? {
         Some(format) => format,
-        None => format_of(written).ok_or_else(|| RigError::Requires {
-            origin: origin.clone(),
-            key: table.dotted("path"),
-            needs: table.dotted("format"),
-            rule: "its extension is not .csv, .wav, .log (candump) or .mcap; \
-                   format is one of \"csv\", \"wav\", \"candump\", \"mcap\"",
-        })?,
+        // Neither a `format` nor an extension that names one: the file's
+        // content decides when it is opened.
+        None => format_of(written).unwrap_or(FileFormat::Auto),
     };
     let choices = [("csv", FILE_CSV), ("candump", FILE_CANDUMP)];
     let valid = match format {
         FileFormat::Csv => FILE_CSV,
-        FileFormat::Candump => FILE_CANDUMP,
-        FileFormat::Wav | FileFormat::Mcap => FILE_OTHER,
+        f if f.is_can_log() => FILE_CANDUMP,
+        FileFormat::Auto => FILE,
+        _ => FILE_OTHER,
     };
     table.only(valid, "format", &choices)?;
-    let csv = format == FileFormat::Csv;
+    let csv = matches!(format, FileFormat::Csv | FileFormat::Auto);
     let time_field = match csv {
         true => table.field("time_field")?,
         false => None,
@@ -309,7 +320,7 @@ fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError
         time_field: time_field.unwrap_or(FieldRef::Index(0)),
         time_unit: if csv { time_unit(table)? } else { TimeUnit::S },
         dbc: match format {
-            FileFormat::Candump => path(table, "dbc", base)?,
+            f if f.is_can_log() || f == FileFormat::Auto => path(table, "dbc", base)?,
             _ => None,
         },
     })
@@ -317,14 +328,7 @@ fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError
 
 /// The format an extension names (case-insensitive), if any.
 fn format_of(path: &str) -> Option<FileFormat> {
-    let extension = Path::new(path).extension()?.to_str()?.to_ascii_lowercase();
-    match extension.as_str() {
-        "csv" => Some(FileFormat::Csv),
-        "wav" => Some(FileFormat::Wav),
-        "log" => Some(FileFormat::Candump),
-        "mcap" => Some(FileFormat::Mcap),
-        _ => None,
-    }
+    FileFormat::from_extension(Path::new(path).extension()?.to_str()?)
 }
 
 /// An optional path key, joined to `base` (an absolute path stays as is).
@@ -370,6 +374,9 @@ mod tests {
         assert_eq!(format_of("data/RUN.WAV"), Some(FileFormat::Wav));
         assert_eq!(format_of("can.log"), Some(FileFormat::Candump));
         assert_eq!(format_of("x.mcap"), Some(FileFormat::Mcap));
+        assert_eq!(format_of("drive.ASC"), Some(FileFormat::Asc));
+        assert_eq!(format_of("drive.blf"), Some(FileFormat::Blf));
+        assert_eq!(format_of("drive.trc"), Some(FileFormat::Trc));
         assert_eq!(format_of("run.txt"), None);
         assert_eq!(format_of("csv"), None);
     }

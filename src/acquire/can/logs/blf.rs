@@ -195,7 +195,9 @@ fn inner_object(
                 remote: fd_flags & 0x0010 != 0,
                 ..CanFrame::default()
             };
-            f.data[..avail].copy_from_slice(&data[start..start + avail]);
+            if avail > 0 {
+                f.data[..avail].copy_from_slice(&data[start..start + avail]);
+            }
             f.len = valid;
             Some(frame(id, i32::from(channel) - 1, f, dlc_to_len(dlc)))
         }

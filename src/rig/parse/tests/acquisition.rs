@@ -564,20 +564,48 @@ fn unknown_kind_has_hint() {
 
 #[test]
 fn unknown_file_format_lists_the_formats() {
-    let message = error_after("\n[source]\nkind = \"file\"\npath = \"run.txt\"\n");
-    assert_eq!(
-        message,
-        "rigs/t.toml:22:8: `source.path` needs `source.format` too: its extension is not .csv, \
-         .wav, .log (candump) or .mcap; format is one of \"csv\", \"wav\", \"candump\", \"mcap\""
-    );
     let message =
         error_after("\n[source]\nkind = \"file\"\npath = \"run.txt\"\nformat = \"xlsx\"\n");
     assert!(
         message.contains(
-            "`source.format` = \"xlsx\" is not one of \"csv\", \"wav\", \"candump\", \"mcap\""
+            "`source.format` = \"xlsx\" is not one of \"csv\", \"wav\", \"candump\", \"mcap\", \
+             \"asc\", \"blf\", \"trc\", \"python-can-csv\""
         ),
         "{message}"
     );
+}
+
+#[test]
+fn can_log_formats_by_name_extension_or_content() {
+    let text = format!(
+        "{QUARTER_CAR}\n[[source]]\nkind = \"file\"\npath = \"drive.txt\"\ndbc = \"car.dbc\"\n\
+         \n[[source]]\nkind = \"file\"\npath = \"drive.log\"\nformat = \"asc\"\n\
+         \n[[source]]\nkind = \"file\"\npath = \"d.BLF\"\n\
+         \n[[source]]\nkind = \"file\"\npath = \"d.trc\"\n\
+         \n[[source]]\nkind = \"file\"\npath = \"d.csv\"\nformat = \"python-can-csv\"\ndbc = \"car.dbc\"\n"
+    );
+    let rig = parse(&text);
+    let formats: Vec<(FileFormat, bool)> = rig
+        .sources
+        .iter()
+        .map(|s| match &s.kind {
+            SourceKind::File { format, dbc, .. } => (*format, dbc.is_some()),
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert_eq!(
+        formats,
+        [
+            (FileFormat::Auto, true),
+            (FileFormat::Asc, false),
+            (FileFormat::Blf, false),
+            (FileFormat::Trc, false),
+            (FileFormat::PythonCanCsv, true),
+        ]
+    );
+    let message =
+        error_after("\n[source]\nkind = \"file\"\npath = \"d.asc\"\ntime_unit = \"ms\"\n");
+    assert!(message.contains("time_unit"), "{message}");
 }
 
 #[test]
