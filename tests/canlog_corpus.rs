@@ -60,15 +60,35 @@ fn check(expected: &Path) -> usize {
         file.display()
     );
     let (ours, rejected) = read_all(&file, format);
-    assert_eq!(rejected, 0, "{}: rejected lines or objects", file.display());
-    let want = doc["frames"].as_array().unwrap();
+    // python-can passes on a standard id above 0x7FF (test_CanFdMessage.blf
+    // has two, 0x4444444 without the extended flag): no bus carries such a
+    // frame and rigscope never truncates an id, so it rejects and counts
+    // them. Every other frame must agree.
+    let all = doc["frames"].as_array().unwrap();
+    let impossible = |w: &&Value| {
+        !w["extended"].as_bool().unwrap()
+            && !w["error"].as_bool().unwrap()
+            && w["id"].as_u64().unwrap() > 0x7FF
+    };
+    let want: Vec<&Value> = all.iter().filter(|w| !impossible(w)).collect();
+    let expected_rejected = (all.len() - want.len()) as u64;
+    assert_eq!(
+        rejected,
+        expected_rejected,
+        "{}: rejected lines or objects",
+        file.display()
+    );
     assert_eq!(ours.len(), want.len(), "{}: frame count", file.display());
+    // A relative-time file: python-can sums its steps in floats near
+    // 1.7e9 s, which drifts by more than 1 us over hundreds of frames, so
+    // there each step is compared (within 1 us) and the first time is
+    // free: one constant offset.
     let relative = doc["note"]
         .as_str()
         .unwrap_or("")
         .contains("constant offset");
-    let mut offset: Option<i64> = None;
-    for (k, (o, w)) in ours.iter().zip(want).enumerate() {
+    let mut previous: Option<(i64, i64)> = None;
+    for (k, (o, w)) in ours.iter().zip(want.iter().copied()).enumerate() {
         let at = format!("{} frame {k}", file.display());
         let f = &o.frame;
         let flags = (f.extended, f.remote, f.error, f.fd, f.brs, f.esi);
@@ -93,17 +113,20 @@ fn check(expected: &Path) -> usize {
             assert_eq!(hex(f.payload()), w["data"].as_str().unwrap(), "{at}: data");
         }
         let want_ns = (w["timestamp"].as_f64().unwrap() * 1e9).round() as i64;
-        let diff = want_ns - f.t_ns;
-        let off = if relative {
-            *offset.get_or_insert(diff)
+        if relative {
+            if let Some((ours_before, want_before)) = previous {
+                let step = (want_ns - want_before) - (f.t_ns - ours_before);
+                assert!(step.abs() <= 1000, "{at}: time step differs by {step} ns");
+            }
+            previous = Some((f.t_ns, want_ns));
         } else {
-            0
-        };
-        assert!(
-            (diff - off).abs() <= 1000,
-            "{at}: time {} vs python-can {want_ns} (offset {off})",
-            f.t_ns
-        );
+            let diff = want_ns - f.t_ns;
+            assert!(
+                diff.abs() <= 1000,
+                "{at}: time {} vs python-can {want_ns}",
+                f.t_ns
+            );
+        }
     }
     ours.len()
 }
@@ -135,7 +158,7 @@ fn python_can_test_files_read_as_python_can_reads_them() {
         })
         .collect();
     // 12 ASC, 6 BLF, 6 TRC files.
-    assert_eq!(files.len(), 23, "{files:?}");
+    assert_eq!(files.len(), 24, "{files:?}");
     let frames: usize = files.iter().map(|p| check(p)).sum();
     assert!(frames > 150, "{frames}");
 }

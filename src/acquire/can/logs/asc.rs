@@ -209,9 +209,12 @@ fn data_bytes(text: &[u8], n: usize, base: u32, out: &mut [u8; 64]) -> Result<us
 }
 
 fn error_frame(t_ns: i64, channel: i32, fd: bool) -> LogFrame {
+    // python-can's `Message(is_error_frame=True)` keeps its default
+    // `is_extended_id=True`: so does this, for frame-for-frame agreement.
     let frame = CanFrame {
         t_ns,
         error: true,
+        extended: true,
         fd,
         ..CanFrame::default()
     };

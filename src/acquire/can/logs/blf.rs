@@ -343,6 +343,7 @@ impl<R: BufRead> BlfReader<R> {
                 }
                 Step::Lost(resume) => {
                     let at = self.pos;
+                    self.rejections.report.read += 1;
                     self.reject_inner(at, "no LOBJ signature where an object must start");
                     self.pos = resume;
                 }

@@ -294,6 +294,16 @@ impl<R: BufRead> CanLogReader<R> {
     /// The next frame, skipping (and counting) what is not one; `Ok(None)`
     /// at the end. Only I/O errors are returned.
     pub fn next_frame(&mut self) -> io::Result<Option<LogFrame>> {
+        let mut next = self.next_raw()?;
+        if let Some(f) = &mut next {
+            // A remote frame's length is its DLC, which a file may give as
+            // anything up to 255: never more than a frame holds.
+            f.frame.len = f.frame.len.min(64);
+        }
+        Ok(next)
+    }
+
+    fn next_raw(&mut self) -> io::Result<Option<LogFrame>> {
         match &mut self.inner {
             Inner::Candump(r) => Ok(r.next_frame()?.map(|f| LogFrame::new(f, None))),
             Inner::Asc(r) => r.next_frame(),

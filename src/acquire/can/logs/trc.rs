@@ -70,12 +70,21 @@ impl Columns {
     }
 }
 
-/// `;$STARTTIME=<days>` as ns since the Unix epoch (python-can rounds to
-/// microseconds through `timedelta`: so does this).
+/// `;$STARTTIME=<days>` as ns since the Unix epoch, computed as python's
+/// `timedelta(days=float)` does (whole days, then the fraction's whole
+/// seconds, then its microseconds rounded half to even), so that times
+/// agree with python-can to the microsecond.
 fn start_time_ns(days: &[u8]) -> Option<i64> {
-    let e10 = i128::from(parse_fixed(trim(days), 10)?);
-    let us = (e10 * 86_400 + 5_000) / 10_000 - OLE_EPOCH_DAYS * 86_400_000_000;
-    i64::try_from(us.checked_mul(1000)?).ok()
+    let d: f64 = std::str::from_utf8(trim(days)).ok()?.parse().ok()?;
+    if !d.is_finite() || d.abs() > 3.0e6 {
+        return None;
+    }
+    let x = d.fract() * 86_400.0;
+    let us = (x.fract() * 1e6).round_ties_even();
+    let total_us = (d.trunc() as i128 - OLE_EPOCH_DAYS) * 86_400_000_000
+        + x.trunc() as i128 * 1_000_000
+        + us as i128;
+    i64::try_from(total_us.checked_mul(1000)?).ok()
 }
 
 /// What a line is.
