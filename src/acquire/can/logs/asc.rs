@@ -168,10 +168,10 @@ fn header_line(line: &[u8], first: &[u8], st: &mut AscState) -> Result<AscLine, 
             Some(b) if b.eq_ignore_ascii_case(b"dec") => 10,
             _ => return Err("base is neither hex nor dec"),
         };
-        if let (Some(k), Some(v)) = (f.next(), f.next()) {
-            if k.eq_ignore_ascii_case(b"timestamps") {
-                st.relative = v.eq_ignore_ascii_case(b"relative");
-            }
+        if let (Some(k), Some(v)) = (f.next(), f.next())
+            && k.eq_ignore_ascii_case(b"timestamps")
+        {
+            st.relative = v.eq_ignore_ascii_case(b"relative");
         }
         return Ok(AscLine::Meta);
     }
@@ -199,9 +199,28 @@ fn can_id(text: &[u8], base: u32) -> Result<(u32, bool), &'static str> {
 /// Up to `n` data bytes from the front of `text` (python-can's
 /// `_process_data_string`: fewer when the line has fewer).
 fn data_bytes(text: &[u8], n: usize, base: u32, out: &mut [u8; 64]) -> Result<usize, &'static str> {
-    let mut k = 0;
-    for tok in super::fields(text).take(n.min(64)) {
-        let v = parse_u32(tok, base).ok_or("data byte is not a number")?;
+    let (mut k, mut i) = (0, 0);
+    let n = n.min(64);
+    while k < n {
+        while i < text.len() && text[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        let start = i;
+        while i < text.len() && !text[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        let tok = &text[start..i];
+        if tok.is_empty() {
+            break;
+        }
+        // The common case, two hex digits, without the general parser.
+        let v = match (base, tok) {
+            (16, [h, l]) => super::hex_nibble(*h)
+                .zip(super::hex_nibble(*l))
+                .map(|(h, l)| u32::from(h << 4 | l)),
+            _ => parse_u32(tok, base),
+        };
+        let v = v.ok_or("data byte is not a number")?;
         out[k] = u8::try_from(v).map_err(|_| "data byte above 255")?;
         k += 1;
     }
