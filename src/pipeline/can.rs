@@ -74,7 +74,6 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
                 dropped_rows: out.dropped_rows,
                 detail,
                 input: stats.input.clone(),
-                ..Default::default()
             })
         })
     }
