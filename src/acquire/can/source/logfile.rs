@@ -118,3 +118,47 @@ impl<R: BufRead> FrameSource for CanLogFile<R> {
         Some(r)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejections_become_events_and_the_report_says_how_the_format_was_chosen() {
+        let asc = "date Sam Sep 30 15:06:13.191 2017\nbase hex  timestamps absolute\n\
+                   1.0 1 123 Rx d 1 01\nnot asc at all\n1.5 1 Statistic: D 0\n2.0 1 ErrorFrame\n";
+        let mut src = CanLogFile::new(CanLogFormat::Asc, asc.as_bytes(), "drive.txt")
+            .chosen("from the content", vec!["blf".into(), "mcap".into()]);
+        let mut frames = Vec::new();
+        while let NextFrame::Frame(f) = src.next_frame().unwrap() {
+            frames.push(f);
+        }
+        assert_eq!(frames.len(), 2);
+        // An ASC error frame has no SocketCAN class: "unspecified".
+        assert!(frames[1].error && frames[1].id == 0 && !frames[1].extended);
+        assert_eq!(frames[1].error_description(), "unspecified");
+        let mut events = Vec::new();
+        src.drain_events(&mut events);
+        assert_eq!(events.len(), 2, "{events:?}");
+        assert_eq!(events[0].kind, EventKind::ParseError);
+        assert_eq!(
+            events[0].message,
+            "drive.txt: line 4: not an ASC line: `not asc at all`"
+        );
+        assert_eq!(events[1].kind, EventKind::Info);
+        assert!(
+            events[1].message.contains("1 asc lines"),
+            "{}",
+            events[1].message
+        );
+        let r = src.input_report().unwrap();
+        assert_eq!(
+            (r.format.as_str(), r.format_from.as_str()),
+            ("asc", "from the content")
+        );
+        assert_eq!(r.tried, ["blf", "mcap"]);
+        assert_eq!((r.read, r.rejected, src.bad_records()), (3, 1, 1));
+        assert_eq!(r.first_rejected.unwrap().location, "line 4");
+        assert_eq!(src.next_frame().unwrap(), NextFrame::End);
+    }
+}
