@@ -79,6 +79,8 @@ impl<R: BufRead> FrameSource for CanLogFile<R> {
             }
             Ok(None) => {
                 self.ended = true;
+                // The rejections first, then the summary.
+                self.collect();
                 let skipped = self.reader.skipped();
                 if skipped > 0 {
                     self.pending.push(Event {
