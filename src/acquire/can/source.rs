@@ -8,6 +8,7 @@
 //! This is the edge: it reads the clock (block host times, real-time
 //! pacing) and the only place that awaits. It must not decode bits itself.
 
+pub mod logfile;
 #[cfg(feature = "socketcan")]
 pub mod socket;
 
@@ -68,11 +69,9 @@ pub trait FrameSource {
         0
     }
 
-    /// What it read and could not read (a file source: its format, the
-    /// first rejected record). Lines read and rejected may be left 0: the
-    /// run fills them from the frames decoded and `bad_records`.
-    fn input_report(&self) -> InputReport {
-        InputReport::default()
+    /// What a file source read and rejected (files fill it in).
+    fn input_report(&self) -> Option<crate::acquire::report::InputReport> {
+        None
     }
 }
 
@@ -138,12 +137,8 @@ impl<R: BufRead> FrameSource for CandumpFile<R> {
         self.reader.bad_lines()
     }
 
-    fn input_report(&self) -> InputReport {
-        InputReport {
-            format: "candump".into(),
-            first_rejected: self.reader.first_bad_line().cloned(),
-            ..InputReport::default()
-        }
+    fn input_report(&self) -> Option<crate::acquire::report::InputReport> {
+        Some(self.reader.report().clone())
     }
 }
 
@@ -193,9 +188,8 @@ pub struct CanRunStats {
     pub out_of_range: Vec<(String, u64)>,
     /// The pipeline closed before the source ended.
     pub closed: bool,
-    /// The source's input accounting: records read (frames and bad
-    /// records) and rejected, the first rejected one.
-    pub input: InputReport,
+    /// What a file source read and rejected (default for live sources).
+    pub input: crate::acquire::report::InputReport,
 }
 
 /// Per-group rows not yet sent.
@@ -550,7 +544,7 @@ fn stats<S: FrameSource>(
     closed: bool,
 ) -> CanRunStats {
     let st = decoder.stats();
-    let mut input = frames.input_report();
+    let mut input = frames.input_report().unwrap_or_default();
     if input.read == 0 {
         input.read = st.frames + frames.bad_records();
         input.rejected = input.rejected.max(frames.bad_records());
