@@ -12,6 +12,7 @@
 pub mod bench;
 pub mod bits;
 pub mod candump;
+pub mod dbc;
 pub mod decode;
 pub mod frame;
 pub mod source;
