@@ -5,6 +5,7 @@
 use super::simulate::{plan, sim_source};
 use anyhow::{Context, Result, bail};
 use rigscope::acquire::Overflow;
+use rigscope::acquire::can::dbc::Dbc;
 use rigscope::acquire::can::{CanDecoder, CandumpFile};
 use rigscope::acquire::serial::{DecoderConfig, LineDecoder};
 use rigscope::acquire::wav::WavDecoder;
@@ -15,7 +16,8 @@ use rigscope::pipeline::can::CanSource;
 use rigscope::pipeline::files::{CsvSource, SerialSource, WavSource};
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
 use rigscope::rig::{
-    Channel, Delimiter, FieldRef, FileFormat, Origin, Pacing, Rig, SourceKind, SourceSpec, TimeUnit,
+    Channel, DbcSelect, Delimiter, FieldRef, FileFormat, Origin, Pacing, Rig, SourceKind,
+    SourceSpec, TimeUnit,
 };
 use std::path::{Path, PathBuf};
 
@@ -49,11 +51,32 @@ fn can_mapped(c: &Channel) -> bool {
     c.mapping.can.is_some() || c.mapping.dbc_signal.is_some()
 }
 
-fn read_dbc(path: Option<&Path>) -> Result<Option<String>> {
-    path.map(|p| {
-        std::fs::read_to_string(p).with_context(|| format!("cannot read DBC file {}", p.display()))
-    })
-    .transpose()
+/// Reads and parses a DBC file (errors name it and the line).
+fn read_dbc(path: Option<&Path>) -> Result<Option<Dbc>> {
+    let Some(p) = path else {
+        return Ok(None);
+    };
+    let bytes =
+        std::fs::read(p).with_context(|| format!("cannot read DBC file {}", p.display()))?;
+    Ok(Some(Dbc::parse(&bytes, &p.display().to_string())?))
+}
+
+/// The decoder of a CAN source (a live bus or a CAN log): the rig's
+/// channels for it, plus the DBC signals its `signals`/`messages` select.
+pub fn can_decoder(
+    rig: &Rig,
+    spec: &SourceSpec,
+    dbc: Option<&Path>,
+    select: &DbcSelect,
+) -> Result<CanDecoder> {
+    let channels = channels_for(rig, spec, can_mapped);
+    let dbc = read_dbc(dbc)?;
+    Ok(CanDecoder::with_dbc(
+        &spec.name,
+        &channels,
+        dbc.as_ref(),
+        select,
+    )?)
 }
 
 /// A source for one `[source]` table.
@@ -92,12 +115,19 @@ pub fn build(rig: &Rig, spec: &SourceSpec, sim: &SimOptions) -> Result<Box<dyn S
             }
             Ok(Box::new(source))
         }
-        SourceKind::Can { interface, dbc, fd } => {
-            live_can(rig, spec, interface, dbc.as_deref(), *fd)
-        }
+        SourceKind::Can {
+            interface,
+            dbc,
+            fd,
+            dbc_select,
+        } => live_can(rig, spec, interface, dbc.as_deref(), *fd, dbc_select),
         SourceKind::File {
-            path, format, dbc, ..
-        } => file_source(rig, spec, path, *format, dbc.as_deref()),
+            path,
+            format,
+            dbc,
+            dbc_select,
+            ..
+        } => file_source(rig, spec, path, *format, dbc.as_deref(), dbc_select),
         SourceKind::Serial { port, .. } => {
             // Fail before recording starts, not after: a board that is not
             // plugged in is the commonest bench mistake.
@@ -130,9 +160,9 @@ fn live_can(
     interface: &str,
     dbc: Option<&Path>,
     fd: bool,
+    select: &DbcSelect,
 ) -> Result<Box<dyn Source>> {
-    let channels = channels_for(rig, spec, can_mapped);
-    let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
+    let decoder = can_decoder(rig, spec, dbc, select)?;
     let frames = rigscope::acquire::can::SocketCanSource::open(interface, fd)
         .with_context(|| format!("{}: CAN interface {interface}", spec.origin))?;
     Ok(Box::new(CanSource {
@@ -151,6 +181,7 @@ fn live_can(
     interface: &str,
     _dbc: Option<&Path>,
     _fd: bool,
+    _select: &DbcSelect,
 ) -> Result<Box<dyn Source>> {
     bail!(
         "{}: CAN interface {interface}: this build has no SocketCAN support (feature `socketcan`)",
@@ -164,6 +195,7 @@ fn file_source(
     path: &Path,
     format: FileFormat,
     dbc: Option<&Path>,
+    select: &DbcSelect,
 ) -> Result<Box<dyn Source>> {
     let open = || {
         std::fs::File::open(path)
@@ -171,8 +203,7 @@ fn file_source(
     };
     match format {
         FileFormat::Candump => {
-            let channels = channels_for(rig, spec, can_mapped);
-            let decoder = CanDecoder::new(&spec.name, &channels, read_dbc(dbc)?.as_deref())?;
+            let decoder = can_decoder(rig, spec, dbc, select)?;
             let frames = CandumpFile::new(
                 std::io::BufReader::new(open()?),
                 &path.display().to_string(),
@@ -258,13 +289,14 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
             time_field,
             time_unit,
             dbc,
+            dbc_select,
             ..
         } if *f == format => Some((
             s.name.clone(),
             *delimiter,
             time_field.clone(),
             *time_unit,
-            dbc.clone(),
+            (dbc.clone(), dbc_select.clone()),
         )),
         _ => None,
     });
@@ -274,15 +306,32 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
         FileFormat::Wav => "wav",
         FileFormat::Mcap => "replay",
     };
-    let (name, delimiter, time_field, time_unit, own_dbc) = template.unwrap_or_else(|| {
-        (
-            default_name.to_string(),
-            Delimiter::Auto,
-            FieldRef::Index(0),
-            TimeUnit::S,
-            None,
-        )
-    });
+    let (name, delimiter, time_field, time_unit, (own_dbc, own_select)) =
+        template.unwrap_or_else(|| {
+            (
+                default_name.to_string(),
+                Delimiter::Auto,
+                FieldRef::Index(0),
+                TimeUnit::S,
+                (None, DbcSelect::None),
+            )
+        });
+    // A CAN log converted with a rig whose CAN source selects DBC signals
+    // takes the same selection.
+    let any_select = || {
+        rig.sources.iter().find_map(|s| match &s.kind {
+            SourceKind::Can { dbc_select, .. } | SourceKind::File { dbc_select, .. }
+                if *dbc_select != DbcSelect::None =>
+            {
+                Some(dbc_select.clone())
+            }
+            _ => None,
+        })
+    };
+    let dbc_select = match own_select {
+        DbcSelect::None if format == FileFormat::Candump => any_select().unwrap_or(DbcSelect::None),
+        other => other,
+    };
     let any_dbc = || {
         rig.sources.iter().find_map(|s| match &s.kind {
             SourceKind::Can { dbc, .. } | SourceKind::File { dbc, .. } => dbc.clone(),
@@ -298,6 +347,7 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
             time_field,
             time_unit,
             dbc: dbc.or(own_dbc).or_else(any_dbc),
+            dbc_select,
         },
         pacing: Pacing::Max,
         origin: Origin::Override {

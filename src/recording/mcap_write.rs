@@ -217,6 +217,10 @@ fn channel_metadata(index: usize, g: &ChannelGroup) -> BTreeMap<String, String> 
         m.insert(key("scale"), c.scale.to_string());
         m.insert(key("offset"), c.offset.to_string());
         m.insert(key("description"), c.description.clone());
+        if let Some(labels) = &c.labels {
+            let json = serde_json::to_string(labels).expect("a string map serialises");
+            m.insert(key("labels"), json);
+        }
     }
     m
 }
@@ -250,7 +254,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
     ///   `protobuf`, data a `FileDescriptorSet`; see `proto`);
     /// - one channel per group, topic `/rigscope/<group>`, message encoding
     ///   `protobuf`, metadata `group_index`, `group`, `n_channels` and
-    ///   `channel.<i>.{name,quantity,unit,scale,offset,description}`;
+    ///   `channel.<i>.{name,quantity,unit,scale,offset,description}` (and
+    ///   `channel.<i>.labels`, a JSON object, for channels with value labels);
     /// - channel [`EVENTS_TOPIC`] for events;
     /// - metadata records `rigscope.recording` (format, rig name, version,
     ///   command line as JSON, start time, `extra.*`) and

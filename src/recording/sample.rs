@@ -2,6 +2,8 @@
 //! timestamps, blocks of sample rows and out-of-band events. Plain values; no
 //! I/O, no encoding (that is `proto`'s and `mcap_write`'s job).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 /// One measured channel: what it measures, in which unit, and the linear
@@ -17,6 +19,10 @@ pub struct ChannelInfo {
     pub scale: f64,
     pub offset: f64,
     pub description: String,
+    /// Value labels (DBC `VAL_`): the recorded value as Rust prints it
+    /// (`1`, `2.5`) to its label. Written as JSON in the channel metadata.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels: Option<BTreeMap<String, String>>,
 }
 
 impl ChannelInfo {
@@ -30,6 +36,7 @@ impl ChannelInfo {
             scale: 1.0,
             offset: 0.0,
             description: String::new(),
+            labels: None,
         }
     }
 }

@@ -48,7 +48,8 @@ pub struct Channel {
     /// the input of `rigscope identify --modal`; not modelled), or any
     /// other word (e.g. `temperature`), which is recorded but not modelled.
     pub quantity: String,
-    /// `unit` (required), e.g. `V`, `m/s^2`, `m`, `N`, `degC`.
+    /// `unit` (required, except with a `dbc_signal`: then empty here and
+    /// the DBC's unit where the decoder is built), e.g. `V`, `m/s^2`.
     pub unit: String,
     /// `scale` (default 1): engineering value = raw * scale + offset.
     pub scale: f64,
@@ -193,6 +194,8 @@ pub enum SourceKind {
         interface: String,
         dbc: Option<std::path::PathBuf>,
         fd: bool,
+        /// `signals = "all"` / `messages = [...]`: channels from the DBC.
+        dbc_select: DbcSelect,
     },
     /// `kind = "file"`: `path` (required, relative to the rig file,
     /// resolved here); format from the extension (.csv, .wav, .log for
@@ -206,6 +209,8 @@ pub enum SourceKind {
         time_field: FieldRef,
         time_unit: TimeUnit,
         dbc: Option<std::path::PathBuf>,
+        /// candump: `signals = "all"` / `messages = [...]`.
+        dbc_select: DbcSelect,
     },
     /// `kind = "sim"`: `excitation` (a SPEC, required), `rate_hz` (default
     /// 1000), `seed` (default 0, for the sensor noise).
@@ -213,6 +218,24 @@ pub enum SourceKind {
         excitation: String,
         rate_hz: f64,
         seed: u64,
+    },
+}
+
+/// Which DBC signals a CAN source records besides its `[[channel]]` tables:
+/// `signals = "all"` (every signal of every message) or `messages =
+/// ["ABS_1", "0x1A0"]` (every signal of those messages, by name or id).
+/// Each becomes a channel `Message.Signal`, unit from the DBC, quantity
+/// `signal`; a `[[channel]]` with that `dbc_signal` wins.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum DbcSelect {
+    #[default]
+    None,
+    All {
+        origin: Origin,
+    },
+    Messages {
+        names: Vec<String>,
+        origin: Origin,
     },
 }
 

@@ -1,22 +1,27 @@
 //! Frames to sample rows: the [`CanDecoder`] built once from the rig's
-//! channels (and a DBC text when given), then fed frames one at a time.
+//! channels (and a parsed [`Dbc`] when given), then fed frames one at a
+//! time.
 //!
 //! Owns the start-up checks (every `dbc_signal` names a real message and
 //! signal; every inline `can` signal fits a payload), the grouping (one
-//! [`ChannelGroup`] per CAN message, and per multiplexor value for
-//! multiplexed signals), and the per-frame arithmetic:
-//! `physical = raw * factor + offset` (DBC `SG_`), then the rig channel's
-//! `value = physical * scale + offset` on top. Decoding allocates nothing.
-//! It must not read files, sockets or clocks.
+//! [`ChannelGroup`] per CAN message and chain of multiplexor conditions,
+//! as cantools' signal tree: extended multiplexing, multiplexed
+//! multiplexors, several multiplexors in one message), J1939 matching by
+//! PGN, and the per-frame arithmetic: `physical = raw * factor + offset`
+//! (DBC `SG_`), then the rig channel's `value = physical * scale + offset`
+//! on top. A signal that runs past a frame's bytes is NaN in that row and
+//! counted; the other signals of the frame are still decoded. Decoding
+//! allocates nothing (but for the first count of a broken signal). It must
+//! not read files, sockets or clocks.
 
 use std::collections::BTreeMap;
 
-use can_dbc::{Dbc, MessageId, MultiplexIndicator, NumericValue, SignalExtendedValueType};
-
-use super::bits::{BitField, BitFieldError, window};
-use super::frame::{CanFrame, message_key};
+use super::bits::{WINDOW, window};
+pub use super::dbc::Dbc;
+use super::frame::CanFrame;
+use super::plan::{self, Condition, Field, Placed, ValueKind};
 use crate::recording::{ChannelGroup, ChannelInfo};
-use crate::rig::{ByteOrder, CanSignal, Channel};
+use crate::rig::{Channel, DbcSelect};
 
 /// Distinct unknown ids counted one by one; beyond this only the total.
 pub const MAX_TRACKED_UNKNOWN_IDS: usize = 256;
@@ -24,8 +29,8 @@ pub const MAX_TRACKED_UNKNOWN_IDS: usize = 256;
 /// Why a decoder cannot be built from the rig's channels.
 #[derive(Debug, thiserror::Error)]
 pub enum DecoderError {
-    #[error("the DBC file does not parse: {reason}")]
-    Dbc { reason: String },
+    #[error(transparent)]
+    Dbc(#[from] super::dbc::DbcError),
     #[error(
         "channel '{channel}' ({origin}): dbc_signal = \"{signal}\" is not in the DBC{}",
         hint(nearest)
@@ -36,6 +41,20 @@ pub enum DecoderError {
         signal: String,
         nearest: Vec<String>,
     },
+    #[error(
+        "source '{source_name}' ({origin}): messages: \"{message}\" is neither a message name nor an id in the DBC{}",
+        hint(nearest)
+    )]
+    UnknownMessage {
+        origin: String,
+        source_name: String,
+        message: String,
+        nearest: Vec<String>,
+    },
+    #[error(
+        "source '{source_name}' ({origin}): `signals`/`messages` take channels from a DBC, but the source has no `dbc`"
+    )]
+    SelectWithoutDbc { origin: String, source_name: String },
     #[error("channel '{channel}' ({origin}): dbc_signal = \"{signal}\" must be \"Message.Signal\"")]
     BadSignalName {
         channel: String,
@@ -74,61 +93,75 @@ fn hint(nearest: &[String]) -> String {
     }
 }
 
-/// How the raw bits become a number.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum ValueKind {
-    Unsigned,
-    Signed,
-    /// DBC `SIG_VALTYPE_ ... : 1`.
-    Float32,
-    /// DBC `SIG_VALTYPE_ ... : 2`.
-    Float64,
-}
-
 /// One channel's signal with its whole calibration.
 #[derive(Clone, Debug)]
 struct SignalPlan {
-    field: BitField,
-    kind: ValueKind,
-    factor: f64,
-    offset: f64,
+    field: Field,
     /// DBC `[min|max]`; `None` for `[0|0]` (no range) and inline signals.
     range: Option<(f64, f64)>,
     scale: f64,
     channel_offset: f64,
 }
 
-impl SignalPlan {
-    #[inline]
-    fn physical(&self, w: &[u8; super::bits::WINDOW]) -> f64 {
-        match self.kind {
-            ValueKind::Unsigned => self.field.raw(w) as f64 * self.factor + self.offset,
-            ValueKind::Signed => self.field.signed(w) as f64 * self.factor + self.offset,
-            ValueKind::Float32 => {
-                f64::from(f32::from_bits(self.field.raw(w) as u32)) * self.factor + self.offset
-            }
-            ValueKind::Float64 => f64::from_bits(self.field.raw(w)) * self.factor + self.offset,
-        }
+fn f16_to_f64(bits: u16) -> f64 {
+    let sign = if bits & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = i32::from((bits >> 10) & 0x1F);
+    let frac = f64::from(bits & 0x3FF);
+    match exp {
+        0 => sign * frac * 2f64.powi(-24),
+        31 if frac == 0.0 => sign * f64::INFINITY,
+        31 => f64::NAN,
+        _ => sign * (1.0 + frac / 1024.0) * 2f64.powi(exp - 15),
     }
 }
 
-/// Which frames of a message a group takes: all, or those whose
-/// multiplexor field holds `value`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Selector {
-    field: BitField,
-    value: u64,
+impl Field {
+    /// `raw * factor + offset`; `id` is the frame's id (J1939 source address).
+    #[inline]
+    fn physical(&self, w: &[u8; WINDOW], id: u32) -> f64 {
+        let raw = match self.kind {
+            ValueKind::Unsigned => self.bits.raw(w) as f64,
+            ValueKind::Signed => self.bits.signed(w) as f64,
+            ValueKind::Float16 => f16_to_f64(self.bits.raw(w) as u16),
+            ValueKind::Float32 => f64::from(f32::from_bits(self.bits.raw(w) as u32)),
+            ValueKind::Float64 => f64::from_bits(self.bits.raw(w)),
+            ValueKind::SourceAddress => return f64::from(id & 0xFF),
+        };
+        raw * self.factor + self.offset
+    }
+
+    #[inline]
+    fn fits(&self, len: usize) -> bool {
+        self.kind == ValueKind::SourceAddress || self.bits.bytes_needed() <= len
+    }
+}
+
+impl Condition {
+    /// cantools: `int(scaled value)` is one of the ids. A multiplexor that
+    /// is not in the frame selects nothing.
+    #[inline]
+    fn holds(&self, w: &[u8; WINDOW], len: usize, id: u32) -> bool {
+        if !self.field.fits(len) {
+            return false;
+        }
+        let v = self.field.physical(w, id).trunc();
+        if !(0.0..1.8446744073709552e19).contains(&v) {
+            return false;
+        }
+        let v = v as u64;
+        self.ranges.iter().any(|&(lo, hi)| (lo..=hi).contains(&v))
+    }
 }
 
 #[derive(Clone, Debug)]
 struct GroupPlan {
-    key: u32,
-    selector: Option<Selector>,
+    /// Sort key: J1939 groups (by PGN) after the others (by message key).
+    key: u64,
+    conditions: Vec<Condition>,
     info: ChannelGroup,
     signals: Vec<SignalPlan>,
-    /// Payload bytes every signal (and the selector) needs.
-    bytes_needed: usize,
     out_of_range: Vec<u64>,
+    broken: Vec<u64>,
     row: Vec<f64>,
 }
 
@@ -136,11 +169,11 @@ struct GroupPlan {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameOutcome {
     /// A data frame of a mapped message: `rows` rows were emitted (0 when
-    /// its multiplexor value has no mapped channels).
+    /// its multiplexor values select no mapped channels).
     Decoded {
         rows: u8,
     },
-    /// A mapped message, but shorter than its signals need.
+    /// A mapped message, but too short for any of its selected signals.
     TooShort,
     /// A data frame whose id no channel maps.
     UnknownId,
@@ -159,9 +192,13 @@ pub struct DecodeStats {
     /// Per unknown id (key: id, bit 31 set for extended), at most
     /// [`MAX_TRACKED_UNKNOWN_IDS`] ids.
     pub unknown_ids: BTreeMap<u32, u64>,
+    /// Frames of a mapped message too short for every signal selected.
     pub too_short: u64,
-    /// Frames of a multiplexed message whose multiplexor value no group takes.
+    /// Frames of a multiplexed message whose multiplexor values no group takes.
     pub unmapped_mux: u64,
+    /// Per channel: frames in which its signal ran past the frame's bytes
+    /// (the value is NaN in that row; the frame's other signals decoded).
+    pub broken_signals: BTreeMap<String, u64>,
     pub remote_frames: u64,
     pub error_frames: u64,
     pub bus_off: u64,
@@ -171,38 +208,65 @@ pub struct DecodeStats {
 #[derive(Clone, Debug)]
 pub struct CanDecoder {
     groups: Vec<GroupPlan>,
-    /// Sorted by message key: (key, index of the first group, count).
-    messages: Vec<(u32, usize, usize)>,
+    /// Sorted by group key: (key, index of the first group, count).
+    messages: Vec<(u64, usize, usize)>,
+    has_j1939: bool,
+    /// DBC signals `signals`/`messages` selected that cannot be decoded:
+    /// (Message.Signal, why).
+    skipped: Vec<(String, String)>,
     stats: DecodeStats,
 }
+
+const J1939_FLAG: u64 = 1 << 32;
 
 impl CanDecoder {
     /// Builds the decoder for source `source_name` from the rig's channels
     /// that belong to it (no `source`, or `source = source_name`) and have
-    /// a CAN mapping, with the DBC text if the source names one.
-    pub fn new(
+    /// a CAN mapping, plus one channel per DBC signal that `select` takes
+    /// (`signals = "all"` / `messages = [...]`; explicit channels win), with
+    /// the source's DBC if it names one.
+    pub fn with_dbc(
         source_name: &str,
         channels: &[Channel],
-        dbc_text: Option<&str>,
+        dbc: Option<&Dbc>,
+        select: &DbcSelect,
     ) -> Result<CanDecoder, DecoderError> {
-        let dbc = match dbc_text {
-            Some(text) => Some(Dbc::try_from(text).map_err(|e| DecoderError::Dbc {
-                reason: e.to_string(),
-            })?),
-            None => None,
-        };
+        let mut skipped = Vec::new();
+        let mut all: Vec<Channel> = channels.to_vec();
+        match (dbc, select) {
+            (_, DbcSelect::None) => {}
+            (Some(dbc), _) => {
+                for ch in plan::expand(dbc, select, channels, source_name)? {
+                    let (msg, sig) = split(ch.mapping.dbc_signal.as_deref().unwrap_or(""));
+                    let found = dbc.message(msg).and_then(|m| Some((m, m.signal(sig)?)));
+                    match found.map(|(m, s)| plan::place_signal(dbc, m, s)) {
+                        Some(Err(reason)) => skipped.push((ch.name.clone(), reason)),
+                        _ => all.push(ch),
+                    }
+                }
+            }
+            (None, DbcSelect::All { origin } | DbcSelect::Messages { origin, .. }) => {
+                return Err(DecoderError::SelectWithoutDbc {
+                    origin: origin.to_string(),
+                    source_name: source_name.to_string(),
+                });
+            }
+        }
         let mut groups: Vec<GroupPlan> = Vec::new();
-        for ch in channels {
+        for ch in &all {
             if ch.source.as_deref().is_some_and(|s| s != source_name) {
                 continue;
             }
-            let Some(placed) = place_channel(ch, dbc.as_ref(), source_name)? else {
+            let Some(placed) = place_channel(ch, dbc, source_name)? else {
                 continue;
             };
-            add_to_group(&mut groups, ch, placed);
+            add_to_group(&mut groups, ch, placed, source_name);
+        }
+        if let Some(dbc) = dbc {
+            add_source_addresses(&mut groups, dbc, source_name);
         }
         groups.sort_by_key(|g| g.key);
-        let mut messages: Vec<(u32, usize, usize)> = Vec::new();
+        let mut messages: Vec<(u64, usize, usize)> = Vec::new();
         for (i, g) in groups.iter().enumerate() {
             match messages.last_mut() {
                 Some((key, _, count)) if *key == g.key => *count += 1,
@@ -210,10 +274,26 @@ impl CanDecoder {
             }
         }
         Ok(CanDecoder {
+            has_j1939: groups.iter().any(|g| g.key & J1939_FLAG != 0),
             groups,
             messages,
+            skipped,
             stats: DecodeStats::default(),
         })
+    }
+
+    /// [`CanDecoder::with_dbc`] with a DBC text (errors call it "DBC"; read
+    /// the file with [`Dbc::parse`] to have them name it) and no selection.
+    pub fn new(
+        source_name: &str,
+        channels: &[Channel],
+        dbc_text: Option<&str>,
+    ) -> Result<CanDecoder, DecoderError> {
+        let dbc = match dbc_text {
+            Some(text) => Some(Dbc::parse(text.as_bytes(), "DBC")?),
+            None => None,
+        };
+        Self::with_dbc(source_name, channels, dbc.as_ref(), &DbcSelect::None)
     }
 
     /// The channel groups, in the order of the `group` indices `decode`
@@ -228,6 +308,12 @@ impl CanDecoder {
 
     pub fn stats(&self) -> &DecodeStats {
         &self.stats
+    }
+
+    /// Selected DBC signals left out because they cannot be decoded:
+    /// (Message.Signal, why).
+    pub fn skipped_signals(&self) -> &[(String, String)] {
+        &self.skipped
     }
 
     /// Values outside the DBC `[min|max]` per channel so far (still
@@ -245,7 +331,7 @@ impl CanDecoder {
     }
 
     /// Decodes one frame: calls `emit(group, t_ns, row)` once per group
-    /// that takes it (a plain group and a multiplexed one may both do).
+    /// that takes it (a plain group and multiplexed ones may all do).
     #[inline]
     pub fn decode(
         &mut self,
@@ -263,7 +349,17 @@ impl CanDecoder {
             return FrameOutcome::Remote;
         }
         let key = frame.key();
-        let Ok(m) = self.messages.binary_search_by_key(&key, |m| m.0) else {
+        let found = self
+            .messages
+            .binary_search_by_key(&u64::from(key), |m| m.0)
+            .ok()
+            .or_else(|| {
+                let pgn = J1939_FLAG | u64::from(plan::pgn(frame.id));
+                (self.has_j1939 && frame.extended)
+                    .then(|| self.messages.binary_search_by_key(&pgn, |m| m.0).ok())
+                    .flatten()
+            });
+        let Some(m) = found else {
             self.count_unknown(key);
             return FrameOutcome::UnknownId;
         };
@@ -271,19 +367,21 @@ impl CanDecoder {
         let w = window(frame.payload());
         let len = frame.payload().len();
         let mut rows = 0u8;
-        let mut short = false;
+        let (mut short, mut any_broken) = (false, false);
         for (gi, g) in self.groups[first..first + count].iter_mut().enumerate() {
-            if let Some(sel) = g.selector
-                && (sel.field.bytes_needed() > len || sel.field.raw(&w) != sel.value)
-            {
+            if !g.conditions.iter().all(|c| c.holds(&w, len, frame.id)) {
                 continue;
             }
-            if g.bytes_needed > len {
-                short = true;
-                continue;
-            }
+            let (mut present, mut broken) = (0usize, 0usize);
             for (i, s) in g.signals.iter().enumerate() {
-                let physical = s.physical(&w);
+                if !s.field.fits(len) {
+                    g.row[i] = f64::NAN;
+                    g.broken[i] += 1;
+                    broken += 1;
+                    continue;
+                }
+                present += usize::from(s.field.kind != ValueKind::SourceAddress);
+                let physical = s.field.physical(&w, frame.id);
                 if let Some((lo, hi)) = s.range
                     && !(lo..=hi).contains(&physical)
                 {
@@ -291,10 +389,36 @@ impl CanDecoder {
                 }
                 g.row[i] = physical * s.scale + s.channel_offset;
             }
+            any_broken |= broken > 0;
+            if present == 0 && broken > 0 {
+                short = true;
+                continue;
+            }
             emit(first + gi, frame.t_ns, &g.row);
             rows += 1;
         }
+        if any_broken {
+            self.count_broken(first, count, len);
+        }
         self.finish_frame(rows, short)
+    }
+
+    /// Copies the per-channel counts of the groups with a signal this
+    /// frame was too short for into the stats.
+    fn count_broken(&mut self, first: usize, count: usize, len: usize) {
+        for g in &self.groups[first..first + count] {
+            for (i, s) in g.signals.iter().enumerate() {
+                if !s.field.fits(len) && g.broken[i] > 0 {
+                    let name = &g.info.channels[i].name;
+                    match self.stats.broken_signals.get_mut(name) {
+                        Some(n) => *n = g.broken[i],
+                        None => {
+                            self.stats.broken_signals.insert(name.clone(), g.broken[i]);
+                        }
+                    }
+                }
+            }
+        }
     }
 
     fn finish_frame(&mut self, rows: u8, short: bool) -> FrameOutcome {
@@ -322,13 +446,8 @@ impl CanDecoder {
     }
 }
 
-/// A channel's signal with where it goes.
-struct Placed {
-    key: u32,
-    selector: Option<Selector>,
-    group_name: String,
-    signal: SignalPlan,
-    description: String,
+fn split(name: &str) -> (&str, &str) {
+    name.split_once('.').unwrap_or((name, ""))
 }
 
 /// Resolves one channel's mapping; `None` for channels with no CAN mapping
@@ -340,8 +459,8 @@ fn place_channel(
 ) -> Result<Option<Placed>, DecoderError> {
     let origin = ch.origin.to_string();
     match (&ch.mapping.dbc_signal, dbc, &ch.mapping.can) {
-        (Some(signal), Some(dbc), _) => place_dbc(ch, dbc, signal, source_name).map(Some),
-        (_, _, Some(inline)) => place_inline(ch, inline, source_name).map(Some),
+        (Some(signal), Some(dbc), _) => place_dbc(ch, dbc, signal).map(Some),
+        (_, _, Some(inline)) => plan::place_inline(ch, inline).map(Some),
         (Some(signal), None, None) => Err(DecoderError::NoDbc {
             channel: ch.name.clone(),
             origin,
@@ -358,61 +477,7 @@ fn place_channel(
     }
 }
 
-fn bad_signal(ch: &Channel, e: BitFieldError) -> DecoderError {
-    DecoderError::BadSignal {
-        channel: ch.name.clone(),
-        origin: ch.origin.to_string(),
-        reason: e.to_string(),
-    }
-}
-
-fn place_inline(ch: &Channel, s: &CanSignal, source_name: &str) -> Result<Placed, DecoderError> {
-    let field =
-        BitField::new(s.start_bit, s.length, s.byte_order).map_err(|e| bad_signal(ch, e))?;
-    let selector = match s.mux {
-        Some(m) => Some(Selector {
-            field: BitField::new(m.start_bit, m.length, s.byte_order)
-                .map_err(|e| bad_signal(ch, e))?,
-            value: m.value,
-        }),
-        None => None,
-    };
-    let id_text = if s.extended {
-        format!("0x{:08X}", s.id)
-    } else {
-        format!("0x{:03X}", s.id)
-    };
-    let group_name = match s.mux {
-        Some(m) => format!("{source_name}/{id_text}/mux={}", m.value),
-        None => format!("{source_name}/{id_text}"),
-    };
-    Ok(Placed {
-        key: message_key(s.id, s.extended),
-        selector,
-        group_name,
-        signal: SignalPlan {
-            field,
-            kind: if s.signed {
-                ValueKind::Signed
-            } else {
-                ValueKind::Unsigned
-            },
-            factor: 1.0,
-            offset: 0.0,
-            range: None,
-            scale: ch.scale,
-            channel_offset: ch.offset,
-        },
-        description: format!("CAN {id_text} bits {}+{}", s.start_bit, s.length),
-    })
-}
-
-fn place_dbc(
-    ch: &Channel,
-    dbc: &Dbc,
-    name: &str,
-    source_name: &str,
-) -> Result<Placed, DecoderError> {
+fn place_dbc(ch: &Channel, dbc: &Dbc, name: &str) -> Result<Placed, DecoderError> {
     let origin = ch.origin.to_string();
     let Some((msg_name, sig_name)) = name.split_once('.') else {
         return Err(DecoderError::BadSignalName {
@@ -422,164 +487,168 @@ fn place_dbc(
         });
     };
     let found = dbc
-        .messages
-        .iter()
-        .find(|m| m.name == msg_name)
-        .and_then(|m| Some((m, m.signals.iter().find(|s| s.name == sig_name)?)));
+        .message(msg_name)
+        .and_then(|m| Some((m, m.signal(sig_name)?)));
     let Some((msg, sig)) = found else {
         return Err(DecoderError::UnknownSignal {
             channel: ch.name.clone(),
             origin,
             signal: name.to_string(),
-            nearest: nearest_signals(dbc, name),
+            nearest: plan::nearest_signals(dbc, name),
         });
     };
-    let bad = |reason: String| DecoderError::BadSignal {
+    plan::place_signal(dbc, msg, sig).map_err(|reason| DecoderError::BadSignal {
         channel: ch.name.clone(),
-        origin: ch.origin.to_string(),
-        reason,
-    };
-    let (start, len) = (u16::try_from(sig.start_bit), u16::try_from(sig.size));
-    let (Ok(start), Ok(len)) = (start, len) else {
-        return Err(bad(format!("{name}: start bit or size out of range")));
-    };
-    let order = match sig.byte_order {
-        can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
-        can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
-    };
-    let field = BitField::new(start, len, order).map_err(|e| bad(format!("{name}: {e}")))?;
-    let kind = match dbc.extended_value_type_for_signal(msg.id, &sig.name) {
-        Some(SignalExtendedValueType::IEEEfloat32Bit) if len == 32 => ValueKind::Float32,
-        Some(SignalExtendedValueType::IEEEdouble64bit) if len == 64 => ValueKind::Float64,
-        Some(
-            SignalExtendedValueType::IEEEfloat32Bit | SignalExtendedValueType::IEEEdouble64bit,
-        ) => {
-            return Err(bad(format!("{name}: a float signal of {len} bits")));
-        }
-        _ if sig.value_type == can_dbc::ValueType::Signed => ValueKind::Signed,
-        _ => ValueKind::Unsigned,
-    };
-    let (key, mut group_name) = match msg.id {
-        MessageId::Standard(id) => (message_key(u32::from(id), false), msg.name.clone()),
-        MessageId::Extended(id) => (message_key(id, true), msg.name.clone()),
-    };
-    let selector = match sig.multiplexer_indicator {
-        MultiplexIndicator::MultiplexedSignal(k)
-        | MultiplexIndicator::MultiplexorAndMultiplexedSignal(k) => {
-            let Some(mux) = msg
-                .signals
-                .iter()
-                .find(|s| s.multiplexer_indicator == MultiplexIndicator::Multiplexor)
-            else {
-                return Err(bad(format!(
-                    "{name} is multiplexed (m{k}) but {msg_name} has no multiplexor (M)"
-                )));
-            };
-            let mux_order = match mux.byte_order {
-                can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
-                can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
-            };
-            let mux_field = BitField::new(mux.start_bit as u16, mux.size as u16, mux_order)
-                .map_err(|e| bad(format!("{msg_name}.{}: {e}", mux.name)))?;
-            group_name = format!("{group_name}/{}={k}", mux.name);
-            Some(Selector {
-                field: mux_field,
-                value: k,
-            })
-        }
-        _ => None,
-    };
-    let (lo, hi) = (numeric(sig.min), numeric(sig.max));
-    Ok(Placed {
-        key,
-        selector,
-        group_name: format!("{source_name}/{group_name}"),
-        signal: SignalPlan {
-            field,
-            kind,
-            factor: sig.factor,
-            offset: sig.offset,
-            // A DBC writes min and max rounded to a few digits; a value
-            // that is exactly max may compute a few ulps above it.
-            range: (lo != 0.0 || hi != 0.0).then(|| {
-                let tol = 1e-9 * lo.abs().max(hi.abs()).max(1.0);
-                (lo - tol, hi + tol)
-            }),
-            scale: ch.scale,
-            channel_offset: ch.offset,
-        },
-        description: format!("DBC {name} [{}]", sig.unit),
+        origin,
+        reason: format!("{name}: {reason}"),
     })
 }
 
-fn numeric(v: NumericValue) -> f64 {
-    match v {
-        NumericValue::Uint(u) => u as f64,
-        NumericValue::Int(i) => i as f64,
-        NumericValue::Double(d) => d,
+/// "source/Message/MUX_A=2/MUX_B=0".
+fn group_name(source_name: &str, p: &Placed) -> String {
+    let mut name = format!("{source_name}/{}", p.message_name);
+    for c in &p.conditions {
+        name.push('/');
+        name.push_str(&c.label);
     }
+    name
 }
 
-/// The three "Message.Signal" names closest to `name`.
-fn nearest_signals(dbc: &Dbc, name: &str) -> Vec<String> {
-    let mut all: Vec<(f64, String)> = dbc
-        .messages
+fn group_key(p: &Placed) -> u64 {
+    u64::from(p.key) | if p.j1939 { J1939_FLAG } else { 0 }
+}
+
+/// `VAL_` labels keyed by the value as recorded (`raw * factor + offset`,
+/// then the channel's scale and offset), as Rust prints that number.
+fn recorded_labels(p: &Placed, ch: &Channel) -> Option<BTreeMap<String, String>> {
+    if p.labels.is_empty() {
+        return None;
+    }
+    let map = p
+        .labels
         .iter()
-        .flat_map(|m| {
-            m.signals
-                .iter()
-                .map(move |s| format!("{}.{}", m.name, s.name))
+        .map(|(raw, label)| {
+            let v = (*raw as f64 * p.field.factor + p.field.offset) * ch.scale + ch.offset;
+            (v.to_string(), label.clone())
         })
-        .map(|full| (strsim::jaro_winkler(name, &full), full))
         .collect();
-    all.sort_by(|a, b| b.0.total_cmp(&a.0));
-    all.into_iter().take(3).map(|(_, s)| s).collect()
+    Some(map)
 }
 
-fn add_to_group(groups: &mut Vec<GroupPlan>, ch: &Channel, p: Placed) {
+fn add_to_group(groups: &mut Vec<GroupPlan>, ch: &Channel, p: Placed, source_name: &str) {
     let info = ChannelInfo {
         name: ch.name.clone(),
         quantity: ch.quantity.clone(),
-        unit: ch.unit.clone(),
+        unit: if ch.unit.is_empty() {
+            p.dbc_unit.clone()
+        } else {
+            ch.unit.clone()
+        },
         scale: ch.scale,
         offset: ch.offset,
         description: if ch.description.is_empty() {
-            p.description
+            p.description.clone()
         } else {
             ch.description.clone()
         },
+        labels: recorded_labels(&p, ch),
     };
-    let needed = p
-        .signal
-        .field
-        .bytes_needed()
-        .max(p.selector.map_or(0, |s| s.field.bytes_needed()));
-    let existing = groups
-        .iter_mut()
-        .find(|g| g.key == p.key && g.selector == p.selector);
-    let g = match existing {
-        Some(g) => g,
+    let key = group_key(&p);
+    let g = match groups
+        .iter()
+        .position(|g| g.key == key && g.conditions == p.conditions)
+    {
+        Some(i) => &mut groups[i],
         None => {
             groups.push(GroupPlan {
-                key: p.key,
-                selector: p.selector,
+                key,
+                conditions: p.conditions.clone(),
                 info: ChannelGroup {
-                    name: p.group_name,
+                    name: group_name(source_name, &p),
                     channels: Vec::new(),
                 },
                 signals: Vec::new(),
-                bytes_needed: 0,
                 out_of_range: Vec::new(),
+                broken: Vec::new(),
                 row: Vec::new(),
             });
             groups.last_mut().expect("just pushed")
         }
     };
     g.info.channels.push(info);
-    g.signals.push(p.signal);
-    g.bytes_needed = g.bytes_needed.max(needed);
+    g.signals.push(SignalPlan {
+        field: p.field,
+        range: p.range,
+        scale: ch.scale,
+        channel_offset: ch.offset,
+    });
     g.out_of_range.push(0);
+    g.broken.push(0);
     g.row.push(0.0);
+}
+
+/// J1939: a `<Message>.source_address` channel (quantity `signal`) in the
+/// unconditioned group of every J1939 message with mapped signals.
+fn add_source_addresses(groups: &mut Vec<GroupPlan>, dbc: &Dbc, source_name: &str) {
+    let mut keys: Vec<u64> = groups
+        .iter()
+        .map(|g| g.key)
+        .filter(|k| k & J1939_FLAG != 0)
+        .collect();
+    keys.sort_unstable();
+    keys.dedup();
+    for key in keys {
+        let Some(msg) = dbc
+            .messages
+            .iter()
+            .rev()
+            .find(|m| dbc.is_j1939(m) && u64::from(plan::pgn(m.id)) | J1939_FLAG == key)
+        else {
+            continue;
+        };
+        let name = format!("{}.source_address", msg.name);
+        if groups
+            .iter()
+            .any(|g| g.info.channels.iter().any(|c| c.name == name))
+        {
+            continue;
+        }
+        let sa = Field {
+            bits: super::bits::BitField::new(0, 8, crate::rig::ByteOrder::LittleEndian)
+                .expect("a valid field"),
+            kind: ValueKind::SourceAddress,
+            factor: 1.0,
+            offset: 0.0,
+        };
+        let ch = Channel {
+            name,
+            quantity: "signal".to_string(),
+            unit: String::new(),
+            scale: 1.0,
+            offset: 0.0,
+            harvester: 0,
+            description: format!("J1939 source address of {}", msg.name),
+            source: Some(source_name.to_string()),
+            noise_rms: 0.0,
+            resolution: 0.0,
+            mapping: Default::default(),
+            origin: crate::rig::Origin::Override {
+                argument: String::new(),
+            },
+        };
+        let placed = Placed {
+            key: (key & 0xFFFF_FFFF) as u32,
+            j1939: true,
+            conditions: Vec::new(),
+            message_name: msg.name.clone(),
+            field: sa,
+            range: None,
+            description: ch.description.clone(),
+            dbc_unit: String::new(),
+            labels: Vec::new(),
+        };
+        add_to_group(groups, &ch, placed, source_name);
+    }
 }
 
 #[cfg(test)]

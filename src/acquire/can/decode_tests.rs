@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::acquire::can::candump::CandumpReader;
-use crate::rig::{ChannelMapping, Multiplex, Origin};
+use crate::rig::{ByteOrder, CanSignal, ChannelMapping, Multiplex, Origin};
 
 pub(crate) const FIXTURE_DBC: &str = include_str!("../../../tests/data/can/rig.dbc");
 const FIXTURE_LOG: &str = include_str!("../../../tests/data/can/rig.log");
@@ -37,7 +37,7 @@ fn channel(name: &str, dbc_signal: Option<&str>, can: Option<CanSignal>) -> Chan
 
 /// One channel per signal of the fixture DBC, named "Message.Signal".
 pub(crate) fn all_fixture_channels() -> Vec<Channel> {
-    let dbc = Dbc::try_from(FIXTURE_DBC).unwrap();
+    let dbc = Dbc::parse(FIXTURE_DBC.as_bytes(), "rig.dbc").unwrap();
     dbc.messages
         .iter()
         .flat_map(|m| {

@@ -15,6 +15,7 @@ pub mod candump;
 pub mod dbc;
 pub mod decode;
 pub mod frame;
+pub(crate) mod plan;
 pub mod source;
 
 pub use bench::{DecodeBench, bench_decode};

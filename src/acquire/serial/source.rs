@@ -167,6 +167,7 @@ pub fn channel_group(spec: &SourceSpec, channels: &[Channel]) -> ChannelGroup {
                 scale: c.scale,
                 offset: c.offset,
                 description: c.description.clone(),
+                labels: None,
             })
             .collect(),
     }

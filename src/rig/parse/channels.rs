@@ -100,10 +100,12 @@ fn read_channel(
         .origin()
         .cloned()
         .expect("a channel table has a header");
-    Ok(Channel {
+    let quantity = table.required_word("quantity")?.0.to_string();
+    let unit = table.string("unit")?.map(|(u, _)| u.to_string());
+    let mut channel = Channel {
         name: name.to_string(),
-        quantity: table.required_word("quantity")?.0.to_string(),
-        unit: table.required_string("unit")?.to_string(),
+        quantity,
+        unit: unit.clone().unwrap_or_default(),
         scale: table.optional("scale", SCALE, 1.0)?,
         offset: table.optional("offset", OFFSET, 0.0)?,
         harvester: harvester(table, layout)?,
@@ -116,7 +118,16 @@ fn read_channel(
         resolution: table.optional("resolution", RESOLUTION, 0.0)?,
         mapping: read_mapping(table)?,
         origin,
-    })
+    };
+    // With a `dbc_signal` the DBC's unit is the default (filled in where
+    // the DBC is read); otherwise `unit` is required.
+    if unit.is_none() {
+        if channel.mapping.dbc_signal.is_none() {
+            return Err(table.missing("unit", Some("dbc_signal")));
+        }
+        channel.unit = String::new();
+    }
+    Ok(channel)
 }
 
 /// `harvester`: an index below the layout's number of harvesters (one per

@@ -297,6 +297,27 @@ impl<'a> Reader<'a> {
         self.word(key)?.ok_or_else(|| self.missing(key, None))
     }
 
+    /// An optional array of non-empty strings (at least one).
+    pub fn strings(&mut self, key: &str) -> Result<Option<(Vec<String>, &'a Origin)>, RigError> {
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        let Value::Array(items) = &node.value else {
+            return Err(self.wrong_type(key, node, "an array of strings"));
+        };
+        let mut out = Vec::with_capacity(items.len());
+        for item in items {
+            match &item.value {
+                Value::String(s) if !s.is_empty() => out.push(s.clone()),
+                _ => return Err(self.wrong_type(key, item, "a non-empty string")),
+            }
+        }
+        if out.is_empty() {
+            return Err(self.wrong_type(key, node, "a non-empty array of strings"));
+        }
+        Ok(Some((out, &node.origin)))
+    }
+
     /// An optional boolean.
     pub fn boolean(&mut self, key: &str) -> Result<Option<bool>, RigError> {
         let Some(node) = self.take(key) else {

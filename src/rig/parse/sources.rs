@@ -12,7 +12,9 @@
 use super::RigError;
 use super::reader::{MAX_EXACT_INTEGER, Reader, Rule};
 use crate::rig::doc::Origin;
-use crate::rig::{Delimiter, FieldRef, FileFormat, Pacing, SourceKind, SourceSpec, TimeUnit};
+use crate::rig::{
+    DbcSelect, Delimiter, FieldRef, FileFormat, Pacing, SourceKind, SourceSpec, TimeUnit,
+};
 use std::path::{Path, PathBuf};
 
 const SERIAL: &[&str] = &[
@@ -25,7 +27,15 @@ const SERIAL: &[&str] = &[
     "time_field",
     "time_unit",
 ];
-const CAN: &[&str] = &["kind", "name", "interface", "dbc", "fd"];
+const CAN: &[&str] = &[
+    "kind",
+    "name",
+    "interface",
+    "dbc",
+    "fd",
+    "signals",
+    "messages",
+];
 const FILE: &[&str] = &[
     "kind",
     "name",
@@ -36,6 +46,8 @@ const FILE: &[&str] = &[
     "time_field",
     "time_unit",
     "dbc",
+    "signals",
+    "messages",
 ];
 const SIM: &[&str] = &["kind", "name", "excitation", "rate_hz", "seed", "pacing"];
 /// Every key a source accepts for some kind (see `union_is_complete`).
@@ -57,6 +69,8 @@ pub(super) const ANY_SOURCE: &[&str] = &[
     "excitation",
     "rate_hz",
     "seed",
+    "signals",
+    "messages",
 ];
 
 /// The file keys per format: CSV reads fields and times, candump decodes
@@ -71,7 +85,9 @@ const FILE_CSV: &[&str] = &[
     "time_field",
     "time_unit",
 ];
-const FILE_CANDUMP: &[&str] = &["kind", "name", "path", "format", "pacing", "dbc"];
+const FILE_CANDUMP: &[&str] = &[
+    "kind", "name", "path", "format", "pacing", "dbc", "signals", "messages",
+];
 const FILE_OTHER: &[&str] = &["kind", "name", "path", "format", "pacing"];
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -223,6 +239,7 @@ fn read_kind(
                 interface: table.required_word("interface")?.0.to_string(),
                 dbc: path(table, "dbc", base)?,
                 fd: table.boolean("fd")?.unwrap_or(false),
+                dbc_select: dbc_select(table)?,
             };
             Ok((can, Pacing::Realtime))
         }
@@ -312,7 +329,47 @@ fn read_file(table: &mut Reader<'_>, base: &Path) -> Result<SourceKind, RigError
             FileFormat::Candump => path(table, "dbc", base)?,
             _ => None,
         },
+        dbc_select: match format {
+            FileFormat::Candump => dbc_select(table)?,
+            _ => DbcSelect::None,
+        },
     })
+}
+
+const SIGNALS_NAMES: &[&str] = &["all"];
+
+/// `signals = "all"` or `messages = ["ABS_1", "0x1A0"]` (not both); whether
+/// the names are in the DBC is checked where the DBC is read.
+fn dbc_select(table: &mut Reader<'_>) -> Result<DbcSelect, RigError> {
+    let all = match table.string("signals")? {
+        Some(("all", origin)) => Some(origin.clone()),
+        Some((text, origin)) => {
+            return Err(RigError::UnknownChoice {
+                origin: origin.clone(),
+                key: table.dotted("signals"),
+                value: text.to_string(),
+                suggestion: super::reader::nearest(text, SIGNALS_NAMES),
+                accepted: SIGNALS_NAMES,
+            });
+        }
+        None => None,
+    };
+    let messages = table.strings("messages")?;
+    match (all, messages) {
+        (Some(origin), Some((_, other))) => Err(RigError::Conflict {
+            origin: other.clone(),
+            key: table.dotted("messages"),
+            other: table.dotted("signals"),
+            other_origin: Box::new(origin),
+            rule: "`signals = \"all\"` takes every message already; give one of them",
+        }),
+        (Some(origin), None) => Ok(DbcSelect::All { origin }),
+        (None, Some((names, origin))) => Ok(DbcSelect::Messages {
+            names,
+            origin: origin.clone(),
+        }),
+        (None, None) => Ok(DbcSelect::None),
+    }
 }
 
 /// The format an extension names (case-insensitive), if any.

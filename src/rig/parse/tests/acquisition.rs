@@ -4,8 +4,8 @@
 use super::*;
 use crate::rig::doc::Origin;
 use crate::rig::{
-    ByteOrder, CanSignal, Channel, ChannelMapping, Delimiter, FieldRef, FileFormat, Multiplex,
-    Pacing, SourceKind, SourceSpec, TimeUnit,
+    ByteOrder, CanSignal, Channel, ChannelMapping, DbcSelect, Delimiter, FieldRef, FileFormat,
+    Multiplex, Pacing, SourceKind, SourceSpec, TimeUnit,
 };
 use std::path::PathBuf;
 
@@ -133,6 +133,7 @@ fn full_rig_sources_parse_to_typed_values_with_resolved_paths() {
             interface: "can0".into(),
             // Joined, not normalised: `..` is kept as written.
             dbc: Some(PathBuf::from("/tmp/x/rigs/../dbc/a.dbc")),
+            dbc_select: DbcSelect::None,
             fd: true,
         },
         pacing: Pacing::Realtime,
@@ -267,6 +268,7 @@ fn file_source_format_from_extension_and_default_names() {
         time_field: FieldRef::Index(0),
         time_unit: TimeUnit::S,
         dbc: None,
+        dbc_select: DbcSelect::None,
     };
     assert_eq!(rig.sources[0].kind, csv);
     assert_eq!(rig.sources[0].pacing, Pacing::Max);
