@@ -10,7 +10,7 @@ use clap::Args;
 use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::Source;
 use rigscope::pipeline::files::WavSource;
-use rigscope::recording::{self, Recording};
+use rigscope::recording::{self, ChannelInfo, Recording};
 use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -24,6 +24,7 @@ Examples:
   rigscope convert drive.log --rig rigs/bench.toml --dbc car.dbc --out drive.mcap
   rigscope convert run.mcap --out run.csv            # long: time_ns,channel,value
   rigscope convert run.mcap --out run.csv --wide     # one column per channel
+  rigscope convert run.mcap --out run.csv --labels   # DBC value labels, not numbers
 
 Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig), .csv (a
 time column, `time_field` / `time_unit` of the rig's csv source, default the first column in
@@ -44,6 +45,10 @@ pub struct ConvertArgs {
     /// MCAP to CSV: one column per channel (channels must share a clock).
     #[arg(long)]
     pub wide: bool,
+    /// MCAP to CSV: write the label of channels with value labels (DBC
+    /// `VAL_`) instead of their numbers.
+    #[arg(long)]
+    pub labels: bool,
     /// DBC file for a candump log (default: the rig's source `dbc`).
     #[arg(long, value_name = "FILE")]
     pub dbc: Option<PathBuf>,
@@ -124,9 +129,9 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
     let rows: u64 = rec.blocks.iter().map(|b| b.rows() as u64).sum();
     let bar = progress(rows, "exporting");
     if args.wide {
-        write_wide(&rec, &mut out, &bar, &args.input)?;
+        write_wide(&rec, &mut out, &bar, &args.input, args.labels)?;
     } else {
-        write_long(&rec, &mut out, &bar)?;
+        write_long(&rec, &mut out, &bar, args.labels)?;
     }
     bar.finish_and_clear();
     out.finish()?;
@@ -139,7 +144,25 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_long(rec: &Recording, out: &mut OutputFile, bar: &indicatif::ProgressBar) -> Result<()> {
+/// A value for a CSV cell: with `labels`, the channel's label for it (quoted
+/// when it needs to be), else the number.
+fn cell(ch: &ChannelInfo, v: f64, labels: bool) -> String {
+    let label = labels
+        .then(|| ch.labels.as_ref()?.get(&v.to_string()))
+        .flatten();
+    match label {
+        Some(l) if l.contains([',', '"', '\n', '\r']) => format!("\"{}\"", l.replace('"', "\"\"")),
+        Some(l) => l.clone(),
+        None => v.to_string(),
+    }
+}
+
+fn write_long(
+    rec: &Recording,
+    out: &mut OutputFile,
+    bar: &indicatif::ProgressBar,
+    labels: bool,
+) -> Result<()> {
     out.write_all(b"time_ns,channel,value\n")?;
     let mut text = String::new();
     for b in &rec.blocks {
@@ -148,7 +171,8 @@ fn write_long(rec: &Recording, out: &mut OutputFile, bar: &indicatif::ProgressBa
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
             for (c, ch) in g.channels.iter().enumerate() {
-                let _ = writeln!(text, "{t},{}/{},{}", g.name, ch.name, b.values[k * n + c]);
+                let v = cell(ch, b.values[k * n + c], labels);
+                let _ = writeln!(text, "{t},{}/{},{v}", g.name, ch.name);
             }
         }
         out.write_all(text.as_bytes())?;
@@ -162,6 +186,7 @@ fn write_wide(
     out: &mut OutputFile,
     bar: &indicatif::ProgressBar,
     input: &Path,
+    labels: bool,
 ) -> Result<()> {
     if rec.groups.len() != 1 {
         let names: Vec<&str> = rec.groups.iter().map(|g| g.name.as_str()).collect();
@@ -185,8 +210,8 @@ fn write_wide(
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
             let _ = write!(text, "{t}");
-            for v in &b.values[k * n..(k + 1) * n] {
-                let _ = write!(text, ",{v}");
+            for (ch, v) in g.channels.iter().zip(&b.values[k * n..(k + 1) * n]) {
+                let _ = write!(text, ",{}", cell(ch, *v, labels));
             }
             text.push('\n');
         }

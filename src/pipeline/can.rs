@@ -64,6 +64,12 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
                 stats.bad_records,
                 stats.reconnects
             );
+            for (channel, n) in &stats.broken_signals {
+                detail.push_str(&format!("; {channel}: {n} frames too short for its signal"));
+            }
+            for (signal, why) in &stats.skipped_signals {
+                detail.push_str(&format!("; {signal} not recorded: {why}"));
+            }
             for (channel, n) in &stats.out_of_range {
                 detail.push_str(&format!("; {channel}: {n} values outside the DBC range"));
             }

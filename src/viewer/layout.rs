@@ -11,7 +11,8 @@
 //! - `derived/<name>`: power, energy, relative velocity
 //! - `spectra/<channel>`: rolling amplitude spectra (`BarChart`)
 //! - `params/<key>/{value,lo,hi}`: parameter estimates with their band
-//! - `events`: drops, gaps, parse errors, reconnects, notes (`TextLog`)
+//! - `events`: drops, gaps, parse errors, reconnects, notes, and the value
+//!   labels of DBC channels (`labels/<channel>`) as they change (`TextLog`)
 //! - `about`: the channel table (static `TextDocument`)
 
 use super::derived::DerivedChannel;
@@ -328,8 +329,10 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     let right = Vertical::new([
         Tabs::new(spectra).into(),
         parameters(&layout.params),
+        // Value labels of DBC `VAL_` channels (`labels/<channel>`) show
+        // with the events, one line whenever a label changes.
         TextLogView::new("events")
-            .with_contents([EVENTS_PATH])
+            .with_contents([EVENTS_PATH, "labels/**"])
             .into(),
         TextDocumentView::new("channels")
             .with_contents([ABOUT_PATH])

@@ -331,6 +331,8 @@ pub struct RerunSink {
     /// Whether the stream goes to a viewer over gRPC.
     remote: bool,
     stats: ViewStats,
+    /// The label last shown per (group, channel) with value labels.
+    last_label: HashMap<(usize, usize), String>,
 }
 
 impl RerunSink {
@@ -415,6 +417,7 @@ impl RerunSink {
             notice: opened.notice,
             remote: opened.remote,
             stats: ViewStats::default(),
+            last_label: HashMap::new(),
         };
         sink.send_styles();
         Ok(sink)
@@ -475,6 +478,37 @@ impl RerunSink {
         }
         for t in self.layout.derived.iter().flatten() {
             style(t.path.clone(), t.label(), t.color);
+        }
+    }
+
+    /// A `labels/<channel>` text line whenever a labelled channel's label
+    /// changes (a value without a label shows as the number).
+    fn log_labels(&mut self, block: &SampleBlock) {
+        let g = usize::from(block.group);
+        let group = &self.groups[g];
+        let n = group.channels.len();
+        for (c, ch) in group.channels.iter().enumerate() {
+            let Some(labels) = &ch.labels else { continue };
+            for (k, t) in block.t_source_ns.iter().enumerate() {
+                let v = block.values[k * n + c];
+                if v.is_nan() {
+                    continue;
+                }
+                let key = v.to_string();
+                let text = labels.get(&key).cloned().unwrap_or(key);
+                if self.last_label.get(&(g, c)) == Some(&text) {
+                    continue;
+                }
+                self.last_label.insert((g, c), text.clone());
+                let path = rerun::EntityPath::from(format!("labels/{}", ch.name));
+                if !self.handle.push(Command::Label {
+                    path,
+                    t_ns: *t,
+                    text,
+                }) {
+                    self.stats.points_dropped += 1;
+                }
+            }
         }
     }
 
@@ -695,6 +729,7 @@ impl Sink for RerunSink {
         self.stats.blocks += 1;
         self.stats.samples_in += block.values.len() as u64;
         self.check_sequence(block);
+        self.log_labels(block);
         self.adapt_to_queue();
         self.add_block(block, channels);
         let (first, last) = (block.t_source_ns[0], block.t_source_ns[block.rows() - 1]);

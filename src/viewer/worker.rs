@@ -38,6 +38,13 @@ pub enum Command {
         level: &'static str,
         text: String,
     },
+    /// A value label (DBC `VAL_`) of a channel, logged at `path`
+    /// (`labels/<channel>`) when it changes.
+    Label {
+        path: EntityPath,
+        t_ns: i64,
+        text: String,
+    },
     /// A spectrum, as bars at their frequencies.
     Spectrum {
         path: EntityPath,
@@ -191,6 +198,10 @@ fn execute(rec: &RecordingStream, cmd: Command) -> Result<(), rerun::RecordingSt
                 layout::EVENTS_PATH,
                 &TextLog::new(text).with_level(TextLogLevel::from(level)),
             )
+        }
+        Command::Label { path, t_ns, text } => {
+            rec.set_time(TIME, TimeCell::from_duration_nanos(t_ns));
+            rec.log(path, &TextLog::new(text))
         }
         Command::Spectrum {
             path,

@@ -256,12 +256,20 @@ pub(crate) fn selected_messages<'d>(
     select: &DbcSelect,
     source_name: &str,
 ) -> Result<Vec<&'d Message>, DecoderError> {
+    // The key a frame is matched by: the PGN for J1939, else the id.
+    let key = |m: &Message| {
+        if dbc.is_j1939(m) {
+            (2u8, pgn(m.id))
+        } else {
+            (u8::from(m.extended), m.id)
+        }
+    };
     let last_of_key = |m: &Message| {
         !dbc.messages
             .iter()
             .rev()
             .take_while(|o| !std::ptr::eq(*o, m))
-            .any(|o| o.id == m.id && o.extended == m.extended)
+            .any(|o| key(o) == key(m))
     };
     match select {
         DbcSelect::None => Ok(Vec::new()),

@@ -175,6 +175,11 @@ pub struct CanRunStats {
     pub reconnects: u64,
     /// (channel name, values outside the DBC range; still recorded).
     pub out_of_range: Vec<(String, u64)>,
+    /// (channel name, frames too short for its signal: NaN in those rows,
+    /// each written as a ParseError event).
+    pub broken_signals: Vec<(String, u64)>,
+    /// DBC signals `signals`/`messages` selected that cannot be decoded.
+    pub skipped_signals: Vec<(String, String)>,
     /// The pipeline closed before the source ended.
     pub closed: bool,
 }
@@ -512,6 +517,26 @@ fn summary_events(decoder: &CanDecoder) -> Vec<Event> {
             message: format!("frames with ids no channel maps: {}", ids.join(", ")),
         });
     }
+    for (name, n) in &st.broken_signals {
+        events.push(Event {
+            t_ns: 0,
+            kind: EventKind::ParseError,
+            group: None,
+            count: *n,
+            message: format!(
+                "channel '{name}': {n} frames too short for its signal (NaN in those rows; the frames' other signals decoded)"
+            ),
+        });
+    }
+    for (name, why) in decoder.skipped_signals() {
+        events.push(Event {
+            t_ns: 0,
+            kind: EventKind::Info,
+            group: None,
+            count: 1,
+            message: format!("DBC signal {name} is not recorded: {why}"),
+        });
+    }
     for (g, name, n) in decoder.out_of_range() {
         events.push(Event {
             t_ns: 0,
@@ -553,6 +578,12 @@ fn stats<S: FrameSource>(
             .into_iter()
             .map(|(_, n, c)| (n, c))
             .collect(),
+        broken_signals: st
+            .broken_signals
+            .iter()
+            .map(|(n, c)| (n.clone(), *c))
+            .collect(),
+        skipped_signals: decoder.skipped_signals().to_vec(),
         closed,
     }
 }

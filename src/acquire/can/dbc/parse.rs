@@ -660,15 +660,22 @@ impl Parser<'_> {
             }
         }
         resolve_mux(&mut signals, &extended_mux);
+        long_signal_names(&mut signals);
+        let attributes = raw.message_attrs.remove(&m.dbc_id).unwrap_or_default();
+        // cantools: names longer than 32 characters live in an attribute.
+        let name = match attributes.get("SystemMessageLongSymbol") {
+            Some(AttrValue::Text(long)) if !long.is_empty() => long.clone(),
+            _ => m.name,
+        };
         Ok(Message {
             id,
             extended,
             dbc_id: m.dbc_id,
-            name: m.name,
+            name,
             size: m.size,
             transmitter: m.transmitter,
             signals,
-            attributes: raw.message_attrs.remove(&m.dbc_id).unwrap_or_default(),
+            attributes,
             extended_mux,
             line: m.line,
         })
@@ -701,6 +708,29 @@ impl Parser<'_> {
             ));
         }
         Ok((id, extended))
+    }
+}
+
+/// cantools: a signal's `SystemSignalLongSymbol` attribute is its name
+/// (also where another signal names it as its multiplexor).
+fn long_signal_names(signals: &mut [Signal]) {
+    let renames: HashMap<String, String> = signals
+        .iter()
+        .filter_map(|s| match s.attributes.get("SystemSignalLongSymbol") {
+            Some(AttrValue::Text(long)) if !long.is_empty() => Some((s.name.clone(), long.clone())),
+            _ => None,
+        })
+        .collect();
+    if renames.is_empty() {
+        return;
+    }
+    for s in signals.iter_mut() {
+        if let Some(long) = renames.get(&s.name) {
+            s.name = long.clone();
+        }
+        if let Some(long) = s.multiplexer.as_ref().and_then(|p| renames.get(p)) {
+            s.multiplexer = Some(long.clone());
+        }
     }
 }
 
