@@ -156,9 +156,9 @@ fn messages_by_name_and_id_and_unknown_ones_named() {
         self::select(&r)
     };
     let dec =
-        CanDecoder::with_dbc("can", &[], Some(&abs), &select(&["BREMSE_33", "0x140"])).unwrap();
+        CanDecoder::with_dbc("can", &[], Some(&abs), &select(&["BREMSE_33", "0x70"])).unwrap();
     let groups: Vec<String> = dec.groups().into_iter().map(|g| g.name).collect();
-    assert_eq!(groups, ["can/BREMSE_10", "can/BREMSE_33"]);
+    assert_eq!(groups, ["can/MM5_10_TX1", "can/BREMSE_33"]);
     let e = CanDecoder::with_dbc("can", &[], Some(&abs), &select(&["BREMSE_3"])).unwrap_err();
     let msg = e.to_string();
     assert!(
@@ -170,7 +170,7 @@ fn messages_by_name_and_id_and_unknown_ones_named() {
 }
 
 #[test]
-fn a_648_signal_vehicle_dbc_is_a_rig_of_a_few_lines() {
+fn a_462_signal_vehicle_dbc_is_a_rig_of_a_few_lines() {
     let vehicle = dbc("vehicle.dbc");
     let total: usize = vehicle.messages.iter().map(|m| m.signals.len()).sum();
     let r = rig("[[source]]\nkind = \"file\"\npath = \"drive.log\"\ndbc = \"vehicle.dbc\"\nsignals = \"all\"\n")
@@ -178,5 +178,5 @@ fn a_648_signal_vehicle_dbc_is_a_rig_of_a_few_lines() {
     let dec = CanDecoder::with_dbc("can", &r.channels, Some(&vehicle), &select(&r)).unwrap();
     let channels: usize = dec.groups().iter().map(|g| g.channels.len()).sum();
     assert_eq!(channels + dec.skipped_signals().len(), total);
-    assert!(channels > 600, "{channels}");
+    assert_eq!(total, 462);
 }

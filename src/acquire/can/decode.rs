@@ -145,7 +145,7 @@ impl Condition {
             return false;
         }
         let v = self.field.physical(w, id).trunc();
-        if !(0.0..1.8446744073709552e19).contains(&v) {
+        if !(0.0..u64::MAX as f64).contains(&v) {
             return false;
         }
         let v = v as u64;
