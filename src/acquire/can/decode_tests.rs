@@ -59,6 +59,12 @@ fn decode_log<'a>(dec: &mut CanDecoder, log: &'a str) -> (Values, CandumpReader<
     let mut reader = CandumpReader::new(log.as_bytes());
     while let Some(frame) = reader.next_frame().unwrap() {
         dec.decode(&frame, |g, t, row| {
+            // The fixture's too-short frame (Shaker, 2 of 6 bytes) gives a
+            // row with the signals that fit and NaN for the others;
+            // cantools refuses the whole frame, so it is left out here.
+            if row.iter().any(|v| v.is_nan()) {
+                return;
+            }
             for (c, v) in row.iter().enumerate() {
                 out.push((groups[g].channels[c].name.clone(), t, *v));
             }
@@ -125,7 +131,23 @@ fn fixture_counts_match_the_script() {
     assert_eq!(st.remote_frames, s["remote_frames"].as_u64().unwrap());
     assert_eq!(st.error_frames, s["error_frames"].as_u64().unwrap());
     assert_eq!(st.bus_off, s["bus_off"].as_u64().unwrap());
-    assert_eq!(st.too_short, s["too_short"].as_u64().unwrap());
+    // The script's one too-short frame (Shaker, 2 of 6 bytes) decodes the
+    // signal that fits (Voltage) and counts the three that do not.
+    assert_eq!(s["too_short"].as_u64().unwrap(), 1);
+    assert_eq!(st.too_short, 0);
+    let broken: Vec<(&str, u64)> = st
+        .broken_signals
+        .iter()
+        .map(|(k, v)| (k.as_str(), *v))
+        .collect();
+    assert_eq!(
+        broken,
+        [
+            ("Shaker.Armed", 1),
+            ("Shaker.Counter", 1),
+            ("Shaker.TopAccel", 1)
+        ]
+    );
     let bad: Vec<u64> = reader.errors().iter().map(|e| e.line).collect();
     let want_bad: Vec<u64> = s["bad_lines"]
         .as_array()

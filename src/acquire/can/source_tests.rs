@@ -47,7 +47,10 @@ async fn fixture_log_becomes_numbered_blocks_and_events() {
     assert_eq!(stats.error_frames, 2);
     assert_eq!(stats.bus_off, 1);
     assert_eq!(stats.bad_records, 2);
-    assert_eq!(stats.too_short, 1);
+    // The too-short Shaker frame decodes Voltage; its other three signals
+    // are counted (and written as ParseError events below).
+    assert_eq!(stats.too_short, 0);
+    assert_eq!(stats.broken_signals.len(), 3);
     assert!(!stats.closed);
     assert_eq!(stats.blocks, blocks.len() as u64);
     assert_eq!(stats.out_of_range, vec![("Shaker.Voltage".to_string(), 2)]);
@@ -71,13 +74,13 @@ async fn fixture_log_becomes_numbered_blocks_and_events() {
         total_rows += seq;
     }
     assert_eq!(total_rows, stats.rows);
-    // Shaker has 24 frames: blocks of 5, 5, 5, 5, 4.
+    // Shaker has 25 frames (one too short, still a row): blocks of 5.
     let shaker: Vec<usize> = blocks
         .iter()
         .filter(|b| b.group == 3)
         .map(|b| b.rows())
         .collect();
-    assert_eq!(shaker, vec![5, 5, 5, 5, 4]);
+    assert_eq!(shaker, vec![5, 5, 5, 5, 5]);
 
     let messages: Vec<(EventKind, &str)> = events
         .iter()
@@ -96,7 +99,13 @@ async fn fixture_log_becomes_numbered_blocks_and_events() {
         .filter(|e| e.kind == EventKind::ParseError)
         .map(|e| e.message.as_str())
         .collect();
-    assert_eq!(parse.len(), 2, "{parse:?}");
+    assert_eq!(parse.len(), 2 + 3, "{parse:?}");
+    assert!(
+        parse
+            .iter()
+            .any(|m| m.starts_with("channel 'Shaker.TopAccel': 1 frames too short")),
+        "{parse:?}"
+    );
     assert!(parse[0].starts_with("rig.log: line 107:"), "{parse:?}");
     assert!(
         messages
