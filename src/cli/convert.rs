@@ -11,7 +11,7 @@ use clap::Args;
 use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::files::WavSource;
 use rigscope::pipeline::{PipelineReport, Sink, SinkSpec, Source};
-use rigscope::recording::{self, ChannelGroup, Event, RecordingError, SampleBlock};
+use rigscope::recording::{self, ChannelGroup, ChannelInfo, Event, RecordingError, SampleBlock};
 use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -25,6 +25,7 @@ Examples:
   rigscope convert drive.log --rig rigs/bench.toml --dbc car.dbc --out drive.mcap
   rigscope convert run.mcap --out run.csv            # long: time_ns,channel,value
   rigscope convert run.mcap --out run.csv --wide     # one column per channel
+  rigscope convert run.mcap --out run.csv --labels   # DBC value labels, not numbers
 
 Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig), .csv (a
 time column, `time_field` / `time_unit` of the rig's csv source, default the first column in
@@ -46,6 +47,10 @@ pub struct ConvertArgs {
     /// MCAP to CSV: one column per channel (channels must share a clock).
     #[arg(long)]
     pub wide: bool,
+    /// MCAP to CSV: write the label of channels with value labels (DBC
+    /// `VAL_`) instead of their numbers.
+    #[arg(long)]
+    pub labels: bool,
     /// DBC file for a candump log (default: the rig's source `dbc`).
     #[arg(long, value_name = "FILE")]
     pub dbc: Option<PathBuf>,
@@ -237,9 +242,9 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
         });
     let mut blocks = blocks.map(|b| b.with_context(|| format!("reading {}", args.input.display())));
     let rows = if args.wide {
-        write_wide(&groups, &mut blocks, &mut out, &bar, &args.input)?
+        write_wide(&groups, &mut blocks, &mut out, &bar, &args.input, args.labels)?
     } else {
-        write_long(&groups, &mut blocks, &mut out, &bar)?
+        write_long(&groups, &mut blocks, &mut out, &bar, args.labels)?
     };
     bar.finish_and_clear();
     out.finish()?;
@@ -252,11 +257,35 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
     Ok(())
 }
 
+/// A value for a CSV cell: with `labels`, the channel's label for it (quoted
+/// when it needs to be), else the number.
+fn cell(ch: &ChannelInfo, v: f64, labels: bool) -> String {
+    let label = labels
+        .then(|| ch.labels.as_ref()?.get(&v.to_string()))
+        .flatten();
+    match label {
+        Some(l) => csv_field(l).into_owned(),
+        None => v.to_string(),
+    }
+}
+
+/// A CSV field as written: quoted (RFC 4180) when it holds a comma, a
+/// quote or a line break, as multiplexed group names (`MUX=0,3-5`) and
+/// labels may.
+fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into()
+    } else {
+        text.into()
+    }
+}
+
 fn write_long(
     groups: &[ChannelGroup],
     blocks: &mut dyn Iterator<Item = Result<SampleBlock>>,
     out: &mut OutputFile,
     bar: &indicatif::ProgressBar,
+    labels: bool,
 ) -> Result<u64> {
     out.write_all(b"time_ns,channel,value\n")?;
     let mut text = String::new();
@@ -268,7 +297,9 @@ fn write_long(
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
             for (c, ch) in g.channels.iter().enumerate() {
-                let _ = writeln!(text, "{t},{}/{},{}", g.name, ch.name, b.values[k * n + c]);
+                let v = cell(ch, b.values[k * n + c], labels);
+                let name = format!("{}/{}", g.name, ch.name);
+                let _ = writeln!(text, "{t},{},{v}", csv_field(&name));
             }
         }
         out.write_all(text.as_bytes())?;
@@ -284,6 +315,7 @@ fn write_wide(
     out: &mut OutputFile,
     bar: &indicatif::ProgressBar,
     input: &Path,
+    labels: bool,
 ) -> Result<u64> {
     if groups.len() != 1 {
         let names: Vec<&str> = groups.iter().map(|g| g.name.as_str()).collect();
@@ -297,7 +329,7 @@ fn write_wide(
     let g = &groups[0];
     let mut header = String::from("time_ns");
     for ch in &g.channels {
-        let _ = write!(header, ",{}", ch.name);
+        let _ = write!(header, ",{}", csv_field(&ch.name));
     }
     header.push('\n');
     out.write_all(header.as_bytes())?;
@@ -309,8 +341,8 @@ fn write_wide(
         text.clear();
         for (k, t) in b.t_source_ns.iter().enumerate() {
             let _ = write!(text, "{t}");
-            for v in &b.values[k * n..(k + 1) * n] {
-                let _ = write!(text, ",{v}");
+            for (ch, v) in g.channels.iter().zip(&b.values[k * n..(k + 1) * n]) {
+                let _ = write!(text, ",{}", cell(ch, *v, labels));
             }
             text.push('\n');
         }

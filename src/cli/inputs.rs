@@ -29,22 +29,15 @@ pub struct InputNote {
 
 /// The format's name as a rig file spells it.
 pub fn format_name(format: FileFormat) -> &'static str {
-    match format {
-        FileFormat::Csv => "csv",
-        FileFormat::Wav => "wav",
-        FileFormat::Candump => "candump",
-        FileFormat::Mcap => "mcap",
-    }
+    format.name()
 }
 
 /// The file format an extension names, as the rig file reads it.
 fn format_of_extension(ext: &str) -> Option<FileFormat> {
     match ext.to_ascii_lowercase().as_str() {
-        "csv" | "txt" => Some(FileFormat::Csv),
-        "wav" => Some(FileFormat::Wav),
-        "log" | "candump" => Some(FileFormat::Candump),
-        "mcap" => Some(FileFormat::Mcap),
-        _ => None,
+        "txt" => Some(FileFormat::Csv),
+        "candump" => Some(FileFormat::Candump),
+        other => FileFormat::from_extension(other),
     }
 }
 

@@ -13,9 +13,11 @@ pub mod bench;
 pub mod bench_logs;
 pub mod bits;
 pub mod candump;
+pub mod dbc;
 pub mod decode;
 pub mod frame;
 pub mod logs;
+pub(crate) mod plan;
 pub mod source;
 
 pub use bench::{DecodeBench, bench_decode};
