@@ -4,7 +4,8 @@
 
 use super::live::LivePlan;
 use super::recordings::{
-    McapArgs, conclude, mcap_sink_with_fit, meta, run_pipeline, viewer_and_fit_sinks,
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink_with_fit, meta, run_pipeline,
+    viewer_and_fit_sinks,
 };
 use super::simulate;
 use super::{builtin_rig, load_rig};
@@ -54,6 +55,11 @@ pub struct DemoArgs {
     /// installed) | connect | connect=URL | save=FILE.rrd | none.
     #[arg(long, value_name = "TARGET", default_value = "spawn")]
     pub viewer: String,
+    #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
+    /// Overwrite an existing --viewer save=FILE.rrd.
+    #[arg(long)]
+    pub force: bool,
     /// Simulate as fast as possible instead of at real time.
     #[arg(long)]
     pub max_speed: bool,
@@ -97,7 +103,19 @@ fn live_plan(rig: &Rig, args: &DemoArgs) -> Result<Option<LivePlan>> {
         let truth = rig.value(key).unwrap_or(1.0);
         start = start.with_value(key, truth * factor)?;
     }
-    Ok(Some(LivePlan { start, ..plan }))
+    // The view draws the truth beside each estimate.
+    let truth = plan
+        .options
+        .fit
+        .keys
+        .iter()
+        .filter_map(|k| Some((display_name(k), rig.value(k)?)))
+        .collect();
+    Ok(Some(LivePlan {
+        start,
+        truth: Some(truth),
+        ..plan
+    }))
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
@@ -178,13 +196,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     // The view's model overlay shows what the fit believes: the wrong
     // start first, then each estimate.
     let view_rig = live.as_ref().map_or(&rig, |l| &l.start);
-    let view = viewer_and_fit_sinks(
-        Some(&args.viewer),
-        &groups,
-        view_rig,
-        rrd.clone(),
-        live.as_ref(),
-    )?;
+    let request =
+        ViewRequest::new(&args.viewer, "rigscope demo", args.force).decimate(&args.decimate)?;
+    let view = viewer_and_fit_sinks(&request, &groups, view_rig, rrd.clone(), live.as_ref())?;
     let viewing = !view.is_empty();
     sinks.extend(view);
     let report = run_pipeline(vec![Box::new(source)], sinks, None)?;

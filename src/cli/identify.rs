@@ -56,7 +56,7 @@ pub struct IdentifyArgs {
     /// Write the rig file with the fitted values (intervals in comments).
     #[arg(long, value_name = "OUT.toml")]
     pub write_rig: Option<PathBuf>,
-    /// Overwrite an existing --write-rig file.
+    /// Overwrite an existing --write-rig file (and the view's .rrd).
     #[arg(long)]
     pub force: bool,
     /// Show the recording with the fitted model, residuals and parameter
@@ -161,7 +161,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         segments: &segments,
         plan: &plan,
     };
-    super::identify_view::show(&args.viewer, &args.file, &shown)?;
+    super::identify_view::show(&args.viewer, &args.file, args.force, &shown)?;
     Ok(())
 }
 

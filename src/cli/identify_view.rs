@@ -5,7 +5,7 @@
 //! (`params/<key>`, constant over the data). Offline, nothing may be
 //! dropped: sending waits for the view's worker.
 
-use super::recordings::{resolve_viewer, viewer_options};
+use super::recordings::{ViewRequest, resolve_viewer, viewer_options};
 use anyhow::{Context, Result};
 use rigscope::identify::{self, Dataset, FitChannels, Identification};
 use rigscope::recording::{ChannelGroup, SampleBlock};
@@ -26,9 +26,10 @@ pub struct Shown<'a> {
     pub plan: &'a FitChannels,
 }
 
-pub fn show(target: &str, file: &Path, shown: &Shown) -> Result<()> {
+/// Show `shown` on `target`; `force`: an existing `.rrd` is overwritten.
+pub fn show(text: &str, file: &Path, force: bool, shown: &Shown) -> Result<()> {
     let fallback = file.with_extension("fit.rrd");
-    let Some(target) = resolve_viewer(target, &fallback)? else {
+    let Some(target) = resolve_viewer(text, &fallback)? else {
         return Ok(());
     };
     let names: Vec<String> = shown
@@ -37,9 +38,17 @@ pub fn show(target: &str, file: &Path, shown: &Shown) -> Result<()> {
         .iter()
         .map(|(n, _)| n.clone())
         .collect();
-    let mut options = viewer_options(shown.groups, shown.rig, fallback.clone(), names);
+    let title = format!("rigscope identify {}", file.display());
+    let request = ViewRequest::new(text, title, force);
+    let mut options = viewer_options(shown.groups, shown.rig, fallback.clone(), names, &request);
     // Every sample, and the view waits rather than decimating.
     options.adapt_when_behind = false;
+    options.max_points_per_s = None;
+    // The fit's view: data, model, residuals and parameters; no spectra,
+    // FRFs or events (nothing would be logged there).
+    options.spectrum_window_s = 0.0;
+    options.frf_channels.clear();
+    options.show_events = false;
     let view = live_view(shown.groups, &target, &options)
         .with_context(|| format!("--viewer for {}", file.display()))?;
     if let Some(notice) = &view.notice {

@@ -60,6 +60,9 @@ pub struct LivePlan {
     pub start: Rig,
     pub options: LiveOptions,
     pub shared: Arc<LiveFitShared>,
+    /// The true values by parameter name, when known (the demo): drawn
+    /// beside the estimates.
+    pub truth: Option<Vec<(String, f64)>>,
 }
 
 impl LivePlan {
@@ -94,6 +97,7 @@ impl LivePlan {
                 ..LiveOptions::default()
             },
             shared: Arc::new(LiveFitShared::default()),
+            truth: None,
         })
     }
 
@@ -116,7 +120,8 @@ impl LivePlan {
             view,
             self.shared.clone(),
         )
-        .context("--identify")?;
+        .context("--identify")?
+        .with_truth(self.truth.clone().unwrap_or_default());
         Ok(SinkSpec {
             name: "live identification".into(),
             // Taking a block never waits for a fit (see `live_fit`).

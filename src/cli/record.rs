@@ -4,7 +4,8 @@
 use super::RigArgs;
 use super::live::IdentifyLiveArgs;
 use super::recordings::{
-    McapArgs, conclude, mcap_sink_with_fit, meta, run_pipeline_with_status, viewer_and_fit_sinks,
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink_with_fit, meta,
+    run_pipeline_with_status, viewer_and_fit_sinks,
 };
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
@@ -53,6 +54,8 @@ pub struct RecordArgs {
     #[arg(long, value_name = "TARGET", default_value = "none")]
     pub viewer: String,
     #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
+    #[command(flatten)]
     pub mcap: McapArgs,
     #[command(flatten)]
     pub live: IdentifyLiveArgs,
@@ -82,8 +85,11 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         &meta(&rig, extra),
         live.as_ref().map(|l| l.shared.clone()),
     )?];
+    let title = format!("rigscope record {}", args.out.display());
+    let request =
+        ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
     sinks.extend(viewer_and_fit_sinks(
-        Some(&args.viewer),
+        &request,
         &groups,
         &rig,
         args.out.with_extension("rrd"),

@@ -53,6 +53,50 @@ impl McapArgs {
     }
 }
 
+/// `--viewer-decimate`, shared by every command with a live view.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ViewerDecimateArgs {
+    /// Thin the live view to at most N points per second per channel (a
+    /// min/max envelope that keeps every peak). Without it a saved view
+    /// (save=FILE.rrd, or spawn's fallback file) holds every sample, and a
+    /// viewer (spawn, connect) gets at most 5000 and is thinned further
+    /// when it falls behind.
+    #[arg(long, value_name = "N")]
+    pub viewer_decimate: Option<f64>,
+}
+
+/// How a command asks for its live view.
+pub struct ViewRequest<'a> {
+    /// `--viewer` (`None`: no view).
+    pub target: Option<&'a str>,
+    /// What the view is called, e.g. "rigscope demo".
+    pub title: String,
+    /// `--force`: an existing `.rrd` is overwritten.
+    pub force: bool,
+    pub decimate: Option<f64>,
+}
+
+impl<'a> ViewRequest<'a> {
+    pub fn new(target: &'a str, title: impl Into<String>, force: bool) -> ViewRequest<'a> {
+        ViewRequest {
+            target: Some(target),
+            title: title.into(),
+            force,
+            decimate: None,
+        }
+    }
+
+    pub fn decimate(mut self, args: &ViewerDecimateArgs) -> Result<ViewRequest<'a>> {
+        if let Some(n) = args.viewer_decimate
+            && !(n >= 2.0 && n.is_finite())
+        {
+            bail!("--viewer-decimate must be at least 2 points per second, got {n}");
+        }
+        self.decimate = args.viewer_decimate;
+        Ok(self)
+    }
+}
+
 /// What goes into every recording's metadata.
 pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
     let mut extra = extra;
@@ -354,6 +398,8 @@ pub struct ReplayArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
+    #[command(flatten)]
     pub mcap: McapArgs,
     #[command(flatten)]
     pub live: IdentifyLiveArgs,
@@ -433,8 +479,11 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         sinks.push(mcap_sink_with_fit(out, &args.mcap, &groups, &m, fit)?);
     }
     if let Some(rig) = &view_rig {
+        let title = format!("rigscope replay {}", args.file.display());
+        let request =
+            ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
         sinks.extend(viewer_and_fit_sinks(
-            Some(&args.viewer),
+            &request,
             &groups,
             rig,
             args.file.with_extension("rrd"),
@@ -547,18 +596,27 @@ pub fn resolve_viewer(text: &str, fallback_rrd: &Path) -> Result<Option<ViewerTa
 }
 
 /// The view's options for `rig`: power across the rig's load for every
-/// voltage channel, a panel per parameter in `params`.
+/// voltage channel, a panel per parameter in `params`, an FRF tab per
+/// channel the model overlay estimates one for; named, decimated and
+/// allowed to overwrite as `request` says.
 pub fn viewer_options(
     groups: &[ChannelGroup],
     rig: &Rig,
     fallback_rrd: PathBuf,
     params: Vec<String>,
+    request: &ViewRequest,
 ) -> ViewerOptions {
+    let defaults = ViewerOptions::default();
     let mut options = ViewerOptions {
+        title: request.title.clone(),
+        force: request.force,
         fallback_rrd,
         batch_s: 0.25,
         params,
-        ..ViewerOptions::default()
+        frf_channels: rigscope::pipeline::overlay::frf_channels(rig, groups),
+        max_points_per_s: request.decimate.or(defaults.max_points_per_s),
+        saved_max_points_per_s: request.decimate,
+        ..defaults
     };
     for g in groups {
         for c in &g.channels {
@@ -577,35 +635,38 @@ pub fn viewer_options(
 /// With a view, the rig's model overlay runs beside it (`model/`,
 /// `residual/`) when a base displacement is recorded.
 pub fn viewer_sink(
-    target: Option<&str>,
+    request: &ViewRequest,
     groups: &[ChannelGroup],
     rig: &Rig,
     fallback_rrd: PathBuf,
 ) -> Result<Vec<SinkSpec>> {
-    viewer_and_fit_sinks(target, groups, rig, fallback_rrd, None)
+    viewer_and_fit_sinks(request, groups, rig, fallback_rrd, None)
 }
 
 /// The live view (as [`viewer_sink`]) and, with `live`, the live fit: its
-/// estimates go to the view and the overlay runs them.
+/// estimates go to the view and the overlay runs them. A saved view and
+/// its overlay are lossless sinks (every sample reaches the file); a
+/// viewer's are lossy.
 pub fn viewer_and_fit_sinks(
-    target: Option<&str>,
+    request: &ViewRequest,
     groups: &[ChannelGroup],
     rig: &Rig,
     fallback_rrd: PathBuf,
     live: Option<&LivePlan>,
 ) -> Result<Vec<SinkSpec>> {
-    let text = target.unwrap_or("none");
+    let text = request.target.unwrap_or("none");
     let Some(target) = resolve_viewer(text, &fallback_rrd)? else {
         // No view: the live fit (if any) still runs, for the summary and
         // the recording.
         return live.map(|l| l.sink(groups, None)).into_iter().collect();
     };
     let params = live.map(|l| l.names()).unwrap_or_default();
-    let options = viewer_options(groups, rig, fallback_rrd, params);
+    let options = viewer_options(groups, rig, fallback_rrd, params, request);
     let view = live_view(groups, &target, &options).with_context(|| format!("--viewer {text}"))?;
     if let Some(notice) = &view.notice {
         eprintln!("{notice}");
     }
+    let overlay_policy = view.spec.policy;
     let mut sinks = vec![view.spec];
     if let Some(l) = live {
         sinks.push(l.sink(groups, Some(view.handle.clone()))?);
@@ -617,7 +678,7 @@ pub fn viewer_and_fit_sinks(
         };
         sinks.push(SinkSpec {
             name: "model overlay".into(),
-            policy: SinkPolicy::Lossy,
+            policy: overlay_policy,
             sink: Box::new(overlay),
         });
     }

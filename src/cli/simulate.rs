@@ -4,7 +4,9 @@
 use super::RigArgs;
 use super::frf::pattern;
 use super::output::OutputFile;
-use super::recordings::{McapArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink};
+use super::recordings::{
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink,
+};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -69,6 +71,8 @@ pub struct SimulateArgs {
     /// Live view of an MCAP run: spawn | connect | connect=URL | save=FILE.rrd | none.
     #[arg(long, value_name = "TARGET", default_value = "none")]
     pub viewer: String,
+    #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
     /// Simulate N times faster and record every N-th sample (MCAP output):
     /// a recording like a real one of smooth signals.
     #[arg(long, default_value_t = 1, value_name = "N")]
@@ -165,8 +169,11 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
             let sink = mcap_sink(&args.out, &args.mcap, &source.groups(), &meta(&rig, extra))?;
             let groups = source.groups();
             let mut sinks = vec![sink];
+            let title = format!("rigscope simulate {}", args.out.display());
+            let request =
+                ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
             sinks.extend(viewer_sink(
-                Some(&args.viewer),
+                &request,
                 &groups,
                 &rig,
                 args.out.with_extension("rrd"),

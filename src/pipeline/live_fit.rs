@@ -1,7 +1,8 @@
 //! The live identification sink (`--identify`): keeps the sliding window
 //! of `identify::LiveWindow`, hands due windows to a fitting thread, and
 //! publishes each estimate: to the live view (`params/<key>` with its
-//! 95 % band, a line in the events log), to the model overlay (which then
+//! 95 % band, where the fit started and, in the demo, the truth; a line
+//! in the events log), to the model overlay (which then
 //! runs the fitted values) and to a shared record that the MCAP sink
 //! writes into the recording when it finishes and the command prints in
 //! its closing summary.
@@ -138,6 +139,16 @@ pub struct LiveFitSink {
     shared: Arc<LiveFitShared>,
     /// Source time of the first sample seen (the windows' zero).
     t0_ns: Option<i64>,
+    /// Reference values for the view.
+    marks: Arc<Mutex<Marks>>,
+}
+
+/// What the view draws beside each parameter's estimates, by parameter
+/// name: where the fit started and, when known (the demo), the truth.
+#[derive(Clone, Debug, Default)]
+struct Marks {
+    start: BTreeMap<String, f64>,
+    truth: BTreeMap<String, f64>,
 }
 
 impl LiveFitSink {
@@ -157,12 +168,23 @@ impl LiveFitSink {
         let stride = groups[plan.group].channels.len();
         let window = LiveWindow::new(plan, stride, &options);
         let (tx, rx) = sync_channel::<Job>(1);
-        let fitter = LiveFitter::new(rig.clone(), options);
+        let fitter = LiveFitter::new(rig.clone(), options.clone());
         let ss = crate::model::Model::from_rig(rig)
             .map_err(|e| IdentifyError::Model(e.to_string()))?
             .ss;
         let plan = window.plan.clone();
         let worker_shared = shared.clone();
+        let start = options
+            .fit
+            .keys
+            .iter()
+            .filter_map(|k| Some((crate::identify::display_name(k), rig.value(k)?)))
+            .collect();
+        let marks = Arc::new(Mutex::new(Marks {
+            start,
+            truth: BTreeMap::new(),
+        }));
+        let view = view.map(|v| (v, marks.clone()));
         let worker = std::thread::Builder::new()
             .name("live identification".into())
             .spawn(move || work(rx, fitter, worker_shared, view, (plan, ss)))
@@ -173,7 +195,18 @@ impl LiveFitSink {
             worker: Some(worker),
             shared,
             t0_ns: None,
+            marks,
         })
+    }
+
+    /// Draw these true values (by parameter name) beside the estimates.
+    pub fn with_truth(self, truth: impl IntoIterator<Item = (String, f64)>) -> LiveFitSink {
+        self.marks
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .truth
+            .extend(truth);
+        self
     }
 
     fn job(&self) -> Option<Job> {
@@ -193,7 +226,7 @@ fn work(
     rx: Receiver<Job>,
     mut fitter: LiveFitter,
     shared: Arc<LiveFitShared>,
-    view: Option<ViewerHandle>,
+    view: Option<(ViewerHandle, Arc<Mutex<Marks>>)>,
     (plan, ss): (FitChannels, crate::model::StateSpace),
 ) {
     for job in rx {
@@ -210,8 +243,9 @@ fn work(
         s.fit_ms_max = s.fit_ms_max.max(ms);
         match result {
             Ok(r) => {
-                if let Some(v) = &view {
-                    publish(v, t_end, window, &r);
+                if let Some((v, marks)) = &view {
+                    let marks = marks.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                    publish(v, t_end, window, &r, &marks);
                 }
                 s.version += 1;
                 s.fitted = r.overrides();
@@ -227,7 +261,7 @@ fn work(
                     "live identification, window {:.1}-{:.1} s: {e}",
                     window.0, window.1
                 );
-                if let Some(v) = &view {
+                if let Some((v, _)) = &view {
                     v.log_note(t_end, true, text);
                 }
                 let e = e.to_string();
@@ -253,8 +287,9 @@ fn estimate(window: (f64, f64), r: &Identification) -> WindowEstimate {
     }
 }
 
-/// Each parameter with its band, and one line in the events log.
-fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identification) {
+/// Each parameter with its band, where it started and (when known) the
+/// truth, and one line in the events log.
+fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identification, marks: &Marks) {
     let mut parts = Vec::new();
     for (key, p) in &r.parameters {
         let (lo, hi) = if p.identifiable {
@@ -263,6 +298,8 @@ fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identificatio
             (f64::NAN, f64::NAN)
         };
         view.log_parameter(key, t_ns, p.value, lo, hi);
+        let start = marks.start.get(key).copied().unwrap_or(f64::NAN);
+        view.log_parameter_marks(key, t_ns, start, marks.truth.get(key).copied());
         parts.push(if p.identifiable {
             format!("{key} {}", crate::format::sig(p.value, 4))
         } else {

@@ -1,8 +1,11 @@
 //! The model overlay: the rig file's model driven by the measured base
 //! displacement, run alongside the recording, its predictions of the
 //! measured channels sent to the live view as `model/<channel>` (and the
-//! residual as `residual/<channel>`). A lossy sink: it never slows the
-//! recording, and when it falls behind the router drops for it.
+//! residual as `residual/<channel>`), and every few seconds the H1
+//! estimate from the base input to each of those channels beside the
+//! model's FRF. As lossy as its view: beside a viewer it never slows the
+//! recording (the router drops for it when it falls behind); beside a
+//! saved view it is lossless like the view.
 
 use super::Sink;
 use super::live_fit::LiveFitShared;
@@ -10,6 +13,7 @@ use crate::model::{Discrete, Hold, InputBlock, Model, Simulator};
 use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
 use crate::rig::Rig;
 use crate::viewer::ViewerHandle;
+use crate::viewer::frfplot::FrfView;
 use nalgebra::DMatrix;
 use std::sync::Arc;
 
@@ -69,34 +73,7 @@ impl OverlaySink {
             return None;
         }
         groups.iter().enumerate().find_map(|(g, grp)| {
-            let input = grp
-                .channels
-                .iter()
-                .position(|c| c.quantity == "base_displacement")?;
-            let outputs: Vec<(usize, usize, String)> = grp
-                .channels
-                .iter()
-                .enumerate()
-                .filter(|(i, c)| *i != input && OVERLAID.contains(&c.quantity.as_str()))
-                .filter_map(|(i, c)| {
-                    let harvester = rig.harvester_of(&c.name);
-                    let row = model
-                        .ss
-                        .outputs
-                        .iter()
-                        .position(|o| o.measures(&c.quantity, harvester))?;
-                    Some((i, row, c.name.clone()))
-                })
-                .collect();
-            if outputs.is_empty() {
-                return None;
-            }
-            let plan = Plan {
-                group: g as u16,
-                channels: grp.channels.len(),
-                input,
-                outputs,
-            };
+            let plan = plan(rig, &model, grp, g)?;
             let history = vec![Default::default(); plan.outputs.len() + 1];
             Some(OverlaySink {
                 model: model.clone(),
@@ -192,24 +169,110 @@ impl OverlaySink {
         self.last_frf_ns = Some(t);
         let input: Vec<f64> = self.history[0].iter().copied().collect();
         let segment = crate::identify::nonparam::segment_len(n);
+        let power = input_power(&input, segment);
+        let pattern = crate::model::InputPattern::Single(0);
         for ((_, row, name), hist) in self.plan.outputs.iter().zip(&self.history[1..]) {
             let output: Vec<f64> = hist.iter().copied().collect();
             let est = crate::identify::welch_h1(&input, &output, rate, segment);
             let band: Vec<usize> = (1..est.freq_hz.len())
                 .filter(|&i| est.freq_hz[i] <= FRF_MAX_HZ)
                 .collect();
-            let freqs: Vec<f64> = band.iter().map(|&i| est.freq_hz[i]).collect();
-            let measured: Vec<f64> = band.iter().map(|&i| est.h[i].norm()).collect();
-            let coherence: Vec<f64> = band.iter().map(|&i| est.coherence[i]).collect();
-            let pattern = crate::model::InputPattern::Single(0);
-            let model: Vec<f64> = freqs
+            let pick = |v: &dyn Fn(usize) -> f64| band.iter().map(|&i| v(i)).collect::<Vec<f64>>();
+            let freqs = pick(&|i| est.freq_hz[i]);
+            let model: Vec<_> = freqs
                 .iter()
-                .map(|&f| crate::model::frf::response(&self.model.ss, &pattern, f)[*row].norm())
+                .map(|&f| crate::model::frf::response(&self.model.ss, &pattern, f)[*row])
                 .collect();
-            self.view
-                .log_frf(name, t, &freqs, &measured, &model, &coherence);
+            let estimate = FrfView {
+                freqs_hz: &freqs,
+                magnitude: &pick(&|i| est.h[i].norm()),
+                phase_deg: &pick(&|i| est.h[i].arg().to_degrees()),
+                model_magnitude: &model.iter().map(|h| h.norm()).collect::<Vec<_>>(),
+                model_phase_deg: &model
+                    .iter()
+                    .map(|h| h.arg().to_degrees())
+                    .collect::<Vec<_>>(),
+                coherence: &pick(&|i| est.coherence[i]),
+                input_power: &pick(&|i| power.get(i).copied().unwrap_or(0.0)),
+            };
+            self.view.log_frf(name, t, &estimate);
         }
     }
+}
+
+/// The auto power of `x` per bin of `segment`-sample Welch segments
+/// (Hann, half-overlapping, each segment's mean removed), as `welch_h1`
+/// averages them; relative scale (the FRF panel masks bins by it).
+fn input_power(x: &[f64], segment: usize) -> Vec<f64> {
+    let seg = segment.min(x.len()).max(2);
+    let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(seg);
+    let window = crate::viewer::spectrum::hann(seg);
+    let (mut buf, mut spec) = (fft.make_input_vec(), fft.make_output_vec());
+    let mut power = vec![0.0; seg / 2 + 1];
+    let mut start = 0;
+    while start + seg <= x.len() {
+        let part = &x[start..start + seg];
+        let mean = part.iter().sum::<f64>() / seg as f64;
+        for ((b, &v), &w) in buf.iter_mut().zip(part).zip(&window) {
+            *b = (v - mean) * w;
+        }
+        if fft.process(&mut buf, &mut spec).is_ok() {
+            for (p, c) in power.iter_mut().zip(&spec) {
+                *p += c.norm_sqr();
+            }
+        }
+        start += (seg / 2).max(1);
+    }
+    power
+}
+
+/// The measured channels [`OverlaySink::new`] would overlay (and estimate
+/// an FRF for) on `groups` with `rig`: the live view's FRF tabs.
+pub fn frf_channels(rig: &Rig, groups: &[ChannelGroup]) -> Vec<String> {
+    let Ok(model) = Model::from_rig(rig) else {
+        return Vec::new();
+    };
+    if model.ss.inputs() != 1 {
+        return Vec::new();
+    }
+    groups
+        .iter()
+        .find_map(|g| plan(rig, &model, g, 0))
+        .map(|p| p.outputs.into_iter().map(|o| o.2).collect())
+        .unwrap_or_default()
+}
+
+/// The overlay of group `grp` (number `g`): its base displacement and the
+/// channels the model predicts; None without either.
+fn plan(rig: &Rig, model: &Model, grp: &ChannelGroup, g: usize) -> Option<Plan> {
+    let input = grp
+        .channels
+        .iter()
+        .position(|c| c.quantity == "base_displacement")?;
+    let outputs: Vec<(usize, usize, String)> = grp
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(i, c)| *i != input && OVERLAID.contains(&c.quantity.as_str()))
+        .filter_map(|(i, c)| {
+            let harvester = rig.harvester_of(&c.name);
+            let row = model
+                .ss
+                .outputs
+                .iter()
+                .position(|o| o.measures(&c.quantity, harvester))?;
+            Some((i, row, c.name.clone()))
+        })
+        .collect();
+    if outputs.is_empty() {
+        return None;
+    }
+    Some(Plan {
+        group: g as u16,
+        channels: grp.channels.len(),
+        input,
+        outputs,
+    })
 }
 
 /// The model's input for displacements `u` following `previous`: the

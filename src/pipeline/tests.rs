@@ -397,17 +397,11 @@ fn live_frf_estimate_matches_the_model_frf() {
     Box::new(overlay).finish().unwrap();
     view.finish_view().unwrap();
     let r = Readback::from_msgs(storage.take());
-    for part in ["measured", "model", "coherence"] {
-        assert!(
-            r.spectra
-                .get(&format!("/frf/voltage_v/{part}"))
-                .copied()
-                .unwrap_or(0)
-                >= 1,
-            "{:?}",
-            r.spectra.keys()
-        );
-    }
+    assert!(
+        r.spectra.get("/frf/voltage_v").copied().unwrap_or(0) >= 1,
+        "{:?}",
+        r.spectra.keys()
+    );
     // What the view shows: H1 from the recorded base displacement to the
     // voltage agrees with the model's FRF where the coherence is high.
     let n = groups[0].channels.len();

@@ -9,15 +9,19 @@
 //! - `model/<channel>`, `residual/<channel>`: overlays, in the panel of the
 //!   trace they overlay
 //! - `derived/<name>`: power, energy, relative velocity
-//! - `spectra/<channel>`: rolling amplitude spectra (`BarChart`)
-//! - `params/<key>/{value,lo,hi}`: parameter estimates with their band
+//! - `spectra/<channel>/{lines,labels}`: rolling amplitude spectra, drawn
+//!   as plots against frequency (see `plot`)
+//! - `frf/<channel>/{lines,labels}`: H1 estimates from the base input,
+//!   with the model's FRF and the coherence (see `frfplot`)
+//! - `params/<key>/{value,lo,hi,start,truth}`: parameter estimates with
+//!   their band, where the fit started and (the demo) the truth
 //! - `events`: drops, gaps, parse errors, reconnects, notes (`TextLog`)
 //! - `about`: the channel table (static `TextDocument`)
 
 use super::derived::DerivedChannel;
 use crate::recording::{ChannelGroup, ChannelInfo};
 use rerun::blueprint::{
-    BarChartView, Blueprint, ContainerLike, Horizontal, Tabs, TextDocumentView, TextLogView,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TextDocumentView, TextLogView,
     TimeSeriesView, Vertical,
 };
 use rerun::{EntityPath, EntityPathPart};
@@ -36,10 +40,31 @@ pub const PALETTE: [[u8; 3]; 10] = [
     [188, 189, 34],
     [23, 190, 207],
 ];
-/// Model overlays: bright yellow, distinct from every trace colour.
-pub const MODEL_COLOR: [u8; 3] = [255, 230, 80];
-/// Residuals: light grey, quieter than the traces.
-pub const RESIDUAL_COLOR: [u8; 3] = [200, 200, 200];
+/// Where a live fit started: grey.
+pub const START_COLOR: [u8; 3] = [150, 150, 150];
+/// The truth (the demo knows it): white.
+pub const TRUTH_COLOR: [u8; 3] = [245, 245, 245];
+
+/// `color` mixed with white by `amount` (0: itself, 1: white).
+pub fn lighter(color: [u8; 3], amount: f64) -> [u8; 3] {
+    color.map(|c| (f64::from(c) + (255.0 - f64::from(c)) * amount).round() as u8)
+}
+
+/// `color` mixed with black by `amount`.
+pub fn darker(color: [u8; 3], amount: f64) -> [u8; 3] {
+    color.map(|c| (f64::from(c) * (1.0 - amount)).round() as u8)
+}
+
+/// A channel's model overlay: its own hue, lighter (each channel keeps
+/// its colour family: measured, model, residual).
+pub fn model_color(measured: [u8; 3]) -> [u8; 3] {
+    lighter(measured, 0.55)
+}
+
+/// A channel's residual: its own hue, darker and quieter.
+pub fn residual_color(measured: [u8; 3]) -> [u8; 3] {
+    darker(measured, 0.45)
+}
 
 /// The quantity family a quantity is plotted with.
 pub fn family(quantity: &str) -> String {
@@ -99,14 +124,10 @@ pub fn spectrum_path(leaf: &str) -> EntityPath {
     path("spectra", leaf)
 }
 
-/// `frf/<channel>/<part>`: the measured H1 magnitude, the model's, and
-/// the coherence, from the base input to that channel.
-pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
-    EntityPath::new(vec![
-        EntityPathPart::new("frf"),
-        EntityPathPart::new(leaf),
-        EntityPathPart::new(part),
-    ])
+/// `frf/<channel>`: the H1 estimate from the base input to that channel,
+/// drawn as a plot (`lines`, `labels`).
+pub fn frf_path(leaf: &str) -> EntityPath {
+    path("frf", leaf)
 }
 
 pub fn param_path(key: &str, part: &str) -> EntityPath {
@@ -131,6 +152,12 @@ pub struct Layout {
     pub derived: Vec<Vec<Trace>>,
     /// Parameters a live fit will estimate (one panel each), if any.
     pub params: Vec<String>,
+    /// The view's name, e.g. "rigscope demo".
+    pub title: String,
+    /// Measured channels with an FRF estimate (one tab each).
+    pub frf_channels: Vec<String>,
+    pub show_events: bool,
+    pub show_spectra: bool,
 }
 
 impl Layout {
@@ -182,6 +209,10 @@ impl Layout {
             signals,
             derived,
             params: Vec::new(),
+            title: "rigscope live view".to_string(),
+            frf_channels: Vec::new(),
+            show_events: true,
+            show_spectra: true,
         }
     }
 
@@ -225,9 +256,10 @@ impl Layout {
 
     /// The static channel table, as markdown.
     pub fn about_markdown(&self, groups: &[ChannelGroup]) -> String {
-        let mut s = String::from(
-            "# rigscope live view\n\nTime axis `time`: the source's own timestamps (duration since its zero).\n\n\
+        let mut s = format!(
+            "# {}\n\nTime axis `time`: the source's own timestamps (duration since its zero).\n\n\
              | entity | unit | quantity | description |\n|---|---|---|---|\n",
+            self.title
         );
         for (g, traces) in groups.iter().zip(&self.signals) {
             for (c, t) in g.channels.iter().zip(traces) {
@@ -274,28 +306,49 @@ fn describe(kind: &super::derived::DerivedKind) -> String {
 }
 
 /// The parameter estimates: one tab per fitted parameter (their scales
-/// differ by orders of magnitude), or one panel when none is announced.
-fn parameters(keys: &[String]) -> ContainerLike {
-    if keys.is_empty() {
-        return TimeSeriesView::new("parameters")
-            .with_contents(["params/**"])
-            .into();
-    }
+/// differ by orders of magnitude); none without a live fit.
+fn parameters(keys: &[String]) -> Option<ContainerLike> {
     let tabs: Vec<ContainerLike> = keys
         .iter()
         .map(|k| {
             let path = param_path(k, "value");
             let parent = path.parent().map_or(path.to_string(), |p| p.to_string());
-            TimeSeriesView::new(format!("{k} (95 %)"))
+            TimeSeriesView::new(format!("{k}: estimate, 95 % band, start"))
                 .with_contents([format!("{parent}/**")])
                 .into()
         })
         .collect();
-    Tabs::new(tabs).into()
+    (!tabs.is_empty()).then(|| Tabs::new(tabs).into())
+}
+
+/// The plots against frequency: a spectrum per measured channel, an FRF
+/// per channel the overlay estimates one for (none for the input itself).
+fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
+    let mut tabs: Vec<ContainerLike> = Vec::new();
+    for leaf in &layout.frf_channels {
+        if let Some(t) = layout.signal(leaf) {
+            tabs.push(
+                Spatial2DView::new(format!("FRF {}", t.label()))
+                    .with_contents([format!("{}/**", frf_path(&t.leaf))])
+                    .into(),
+            );
+        }
+    }
+    if layout.show_spectra {
+        for t in layout.signals.iter().flatten() {
+            tabs.push(
+                Spatial2DView::new(format!("spectrum {}", t.label()))
+                    .with_contents([format!("{}/**", spectrum_path(&t.leaf))])
+                    .into(),
+            );
+        }
+    }
+    tabs
 }
 
 /// The default blueprint: time series per family on the left (stacked),
-/// spectra / parameters / events / channel table on the right.
+/// FRFs and spectra / parameters / events / channel table on the right,
+/// each only when it will have something to show.
 pub fn blueprint(layout: &Layout) -> Blueprint {
     let series: Vec<ContainerLike> = layout
         .families()
@@ -306,36 +359,32 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
                 .into()
         })
         .collect();
-    // Spectra: one bar chart per channel (units differ between channels).
-    let spectra: Vec<ContainerLike> = layout
-        .signals
-        .iter()
-        .flatten()
-        .map(|t| {
-            BarChartView::new(format!("spectrum {}", t.label()))
-                .with_contents([spectrum_path(&t.leaf).to_string()])
-                .into()
-        })
-        .collect();
-    // FRF estimates (H1 over the model's FRF), one tab per channel; empty
-    // for channels no input drives.
-    let frfs = layout.signals.iter().flatten().map(|t| {
-        BarChartView::new(format!("FRF {}", t.label()))
-            .with_contents([format!("frf/{}/**", t.leaf)])
-            .into()
-    });
-    let spectra: Vec<ContainerLike> = spectra.into_iter().chain(frfs).collect();
-    let right = Vertical::new([
-        Tabs::new(spectra).into(),
-        parameters(&layout.params),
-        TextLogView::new("events")
-            .with_contents([EVENTS_PATH])
-            .into(),
+    let mut right: Vec<ContainerLike> = Vec::new();
+    let mut shares = Vec::new();
+    let tabs = frequency_tabs(layout);
+    if !tabs.is_empty() {
+        right.push(Tabs::new(tabs).into());
+        shares.push(4.0);
+    }
+    if let Some(p) = parameters(&layout.params) {
+        right.push(p);
+        shares.push(3.0);
+    }
+    if layout.show_events {
+        right.push(
+            TextLogView::new("events")
+                .with_contents([EVENTS_PATH])
+                .into(),
+        );
+        shares.push(1.5);
+    }
+    right.push(
         TextDocumentView::new("channels")
             .with_contents([ABOUT_PATH])
             .into(),
-    ])
-    .with_row_shares([3.0, 2.0, 2.0, 1.0]);
+    );
+    shares.push(1.0);
+    let right = Vertical::new(right).with_row_shares(shares);
     let left = Vertical::new(series);
     // The plots matter more than the side panels: start those collapsed.
     let collapsed = rerun::blueprint::components::PanelState::Collapsed;

@@ -5,16 +5,20 @@
 //!
 //! It owns the translation from rigscope's sample model to Rerun entities
 //! (`layout`), the pure helpers that make a live view affordable
-//! (`decimate`, `spectrum`, `derived`) and the Rerun edge (`sink`). It is a
-//! lossy consumer: it must never hold up the recording, so every send to
-//! Rerun goes through a bounded queue that drops and counts, and `finish`
-//! gives up on a viewer that stopped answering after a timeout. It must not
-//! write MCAP or talk to devices.
+//! (`decimate`, `spectrum`, `derived`, `plot`, `frfplot`) and the Rerun
+//! edge (`sink`, `worker`). A viewer (spawn, connect) is a lossy consumer:
+//! it must never hold up the recording, so every send goes through a
+//! bounded queue that drops and counts, and `finish` gives up on a viewer
+//! that stopped answering after a timeout. A saved view (`.rrd`) is
+//! lossless: it holds every sample, and the pipeline waits for it as for
+//! a file. It must not write MCAP or talk to devices.
 
 mod bench;
 pub mod decimate;
 pub mod derived;
+pub mod frfplot;
 pub mod layout;
+pub mod plot;
 #[cfg(test)]
 pub(crate) mod readback;
 mod sink;
@@ -32,7 +36,8 @@ use crate::recording::ChannelGroup;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-/// The live view ready for the pipeline: a lossy [`SinkSpec`], the handle
+/// The live view ready for the pipeline: a [`SinkSpec`] (lossy for a
+/// viewer, lossless for a saved view), the handle
 /// for overlays and parameters, and what to tell the user (e.g. where the
 /// fallback `.rrd` went when no viewer could be started).
 pub struct LiveView {
@@ -51,10 +56,15 @@ pub fn live_view(
     let sink = RerunSink::new(groups, target, options)?;
     let handle = sink.handle();
     let notice = sink.notice().map(str::to_string);
+    let lossless = sink.is_lossless();
     Ok(LiveView {
         spec: SinkSpec {
             name: "rerun".to_string(),
-            policy: SinkPolicy::Lossy,
+            policy: if lossless {
+                SinkPolicy::Lossless
+            } else {
+                SinkPolicy::Lossy
+            },
             sink: Box::new(sink),
         },
         handle,
@@ -139,6 +149,9 @@ impl FromStr for ViewerTarget {
 pub enum ViewerError {
     #[error("--viewer {given:?}: {reason}; accepted: {VIEWER_SPELLINGS}")]
     BadTarget { given: String, reason: String },
+
+    #[error("{} already exists; pass --force to overwrite it", path.display())]
+    Exists { path: PathBuf },
 
     #[error("starting the Rerun viewer: {0}")]
     Spawn(#[from] rerun::SpawnError),

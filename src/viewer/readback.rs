@@ -3,7 +3,7 @@
 //! into plain maps the tests can compare with what went in.
 
 use super::layout::TIME;
-use rerun::archetypes::{BarChart, Scalars, SeriesLines, TextLog};
+use rerun::archetypes::{LineStrips2D, Scalars, SeriesLines, TextLog};
 use rerun::log::{Chunk, LogMsg};
 use rerun::{StoreKind, TimelineName};
 use std::collections::BTreeMap;
@@ -16,7 +16,7 @@ pub struct Readback {
     pub names: BTreeMap<String, String>,
     /// Events log lines: (time, text).
     pub texts: Vec<(i64, String)>,
-    /// Per spectrum entity: how many spectra were logged.
+    /// Per plot (`spectra/<ch>`, `frf/<ch>`): how many were logged.
     pub spectra: BTreeMap<String, usize>,
     /// Timelines seen on data chunks.
     pub timelines: Vec<String>,
@@ -82,9 +82,10 @@ impl Readback {
         }
         if chunk
             .components()
-            .contains_component(BarChart::descriptor_abscissa().component)
+            .contains_component(LineStrips2D::descriptor_strips().component)
         {
-            *self.spectra.entry(entity).or_default() += chunk.num_rows();
+            let plot = entity.strip_suffix("/lines").unwrap_or(&entity).to_string();
+            *self.spectra.entry(plot).or_default() += chunk.num_rows();
         }
     }
 }

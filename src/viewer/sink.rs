@@ -1,13 +1,16 @@
 //! [`RerunSink`]: sample blocks and events in, Rerun commands out. It
-//! turns each block into per-channel columns (decimated when asked to or
-//! when behind), derived channels and, every few seconds, spectra; batches
-//! them over about `batch_s` of source time so that a chunk carries
-//! thousands of samples; and hands them to the worker (see `worker`)
-//! through a bounded queue, dropping and counting when it is full. It never
-//! blocks on the viewer, and `finish` waits at most `flush_timeout`.
+//! turns each block into per-channel columns (decimated when asked to or,
+//! for a viewer, when behind), derived channels and, every few seconds,
+//! spectra; batches them over about `batch_s` of source time; and hands
+//! them to the worker (see `worker`, which coalesces them into large
+//! chunks) through a bounded queue. For a viewer (spawn, connect) it drops
+//! and counts when the queue is full, never blocks, and `finish` waits at
+//! most `flush_timeout`. A saved view (an `.rrd` file, memory) is lossless:
+//! it waits for the queue, and the pipeline treats it as a lossless sink.
 
 use super::decimate::{Decimation, decimate_min_max};
 use super::derived::{self, DerivedState};
+use super::frfplot::{self, FrfView};
 use super::layout::{self, Layout, Trace};
 use super::spectrum::{AmplitudeSpectrum, RollingSpectrum};
 use super::worker::{self, Command};
@@ -26,11 +29,19 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug)]
 pub struct ViewerOptions {
     pub app_id: String,
+    /// What the view is, e.g. "rigscope demo": the recording's name and
+    /// the heading of its channel table.
+    pub title: String,
+    /// Overwrite an existing `.rrd` (otherwise refused, as every output).
+    pub force: bool,
     /// Load resistance per voltage channel name, for `derived/<ch>_power`.
     pub loads_ohm: HashMap<String, f64>,
-    /// Ceiling on points per second per channel (`None`: all, unless the
-    /// view falls behind).
+    /// Ceiling on points per second per channel (`None`: all, unless a
+    /// viewer falls behind; a saved view never decimates on its own).
     pub max_points_per_s: Option<f64>,
+    /// The same for a saved view (`.rrd`): `None`, every sample, unless
+    /// asked (`--viewer-decimate`).
+    pub saved_max_points_per_s: Option<f64>,
     /// Whether to decimate harder when the view falls behind (off for the
     /// benchmark, which measures the full-rate path).
     pub adapt_when_behind: bool,
@@ -38,9 +49,10 @@ pub struct ViewerOptions {
     /// (`spectrum_window_s` 0: no spectra).
     pub spectrum_window_s: f64,
     pub spectrum_every_s: f64,
-    /// Highest frequency shown in the spectra (`None`: up to Nyquist). Rig
-    /// and vehicle dynamics live well below the sample rate's Nyquist
-    /// frequency, and a 0..5 kHz axis would squeeze them into one bar.
+    /// Highest frequency the spectra may show (`None`: Nyquist). Within
+    /// it, each spectrum's axis spans its content (see
+    /// [`frfplot::spectrum_top_hz`]): rig and vehicle dynamics live well
+    /// below the sample rate's Nyquist frequency.
     pub spectrum_max_hz: Option<f64>,
     /// Source time collected per channel before it is sent.
     pub batch_s: f64,
@@ -53,6 +65,14 @@ pub struct ViewerOptions {
     pub fallback_rrd: PathBuf,
     /// The `rerun` executable for `Spawn` (`None`: from `PATH`).
     pub rerun_executable: Option<String>,
+    /// The port a spawned viewer listens on, and how long to wait for it
+    /// before saving to `fallback_rrd` instead.
+    pub spawn_port: u16,
+    pub spawn_wait: Duration,
+    /// Channels the model overlay estimates an FRF for (one tab each).
+    pub frf_channels: Vec<String>,
+    /// Whether to show the events log (left out where nothing is logged).
+    pub show_events: bool,
     /// Parameters a live fit will stream (`params/<key>`), one panel each.
     pub params: Vec<String>,
 }
@@ -61,18 +81,25 @@ impl Default for ViewerOptions {
     fn default() -> Self {
         ViewerOptions {
             app_id: "rigscope".to_string(),
+            title: "rigscope live view".to_string(),
+            force: false,
             loads_ohm: HashMap::new(),
             max_points_per_s: Some(5_000.0),
+            saved_max_points_per_s: None,
             adapt_when_behind: true,
             spectrum_window_s: 4.0,
             spectrum_every_s: 2.0,
-            spectrum_max_hz: Some(200.0),
+            spectrum_max_hz: None,
             batch_s: 0.1,
             queue: 256,
             flush_timeout: Duration::from_secs(1),
             fallback_rrd: std::env::temp_dir()
                 .join(format!("rigscope-live-{}.rrd", std::process::id())),
             rerun_executable: None,
+            spawn_port: 9876,
+            spawn_wait: Duration::from_secs(5),
+            frf_channels: Vec::new(),
+            show_events: true,
             params: Vec::new(),
         }
     }
@@ -138,11 +165,13 @@ impl Finished {
 
 /// A clonable handle for the parts of the program that add to the view
 /// while the sink itself belongs to the pipeline: model overlays and
-/// parameter estimates. Lossy like the sink: when the queue is full the
-/// data is dropped and counted.
+/// parameter estimates. Lossy or lossless like the sink: for a viewer,
+/// what the queue has no room for is dropped and counted; a saved view
+/// waits.
 #[derive(Clone)]
 pub struct ViewerHandle {
     tx: Sender<Command>,
+    lossless: bool,
     layout: Arc<Layout>,
     dropped: Arc<AtomicU64>,
     styled_params: Arc<Mutex<HashSet<String>>>,
@@ -186,35 +215,23 @@ impl ViewerHandle {
         Ok(())
     }
 
-    /// An FRF estimate at source time `t_ns`: `frf/<channel>/measured` (|H1|,
-    /// per unit of the input), `.../model` (the rig file's analytic FRF)
-    /// and `.../coherence`, as bars at their frequencies.
-    pub fn log_frf(
-        &self,
-        channel: &str,
-        t_ns: i64,
-        freqs_hz: &[f64],
-        measured: &[f64],
-        model: &[f64],
-        coherence: &[f64],
-    ) {
-        let width = freqs_hz
-            .get(1)
-            .zip(freqs_hz.first())
-            .map_or(1.0, |(b, a)| (b - a) as f32);
-        for (part, values, color, share) in [
-            ("measured", measured, [31, 119, 180], 1.0f32),
-            ("model", model, [240, 200, 40], 0.5),
-            ("coherence", coherence, [150, 150, 150], 0.25),
-        ] {
-            self.push(Command::Spectrum {
-                path: layout::frf_path(channel, part),
-                t_ns,
-                freqs_hz: freqs_hz.to_vec(),
-                widths_hz: vec![width * share; freqs_hz.len()],
-                amplitude: values.to_vec(),
-                color,
-            });
+    /// An FRF estimate from the base input to `channel` at source time
+    /// `t_ns`, drawn at `frf/<channel>` (see [`frfplot::frf_drawing`]):
+    /// magnitude (dB) and phase where the estimate can be trusted, the
+    /// model's, and the coherence.
+    pub fn log_frf(&self, channel: &str, t_ns: i64, estimate: &FrfView) {
+        let Some(trace) = self.layout.signal(channel) else {
+            return;
+        };
+        let colors = (trace.color, layout::model_color(trace.color));
+        let drawing = frfplot::frf_drawing(&trace.label(), colors, estimate);
+        let path = layout::frf_path(&trace.leaf);
+        if !self.push(Command::Plot {
+            path,
+            t_ns,
+            drawing,
+        }) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
 
@@ -229,16 +246,19 @@ impl ViewerHandle {
         if first {
             let n = self.styled_params.lock().map(|s| s.len()).unwrap_or(1);
             let color = layout::PALETTE[(n - 1) % layout::PALETTE.len()];
-            let faint = color.map(|c| c / 2 + 64);
-            for (part, name, color) in [
-                ("value", key.to_string(), color),
-                ("lo", format!("{key} lo"), faint),
-                ("hi", format!("{key} hi"), faint),
+            let band = layout::lighter(color, 0.55);
+            for (part, name, color, width) in [
+                ("value", key.to_string(), color, 2.5),
+                ("lo", format!("{key} 95 % lo"), band, 1.0),
+                ("hi", format!("{key} 95 % hi"), band, 1.0),
+                ("start", format!("{key} start"), layout::START_COLOR, 1.0),
+                ("truth", format!("{key} truth"), layout::TRUTH_COLOR, 1.5),
             ] {
                 self.push(Command::Style {
                     path: layout::param_path(key, part),
                     name,
                     color,
+                    width,
                 });
             }
         }
@@ -249,6 +269,23 @@ impl ViewerHandle {
                 self.send(layout::param_path(key, part), vec![t_ns], vec![v]);
             }
         }
+    }
+
+    /// Reference lines of a parameter at source time `t_ns`: where the fit
+    /// started (`params/<key>/start`) and, when known (the demo), the
+    /// truth (`params/<key>/truth`).
+    pub fn log_parameter_marks(&self, key: &str, t_ns: i64, start: f64, truth: Option<f64>) {
+        if start.is_finite() {
+            self.send(layout::param_path(key, "start"), vec![t_ns], vec![start]);
+        }
+        if let Some(v) = truth.filter(|v| v.is_finite()) {
+            self.send(layout::param_path(key, "truth"), vec![t_ns], vec![v]);
+        }
+    }
+
+    /// Whether this view holds every sample (a saved view).
+    pub fn is_lossless(&self) -> bool {
+        self.lossless
     }
 
     /// A line in the events log at source time `t_ns` (a warning when
@@ -287,7 +324,11 @@ impl ViewerHandle {
     }
 
     fn push(&self, cmd: Command) -> bool {
-        self.tx.try_send(cmd).is_ok()
+        if self.lossless {
+            self.tx.send(cmd).is_ok()
+        } else {
+            self.tx.try_send(cmd).is_ok()
+        }
     }
 }
 
@@ -304,6 +345,9 @@ struct GroupState {
     rate_hz: f64,
     derived: DerivedState,
     spectra: Vec<RollingSpectrum>,
+    /// Per channel: the spectrum axis so far (it only grows, so the
+    /// panel does not jump).
+    spectrum_top_hz: Vec<f64>,
 }
 
 /// The live-view sink.
@@ -330,6 +374,8 @@ pub struct RerunSink {
     notice: Option<String>,
     /// Whether the stream goes to a viewer over gRPC.
     remote: bool,
+    /// A saved view: waits for the worker instead of dropping.
+    lossless: bool,
     stats: ViewStats,
 }
 
@@ -346,25 +392,28 @@ impl RerunSink {
             .collect();
         let mut layout = Layout::new(groups, &plans);
         layout.params = options.params.clone();
+        layout.title = options.title.clone();
+        layout.frf_channels = options.frf_channels.clone();
+        layout.show_events = options.show_events;
+        layout.show_spectra = options.spectrum_window_s > 0.0;
         let layout = Arc::new(layout);
-        let opened = worker::open(
-            &options.app_id,
-            target,
-            options.rerun_executable.as_deref(),
-            &options.fallback_rrd,
-        )?;
+        let opened = worker::open(target, options)?;
         worker::send_preamble(
             &opened.rec,
             layout.about_markdown(groups),
             layout::blueprint(&layout),
         )?;
+        // A file holds every sample; a viewer (and the tests' memory
+        // target) keeps up or drops.
+        let lossless = opened.file.is_some();
         let (tx, rx) = crossbeam_channel::bounded(options.queue.max(8));
         let error = Arc::new(Mutex::new(None));
         let worker = {
             let (rec, remote, error) = (opened.rec, opened.remote, error.clone());
+            let partial = opened.partial.clone().zip(opened.file.clone());
             std::thread::Builder::new()
                 .name("rerun view".to_string())
-                .spawn(move || worker::run(rec, remote, rx, error))
+                .spawn(move || worker::run(rec, remote, partial, rx, error))
                 .map_err(|e| ViewerError::Send(format!("cannot start the Rerun worker: {e}")))?
         };
         let state = groups
@@ -379,6 +428,7 @@ impl RerunSink {
                         RollingSpectrum::new(options.spectrum_window_s, options.spectrum_every_s)
                     })
                     .collect(),
+                spectrum_top_hz: vec![0.0; g.channels.len()],
             })
             .collect();
         let pending = layout
@@ -389,6 +439,7 @@ impl RerunSink {
             .collect();
         let handle = ViewerHandle {
             tx,
+            lossless,
             layout: layout.clone(),
             dropped: Arc::new(AtomicU64::new(0)),
             styled_params: Arc::new(Mutex::new(HashSet::new())),
@@ -400,9 +451,13 @@ impl RerunSink {
             pending,
             batch_start_ns: None,
             batch_ns: (options.batch_s.max(0.0) * 1e9) as i64,
-            decimation: Decimation::new(options.max_points_per_s),
+            decimation: Decimation::new(if opened.file.is_some() {
+                options.saved_max_points_per_s
+            } else {
+                options.max_points_per_s
+            }),
             spectrum_max_hz: options.spectrum_max_hz,
-            adapt: options.adapt_when_behind,
+            adapt: options.adapt_when_behind && !lossless,
             calm_blocks: 0,
             planner: RealFftPlanner::new(),
             handle,
@@ -414,6 +469,7 @@ impl RerunSink {
             file: opened.file,
             notice: opened.notice,
             remote: opened.remote,
+            lossless,
             stats: ViewStats::default(),
         };
         sink.send_styles();
@@ -456,25 +512,38 @@ impl RerunSink {
         &self.stats
     }
 
+    /// Whether this view holds every sample (saved to a file or memory):
+    /// the pipeline must then treat it as a lossless sink.
+    pub fn is_lossless(&self) -> bool {
+        self.lossless
+    }
+
     fn send_styles(&self) {
-        let style = |path, name, color| {
-            self.handle.push(Command::Style { path, name, color });
+        let style = |path, name, color, width| {
+            self.handle.push(Command::Style {
+                path,
+                name,
+                color,
+                width,
+            });
         };
         for t in self.layout.signals.iter().flatten() {
-            style(t.path.clone(), t.label(), t.color);
+            style(t.path.clone(), t.label(), t.color, 1.5);
             style(
                 layout::model_path(&t.leaf),
                 format!("{} model [{}]", t.leaf, t.unit),
-                layout::MODEL_COLOR,
+                layout::model_color(t.color),
+                1.5,
             );
             style(
                 layout::residual_path(&t.leaf),
                 format!("{} residual [{}]", t.leaf, t.unit),
-                layout::RESIDUAL_COLOR,
+                layout::residual_color(t.color),
+                1.0,
             );
         }
         for t in self.layout.derived.iter().flatten() {
-            style(t.path.clone(), t.label(), t.color);
+            style(t.path.clone(), t.label(), t.color, 1.5);
         }
     }
 
@@ -556,36 +625,33 @@ impl RerunSink {
         for (c, col) in columns.iter().enumerate() {
             if let Some(s) = self.state[g].spectra[c].push(&mut self.planner, t, col) {
                 let trace = self.layout.signals[g][c].clone();
-                self.send_spectrum(&trace, s);
+                let freqs = s.frequencies_hz();
+                let top = frfplot::spectrum_top_hz(&freqs, &s.amplitude);
+                let top = match self.spectrum_max_hz {
+                    Some(f) if f > 0.0 => top.min(f),
+                    _ => top,
+                };
+                let shown = &mut self.state[g].spectrum_top_hz[c];
+                *shown = shown.max(top);
+                let top = *shown;
+                self.send_spectrum(&trace, s, &freqs, top);
             }
         }
     }
 
-    fn send_spectrum(&mut self, trace: &Trace, s: AmplitudeSpectrum) {
-        // Bar charts of thousands of bins are slow to draw: merge bins into
-        // at most MAX_BARS, keeping each group's largest amplitude.
-        const MAX_BARS: usize = 1024;
-        let shown = match self.spectrum_max_hz {
-            Some(f) if f > 0.0 => ((f / s.df_hz).floor() as usize + 1).min(s.amplitude.len()),
-            _ => s.amplitude.len(),
+    fn send_spectrum(&mut self, trace: &Trace, s: AmplitudeSpectrum, freqs: &[f64], top: f64) {
+        let unit = if trace.unit.is_empty() {
+            "unit"
+        } else {
+            &trace.unit
         };
-        let m = shown.div_ceil(MAX_BARS).max(1);
-        let amplitude: Vec<f64> = s.amplitude[..shown]
-            .chunks(m)
-            .map(|c| c.iter().copied().fold(0.0, f64::max))
-            .collect();
-        let freqs_hz = (0..amplitude.len())
-            .map(|k| (k * m) as f64 * s.df_hz + 0.5 * (m - 1) as f64 * s.df_hz)
-            .collect();
-        let widths_hz = vec![(m as f64 * s.df_hz) as f32; amplitude.len()];
+        let drawing =
+            frfplot::spectrum_drawing(&trace.leaf, unit, trace.color, freqs, &s.amplitude, top);
         self.stats.spectra += 1;
-        let cmd = Command::Spectrum {
+        let cmd = Command::Plot {
             path: layout::spectrum_path(&trace.leaf),
             t_ns: s.t_ns,
-            freqs_hz,
-            widths_hz,
-            amplitude,
-            color: trace.color,
+            drawing,
         };
         if !self.handle.push(cmd) {
             self.stats.points_dropped += 1;
@@ -608,12 +674,19 @@ impl RerunSink {
                     t_ns: std::mem::take(&mut p.t_ns),
                     values: std::mem::take(&mut p.values),
                 };
-                match self.handle.tx.try_send(cmd) {
-                    Ok(()) => self.stats.points_sent += n,
-                    Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
-                        self.stats.points_dropped += n;
-                        behind = true;
-                    }
+                let sent = if self.lossless {
+                    self.handle.tx.send(cmd).is_ok()
+                } else {
+                    !matches!(
+                        self.handle.tx.try_send(cmd),
+                        Err(TrySendError::Full(_) | TrySendError::Disconnected(_))
+                    )
+                };
+                if sent {
+                    self.stats.points_sent += n;
+                } else {
+                    self.stats.points_dropped += n;
+                    behind = true;
                 }
             }
         }

@@ -158,7 +158,7 @@ fn rrd_file_reads_back_with_overlays_residuals_and_parameters() {
         vec![(500_000_000, 1200.0), (1_000_000_000, 1210.0)]
     );
     assert_eq!(r.series["/params/k_n_per_m/hi"][1], (1_000_000_000, 1270.0));
-    assert_eq!(r.names["/params/k_n_per_m/lo"], "k_n_per_m lo");
+    assert_eq!(r.names["/params/k_n_per_m/lo"], "k_n_per_m 95 % lo");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -276,12 +276,12 @@ fn a_stalled_or_missing_viewer_does_not_hold_up_finish() {
 #[ignore = "writes a demo .rrd for looking at in the viewer"]
 fn write_demo_rrd() {
     let path = std::env::var("RIGSCOPE_VIEW_DEMO").unwrap_or_else(|_| "/tmp/x.rrd".into());
-    let mut sink = RerunSink::new(
-        &groups(),
-        &ViewerTarget::Save(path.clone().into()),
-        &options(),
-    )
-    .unwrap();
+    let opts = ViewerOptions {
+        force: true,
+        ..options()
+    };
+    let mut sink =
+        RerunSink::new(&groups(), &ViewerTarget::Save(path.clone().into()), &opts).unwrap();
     let input = blocks(10.0);
     for (k, b) in input.iter().enumerate() {
         sink.write_block(b).unwrap();
@@ -323,10 +323,10 @@ fn write_demo_rrd() {
     println!("{done}");
 }
 
-/// Through the real pipeline: a source of blocks, the live view as a lossy
-/// sink; everything the source sent reaches the `.rrd`.
+/// Through the real pipeline: a source of blocks, a saved view as a
+/// lossless sink; everything the source sent reaches the `.rrd`.
 #[test]
-fn live_view_runs_as_a_lossy_pipeline_sink() {
+fn saved_view_runs_as_a_lossless_pipeline_sink() {
     use crate::acquire::{Overflow, SourceOutput, Stop};
     use crate::pipeline::{self, BoxFuture, PipelineError, Source, SourceReport};
     struct Blocks(Vec<SampleBlock>);
@@ -361,7 +361,7 @@ fn live_view_runs_as_a_lossy_pipeline_sink() {
     let path =
         std::env::temp_dir().join(format!("rigscope-view-pipeline-{}.rrd", std::process::id()));
     let view = live_view(&groups(), &ViewerTarget::Save(path.clone()), &options()).unwrap();
-    assert_eq!(view.spec.policy, crate::pipeline::SinkPolicy::Lossy);
+    assert_eq!(view.spec.policy, crate::pipeline::SinkPolicy::Lossless);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -385,8 +385,112 @@ fn live_view_runs_as_a_lossy_pipeline_sink() {
     assert_eq!(name, "rerun");
     let summary = summary.as_ref().unwrap();
     assert!(summary.contains("flushed"), "{summary}");
-    let dropped = report.lossy_drops[0].1;
+    assert_eq!(report.lossy_drops[0].1, 0);
     let r = Readback::from_rrd(&path);
-    assert_eq!(r.series["/signals/u"].len() as u64 + dropped, 2000);
+    assert_eq!(r.series["/signals/u"].len(), 2000);
     std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn an_existing_rrd_needs_force_and_is_written_under_a_partial_name() {
+    let dir = std::env::temp_dir().join(format!("rigscope-view-force-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("v.rrd");
+    std::fs::write(&path, b"keep me").unwrap();
+    let target = ViewerTarget::Save(path.clone());
+    let e = RerunSink::new(&groups(), &target, &options())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("already exists; pass --force"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), b"keep me");
+    let opts = ViewerOptions {
+        force: true,
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &target, &opts).unwrap();
+    run(&mut sink, &blocks(0.5));
+    let partial = dir.join(".v.rrd.partial");
+    assert!(partial.exists(), "written as .v.rrd.partial until finished");
+    sink.finish_view().unwrap();
+    assert!(!partial.exists());
+    assert_eq!(Readback::from_rrd(&path).series["/signals/u"].len(), 1000);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A `rerun` that starts and exits at once (no GPU, a bad driver): the
+/// view goes to the fallback file, and the notice says why and where.
+#[test]
+#[cfg(unix)]
+fn spawn_of_a_viewer_that_exits_at_once_falls_back_to_a_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("rigscope-view-dead-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let exe = dir.join("rerun");
+    std::fs::write(&exe, "#!/bin/sh\necho 'no GPU' >&2\nexit 1\n").unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let path = dir.join("fallback.rrd");
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let opts = ViewerOptions {
+        rerun_executable: Some(exe.display().to_string()),
+        fallback_rrd: path.clone(),
+        spawn_port: port,
+        spawn_wait: Duration::from_millis(800),
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Spawn, &opts).unwrap();
+    let notice = sink.notice().expect("a notice").to_string();
+    assert!(notice.contains("did not start"), "{notice}");
+    assert!(
+        notice.contains(&format!("rerun {}", path.display())),
+        "{notice}"
+    );
+    assert!(sink.is_lossless(), "the fallback file holds every sample");
+    run(&mut sink, &blocks(0.5));
+    let done = sink.finish_view().unwrap();
+    assert_eq!(done.outcome, FlushOutcome::Flushed);
+    assert_eq!(Readback::from_rrd(&path).series["/signals/zb"].len(), 1000);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A model overlay sent 10 rows at a time (a real-time source) reaches
+/// the file in a few large chunks, not one per call.
+#[test]
+fn overlays_sent_in_small_pieces_are_written_in_large_chunks() {
+    let dir = std::env::temp_dir().join(format!("rigscope-view-chunks-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("c.rrd");
+    let mut sink =
+        RerunSink::new(&groups(), &ViewerTarget::Save(path.clone()), &options()).unwrap();
+    let input = blocks(12.0);
+    run(&mut sink, &input);
+    let u = column(&input, 1);
+    let handle = sink.handle();
+    for piece in u.chunks(10) {
+        let t: Vec<i64> = piece.iter().map(|p| p.0).collect();
+        let y: Vec<f64> = piece.iter().map(|p| p.1).collect();
+        handle.log_overlay("u", &t, &y, &y).unwrap();
+    }
+    sink.finish_view().unwrap();
+    let file = std::fs::File::open(&path).unwrap();
+    let decoder =
+        rerun::external::re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file));
+    let mut model_chunks = 0;
+    let mut rows = 0;
+    for msg in decoder {
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
+            if chunk.entity_path().to_string() == "/model/u" {
+                model_chunks += 1;
+                rows += chunk.num_rows();
+            }
+        }
+    }
+    assert_eq!(rows, u.len());
+    // 24,000 rows over 12 s: one chunk per 10 s of data (2400 calls).
+    assert!(model_chunks <= 3, "{model_chunks} chunks");
+    std::fs::remove_dir_all(&dir).ok();
 }
