@@ -42,6 +42,11 @@ pub struct ViewerOptions {
     /// The same for a saved view (`.rrd`): `None`, every sample, unless
     /// asked (`--viewer-decimate`).
     pub saved_max_points_per_s: Option<f64>,
+    /// A saved view's computed series (derived channels, model overlays,
+    /// residuals) at most this many points per second each, as min/max
+    /// envelopes: they are not samples, and at full rate they would make
+    /// the file several times its recording (`None`: full rate).
+    pub saved_computed_points_per_s: Option<f64>,
     /// Whether to decimate harder when the view falls behind (off for the
     /// benchmark, which measures the full-rate path).
     pub adapt_when_behind: bool,
@@ -86,6 +91,7 @@ impl Default for ViewerOptions {
             loads_ohm: HashMap::new(),
             max_points_per_s: Some(5_000.0),
             saved_max_points_per_s: None,
+            saved_computed_points_per_s: Some(SAVED_COMPUTED_POINTS_PER_S),
             adapt_when_behind: true,
             spectrum_window_s: 4.0,
             spectrum_every_s: 2.0,
@@ -104,6 +110,10 @@ impl Default for ViewerOptions {
         }
     }
 }
+
+/// See [`ViewerOptions::saved_computed_points_per_s`]: 100 min/max pairs
+/// a second draw the envelope of rig dynamics up to a few tens of Hz.
+pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 200.0;
 
 /// How the final flush went.
 #[derive(Clone, Debug, PartialEq)]
@@ -172,6 +182,8 @@ impl Finished {
 pub struct ViewerHandle {
     tx: Sender<Command>,
     lossless: bool,
+    /// Thinning of computed series (saved views).
+    computed: Decimation,
     layout: Arc<Layout>,
     dropped: Arc<AtomicU64>,
     styled_params: Arc<Mutex<HashSet<String>>>,
@@ -209,9 +221,12 @@ impl ViewerHandle {
                 measured: measured.len(),
             });
         }
-        let residual = measured.iter().zip(model).map(|(y, m)| y - m).collect();
-        self.send(layout::model_path(channel), t_ns.to_vec(), model.to_vec());
-        self.send(layout::residual_path(channel), t_ns.to_vec(), residual);
+        let residual: Vec<f64> = measured.iter().zip(model).map(|(y, m)| y - m).collect();
+        let bucket = self.computed.bucket(rate_of(t_ns));
+        let (t, m) = decimate_min_max(t_ns, model, bucket);
+        self.send(layout::model_path(channel), t, m);
+        let (t, r) = decimate_min_max(t_ns, &residual, bucket);
+        self.send(layout::residual_path(channel), t, r);
         Ok(())
     }
 
@@ -332,6 +347,14 @@ impl ViewerHandle {
     }
 }
 
+/// The sample rate of timestamps `t` (NaN for fewer than two).
+fn rate_of(t: &[i64]) -> f64 {
+    match (t.first(), t.last()) {
+        (Some(a), Some(z)) if z > a => (t.len() - 1) as f64 * 1e9 / (z - a) as f64,
+        _ => f64::NAN,
+    }
+}
+
 /// Points collected for one trace since the last send.
 #[derive(Default)]
 struct Pending {
@@ -360,6 +383,8 @@ pub struct RerunSink {
     batch_start_ns: Option<i64>,
     batch_ns: i64,
     decimation: Decimation,
+    /// For derived channels (saved views thin them; see the handle's).
+    computed: Decimation,
     spectrum_max_hz: Option<f64>,
     adapt: bool,
     calm_blocks: u32,
@@ -437,9 +462,15 @@ impl RerunSink {
             .zip(&layout.derived)
             .map(|(s, d)| (0..s.len() + d.len()).map(|_| Pending::default()).collect())
             .collect();
+        let computed = Decimation::new(if lossless {
+            options.saved_computed_points_per_s
+        } else {
+            None
+        });
         let handle = ViewerHandle {
             tx,
             lossless,
+            computed: computed.clone(),
             layout: layout.clone(),
             dropped: Arc::new(AtomicU64::new(0)),
             styled_params: Arc::new(Mutex::new(HashSet::new())),
@@ -456,6 +487,7 @@ impl RerunSink {
             } else {
                 options.max_points_per_s
             }),
+            computed,
             spectrum_max_hz: options.spectrum_max_hz,
             adapt: options.adapt_when_behind && !lossless,
             calm_blocks: 0,
@@ -616,8 +648,10 @@ impl RerunSink {
             .map(|c| block.column(c, channels).collect())
             .collect();
         let derived = self.state[g].derived.compute(t, |i| columns[i].clone());
+        let computed = bucket.max(self.computed.bucket(self.state[g].rate_hz));
         for (k, col) in columns.iter().chain(&derived).enumerate() {
-            let (td, vd) = decimate_min_max(t, col, bucket);
+            let b = if k < channels { bucket } else { computed };
+            let (td, vd) = decimate_min_max(t, col, b);
             let p = &mut self.pending[g][k];
             p.t_ns.extend_from_slice(&td);
             p.values.extend_from_slice(&vd);

@@ -23,6 +23,8 @@ fn groups() -> Vec<ChannelGroup> {
 fn options() -> ViewerOptions {
     ViewerOptions {
         max_points_per_s: None,
+        // Every computed point too, to compare them one by one.
+        saved_computed_points_per_s: None,
         loads_ohm: [("u".to_string(), 50.0)].into(),
         spectrum_window_s: 2.0,
         spectrum_every_s: 1.0,
@@ -492,5 +494,39 @@ fn overlays_sent_in_small_pieces_are_written_in_large_chunks() {
     assert_eq!(rows, u.len());
     // 24,000 rows over 12 s: one chunk per 10 s of data (2400 calls).
     assert!(model_chunks <= 3, "{model_chunks} chunks");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A saved view holds every sample; its computed series (derived,
+/// model, residual) are thinned to a min/max envelope that keeps every
+/// bucket's extremes.
+#[test]
+fn saved_view_keeps_every_sample_and_thins_computed_series() {
+    let dir = std::env::temp_dir().join(format!("rigscope-view-thin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.rrd");
+    let opts = ViewerOptions {
+        saved_computed_points_per_s: Some(200.0), // 2 kHz: buckets of 20
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Save(path.clone()), &opts).unwrap();
+    let input = blocks(2.0);
+    run(&mut sink, &input);
+    let u = column(&input, 1);
+    let t: Vec<i64> = u.iter().map(|p| p.0).collect();
+    let y: Vec<f64> = u.iter().map(|p| p.1).collect();
+    sink.log_overlay("u", &t, &y, &y).unwrap();
+    sink.finish_view().unwrap();
+    let r = Readback::from_rrd(&path);
+    assert_eq!(r.series["/signals/u"], u);
+    assert_eq!(r.series["/signals/zb"], column(&input, 0));
+    let model = &r.series["/model/u"];
+    assert!(model.len() <= u.len() / 10, "{} model points", model.len());
+    for bucket in u.chunks(20) {
+        let hi = bucket.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        assert!(model.contains(hi), "bucket at {}", bucket[0].0);
+    }
+    let power = &r.series["/derived/u_power"];
+    assert!(power.len() <= u.len() / 10, "{} power points", power.len());
     std::fs::remove_dir_all(&dir).ok();
 }
