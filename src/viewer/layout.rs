@@ -21,7 +21,7 @@
 use super::derived::DerivedChannel;
 use crate::recording::{ChannelGroup, ChannelInfo};
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TextDocumentView, TextLogView,
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Tabs, TextDocumentView, TextLogView,
     TimeSeriesView, Vertical,
 };
 use rerun::{EntityPath, EntityPathPart};
@@ -254,6 +254,41 @@ impl Layout {
         out
     }
 
+    /// The time-series panels, (title, contents) in panel order: each
+    /// channel the model overlays gets a panel of its own (measured, model,
+    /// residual: three legend entries that fit), the other traces one
+    /// panel per quantity family.
+    pub fn panels(&self) -> Vec<(String, Vec<String>)> {
+        let mut out = Vec::new();
+        for f in self.families() {
+            let (own, shared): (Vec<&Trace>, Vec<&Trace>) = self
+                .signals
+                .iter()
+                .flatten()
+                .filter(|t| t.family == f)
+                .partition(|t| self.frf_channels.contains(&t.leaf));
+            for t in own {
+                let contents = vec![
+                    t.path.to_string(),
+                    model_path(&t.leaf).to_string(),
+                    residual_path(&t.leaf).to_string(),
+                ];
+                out.push((
+                    format!("{}: measured, model, residual", t.label()),
+                    contents,
+                ));
+            }
+            let mut contents: Vec<String> = shared.iter().map(|t| t.path.to_string()).collect();
+            for t in self.derived.iter().flatten().filter(|t| t.family == f) {
+                contents.push(t.path.to_string());
+            }
+            if !contents.is_empty() {
+                out.push((f, contents));
+            }
+        }
+        out
+    }
+
     /// The static channel table, as markdown.
     pub fn about_markdown(&self, groups: &[ChannelGroup]) -> String {
         let mut s = format!(
@@ -346,18 +381,14 @@ fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
     tabs
 }
 
-/// The default blueprint: time series per family on the left (stacked),
+/// The default blueprint: time series on the left (see [`Layout::panels`]),
 /// FRFs and spectra / parameters / events / channel table on the right,
 /// each only when it will have something to show.
 pub fn blueprint(layout: &Layout) -> Blueprint {
     let series: Vec<ContainerLike> = layout
-        .families()
+        .panels()
         .into_iter()
-        .map(|f| {
-            TimeSeriesView::new(f.clone())
-                .with_contents(layout.panel_contents(&f))
-                .into()
-        })
+        .map(|(title, contents)| TimeSeriesView::new(title).with_contents(contents).into())
         .collect();
     let mut right: Vec<ContainerLike> = Vec::new();
     let mut shares = Vec::new();
@@ -385,10 +416,16 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     );
     shares.push(1.0);
     let right = Vertical::new(right).with_row_shares(shares);
-    let left = Vertical::new(series);
+    // Many panels stacked would each be too short for its legend: two
+    // columns then.
+    let left: ContainerLike = if series.len() > 4 {
+        Grid::new(series).with_grid_columns(2).into()
+    } else {
+        Vertical::new(series).into()
+    };
     // The plots matter more than the side panels: start those collapsed.
     let collapsed = rerun::blueprint::components::PanelState::Collapsed;
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([3.0, 2.0]))
+    Blueprint::new(Horizontal::new([left, right.into()]).with_column_shares([3.0, 2.0]))
         .with_auto_views(false)
         .with_blueprint_panel(rerun::blueprint::BlueprintPanel::from_state(collapsed))
         .with_selection_panel(rerun::blueprint::SelectionPanel::from_state(collapsed))
@@ -435,6 +472,43 @@ mod tests {
         assert!(voltage.contains(&"/model/daq.u".to_string()), "{voltage:?}");
         assert!(voltage.contains(&"/residual/imu.u".to_string()));
         assert!(!voltage.iter().any(|p| p.contains("/signals/a")));
+    }
+
+    #[test]
+    fn overlaid_channels_get_a_panel_each_and_colours_stay_in_their_family() {
+        let g = groups();
+        let loads = std::collections::HashMap::from([("u".to_string(), 10.0)]);
+        let d: Vec<_> = g.iter().map(|g| derived::plan(g, &loads)).collect();
+        let mut l = Layout::new(&g, &d);
+        l.frf_channels = vec!["a".into()];
+        let panels = l.panels();
+        let titles: Vec<&str> = panels.iter().map(|p| p.0.as_str()).collect();
+        assert_eq!(
+            titles,
+            vec![
+                "displacement",
+                "a [m/s^2]: measured, model, residual",
+                "voltage",
+                "power",
+                "energy"
+            ]
+        );
+        assert_eq!(panels[1].1, vec!["/signals/a", "/model/a", "/residual/a"]);
+        // Each channel's measured, model and residual share its hue and
+        // differ from each other; no two channels share a model colour.
+        let models: Vec<[u8; 3]> = l
+            .signals
+            .iter()
+            .flatten()
+            .map(|t| model_color(t.color))
+            .collect();
+        for (i, a) in models.iter().enumerate() {
+            assert!(!models[i + 1..].contains(a), "{models:?}");
+        }
+        let c = l.signals[1][0].color;
+        assert_ne!(model_color(c), c);
+        assert_ne!(residual_color(c), c);
+        assert_eq!(lighter([0, 100, 200], 0.5), [128, 178, 228]);
     }
 
     #[test]
