@@ -61,6 +61,8 @@ pub fn show(text: &str, file: &Path, force: bool, shown: &Shown) -> Result<()> {
     }
     overlay(&view.handle, shown)?;
     parameters(&view.handle, shown);
+    // A saved view's finish waits for every handle to go.
+    drop(view.handle);
     let summary = sink.finish()?;
     eprintln!("{summary}");
     if let rigscope::viewer::ViewerTarget::Save(path) = &target {

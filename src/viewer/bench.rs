@@ -31,6 +31,8 @@ pub fn bench_sink(samples: usize) -> f64 {
         queue: 1 << 16,
         flush_timeout: Duration::from_secs(600),
         loads_ohm: [("u".to_string(), 100.0)].into(),
+        saved_computed_points_per_s: None,
+        force: true,
         ..ViewerOptions::default()
     };
     let mut sink = RerunSink::new(&[group], &ViewerTarget::Save(path.clone()), &options)

@@ -42,10 +42,11 @@ pub struct ViewerOptions {
     /// The same for a saved view (`.rrd`): `None`, every sample, unless
     /// asked (`--viewer-decimate`).
     pub saved_max_points_per_s: Option<f64>,
-    /// A saved view's computed series (derived channels, model overlays,
-    /// residuals) at most this many points per second each, as min/max
-    /// envelopes: they are not samples, and at full rate they would make
-    /// the file several times its recording (`None`: full rate).
+    /// A saved view's computed series at most this many points per second,
+    /// as min/max envelopes: model overlays this many, residuals and power
+    /// half, energy (smooth) a tenth. They are not samples, and at full
+    /// rate they would make the file several times its recording (`None`:
+    /// full rate).
     pub saved_computed_points_per_s: Option<f64>,
     /// Whether to decimate harder when the view falls behind (off for the
     /// benchmark, which measures the full-rate path).
@@ -115,6 +116,21 @@ impl Default for ViewerOptions {
 /// a second draw the envelope of rig dynamics up to a few tens of Hz.
 pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 200.0;
 
+/// How long a saved view's `finish` waits for the overlay and the live
+/// fit to send their last data (the handles they hold to be dropped).
+pub const PRODUCERS_WAIT: Duration = Duration::from_secs(120);
+
+/// Thinning of a saved view's computed series: `max` points per second
+/// times a share per kind (`None`: none).
+#[derive(Clone, Copy, Debug)]
+struct Thinning(Option<f64>);
+
+impl Thinning {
+    fn bucket(&self, share: f64, rate_hz: f64) -> usize {
+        Decimation::new(self.0.map(|m| m * share)).bucket(rate_hz)
+    }
+}
+
 /// How the final flush went.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FlushOutcome {
@@ -183,7 +199,9 @@ pub struct ViewerHandle {
     tx: Sender<Command>,
     lossless: bool,
     /// Thinning of computed series (saved views).
-    computed: Decimation,
+    computed: Thinning,
+    /// One per clone: a saved view's `finish` waits for the others to go.
+    users: Arc<()>,
     layout: Arc<Layout>,
     dropped: Arc<AtomicU64>,
     styled_params: Arc<Mutex<HashSet<String>>>,
@@ -222,10 +240,10 @@ impl ViewerHandle {
             });
         }
         let residual: Vec<f64> = measured.iter().zip(model).map(|(y, m)| y - m).collect();
-        let bucket = self.computed.bucket(rate_of(t_ns));
-        let (t, m) = decimate_min_max(t_ns, model, bucket);
+        let rate = rate_of(t_ns);
+        let (t, m) = decimate_min_max(t_ns, model, self.computed.bucket(1.0, rate));
         self.send(layout::model_path(channel), t, m);
-        let (t, r) = decimate_min_max(t_ns, &residual, bucket);
+        let (t, r) = decimate_min_max(t_ns, &residual, self.computed.bucket(0.5, rate));
         self.send(layout::residual_path(channel), t, r);
         Ok(())
     }
@@ -384,7 +402,7 @@ pub struct RerunSink {
     batch_ns: i64,
     decimation: Decimation,
     /// For derived channels (saved views thin them; see the handle's).
-    computed: Decimation,
+    computed: Thinning,
     spectrum_max_hz: Option<f64>,
     adapt: bool,
     calm_blocks: u32,
@@ -462,7 +480,7 @@ impl RerunSink {
             .zip(&layout.derived)
             .map(|(s, d)| (0..s.len() + d.len()).map(|_| Pending::default()).collect())
             .collect();
-        let computed = Decimation::new(if lossless {
+        let computed = Thinning(if lossless {
             options.saved_computed_points_per_s
         } else {
             None
@@ -470,7 +488,8 @@ impl RerunSink {
         let handle = ViewerHandle {
             tx,
             lossless,
-            computed: computed.clone(),
+            computed,
+            users: Arc::new(()),
             layout: layout.clone(),
             dropped: Arc::new(AtomicU64::new(0)),
             styled_params: Arc::new(Mutex::new(HashSet::new())),
@@ -648,9 +667,15 @@ impl RerunSink {
             .map(|c| block.column(c, channels).collect())
             .collect();
         let derived = self.state[g].derived.compute(t, |i| columns[i].clone());
-        let computed = bucket.max(self.computed.bucket(self.state[g].rate_hz));
+        let rate = self.state[g].rate_hz;
         for (k, col) in columns.iter().chain(&derived).enumerate() {
-            let b = if k < channels { bucket } else { computed };
+            let b = match k.checked_sub(channels) {
+                None => bucket,
+                Some(d) if self.layout.derived[g][d].family == "energy" => {
+                    bucket.max(self.computed.bucket(0.1, rate))
+                }
+                Some(_) => bucket.max(self.computed.bucket(0.5, rate)),
+            };
             let (td, vd) = decimate_min_max(t, col, b);
             let p = &mut self.pending[g][k];
             p.t_ns.extend_from_slice(&td);
@@ -733,6 +758,14 @@ impl RerunSink {
     /// viewer to take it, and close.
     pub fn finish_view(mut self) -> Result<Finished, ViewerError> {
         self.flush_pending();
+        // A saved view holds everything: the overlay and the live fit
+        // finish beside this sink and may still be sending.
+        if self.lossless {
+            let start = Instant::now();
+            while Arc::strong_count(&self.handle.users) > 1 && start.elapsed() < PRODUCERS_WAIT {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
         // The timeout is for viewers that stopped answering. A local file
         // is waited for: giving up would leave it without its footer.
         let wait = if self.remote {

@@ -141,6 +141,8 @@ fn rrd_file_reads_back_with_overlays_residuals_and_parameters() {
     let handle = sink.handle();
     handle.log_parameter("k_n_per_m", 500_000_000, 1200.0, 1100.0, 1300.0);
     handle.log_parameter("k_n_per_m", 1_000_000_000, 1210.0, 1150.0, 1270.0);
+    // A saved view's finish waits for every handle to go.
+    drop(handle);
     let done = Box::new(sink).finish().unwrap();
     assert!(done.contains("flushed"), "{done}");
 
@@ -476,6 +478,7 @@ fn overlays_sent_in_small_pieces_are_written_in_large_chunks() {
         let y: Vec<f64> = piece.iter().map(|p| p.1).collect();
         handle.log_overlay("u", &t, &y, &y).unwrap();
     }
+    drop(handle);
     sink.finish_view().unwrap();
     let file = std::fs::File::open(&path).unwrap();
     let decoder =
@@ -522,11 +525,23 @@ fn saved_view_keeps_every_sample_and_thins_computed_series() {
     assert_eq!(r.series["/signals/zb"], column(&input, 0));
     let model = &r.series["/model/u"];
     assert!(model.len() <= u.len() / 10, "{} model points", model.len());
+    let residual = &r.series["/residual/u"];
+    assert!(
+        residual.len() <= u.len() / 20,
+        "{} residual points",
+        residual.len()
+    );
     for bucket in u.chunks(20) {
         let hi = bucket.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
         assert!(model.contains(hi), "bucket at {}", bucket[0].0);
     }
     let power = &r.series["/derived/u_power"];
-    assert!(power.len() <= u.len() / 10, "{} power points", power.len());
+    assert!(power.len() <= u.len() / 20, "{} power points", power.len());
+    let energy = &r.series["/derived/u_energy"];
+    assert!(
+        energy.len() <= u.len() / 100,
+        "{} energy points",
+        energy.len()
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
