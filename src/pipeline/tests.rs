@@ -398,7 +398,11 @@ fn live_frf_estimate_matches_the_model_frf() {
     view.finish_view().unwrap();
     let r = Readback::from_msgs(storage.take());
     assert!(
-        r.spectra.get("/frf/voltage_v").copied().unwrap_or(0) >= 1,
+        r.spectra
+            .get("/frf/voltage_v/magnitude")
+            .copied()
+            .unwrap_or(0)
+            >= 1,
         "{:?}",
         r.spectra.keys()
     );

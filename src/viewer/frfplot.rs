@@ -95,8 +95,16 @@ fn phase_breaks(phase: &[f64], keep: &[bool]) -> Vec<bool> {
     out
 }
 
-/// The FRF panel of `channel` (colours: measured, model).
-pub fn frf_drawing(channel: &str, colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Drawing {
+/// The parts of an FRF panel, each drawn in a view of its own (so each
+/// fills its view): `frf/<channel>/<part>`.
+pub const FRF_PARTS: [&str; 3] = ["magnitude", "phase", "coherence"];
+
+/// The FRF panel of one channel, one drawing per [`FRF_PARTS`] entry
+/// (colours: measured, model): |H1| in dB and its phase where the
+/// estimate can be trusted, the model's everywhere, the coherence with its
+/// threshold. The axis stops at 1.5 times the highest frequency the input
+/// excited.
+pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str, Drawing)> {
     let keep = trusted_bins(e.coherence, e.input_power);
     let f_max = e.freqs_hz.last().copied().unwrap_or(1.0);
     let top = excited_top_hz(e.freqs_hz, e.input_power)
@@ -114,36 +122,43 @@ pub fn frf_drawing(channel: &str, colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Dr
     );
     let (measured, model) = colors;
     let mut p = Plot::new(0.0, top);
-    let title = format!(
-        "|H1| from the base input to {channel}, dB (drawn where coherence >= {MIN_COHERENCE} \
-         and the input is within 20 dB of its peak)"
-    );
-    let m = p.panel(&title, lo, hi, 300.0, plot::fmt_number);
+    let m = p.panel("", lo, hi, 260.0, plot::fmt_number);
     p.line(m, e.freqs_hz, &model_db, None, model, 1.5);
     p.line(m, e.freqs_hz, &mag_db, Some(&keep), measured, 2.5);
     p.legend(m, &[("measured H1", measured), ("model", model)]);
-    let ph = p.panel("phase, degrees", -180.0, 180.0, 160.0, plot::fmt_number);
+    let magnitude = p.finish("");
+    let mut p = Plot::new(0.0, top);
+    let ph = p.panel("", -180.0, 180.0, 200.0, plot::fmt_number);
     let all = vec![true; e.freqs_hz.len()];
+    let model_keep = phase_breaks(e.model_phase_deg, &all);
     p.line(
         ph,
         e.freqs_hz,
         e.model_phase_deg,
-        Some(&phase_breaks(e.model_phase_deg, &all)),
+        Some(&model_keep),
         model,
         1.5,
     );
+    let measured_keep = phase_breaks(e.phase_deg, &keep);
     p.line(
         ph,
         e.freqs_hz,
         e.phase_deg,
-        Some(&phase_breaks(e.phase_deg, &keep)),
+        Some(&measured_keep),
         measured,
         2.5,
     );
-    let c = p.panel("coherence", 0.0, 1.0, 120.0, plot::fmt_number);
+    let phase = p.finish("");
+    let mut p = Plot::new(0.0, top);
+    let c = p.panel("", 0.0, 1.0, 200.0, plot::fmt_number);
     p.hline(c, MIN_COHERENCE, [200, 90, 90]);
     p.line(c, e.freqs_hz, e.coherence, None, [220, 220, 220], 1.5);
-    p.finish("frequency, Hz")
+    let coherence = p.finish("frequency, Hz");
+    vec![
+        ("magnitude", magnitude),
+        ("phase", phase),
+        ("coherence", coherence),
+    ]
 }
 
 /// The spectrum panel of one channel: amplitude in dB re 1 `unit` up to
@@ -160,9 +175,9 @@ pub fn spectrum_drawing(
     let inside = freqs_hz.iter().zip(&db).filter(|(f, _)| **f <= top_hz);
     let (lo, hi) = plot::db_range(inside.map(|(_, d)| *d), 100.0);
     let mut p = Plot::new(0.0, top_hz);
-    let title = format!("amplitude spectrum of {label}, dB re 1 {unit}");
-    let panel = p.panel(&title, lo, hi, 400.0, plot::fmt_number);
+    let panel = p.panel("", lo, hi, 330.0, plot::fmt_number);
     p.line(panel, freqs_hz, &db, None, color, 2.0);
+    p.legend(panel, &[(&format!("{label}, dB re 1 {unit}"), color)]);
     p.finish("frequency, Hz")
 }
 
@@ -217,7 +232,9 @@ mod tests {
             coherence: &coherence,
             input_power: &power,
         };
-        let d = frf_drawing("u", ([1, 1, 1], [2, 2, 2]), &e);
+        let parts = frf_drawing(([1, 1, 1], [2, 2, 2]), &e);
+        assert_eq!(parts.iter().map(|p| p.0).collect::<Vec<_>>(), FRF_PARTS);
+        let d = &parts[0].1;
         let measured: Vec<_> = d
             .strips
             .iter()

@@ -124,10 +124,15 @@ pub fn spectrum_path(leaf: &str) -> EntityPath {
     path("spectra", leaf)
 }
 
-/// `frf/<channel>`: the H1 estimate from the base input to that channel,
-/// drawn as a plot (`lines`, `labels`).
-pub fn frf_path(leaf: &str) -> EntityPath {
-    path("frf", leaf)
+/// `frf/<channel>/<part>`: the H1 estimate from the base input to that
+/// channel, drawn as plots (`.../lines`, `.../labels`) of its magnitude,
+/// phase and coherence.
+pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
+    EntityPath::new(vec![
+        EntityPathPart::new("frf"),
+        EntityPathPart::new(leaf),
+        EntityPathPart::new(part),
+    ])
 }
 
 pub fn param_path(key: &str, part: &str) -> EntityPath {
@@ -158,6 +163,8 @@ pub struct Layout {
     pub frf_channels: Vec<String>,
     pub show_events: bool,
     pub show_spectra: bool,
+    /// Length of the spectra's window, s (for their titles).
+    pub spectrum_window_s: f64,
 }
 
 impl Layout {
@@ -213,6 +220,7 @@ impl Layout {
             frf_channels: Vec::new(),
             show_events: true,
             show_spectra: true,
+            spectrum_window_s: 4.0,
         }
     }
 
@@ -361,20 +369,45 @@ fn parameters(keys: &[String]) -> Option<ContainerLike> {
 fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
     let mut tabs: Vec<ContainerLike> = Vec::new();
     for leaf in &layout.frf_channels {
-        if let Some(t) = layout.signal(leaf) {
-            tabs.push(
-                Spatial2DView::new(format!("FRF {}", t.label()))
-                    .with_contents([format!("{}/**", frf_path(&t.leaf))])
-                    .into(),
-            );
-        }
+        let Some(t) = layout.signal(leaf) else {
+            continue;
+        };
+        let name = |what: &str| {
+            format!(
+                "FRF {}: {what} (H1 drawn where coherence >= {} and input within 20 dB of its peak)",
+                t.label(),
+                super::frfplot::MIN_COHERENCE
+            )
+        };
+        let view = |part: &str, title: String| -> ContainerLike {
+            Spatial2DView::new(title)
+                .with_contents([format!("{}/**", frf_path(&t.leaf, part))])
+                .into()
+        };
+        tabs.push(
+            Vertical::new([
+                view("magnitude", name("|H1| and model, dB")),
+                view("phase", format!("FRF {}: phase, degrees", t.label())),
+                view(
+                    "coherence",
+                    format!("FRF {}: coherence (threshold in red)", t.label()),
+                ),
+            ])
+            .with_row_shares([2.0, 1.4, 1.4])
+            .with_name(format!("FRF {}", t.label()))
+            .into(),
+        );
     }
     if layout.show_spectra {
         for t in layout.signals.iter().flatten() {
             tabs.push(
-                Spatial2DView::new(format!("spectrum {}", t.label()))
-                    .with_contents([format!("{}/**", spectrum_path(&t.leaf))])
-                    .into(),
+                Spatial2DView::new(format!(
+                    "spectrum {}: amplitude, dB, last {} s",
+                    t.label(),
+                    layout.spectrum_window_s
+                ))
+                .with_contents([format!("{}/**", spectrum_path(&t.leaf))])
+                .into(),
             );
         }
     }
@@ -427,6 +460,7 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     let collapsed = rerun::blueprint::components::PanelState::Collapsed;
     Blueprint::new(Horizontal::new([left, right.into()]).with_column_shares([3.0, 2.0]))
         .with_auto_views(false)
+        .with_time_panel(rerun::blueprint::TimePanel::new().with_timeline(TIME))
         .with_blueprint_panel(rerun::blueprint::BlueprintPanel::from_state(collapsed))
         .with_selection_panel(rerun::blueprint::SelectionPanel::from_state(collapsed))
 }

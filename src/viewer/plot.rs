@@ -17,7 +17,7 @@ pub const WIDTH: f32 = 1000.0;
 /// Room left of the plots for the value labels.
 const LEFT_MARGIN: f32 = 110.0;
 /// Gap between panels (room for the next panel's title).
-const GAP: f32 = 60.0;
+const GAP: f32 = 40.0;
 const GRID: [u8; 3] = [70, 70, 70];
 const FRAME: [u8; 3] = [150, 150, 150];
 const TEXT: [u8; 3] = [210, 210, 210];
@@ -98,8 +98,9 @@ impl Plot {
     }
 
     /// A panel of `lo..hi` below the previous ones, `height` units tall,
-    /// titled `title`, with grid lines and value labels (`fmt`). Returns
-    /// its index for [`Plot::line`].
+    /// titled `title` (none when empty: the view's name says it), with
+    /// grid lines and value labels (`fmt`). Returns its index for
+    /// [`Plot::line`].
     pub fn panel(
         &mut self,
         title: &str,
@@ -135,7 +136,9 @@ impl Plot {
             color: FRAME,
             width: 1.0,
         });
-        self.label([WIDTH / 2.0, top - GAP / 3.0], title.to_string(), TEXT);
+        if !title.is_empty() {
+            self.label([WIDTH / 2.0, top - GAP / 2.0], title.to_string(), TEXT);
+        }
         i
     }
 
@@ -208,7 +211,9 @@ impl Plot {
             }
             self.label([x, bottom + 18.0], fmt_number(v), TEXT);
         }
-        self.label([WIDTH / 2.0, bottom + 45.0], x_title.to_string(), TEXT);
+        if !x_title.is_empty() {
+            self.label([WIDTH / 2.0, bottom + 45.0], x_title.to_string(), TEXT);
+        }
         self.drawing
     }
 }

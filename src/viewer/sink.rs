@@ -257,14 +257,15 @@ impl ViewerHandle {
             return;
         };
         let colors = (trace.color, layout::model_color(trace.color));
-        let drawing = frfplot::frf_drawing(&trace.label(), colors, estimate);
-        let path = layout::frf_path(&trace.leaf);
-        if !self.push(Command::Plot {
-            path,
-            t_ns,
-            drawing,
-        }) {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
+        for (part, drawing) in frfplot::frf_drawing(colors, estimate) {
+            let path = layout::frf_path(&trace.leaf, part);
+            if !self.push(Command::Plot {
+                path,
+                t_ns,
+                drawing,
+            }) {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
         }
     }
 
@@ -439,6 +440,7 @@ impl RerunSink {
         layout.frf_channels = options.frf_channels.clone();
         layout.show_events = options.show_events;
         layout.show_spectra = options.spectrum_window_s > 0.0;
+        layout.spectrum_window_s = options.spectrum_window_s;
         let layout = Arc::new(layout);
         let opened = worker::open(target, options)?;
         worker::send_preamble(
@@ -578,8 +580,14 @@ impl RerunSink {
                 width,
             });
         };
+        let overlaid = |t: &Trace| {
+            self.layout.frf_channels.is_empty() || self.layout.frf_channels.contains(&t.leaf)
+        };
         for t in self.layout.signals.iter().flatten() {
             style(t.path.clone(), t.label(), t.color, 1.5);
+            if !overlaid(t) {
+                continue;
+            }
             style(
                 layout::model_path(&t.leaf),
                 format!("{} model [{}]", t.leaf, t.unit),
