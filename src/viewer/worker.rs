@@ -11,7 +11,8 @@
 //! Columns are coalesced per entity before they go out: every chunk carries
 //! its own schema, so a stream of 10-row chunks (a model overlay at real
 //! time) is mostly schema. A file gets one chunk per entity per
-//! [`FILE_BATCH_NS`] of source time (or [`MAX_ROWS`] rows); a viewer one per
+//! [`FILE_BATCH_NS`] of source time (or [`MAX_ROWS`] rows; entities with
+//! fewer than [`MIN_FILE_ROWS`] rows wait for more); a viewer one per
 //! entity every [`LIVE_BATCH_AGE`] of wall-clock time, so it stays live.
 //! Rows logged one at a time (texts, plots) go through rerun's own
 //! batcher, which for files is told to wait as long.
@@ -35,6 +36,10 @@ pub const FILE_BATCH_NS: i64 = 10_000_000_000;
 pub const LIVE_BATCH_AGE: Duration = Duration::from_millis(200);
 /// Rows a chunk holds at most.
 pub const MAX_ROWS: usize = 65_536;
+/// A file's entities with fewer rows than this (parameters: one row a
+/// fit) wait for more rather than going out every [`FILE_BATCH_NS`]:
+/// every chunk carries its schema.
+pub const MIN_FILE_ROWS: usize = 4096;
 
 /// What the worker does with the stream.
 pub enum Command {
@@ -255,7 +260,9 @@ impl Coalescer {
             (Some(a), Some(z)) => z - a,
             _ => 0,
         };
-        let full = b.t_ns.len() >= MAX_ROWS || (self.max_age.is_none() && span >= FILE_BATCH_NS);
+        let rows = b.t_ns.len();
+        let full = rows >= MAX_ROWS
+            || (self.max_age.is_none() && span >= FILE_BATCH_NS && rows >= MIN_FILE_ROWS);
         if full {
             return self.buffers.remove_entry(&path);
         }
