@@ -350,3 +350,57 @@ impl Sink for OverlaySink {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::Source;
+
+    /// The FRF tabs are the overlaid channels: never the base input.
+    #[test]
+    fn frf_channels_are_the_overlaid_outputs_not_the_input() {
+        let rig = Rig::parse(
+            include_str!("../../rigs/thesis-2dof-shaker.toml"),
+            "shaker",
+            &[],
+        )
+        .unwrap();
+        let model = Model::from_rig(&rig).unwrap();
+        let source = super::super::sim::SimSource {
+            name: "sim".into(),
+            channels: super::super::sim::sim_channels(&model.ss, &rig.channels),
+            ss: model.ss,
+            run: crate::simulation::Run {
+                excitation: "sine:freq_hz=5,amplitude_m=0.001".parse().unwrap(),
+                duration_s: 1.0,
+                rate_hz: 1000.0,
+                hold: crate::model::Hold::First,
+                pattern: crate::model::InputPattern::Single(0),
+            },
+            pacing: crate::rig::Pacing::Max,
+            seed: 1,
+            start_ns: 0,
+            block_rows: 100,
+            oversample: 1,
+        };
+        let groups = source.groups();
+        let frf = frf_channels(&rig, &groups);
+        assert!(!frf.is_empty(), "{:?}", groups[0].channels);
+        let input = groups[0]
+            .channels
+            .iter()
+            .find(|c| c.quantity == "base_displacement")
+            .map(|c| c.name.clone())
+            .unwrap();
+        assert!(!frf.contains(&input), "{frf:?}");
+        let view = crate::viewer::RerunSink::new(
+            &groups,
+            &crate::viewer::ViewerTarget::Memory,
+            &crate::viewer::ViewerOptions::default(),
+        )
+        .unwrap();
+        let overlay = OverlaySink::new(&rig, &groups, view.handle()).unwrap();
+        let names: Vec<String> = overlay.plan.outputs.iter().map(|o| o.2.clone()).collect();
+        assert_eq!(names, frf, "the overlay and the tabs agree");
+    }
+}
