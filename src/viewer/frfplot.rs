@@ -238,7 +238,8 @@ mod tests {
         let measured: Vec<_> = d
             .strips
             .iter()
-            .filter(|s| s.color == [1, 1, 1] && s.width == 2.5)
+            // (the legend's sample line is a 2-point strip)
+            .filter(|s| s.color == [1, 1, 1] && s.width == 2.5 && s.points.len() > 2)
             .collect();
         assert!(!measured.is_empty());
         // The axis stops at 1.5 x 30 Hz: 45 Hz, the full width.

@@ -488,7 +488,8 @@ fn overlays_sent_in_small_pieces_are_written_in_large_chunks() {
     for msg in decoder {
         if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
             let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
-            if chunk.entity_path().to_string() == "/model/u" {
+            // (the static style chunk has no time)
+            if chunk.entity_path().to_string() == "/model/u" && !chunk.is_static() {
                 model_chunks += 1;
                 rows += chunk.num_rows();
             }
