@@ -5,8 +5,8 @@ use super::RigArgs;
 use super::inputs::InputNote;
 use super::live::IdentifyLiveArgs;
 use super::recordings::{
-    McapArgs, conclude_inputs, mcap_sink_with_fit, meta, run_pipeline_with_status,
-    viewer_and_fit_sinks,
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude_inputs, mcap_sink_with_fit, meta,
+    run_pipeline_with_status, viewer_and_fit_sinks,
 };
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
@@ -57,6 +57,8 @@ pub struct RecordArgs {
     #[arg(long, value_name = "TARGET", default_value = "none")]
     pub viewer: String,
     #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
+    #[command(flatten)]
     pub mcap: McapArgs,
     #[command(flatten)]
     pub live: IdentifyLiveArgs,
@@ -86,8 +88,11 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         &meta(&rig, extra),
         live.as_ref().map(|l| l.shared.clone()),
     )?];
+    let title = format!("rigscope record {}", args.out.display());
+    let request =
+        ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
     sinks.extend(viewer_and_fit_sinks(
-        Some(&args.viewer),
+        &request,
         &groups,
         &rig,
         args.out.with_extension("rrd"),

@@ -9,8 +9,12 @@
 //! - `model/<channel>`, `residual/<channel>`: overlays, in the panel of the
 //!   trace they overlay
 //! - `derived/<name>`: power, energy, relative velocity
-//! - `spectra/<channel>`: rolling amplitude spectra (`BarChart`)
-//! - `params/<key>/{value,lo,hi}`: parameter estimates with their band
+//! - `spectra/<channel>/{lines,labels}`: rolling amplitude spectra, drawn
+//!   as plots against frequency (see `plot`)
+//! - `frf/<channel>/{lines,labels}`: H1 estimates from the base input,
+//!   with the model's FRF and the coherence (see `frfplot`)
+//! - `params/<key>/{value,lo,hi,start,truth}`: parameter estimates with
+//!   their band, where the fit started and (the demo) the truth
 //! - `events`: drops, gaps, parse errors, reconnects, notes, and the value
 //!   labels of DBC channels (`labels/<channel>`) as they change (`TextLog`)
 //! - `about`: the channel table (static `TextDocument`)
@@ -18,7 +22,7 @@
 use super::derived::DerivedChannel;
 use crate::recording::{ChannelGroup, ChannelInfo};
 use rerun::blueprint::{
-    BarChartView, Blueprint, ContainerLike, Horizontal, Tabs, TextDocumentView, TextLogView,
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Tabs, TextDocumentView, TextLogView,
     TimeSeriesView, Vertical,
 };
 use rerun::{EntityPath, EntityPathPart};
@@ -37,10 +41,31 @@ pub const PALETTE: [[u8; 3]; 10] = [
     [188, 189, 34],
     [23, 190, 207],
 ];
-/// Model overlays: bright yellow, distinct from every trace colour.
-pub const MODEL_COLOR: [u8; 3] = [255, 230, 80];
-/// Residuals: light grey, quieter than the traces.
-pub const RESIDUAL_COLOR: [u8; 3] = [200, 200, 200];
+/// Where a live fit started: grey.
+pub const START_COLOR: [u8; 3] = [150, 150, 150];
+/// The truth (the demo knows it): white.
+pub const TRUTH_COLOR: [u8; 3] = [245, 245, 245];
+
+/// `color` mixed with white by `amount` (0: itself, 1: white).
+pub fn lighter(color: [u8; 3], amount: f64) -> [u8; 3] {
+    color.map(|c| (f64::from(c) + (255.0 - f64::from(c)) * amount).round() as u8)
+}
+
+/// `color` mixed with black by `amount`.
+pub fn darker(color: [u8; 3], amount: f64) -> [u8; 3] {
+    color.map(|c| (f64::from(c) * (1.0 - amount)).round() as u8)
+}
+
+/// A channel's model overlay: its own hue, lighter (each channel keeps
+/// its colour family: measured, model, residual).
+pub fn model_color(measured: [u8; 3]) -> [u8; 3] {
+    lighter(measured, 0.55)
+}
+
+/// A channel's residual: its own hue, darker and quieter.
+pub fn residual_color(measured: [u8; 3]) -> [u8; 3] {
+    darker(measured, 0.45)
+}
 
 /// The quantity family a quantity is plotted with.
 pub fn family(quantity: &str) -> String {
@@ -100,8 +125,9 @@ pub fn spectrum_path(leaf: &str) -> EntityPath {
     path("spectra", leaf)
 }
 
-/// `frf/<channel>/<part>`: the measured H1 magnitude, the model's, and
-/// the coherence, from the base input to that channel.
+/// `frf/<channel>/<part>`: the H1 estimate from the base input to that
+/// channel, drawn as plots (`.../lines`, `.../labels`) of its magnitude,
+/// phase and coherence.
 pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
     EntityPath::new(vec![
         EntityPathPart::new("frf"),
@@ -132,6 +158,14 @@ pub struct Layout {
     pub derived: Vec<Vec<Trace>>,
     /// Parameters a live fit will estimate (one panel each), if any.
     pub params: Vec<String>,
+    /// The view's name, e.g. "rigscope demo".
+    pub title: String,
+    /// Measured channels with an FRF estimate (one tab each).
+    pub frf_channels: Vec<String>,
+    pub show_events: bool,
+    pub show_spectra: bool,
+    /// Length of the spectra's window, s (for their titles).
+    pub spectrum_window_s: f64,
 }
 
 impl Layout {
@@ -183,6 +217,11 @@ impl Layout {
             signals,
             derived,
             params: Vec::new(),
+            title: "rigscope live view".to_string(),
+            frf_channels: Vec::new(),
+            show_events: true,
+            show_spectra: true,
+            spectrum_window_s: 4.0,
         }
     }
 
@@ -224,11 +263,47 @@ impl Layout {
         out
     }
 
+    /// The time-series panels, (title, contents) in panel order: each
+    /// channel the model overlays gets a panel of its own (measured, model,
+    /// residual: three legend entries that fit), the other traces one
+    /// panel per quantity family.
+    pub fn panels(&self) -> Vec<(String, Vec<String>)> {
+        let mut out = Vec::new();
+        for f in self.families() {
+            let (own, shared): (Vec<&Trace>, Vec<&Trace>) = self
+                .signals
+                .iter()
+                .flatten()
+                .filter(|t| t.family == f)
+                .partition(|t| self.frf_channels.contains(&t.leaf));
+            for t in own {
+                let contents = vec![
+                    t.path.to_string(),
+                    model_path(&t.leaf).to_string(),
+                    residual_path(&t.leaf).to_string(),
+                ];
+                out.push((
+                    format!("{}: measured, model, residual", t.label()),
+                    contents,
+                ));
+            }
+            let mut contents: Vec<String> = shared.iter().map(|t| t.path.to_string()).collect();
+            for t in self.derived.iter().flatten().filter(|t| t.family == f) {
+                contents.push(t.path.to_string());
+            }
+            if !contents.is_empty() {
+                out.push((f, contents));
+            }
+        }
+        out
+    }
+
     /// The static channel table, as markdown.
     pub fn about_markdown(&self, groups: &[ChannelGroup]) -> String {
-        let mut s = String::from(
-            "# rigscope live view\n\nTime axis `time`: the source's own timestamps (duration since its zero).\n\n\
+        let mut s = format!(
+            "# {}\n\nTime axis `time`: the source's own timestamps (duration since its zero).\n\n\
              | entity | unit | quantity | description |\n|---|---|---|---|\n",
+            self.title
         );
         for (g, traces) in groups.iter().zip(&self.signals) {
             for (c, t) in g.channels.iter().zip(traces) {
@@ -275,75 +350,118 @@ fn describe(kind: &super::derived::DerivedKind) -> String {
 }
 
 /// The parameter estimates: one tab per fitted parameter (their scales
-/// differ by orders of magnitude), or one panel when none is announced.
-fn parameters(keys: &[String]) -> ContainerLike {
-    if keys.is_empty() {
-        return TimeSeriesView::new("parameters")
-            .with_contents(["params/**"])
-            .into();
-    }
+/// differ by orders of magnitude); none without a live fit.
+fn parameters(keys: &[String]) -> Option<ContainerLike> {
     let tabs: Vec<ContainerLike> = keys
         .iter()
         .map(|k| {
             let path = param_path(k, "value");
             let parent = path.parent().map_or(path.to_string(), |p| p.to_string());
-            TimeSeriesView::new(format!("{k} (95 %)"))
+            TimeSeriesView::new(format!("{k}: estimate, 95 % band, start"))
                 .with_contents([format!("{parent}/**")])
                 .into()
         })
         .collect();
-    Tabs::new(tabs).into()
+    (!tabs.is_empty()).then(|| Tabs::new(tabs).into())
 }
 
-/// The default blueprint: time series per family on the left (stacked),
-/// spectra / parameters / events / channel table on the right.
+/// The plots against frequency: a spectrum per measured channel, an FRF
+/// per channel the overlay estimates one for (none for the input itself).
+fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
+    let mut tabs: Vec<ContainerLike> = Vec::new();
+    for leaf in &layout.frf_channels {
+        let Some(t) = layout.signal(leaf) else {
+            continue;
+        };
+        let name = |what: &str| {
+            format!(
+                "FRF {}: {what} (H1 drawn where coherence >= {} and input within 20 dB of its peak)",
+                t.label(),
+                super::frfplot::MIN_COHERENCE
+            )
+        };
+        let view = |part: &str, title: String| -> ContainerLike {
+            Spatial2DView::new(title)
+                .with_contents([format!("{}/**", frf_path(&t.leaf, part))])
+                .into()
+        };
+        tabs.push(
+            Vertical::new([
+                view("magnitude", name("|H1| and model, dB")),
+                view("phase", format!("FRF {}: phase, degrees", t.label())),
+                view(
+                    "coherence",
+                    format!("FRF {}: coherence (threshold in red)", t.label()),
+                ),
+            ])
+            .with_row_shares([2.0, 1.4, 1.4])
+            .with_name(format!("FRF {}", t.label()))
+            .into(),
+        );
+    }
+    if layout.show_spectra {
+        for t in layout.signals.iter().flatten() {
+            tabs.push(
+                Spatial2DView::new(format!(
+                    "spectrum {}: amplitude, dB, last {} s",
+                    t.label(),
+                    layout.spectrum_window_s
+                ))
+                .with_contents([format!("{}/**", spectrum_path(&t.leaf))])
+                .into(),
+            );
+        }
+    }
+    tabs
+}
+
+/// The default blueprint: time series on the left (see [`Layout::panels`]),
+/// FRFs and spectra / parameters / events / channel table on the right,
+/// each only when it will have something to show.
 pub fn blueprint(layout: &Layout) -> Blueprint {
     let series: Vec<ContainerLike> = layout
-        .families()
+        .panels()
         .into_iter()
-        .map(|f| {
-            TimeSeriesView::new(f.clone())
-                .with_contents(layout.panel_contents(&f))
-                .into()
-        })
+        .map(|(title, contents)| TimeSeriesView::new(title).with_contents(contents).into())
         .collect();
-    // Spectra: one bar chart per channel (units differ between channels).
-    let spectra: Vec<ContainerLike> = layout
-        .signals
-        .iter()
-        .flatten()
-        .map(|t| {
-            BarChartView::new(format!("spectrum {}", t.label()))
-                .with_contents([spectrum_path(&t.leaf).to_string()])
-                .into()
-        })
-        .collect();
-    // FRF estimates (H1 over the model's FRF), one tab per channel; empty
-    // for channels no input drives.
-    let frfs = layout.signals.iter().flatten().map(|t| {
-        BarChartView::new(format!("FRF {}", t.label()))
-            .with_contents([format!("frf/{}/**", t.leaf)])
-            .into()
-    });
-    let spectra: Vec<ContainerLike> = spectra.into_iter().chain(frfs).collect();
-    let right = Vertical::new([
-        Tabs::new(spectra).into(),
-        parameters(&layout.params),
-        // Value labels of DBC `VAL_` channels (`labels/<channel>`) show
-        // with the events, one line whenever a label changes.
-        TextLogView::new("events")
-            .with_contents([EVENTS_PATH, "labels/**"])
-            .into(),
+    let mut right: Vec<ContainerLike> = Vec::new();
+    let mut shares = Vec::new();
+    let tabs = frequency_tabs(layout);
+    if !tabs.is_empty() {
+        right.push(Tabs::new(tabs).into());
+        shares.push(4.0);
+    }
+    if let Some(p) = parameters(&layout.params) {
+        right.push(p);
+        shares.push(3.0);
+    }
+    if layout.show_events {
+        right.push(
+            TextLogView::new("events")
+                .with_contents([EVENTS_PATH, "labels/**"])
+                .into(),
+        );
+        shares.push(1.5);
+    }
+    right.push(
         TextDocumentView::new("channels")
             .with_contents([ABOUT_PATH])
             .into(),
-    ])
-    .with_row_shares([3.0, 2.0, 2.0, 1.0]);
-    let left = Vertical::new(series);
+    );
+    shares.push(1.0);
+    let right = Vertical::new(right).with_row_shares(shares);
+    // Many panels stacked would each be too short for its legend: two
+    // columns then.
+    let left: ContainerLike = if series.len() > 4 {
+        Grid::new(series).with_grid_columns(2).into()
+    } else {
+        Vertical::new(series).into()
+    };
     // The plots matter more than the side panels: start those collapsed.
     let collapsed = rerun::blueprint::components::PanelState::Collapsed;
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([3.0, 2.0]))
+    Blueprint::new(Horizontal::new([left, right.into()]).with_column_shares([3.0, 2.0]))
         .with_auto_views(false)
+        .with_time_panel(rerun::blueprint::TimePanel::new().with_timeline(TIME))
         .with_blueprint_panel(rerun::blueprint::BlueprintPanel::from_state(collapsed))
         .with_selection_panel(rerun::blueprint::SelectionPanel::from_state(collapsed))
 }
@@ -389,6 +507,43 @@ mod tests {
         assert!(voltage.contains(&"/model/daq.u".to_string()), "{voltage:?}");
         assert!(voltage.contains(&"/residual/imu.u".to_string()));
         assert!(!voltage.iter().any(|p| p.contains("/signals/a")));
+    }
+
+    #[test]
+    fn overlaid_channels_get_a_panel_each_and_colours_stay_in_their_family() {
+        let g = groups();
+        let loads = std::collections::HashMap::from([("u".to_string(), 10.0)]);
+        let d: Vec<_> = g.iter().map(|g| derived::plan(g, &loads)).collect();
+        let mut l = Layout::new(&g, &d);
+        l.frf_channels = vec!["a".into()];
+        let panels = l.panels();
+        let titles: Vec<&str> = panels.iter().map(|p| p.0.as_str()).collect();
+        assert_eq!(
+            titles,
+            vec![
+                "displacement",
+                "a [m/s^2]: measured, model, residual",
+                "voltage",
+                "power",
+                "energy"
+            ]
+        );
+        assert_eq!(panels[1].1, vec!["/signals/a", "/model/a", "/residual/a"]);
+        // Each channel's measured, model and residual share its hue and
+        // differ from each other; no two channels share a model colour.
+        let models: Vec<[u8; 3]> = l
+            .signals
+            .iter()
+            .flatten()
+            .map(|t| model_color(t.color))
+            .collect();
+        for (i, a) in models.iter().enumerate() {
+            assert!(!models[i + 1..].contains(a), "{models:?}");
+        }
+        let c = l.signals[1][0].color;
+        assert_ne!(model_color(c), c);
+        assert_ne!(residual_color(c), c);
+        assert_eq!(lighter([0, 100, 200], 0.5), [128, 178, 228]);
     }
 
     #[test]
