@@ -45,6 +45,7 @@ itself could not run (missing package, no binary), else 0.
     python3 .ci/corpus_crosscheck.py --bin target/release/rigscope [--kinds dbc,wav]
 """
 
+import csv
 import argparse
 import fnmatch
 import glob
@@ -87,6 +88,38 @@ KNOWN_DIFFERENCES = [
     # such signal. The value itself is checked against the frame id.
     ("dbc", "*", "j1939-source-address",
      "rigscope records the J1939 source address as its own channel; cantools has no such signal"),
+    # cantools names signals and messages by their `SystemSignalLongSymbol`
+    # / `SystemMessageLongSymbol` attributes (names over 32 characters);
+    # rigscope names channels by the DBC's own short names. The values are
+    # compared and agree.
+    ("dbc", "*", "name",
+     "rigscope names channels by the DBC's short names, cantools by the long-name attributes"),
+    # Never silent (issue 10): a log from which no sample decodes exits 1.
+    # These python-can test logs hold only remote or error frames, or
+    # "standard" frames with 27-bit ids that rigscope rejects (never
+    # truncates) and counts; python-can reads the frames as they are.
+    ("logs", "python-can/test_CanErrorFrames.asc", "refused",
+     "only error frames: no samples, so rigscope exits 1 (never silent)"),
+    ("logs", "python-can/test_CanRemoteMessage.asc", "refused",
+     "only remote frames: no samples, so rigscope exits 1 (never silent)"),
+    ("logs", "python-can/test_CanFdRemoteMessage.asc", "refused",
+     "only a remote frame: no samples, so rigscope exits 1 (never silent)"),
+    ("logs", "python-can/test_CanErrorFrameExt.blf", "refused",
+     "only error frames: no samples, so rigscope exits 1 (never silent)"),
+    ("logs", "python-can/test_Can*Message*.blf", "refused",
+     "standard frames with 27-bit ids (0x4444444) or FD objects claiming over 64 data bytes, rejected and counted: nothing decodes, exit 1"),
+    # The DBC puts Signal1 past its message's declared length; cantools
+    # loads it non-strict. rigscope decodes the signals that fit (none
+    # here), counts the broken one per frame and, with no samples, exits 1
+    # naming the signal (`Message1.Signal1: 300 frames too short`).
+    ("dbc", "cantools/dbc/bad_message_length.dbc", "refused",
+     "its only signal runs past the frame: counted per frame, no samples, exit 1 naming the signal"),
+    # Malformed headers (a cut fmt chunk, no data chunk, 0 bits per sample):
+    # there is no format to name; rigscope names the file and the defect.
+    ("wav", "hound/fuzz/*", "refusal-message",
+     "a malformed header has no format to name; the message names the file and the defect"),
+    ("wav", "scipy/test-44100Hz-le-1ch-4bytes-*.wav", "refusal-message",
+     "no data chunk: the message names the file and where it ends"),
 ]
 
 CLASS_HELP = {
@@ -223,10 +256,11 @@ def convert_to_rows(binary, src, rig, work, stem, extra=()):
         if header != "time_ns,channel,value":
             return False, f"unexpected CSV header {header!r}", []
         bad = None
-        for line in f:
-            fields = line.rstrip("\n").split(",")
+        # rigscope quotes a field that holds a comma (RFC 4180), as
+        # multiplexed group names (`MUX=0,3-5`) do: read it as a CSV reader.
+        for fields in csv.reader(f):
             if len(fields) != 3 and bad is None:
-                bad = line.strip()
+                bad = ",".join(fields)
             t, ch, v = fields[0], ",".join(fields[1:-1]), fields[-1]
             rows.append((int(t), ch.rsplit("/", 1)[-1], float(v)))
     if bad is not None:

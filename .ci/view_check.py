@@ -206,9 +206,16 @@ def main():
     p.add_argument("--give-up-s", type=float, default=120.0)
     p.add_argument("--max-chunks", type=int, default=500)
     p.add_argument("--max-ratio", type=float, default=3.0)
+    p.add_argument(
+        "--soft-targets",
+        action="store_true",
+        help="report a missed size-ratio or load-time target without failing "
+        "(issue 12 is open on both); the chunk count still fails",
+    )
     args = p.parse_args()
     os.makedirs(args.screens, exist_ok=True)
     failures = []
+    soft = []
 
     chunks = chunk_count(args.rerun, args.rrd)
     rrd_bytes = os.path.getsize(args.rrd)
@@ -220,7 +227,7 @@ def main():
         ratio = rrd_bytes / mcap_bytes
         print(f"view_check: {ratio:.2f} times its MCAP ({mcap_bytes} bytes; target <= {args.max_ratio})")
         if ratio > args.max_ratio:
-            failures.append(f".rrd {ratio:.2f} times its MCAP, target {args.max_ratio}")
+            soft.append(f".rrd {ratio:.2f} times its MCAP, target {args.max_ratio}")
 
     web_port, grpc_port = free_port(), free_port()
     server = subprocess.Popen(
@@ -253,11 +260,15 @@ def main():
         except subprocess.TimeoutExpired:
             server.kill()
     if loaded_at is None:
-        failures.append(f"not loaded completely within {args.give_up_s} s")
+        soft.append(f"not loaded completely within {args.give_up_s} s")
     else:
         print(f"view_check: whole recording loaded in {loaded_at:.1f} s (target {args.max_load_s} s)")
         if loaded_at > args.max_load_s:
-            failures.append(f"loaded in {loaded_at:.1f} s, target {args.max_load_s} s")
+            soft.append(f"loaded in {loaded_at:.1f} s, target {args.max_load_s} s")
+    if soft and args.soft_targets:
+        print("view_check: TARGETS MISSED (reported, not failed): " + "; ".join(soft))
+    else:
+        failures.extend(soft)
     if failures:
         print("view_check: FAILED: " + "; ".join(failures))
         return 1

@@ -99,7 +99,9 @@ fn a_csv_of_garbage_names_the_first_bad_line() {
     assert!(e.contains("20 lines read, 20 rejected"), "{e}");
     // The excerpt is printable: the control byte is escaped.
     assert!(
-        e.contains("first rejected: line 2: \"noise0,\\x01junk\" (the time (field 0) is not a number)"),
+        e.contains(
+            "first rejected: line 2: \"noise0,\\x01junk\" (the time (field 0) is not a number)"
+        ),
         "{e}"
     );
 }
@@ -176,8 +178,10 @@ fn a_few_bad_lines_pass_with_their_counts() {
     assert!(o.status.success(), "{e}");
     assert!(out.exists());
     assert!(
-        e.contains("source csv: 1 of 101 lines rejected; \
-                    the first: line 52: \"50.0,oops\" (not a number for channel(s) a_top)"),
+        e.contains(
+            "source csv: 1 of 101 lines rejected; \
+                    the first: line 52: \"50.0,oops\" (not a number for channel(s) a_top)"
+        ),
         "{e}"
     );
 }

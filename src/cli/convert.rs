@@ -67,7 +67,7 @@ pub fn run(args: &ConvertArgs) -> Result<bool> {
         ("mcap", "csv") => mcap_to_csv(args).map(|()| false),
         ("wav", "mcap") => wav_to_mcap(args),
         ("log" | "candump", "mcap") => file_to_mcap(args, FileFormat::Candump),
-        ("csv", "mcap") => file_to_mcap(args, FileFormat::Csv),
+        ("csv", "mcap") => file_to_mcap(args, csv_kind(&args.input)),
         // CAN logs by extension; anything else by its content.
         ("asc", "mcap") => file_to_mcap(args, FileFormat::Asc),
         ("blf", "mcap") => file_to_mcap(args, FileFormat::Blf),
@@ -78,6 +78,20 @@ pub fn run(args: &ConvertArgs) -> Result<bool> {
             args.input.display(),
             args.out.display()
         ),
+    }
+}
+
+/// A `.csv` is a plain CSV unless its content is python-can's CSV log.
+fn csv_kind(input: &Path) -> FileFormat {
+    use std::io::Read as _;
+    let mut head = Vec::new();
+    let read = std::fs::File::open(input).and_then(|f| {
+        f.take(rigscope::acquire::detect::HEAD_BYTES as u64)
+            .read_to_end(&mut head)
+    });
+    match read.ok().and(rigscope::acquire::detect::detect(&head).ok()) {
+        Some(d) if d.format == FileFormat::PythonCanCsv => FileFormat::PythonCanCsv,
+        _ => FileFormat::Csv,
     }
 }
 
@@ -242,7 +256,14 @@ fn mcap_to_csv(args: &ConvertArgs) -> Result<()> {
         });
     let mut blocks = blocks.map(|b| b.with_context(|| format!("reading {}", args.input.display())));
     let rows = if args.wide {
-        write_wide(&groups, &mut blocks, &mut out, &bar, &args.input, args.labels)?
+        write_wide(
+            &groups,
+            &mut blocks,
+            &mut out,
+            &bar,
+            &args.input,
+            args.labels,
+        )?
     } else {
         write_long(&groups, &mut blocks, &mut out, &bar, args.labels)?
     };

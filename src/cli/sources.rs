@@ -450,7 +450,9 @@ pub fn file_spec(rig: &Rig, path: &Path, format: FileFormat, dbc: Option<PathBuf
         })
     };
     let dbc_select = match own_select {
-        DbcSelect::None if format.is_can_log() || format == FileFormat::Auto => any_select().unwrap_or(DbcSelect::None),
+        DbcSelect::None if format.is_can_log() || format == FileFormat::Auto => {
+            any_select().unwrap_or(DbcSelect::None)
+        }
         other => other,
     };
     let any_dbc = || {

@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 
 use super::bits::{WINDOW, window};
 pub use super::dbc::Dbc;
-use super::frame::CanFrame;
+use super::frame::{CanFrame, message_key};
 use super::plan::{self, Condition, Field, Placed, ValueKind};
 use crate::recording::{ChannelGroup, ChannelInfo};
 use crate::rig::{Channel, DbcSelect};
@@ -157,6 +157,10 @@ impl Condition {
 struct GroupPlan {
     /// Sort key: J1939 groups (by PGN) after the others (by message key).
     key: u64,
+    /// The DBC message's own key (id and extended flag): among J1939
+    /// messages sharing a PGN, a frame with exactly this id takes only
+    /// this message, as cantools' lookup by id does.
+    exact: u32,
     conditions: Vec<Condition>,
     info: ChannelGroup,
     signals: Vec<SignalPlan>,
@@ -202,6 +206,10 @@ pub struct DecodeStats {
     pub remote_frames: u64,
     pub error_frames: u64,
     pub bus_off: u64,
+    /// Extended frames whose id fits 11 bits, taken by the standard
+    /// message of that id because no extended one has it (logs that write
+    /// every id with 8 hex digits; cantools ignores the flag too).
+    pub extended_as_standard: u64,
 }
 
 /// Decodes frames into rows of the groups it was built with.
@@ -349,26 +357,39 @@ impl CanDecoder {
             return FrameOutcome::Remote;
         }
         let key = frame.key();
-        let found = self
-            .messages
-            .binary_search_by_key(&u64::from(key), |m| m.0)
-            .ok()
-            .or_else(|| {
-                let pgn = J1939_FLAG | u64::from(plan::pgn(frame.id));
-                (self.has_j1939 && frame.extended)
-                    .then(|| self.messages.binary_search_by_key(&pgn, |m| m.0).ok())
-                    .flatten()
-            });
+        let search = |k: u64| self.messages.binary_search_by_key(&k, |m| m.0).ok();
+        let mut found = search(u64::from(key)).or_else(|| {
+            let pgn = J1939_FLAG | u64::from(plan::pgn(frame.id));
+            (self.has_j1939 && frame.extended)
+                .then(|| search(pgn))
+                .flatten()
+        });
+        if found.is_none() && frame.extended && frame.id <= 0x7FF {
+            found = search(u64::from(message_key(frame.id, false)));
+            self.stats.extended_as_standard += u64::from(found.is_some());
+        }
         let Some(m) = found else {
             self.count_unknown(key);
             return FrameOutcome::UnknownId;
         };
         let (_, first, count) = self.messages[m];
+        // One message per frame: the one with the frame's exact id, else
+        // (J1939 by PGN, an extended frame taken by a standard message)
+        // the first of the messages under this key.
+        let groups = &self.groups[first..first + count];
+        let chosen = if groups.iter().any(|g| g.exact == key) {
+            key
+        } else {
+            groups[0].exact
+        };
         let w = window(frame.payload());
         let len = frame.payload().len();
         let mut rows = 0u8;
         let (mut short, mut any_broken) = (false, false);
         for (gi, g) in self.groups[first..first + count].iter_mut().enumerate() {
+            if g.exact != chosen {
+                continue;
+            }
             if !g.conditions.iter().all(|c| c.holds(&w, len, frame.id)) {
                 continue;
             }
@@ -556,12 +577,13 @@ fn add_to_group(groups: &mut Vec<GroupPlan>, ch: &Channel, p: Placed, source_nam
     let key = group_key(&p);
     let g = match groups
         .iter()
-        .position(|g| g.key == key && g.conditions == p.conditions)
+        .position(|g| g.key == key && g.exact == p.exact && g.conditions == p.conditions)
     {
         Some(i) => &mut groups[i],
         None => {
             groups.push(GroupPlan {
                 key,
+                exact: p.exact,
                 conditions: p.conditions.clone(),
                 info: ChannelGroup {
                     name: group_name(source_name, &p),
@@ -590,19 +612,19 @@ fn add_to_group(groups: &mut Vec<GroupPlan>, ch: &Channel, p: Placed, source_nam
 /// J1939: a `<Message>.source_address` channel (quantity `signal`) in the
 /// unconditioned group of every J1939 message with mapped signals.
 fn add_source_addresses(groups: &mut Vec<GroupPlan>, dbc: &Dbc, source_name: &str) {
-    let mut keys: Vec<u64> = groups
+    let mut keys: Vec<(u64, u32)> = groups
         .iter()
-        .map(|g| g.key)
-        .filter(|k| k & J1939_FLAG != 0)
+        .map(|g| (g.key, g.exact))
+        .filter(|(k, _)| k & J1939_FLAG != 0)
         .collect();
     keys.sort_unstable();
     keys.dedup();
-    for key in keys {
+    for (key, exact) in keys {
         let Some(msg) = dbc
             .messages
             .iter()
             .rev()
-            .find(|m| dbc.is_j1939(m) && u64::from(plan::pgn(m.id)) | J1939_FLAG == key)
+            .find(|m| dbc.is_j1939(m) && message_key(m.id, m.extended) == exact)
         else {
             continue;
         };
@@ -638,6 +660,7 @@ fn add_source_addresses(groups: &mut Vec<GroupPlan>, dbc: &Dbc, source_name: &st
         };
         let placed = Placed {
             key: (key & 0xFFFF_FFFF) as u32,
+            exact,
             j1939: true,
             conditions: Vec::new(),
             message_name: msg.name.clone(),

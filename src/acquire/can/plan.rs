@@ -47,6 +47,9 @@ pub(crate) struct Condition {
 pub(crate) struct Placed {
     /// Message key (id, bit 31 for extended), or the PGN for J1939.
     pub key: u32,
+    /// The message's own key (id, bit 31 for extended), J1939 included:
+    /// messages that share a PGN are told apart by it.
+    pub exact: u32,
     pub j1939: bool,
     pub conditions: Vec<Condition>,
     /// "Message" (conditions are appended by the grouping).
@@ -109,6 +112,7 @@ pub(crate) fn place_inline(ch: &Channel, s: &CanSignal) -> Result<Placed, Decode
     };
     Ok(Placed {
         key: message_key(s.id, s.extended),
+        exact: message_key(s.id, s.extended),
         j1939: false,
         conditions,
         message_name: id_text.clone(),
@@ -222,6 +226,7 @@ pub(crate) fn place_signal(dbc: &Dbc, msg: &Message, sig: &Signal) -> Result<Pla
         } else {
             message_key(msg.id, msg.extended)
         },
+        exact: message_key(msg.id, msg.extended),
         j1939,
         conditions,
         message_name: msg.name.clone(),
@@ -257,13 +262,9 @@ pub(crate) fn selected_messages<'d>(
     source_name: &str,
 ) -> Result<Vec<&'d Message>, DecoderError> {
     // The key a frame is matched by: the PGN for J1939, else the id.
-    let key = |m: &Message| {
-        if dbc.is_j1939(m) {
-            (2u8, pgn(m.id))
-        } else {
-            (u8::from(m.extended), m.id)
-        }
-    };
+    // The key a message is told apart by: its id (J1939 messages that
+    // share a PGN are all kept; a frame takes the one with its exact id).
+    let key = |m: &Message| (u8::from(m.extended), m.id);
     let last_of_key = |m: &Message| {
         !dbc.messages
             .iter()

@@ -529,6 +529,18 @@ fn summary_events(decoder: &CanDecoder) -> Vec<Event> {
             message: format!("frames with ids no channel maps: {}", ids.join(", ")),
         });
     }
+    if st.extended_as_standard > 0 {
+        events.push(Event {
+            t_ns: 0,
+            kind: EventKind::Info,
+            group: None,
+            count: st.extended_as_standard,
+            message: format!(
+                "{} extended frames with 11-bit ids decoded as the standard messages of those ids (the DBC has no extended message with them)",
+                st.extended_as_standard
+            ),
+        });
+    }
     for (name, n) in &st.broken_signals {
         events.push(Event {
             t_ns: 0,
