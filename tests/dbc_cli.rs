@@ -66,3 +66,45 @@ fn signals_all_records_labelled_channels_and_convert_writes_labels() {
     assert!(labels.contains("Foo.Foo,A negative value\n"), "{labels}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A real car's log (a 2018 Nissan Leaf, `tests/data/corpus/nissan-leaf/`)
+/// writes every id with 8 hex digits, so candump syntax makes them
+/// extended frames, while its DBC's messages are standard: as cantools
+/// does, each frame is decoded by the standard message of its id (and
+/// counted), instead of an empty recording. A logger without a model.
+#[test]
+fn a_real_log_with_8_digit_ids_decodes_with_its_standard_dbc() {
+    let d = dir("leaf");
+    let rig = format!(
+        "name = \"leaf\"\n[[source]]\nkind = \"file\"\npath = \"{CORPUS}/nissan-leaf/demo.log\"\n\
+         format = \"candump\"\ndbc = \"{CORPUS}/nissan-leaf/nissan_leaf_2018.dbc\"\nsignals = \"all\"\n"
+    );
+    std::fs::write(d.join("leaf.toml"), rig).unwrap();
+    let s = |p: &str| d.join(p).display().to_string();
+    let log = format!("{CORPUS}/nissan-leaf/demo.log");
+    let o = rigscope(&[
+        "convert",
+        &log,
+        "--rig",
+        &s("leaf.toml"),
+        "--out",
+        &s("leaf.mcap"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let o = rigscope(&["convert", &s("leaf.mcap"), "--out", &s("leaf.csv")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(d.join("leaf.csv")).unwrap();
+    // 412 of the 421 frames are 0x285 (WHEEL_SPEEDS_REAR in the DBC, two
+    // or more signals): every one must come out, a value per signal.
+    let rows = csv.lines().skip(1).count();
+    assert!(rows >= 2 * 412, "{rows} values:\n{err}");
+    assert!(
+        csv.contains("WHEEL_SPEEDS_REAR.WHEEL_SPEED_RR,"),
+        "{csv:.300}"
+    );
+    let o = rigscope(&["info", &s("leaf.mcap")]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    assert!(!info.is_empty());
+}

@@ -321,9 +321,12 @@ fn candump_log_converts_with_the_rig_dbc() {
             )
         })
         .collect();
-    // 24 Shaker frames, 12 Displacement frames with the TopDisp page (cantools' decode).
+    // 24 whole Shaker frames (cantools' decode) and the 2-byte one, whose
+    // Voltage fits (its other signals are NaN and counted as broken: the
+    // signals that fit are decoded); 12 Displacement frames with the
+    // TopDisp page.
     assert!(
-        rows.iter().any(|(n, r)| n.ends_with("Shaker") && *r == 24),
+        rows.iter().any(|(n, r)| n.ends_with("Shaker") && *r == 25),
         "{rows:?}"
     );
     assert!(

@@ -201,7 +201,9 @@ fn format_choice(spec: &SourceSpec, path: &Path, format: FileFormat) -> Choice {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     let by_ext = FileFormat::from_extension(ext) == Some(format);
     let from = match (&spec.origin, by_ext) {
-        (Origin::Override { .. }, true) => format!("from the extension .{ext}"),
+        (Origin::Override { .. } | Origin::Argument { .. }, true) => {
+            format!("from the extension .{ext}")
+        }
         (_, true) => format!("from the rig's `format` or the extension .{ext}"),
         _ => "from the rig's `format`".to_string(),
     };

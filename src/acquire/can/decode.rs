@@ -218,6 +218,10 @@ pub struct CanDecoder {
     groups: Vec<GroupPlan>,
     /// Sorted by group key: (key, index of the first group, count).
     messages: Vec<(u64, usize, usize)>,
+    /// Per entry of `messages`: the message a frame without an exact id
+    /// match takes (J1939 by PGN: the DBC's last message of that PGN, as a
+    /// lookup by PGN keeps the last; else the first group's).
+    fallback: Vec<u32>,
     has_j1939: bool,
     /// DBC signals `signals`/`messages` selected that cannot be decoded:
     /// (Message.Signal, why).
@@ -281,10 +285,28 @@ impl CanDecoder {
                 _ => messages.push((g.key, i, 1)),
             }
         }
+        let fallback = messages
+            .iter()
+            .map(|&(key, first, count)| {
+                let range = &groups[first..first + count];
+                let last_of_pgn = dbc.and_then(|dbc| {
+                    dbc.messages
+                        .iter()
+                        .rev()
+                        .filter(|m| {
+                            dbc.is_j1939(m) && u64::from(plan::pgn(m.id)) | J1939_FLAG == key
+                        })
+                        .map(|m| message_key(m.id, m.extended))
+                        .find(|k| range.iter().any(|g| g.exact == *k))
+                });
+                last_of_pgn.unwrap_or(range[0].exact)
+            })
+            .collect();
         Ok(CanDecoder {
             has_j1939: groups.iter().any(|g| g.key & J1939_FLAG != 0),
             groups,
             messages,
+            fallback,
             skipped,
             stats: DecodeStats::default(),
         })
@@ -376,11 +398,13 @@ impl CanDecoder {
         // One message per frame: the one with the frame's exact id, else
         // (J1939 by PGN, an extended frame taken by a standard message)
         // the first of the messages under this key.
-        let groups = &self.groups[first..first + count];
-        let chosen = if groups.iter().any(|g| g.exact == key) {
+        let chosen = if self.groups[first..first + count]
+            .iter()
+            .any(|g| g.exact == key)
+        {
             key
         } else {
-            groups[0].exact
+            self.fallback[m]
         };
         let w = window(frame.payload());
         let len = frame.payload().len();
