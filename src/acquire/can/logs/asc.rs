@@ -369,16 +369,12 @@ impl<R: BufRead> AscReader<R> {
             };
             match parsed {
                 Ok(AscLine::Frame(f)) => {
-                    self.rejections.report.read += 1;
+                    self.rejections.frame_read();
                     return Ok(Some(f));
                 }
                 Ok(AscLine::Meta) => {}
                 Ok(AscLine::Skipped) => self.rejections.skipped += 1,
-                Err(reason) => {
-                    self.rejections.report.read += 1;
-                    let at = format!("line {}", self.lines.number);
-                    self.rejections.reject(at, &self.lines.line, reason);
-                }
+                Err(reason) => self.rejections.reject_line(&self.lines, reason),
             }
         }
         Ok(None)

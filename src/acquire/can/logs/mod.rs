@@ -120,6 +120,17 @@ impl Rejections {
         self.report.reject(location, text, reason);
     }
 
+    /// One more frame read.
+    pub fn frame_read(&mut self) {
+        self.report.read += 1;
+    }
+
+    /// The current line of `lines` was read and could not be a frame.
+    pub fn reject_line<R>(&mut self, lines: &Lines<R>, reason: &str) {
+        self.report.read += 1;
+        self.reject(format!("line {}", lines.number), &lines.line, reason);
+    }
+
     pub fn take(&mut self) -> Vec<String> {
         std::mem::take(&mut self.pending)
     }

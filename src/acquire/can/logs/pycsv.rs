@@ -149,15 +149,11 @@ impl<R: BufRead> PyCsvReader<R> {
             };
             match parsed {
                 Ok(Some(f)) => {
-                    self.rejections.report.read += 1;
+                    self.rejections.frame_read();
                     return Ok(Some(f));
                 }
                 Ok(None) => {}
-                Err(reason) => {
-                    self.rejections.report.read += 1;
-                    let at = format!("line {}", self.lines.number);
-                    self.rejections.reject(at, &self.lines.line, reason);
-                }
+                Err(reason) => self.rejections.reject_line(&self.lines, reason),
             }
         }
         Ok(None)

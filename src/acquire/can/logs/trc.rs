@@ -346,16 +346,12 @@ impl<R: BufRead> TrcReader<R> {
             };
             match parsed {
                 Ok(TrcLine::Frame(f)) => {
-                    self.rejections.report.read += 1;
+                    self.rejections.frame_read();
                     return Ok(Some(f));
                 }
                 Ok(TrcLine::Meta) => {}
                 Ok(TrcLine::Skipped) => self.rejections.skipped += 1,
-                Err(reason) => {
-                    self.rejections.report.read += 1;
-                    let at = format!("line {}", self.lines.number);
-                    self.rejections.reject(at, &self.lines.line, reason);
-                }
+                Err(reason) => self.rejections.reject_line(&self.lines, reason),
             }
         }
         Ok(None)
