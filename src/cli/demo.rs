@@ -128,7 +128,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .model_for("the demo (it simulates the rig)")?
         .harvester
         .load_resistance_ohm;
-    let model = Model::from_rig(&rig)?;
+    let model = Model::from_rig_finite(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
     let run = simulate::plan(
         &model.ss,

@@ -5,7 +5,7 @@ use super::RigArgs;
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use rigscope::model::frf::{self, Resonance};
-use rigscope::model::{InputPattern, Model, StateSpace};
+use rigscope::model::{InputPattern, Model, ModelError, StateSpace};
 use rigscope::simulation::{self, Column, ColumnKind};
 use std::fmt::Write as _;
 
@@ -80,9 +80,10 @@ pub fn run(args: &FrfArgs) -> Result<()> {
     check_band(args)?;
     let rig = args.rig.load()?;
     rig.model_for("frf")?;
-    let model = Model::from_rig(&rig)?;
+    let model = Model::from_rig_finite(&rig)?;
     let ss = &model.ss;
     let pattern = pattern(ss, args.wheel.as_deref(), args.speed_kmh)?;
+    check_finite(&rig, args)?;
     let res = frf::resonances(ss, &pattern, 0, args.amplitude_m, args.from_hz, args.to_hz);
     let cols = simulation::columns(ss);
     let text = match args.format {
@@ -102,6 +103,49 @@ pub fn run(args: &FrfArgs) -> Result<()> {
     };
     print!("{text}");
     Ok(())
+}
+
+/// Refuse a response with an infinite or NaN value at any frequency the
+/// output shows, naming the column, the frequency and the rig value
+/// behind it: a table of NaN is not an answer.
+fn check_finite(rig: &rigscope::rig::Rig, args: &FrfArgs) -> Result<()> {
+    let mut grid = frf::log_grid(args.from_hz, args.to_hz, args.points);
+    grid.extend(table_freqs(args));
+    let Some(what) = first_non_finite(rig, args, &grid) else {
+        return Ok(());
+    };
+    let blame = rigscope::model::blame(rig, |r| first_non_finite(r, args, &grid).is_none());
+    Err(ModelError::NonFinite {
+        what: format!("the response ({what})"),
+        blame,
+    }
+    .into())
+}
+
+/// The first column and frequency of `grid` where the response of `rig`
+/// is infinite or NaN.
+fn first_non_finite(rig: &rigscope::rig::Rig, args: &FrfArgs, grid: &[f64]) -> Option<String> {
+    let Ok(model) = Model::from_rig_finite(rig) else {
+        return Some("the model".to_string());
+    };
+    let ss = &model.ss;
+    let pattern = pattern(ss, args.wheel.as_deref(), args.speed_kmh).ok()?;
+    let cols = simulation::columns(ss);
+    grid.iter().find_map(|&f| {
+        let r = row(ss, &pattern, &cols, f, args.amplitude_m);
+        let i = r.iter().position(|v| !v.is_finite())?;
+        Some(format!("{} at {f} Hz", cols[i].name))
+    })
+}
+
+/// The frequencies of the table's coarse sweep (about 1 Hz apart, at most
+/// 41 rows).
+fn table_freqs(args: &FrfArgs) -> Vec<f64> {
+    let steps = ((args.to_hz - args.from_hz) / 1.0).round().clamp(1.0, 40.0) as usize;
+    (0..=steps)
+        .map(|k| args.from_hz + (args.to_hz - args.from_hz) * k as f64 / steps as f64)
+        .map(|f| if f == 0.0 { 1e-3 } else { f })
+        .collect()
 }
 
 fn check_band(args: &FrfArgs) -> Result<()> {
@@ -231,10 +275,7 @@ fn table(
         );
     }
     let _ = writeln!(s);
-    let steps = ((args.to_hz - args.from_hz) / 1.0).round().clamp(1.0, 40.0) as usize;
-    for k in 0..=steps {
-        let f = args.from_hz + (args.to_hz - args.from_hz) * k as f64 / steps as f64;
-        let f = if f == 0.0 { 1e-3 } else { f };
+    for f in table_freqs(args) {
         let r = row(ss, pattern, cols, f, args.amplitude_m);
         let _ = write!(s, "{f:>8.2}");
         for (i, _) in &picked {

@@ -127,7 +127,7 @@ pub fn plan(
 pub fn run(args: &SimulateArgs) -> Result<bool> {
     let rig = args.rig.load()?;
     rig.model_for("simulate")?;
-    let model = Model::from_rig(&rig)?;
+    let model = Model::from_rig_finite(&rig)?;
     let spec: ExcitationSpec = args.excitation.parse()?;
     let run = plan(
         &model.ss,

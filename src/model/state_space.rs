@@ -132,6 +132,25 @@ impl StateSpace {
         Ok(ss)
     }
 
+    /// The first infinite or NaN entry of the realisation, named as
+    /// `A[row, col]` (None when every entry is finite).
+    pub fn non_finite_entry(&self) -> Option<String> {
+        let named = [
+            ("A", &self.a),
+            ("B", &self.b),
+            ("C", &self.c),
+            ("D", &self.d),
+            ("D1", &self.d1),
+            ("D2", &self.d2),
+        ];
+        named.iter().find_map(|(name, m)| {
+            let k = m.iter().position(|v| !v.is_finite())?;
+            // nalgebra stores columns one after the other.
+            let (r, c) = (k % m.nrows(), k / m.nrows());
+            Some(format!("{name}[{r}, {c}] = {}", m[(r, c)]))
+        })
+    }
+
     pub fn states(&self) -> usize {
         self.a.nrows()
     }
