@@ -4,10 +4,12 @@
 //! This module joins `excitation` and `model`: it turns a SPEC into the
 //! sampled base motion under each wheel (rear wheels delayed by wheelbase /
 //! speed), runs the discretised model and adds the derived power columns.
-//! It stays pure: blocks in memory go to a caller-supplied closure; files
-//! and progress bars belong to the binary.
+//! It also owns the accepted ranges of a run's rate and duration
+//! ([`check_rate_hz`], [`check_duration_s`]), which the rig parser and the
+//! commands share. It stays pure: blocks in memory go to a caller-supplied
+//! closure; files and progress bars belong to the binary.
 
-use crate::excitation::{ExcitationSpec, SampledMotion};
+use crate::excitation::{ExcitationSpec, MotionStream};
 use crate::model::{Discrete, Hold, InputBlock, InputPattern, Simulator, StateSpace};
 use nalgebra::DMatrix;
 
@@ -91,6 +93,74 @@ pub fn column_values(ss: &StateSpace, cols: &[Column], y: &[f64], out: &mut Vec<
     }
 }
 
+/// The lowest sample rate a simulated run accepts (Hz): the suspension's
+/// modes (about 1 to 20 Hz) need at least this, and a real-time run at a
+/// lower rate would wait minutes between blocks.
+pub const MIN_RATE_HZ: f64 = 1.0;
+/// The highest sample rate a simulated run accepts (Hz): faster than any
+/// bench acquisition, while a second of samples still fits in memory.
+pub const MAX_RATE_HZ: f64 = 1e6;
+/// The longest run (s), about 116 days: longer than any endurance test,
+/// and at [`MAX_RATE_HZ`] its sample count (1e13) and nanosecond times
+/// stay exact in f64 and i64.
+pub const MAX_DURATION_S: f64 = 1e7;
+
+/// A run's rate or duration outside what is accepted; `key` names where
+/// the value came from (`--rate-hz`, a rig key).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(
+        "{key} = {} Hz is outside the accepted {MIN_RATE_HZ} to {MAX_RATE_HZ} Hz \
+         (below 1 Hz the suspension's modes are not sampled and a real-time run would wait \
+         minutes between blocks; above 1 MHz is faster than any bench acquisition)",
+        short(.value)
+    )]
+    RateOutOfRange { key: String, value: f64 },
+    #[error(
+        "{key} = {} s is outside the accepted range: more than 0 and at most \
+         {MAX_DURATION_S} s (about 116 days, longer than any endurance run)",
+        short(.value)
+    )]
+    DurationOutOfRange { key: String, value: f64 },
+}
+
+/// A number as a user would type it: plain for everyday magnitudes,
+/// scientific otherwise (`1e-300`, not 300 zeros).
+fn short(value: &f64) -> String {
+    let value = *value;
+    if value == 0.0 || !value.is_finite() || (1e-3..1e7).contains(&value.abs()) {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
+/// `rate_hz` if it is within [`MIN_RATE_HZ`] ..= [`MAX_RATE_HZ`] (so not
+/// NaN nor infinite).
+pub fn check_rate_hz(key: &str, rate_hz: f64) -> Result<f64, RunError> {
+    if (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate_hz) {
+        Ok(rate_hz)
+    } else {
+        Err(RunError::RateOutOfRange {
+            key: key.to_string(),
+            value: rate_hz,
+        })
+    }
+}
+
+/// `duration_s` if it is above 0 and at most [`MAX_DURATION_S`] (so not
+/// NaN nor infinite).
+pub fn check_duration_s(key: &str, duration_s: f64) -> Result<f64, RunError> {
+    if duration_s > 0.0 && duration_s <= MAX_DURATION_S {
+        Ok(duration_s)
+    } else {
+        Err(RunError::DurationOutOfRange {
+            key: key.to_string(),
+            value: duration_s,
+        })
+    }
+}
+
 /// A time-domain run: what to simulate and how.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Run {
@@ -109,8 +179,8 @@ impl Run {
     /// Simulate the whole run in blocks of `block` samples, handing each
     /// block's first sample index and outputs (one row per model output,
     /// one column per sample) to `sink`. Memory stays bounded by `block`
-    /// for analytic excitations; random and road excitations are
-    /// synthesised once for the whole run (16 bytes a sample a wheel).
+    /// (plus, for random and road excitations, one synthesis segment a
+    /// wheel), whatever the run's length.
     pub fn simulate<E>(
         &self,
         ss: &StateSpace,
@@ -135,6 +205,7 @@ impl Run {
     }
 
     /// Sampled base motion under every wheel for samples `first..first+count`.
+    /// The same values as the stepper feeds the model, whatever `count`.
     pub fn input_block(&self, ss: &StateSpace, first: usize, count: usize) -> InputBlock {
         Inputs::new(self, ss).block(first, count)
     }
@@ -167,18 +238,18 @@ impl Stepper<'_> {
     }
 }
 
-/// The base motion of each wheel: sampled per block for analytic
-/// excitations, or once for the whole run for synthesised (random, road)
-/// ones, whose every `sample` call is an inverse FFT over the whole run.
+/// The base motion of each wheel: sampled per block, by the analytic
+/// formulas for sine, chirp and step, or from each wheel's
+/// [`MotionStream`] for random and road (bounded memory, the same samples
+/// whatever the block size).
 struct Inputs<'a> {
     run: &'a Run,
     /// Per input: None when not driven, else its delay in seconds.
     delays: Vec<Option<f64>>,
-    /// Per input, the whole run's motion when synthesised up front.
-    whole: Vec<Option<SampledMotion>>,
-    /// `duration_s` passed to the excitation: long enough that the
-    /// delayed rear wheels see the same random road as the front ones.
-    duration_s: f64,
+    /// Per driven input of a random or road run: its stream, on the grid
+    /// `n / rate - delay - 1 / rate` (one sample early, for the
+    /// central-difference acceleration).
+    streams: Vec<Option<MotionStream>>,
 }
 
 impl<'a> Inputs<'a> {
@@ -192,43 +263,34 @@ impl<'a> Inputs<'a> {
                 _ => Some(*d),
             })
             .collect();
-        let synthesised = matches!(
-            run.excitation,
-            ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. }
-        );
-        let longest = delays.iter().flatten().fold(0.0, |a: f64, d| a.max(*d));
-        let duration_s = if synthesised {
-            run.duration_s.max(longest + 2.0 / run.rate_hz)
-        } else {
-            run.duration_s
-        };
-        let mut inputs = Inputs {
+        let rate = run.rate_hz;
+        let streams = delays
+            .iter()
+            .map(|d| d.and_then(|d| run.excitation.stream(rate, -d - 1.0 / rate)))
+            .collect();
+        Inputs {
             run,
             delays,
-            whole: Vec::new(),
-            duration_s,
-        };
-        let total = run.samples();
-        inputs.whole = (0..ss.inputs())
-            .map(|i| match (synthesised, inputs.delays[i]) {
-                (true, Some(_)) => Some(inputs.sample(i, 0, total)),
-                _ => None,
-            })
-            .collect();
-        inputs
+            streams,
+        }
     }
 
     /// Samples `first-1 ..= first+count` of input `i` (one either side for
     /// the central-difference acceleration).
-    fn sample(&self, i: usize, first: usize, count: usize) -> SampledMotion {
+    fn sample(&mut self, i: usize, first: usize, count: usize) -> (Vec<f64>, Vec<f64>) {
+        if let Some(stream) = self.streams[i].as_mut() {
+            return stream.samples(first as i64, count + 2);
+        }
         let rate = self.run.rate_hz;
         let start = first as f64 / rate - self.delays[i].unwrap_or(0.0) - 1.0 / rate;
-        self.run
+        let motion = self
+            .run
             .excitation
-            .sample(start, rate, count + 2, self.duration_s)
+            .sample(start, rate, count + 2, self.run.duration_s);
+        (motion.displacement_m, motion.velocity_m_per_s)
     }
 
-    fn block(&self, first: usize, count: usize) -> InputBlock {
+    fn block(&mut self, first: usize, count: usize) -> InputBlock {
         let m = self.delays.len();
         let mut block = InputBlock {
             displacement: DMatrix::zeros(m, count),
@@ -240,17 +302,9 @@ impl<'a> Inputs<'a> {
             if self.delays[i].is_none() {
                 continue;
             }
-            let local;
-            let (s, offset) = match &self.whole[i] {
-                Some(w) => (w, first),
-                None => {
-                    local = self.sample(i, first, count);
-                    (&local, 0)
-                }
-            };
-            let (d, v) = (&s.displacement_m, &s.velocity_m_per_s);
+            let (d, v) = self.sample(i, first, count);
             for k in 0..count {
-                let j = offset + k + 1;
+                let j = k + 1;
                 block.displacement[(i, k)] = d[j];
                 block.velocity[(i, k)] = v[j];
                 block.acceleration[(i, k)] = (v[j + 1] - v[j - 1]) * half_rate;

@@ -66,10 +66,8 @@ pub struct RecordArgs {
 
 pub fn run(args: &RecordArgs) -> Result<bool> {
     let rig = args.rig.load()?;
-    if let Some(d) = args.duration_s
-        && !(d > 0.0 && d.is_finite())
-    {
-        bail!("--duration-s must be > 0, got {d}");
+    if let Some(d) = args.duration_s {
+        rigscope::simulation::check_duration_s("--duration-s", d)?;
     }
     let specs = source_specs(&rig, args)?;
     let mut sources: Vec<Box<dyn Source>> = Vec::new();

@@ -1,11 +1,13 @@
 //! `rigscope simulate`: the time response of a rig to an excitation,
-//! written to CSV with a progress bar.
+//! written to CSV or MCAP as it is simulated (memory does not grow with
+//! the run), with progress on stderr; Ctrl-C finishes the file early.
 
 use super::RigArgs;
 use super::frf::pattern;
 use super::output::OutputFile;
 use super::recordings::{
-    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink, meta, run_pipeline, viewer_sink,
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink, meta, run_pipeline_with_status,
+    viewer_sink,
 };
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -19,6 +21,8 @@ use rigscope::simulation::{self, Column, Run};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -50,8 +54,11 @@ pub struct SimulateArgs {
     /// The base excitation (see SPEC below).
     #[arg(long, value_name = "SPEC")]
     pub excitation: String,
+    /// Length of the run (s): more than 0, at most 1e7 (about 116 days).
     #[arg(long, value_name = "T")]
     pub duration_s: f64,
+    /// Sample rate (Hz): 1 to 1000000 (1 MHz). With --oversample N, the
+    /// simulated rate N x FS must be in that range too.
     #[arg(long, value_name = "FS")]
     pub rate_hz: f64,
     /// Output file: .mcap (a recording, as `record` writes) or .csv.
@@ -106,12 +113,8 @@ pub fn plan(
     wheel: Option<&str>,
     speed_kmh: f64,
 ) -> Result<Run> {
-    if !(duration_s > 0.0 && duration_s.is_finite()) {
-        bail!("--duration-s must be > 0, got {duration_s}");
-    }
-    if !(rate_hz > 0.0 && rate_hz.is_finite()) {
-        bail!("--rate-hz must be > 0, got {rate_hz}");
-    }
+    simulation::check_duration_s("--duration-s", duration_s)?;
+    simulation::check_rate_hz("--rate-hz", rate_hz)?;
     let speed = spec.speed_kmh().unwrap_or(speed_kmh);
     let pattern = pattern(ss, wheel, speed)?;
     Ok(Run {
@@ -141,8 +144,17 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
     match args.out.extension().and_then(|e| e.to_str()) {
         Some("csv") => {
             let summary = write_csv(&model.ss, &run, &args.out, args.mcap.force)?;
+            let stopped = if summary.stopped {
+                format!(
+                    "stopped by Ctrl-C at t = {} s of {} s: ",
+                    summary.samples.saturating_sub(1) as f64 / run.rate_hz,
+                    run.duration_s
+                )
+            } else {
+                String::new()
+            };
             eprintln!(
-                "wrote {} samples x {} columns to {} ({:.3} J harvested)",
+                "{stopped}wrote {} samples x {} columns to {} ({:.3} J harvested)",
                 summary.samples,
                 summary.columns,
                 args.out.display(),
@@ -152,6 +164,7 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
         }
         Some("mcap") => {
             let os = args.oversample.max(1);
+            simulation::check_rate_hz("--rate-hz x --oversample", args.rate_hz * os as f64)?;
             let fine = plan(
                 &model.ss,
                 run.excitation.clone(),
@@ -179,7 +192,8 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
                 &rig,
                 args.out.with_extension("rrd"),
             )?);
-            let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
+            // The status line shows progress; Ctrl-C finishes the file.
+            let report = run_pipeline_with_status(vec![Box::new(source)], sinks, None, true)?;
             conclude(&report)
         }
         _ => bail!(
@@ -215,24 +229,34 @@ pub fn sim_source(rig: &Rig, ss: StateSpace, run: Run, pacing: Pacing, start_ns:
     }
 }
 
-/// What a finished run wrote.
+/// What a finished (or stopped) run wrote.
 pub struct Written {
     pub samples: usize,
     pub columns: usize,
     /// Harvested energy, integral of the total power (trapezoids), J.
     pub energy_j: f64,
+    /// True when Ctrl-C stopped the run before its end: the file holds
+    /// the first `samples` rows, every one complete.
+    pub stopped: bool,
 }
 
+/// Write the run to CSV as it is simulated (a block of 8192 rows at a
+/// time, so memory does not grow with the run), with a progress bar. The
+/// first Ctrl-C stops at the end of the current block and finishes the
+/// file with the rows so far; the message says so.
 pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result<Written> {
     let cols = simulation::columns(ss);
     let mut file = OutputFile::create(path, force)?;
     file.write_all(header(&cols).as_bytes())?;
     let total = run.samples();
     let bar = progress(total as u64, "simulating");
+    let stop = ctrl_c_flag();
     let mut acc = Accumulator::new(ss, run.rate_hz);
     let mut values = Vec::new();
     let mut text = String::new();
-    run.simulate(ss, 8192, |first, y| -> Result<()> {
+    let mut stepper = run.stepper(ss);
+    let mut samples = 0;
+    while let Some((first, y)) = stepper.next_block(8192) {
         text.clear();
         for k in 0..y.ncols() {
             let t = (first + k) as f64 / run.rate_hz;
@@ -245,17 +269,40 @@ pub fn write_csv(ss: &StateSpace, run: &Run, path: &Path, force: bool) -> Result
             text.push('\n');
         }
         file.write_all(text.as_bytes())?;
+        samples += y.ncols();
         bar.inc(y.ncols() as u64);
-        Ok(())
-    })?;
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
     bar.finish_and_clear();
     file.finish()
         .with_context(|| format!("finishing {}", path.display()))?;
     Ok(Written {
-        samples: total,
+        samples,
         columns: cols.len() + 1,
         energy_j: acc.energy_j,
+        stopped: samples < total,
     })
+}
+
+/// A flag set by the first Ctrl-C (a thread waits for the signal), so a
+/// loop outside any runtime can stop cleanly.
+fn ctrl_c_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let set = flag.clone();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build();
+    if let Ok(runtime) = runtime {
+        std::thread::spawn(move || {
+            if runtime.block_on(tokio::signal::ctrl_c()).is_ok() {
+                eprintln!("\nstopping: finishing the file with the rows so far");
+                set.store(true, Ordering::Relaxed);
+            }
+        });
+    }
+    flag
 }
 
 fn header(cols: &[Column]) -> String {

@@ -2,10 +2,11 @@
 //! and the road or shaker displacement they stand for.
 //!
 //! This module owns SPEC parsing (`spec.rs`) and signal synthesis: the
-//! analytic sine, swept sine and step (`analytic.rs`), and the periodic
-//! random signals synthesised by inverse FFT (`spectral.rs`): band-limited
-//! random, ISO 8608 roads of thesis eq 2.3 / Table 2.6 and the shaping
-//! filter of eq 5.11-5.12 / Table 5.8. It is pure: values in, values out;
+//! analytic sine, swept sine and step (`analytic.rs`), and the random
+//! signals, whose spectra are `spectral.rs` (band-limited random, ISO 8608
+//! roads of thesis eq 2.3 / Table 2.6 and the shaping filter of eq
+//! 5.11-5.12 / Table 5.8) and which `stream.rs` generates block by block
+//! in bounded memory, by overlap-add of seeded inverse-FFT segments. It is pure: values in, values out;
 //! it must not know about rigs, models, files or clocks.
 //!
 //! Time convention: a run lasts from `t = 0` to `t = duration_s`. Negative
@@ -15,6 +16,9 @@
 mod analytic;
 mod spec;
 mod spectral;
+mod stream;
+
+pub use stream::MotionStream;
 
 use std::str::FromStr;
 
@@ -109,18 +113,11 @@ impl ExcitationSpec {
     /// `t_k = start_s + k / rate_hz`.
     ///
     /// `duration_s` is the length of the run the excitation belongs to (the
-    /// run spans `0 ..= duration_s`). It sets the default sweep length of a
-    /// chirp and the period of the random and road signals: those are one
-    /// realisation of a periodic signal, a fixed function of absolute time
-    /// for a given (SPEC, `duration_s`, `rate_hz`), whose grid starts at
-    /// `t = -duration_s` and whose period covers at least
-    /// `[-duration_s, duration_s]`. So every request with
-    /// `start_s >= -duration_s` whose last sample is at or before
-    /// `duration_s` sees the same signal at the same absolute times, whatever
-    /// its `start_s` and `count` (also between grid points: the signal is
-    /// evaluated exactly as a trigonometric sum). A request reaching outside
-    /// that window still gets a valid signal of the right statistics, but
-    /// from a longer grid, hence a different realisation.
+    /// run spans `0 ..= duration_s`): it sets the default sweep length of a
+    /// chirp, and nothing else. Random and road signals are endless: a fixed
+    /// function of absolute time for a given (SPEC, `rate_hz`), whatever the
+    /// request's `start_s`, `count` or `duration_s` (also between grid
+    /// points: see [`ExcitationSpec::stream`], which this calls).
     ///
     /// Velocities are exact derivatives of the displacement: analytic for
     /// sine and chirp, spectral for random and road; a step's velocity is a
@@ -129,9 +126,9 @@ impl ExcitationSpec {
     /// synthesis band-limits it, like everything spectral, below the Nyquist
     /// frequency `rate_hz / 2`, so its velocity RMS grows with `rate_hz`.
     ///
-    /// Preconditions: `rate_hz` positive and finite. Memory for random and
-    /// road signals is about 50 bytes per grid point (`2 duration_s rate_hz`
-    /// points, e.g. 360 MB for an hour at 1 kHz); time O(N log N).
+    /// Preconditions: `rate_hz` positive and finite. Memory is the `count`
+    /// samples returned, plus for random and road signals one synthesis
+    /// segment (at most about 40 MB, see [`MotionStream`]).
     pub fn sample(
         &self,
         start_s: f64,
@@ -162,10 +159,10 @@ impl ExcitationSpec {
                 analytic::step(height_m, at_s, start_s, rate_hz, count)
             }
             ExcitationSpec::Random { .. } | ExcitationSpec::Road { .. } => {
-                let plan = self
-                    .spectral_plan(rate_hz)
-                    .expect("random and road have a spectral plan");
-                plan.sample(start_s, rate_hz, count, duration_s)
+                let mut stream = self
+                    .stream(rate_hz, start_s)
+                    .expect("random and road are streamed");
+                stream.samples(0, count)
             }
         };
         SampledMotion {
@@ -174,6 +171,16 @@ impl ExcitationSpec {
             displacement_m,
             velocity_m_per_s,
         }
+    }
+
+    /// The random or road signal as an endless stream on the grid `t_n =
+    /// offset_s + n / rate_hz` (n may be negative), generated block by
+    /// block in bounded memory: the same samples for the same (SPEC,
+    /// `rate_hz`) at the same absolute times, whatever the blocks asked
+    /// for. `None` for the analytic excitations, which need no state.
+    pub fn stream(&self, rate_hz: f64, offset_s: f64) -> Option<MotionStream> {
+        let plan = self.spectral_plan(rate_hz)?;
+        Some(MotionStream::new(&plan, rate_hz, offset_s))
     }
 
     /// The vehicle speed of a road excitation (km/h); `None` for the

@@ -26,6 +26,13 @@ enum Bound {
     Finite,
     /// Any finite number but 0 (a scale factor).
     NonZero,
+    /// In [min, max] of a unit, with the reason for the bounds.
+    Within {
+        min: f64,
+        max: f64,
+        unit: &'static str,
+        why: &'static str,
+    },
 }
 
 impl Rule {
@@ -64,14 +71,40 @@ impl Rule {
         }
     }
 
+    pub const fn within(
+        what: &'static str,
+        (min, max): (f64, f64),
+        unit: &'static str,
+        why: &'static str,
+    ) -> Rule {
+        Rule {
+            what,
+            bound: Bound::Within {
+                min,
+                max,
+                unit,
+                why,
+            },
+        }
+    }
+
     /// `None` when `value` is allowed, else the rule it breaks.
     fn broken_by(self, value: f64) -> Option<String> {
         let (holds, bound) = match self.bound {
-            Bound::Positive => (value > 0.0, "> 0"),
-            Bound::NonNegative => (value >= 0.0, ">= 0"),
-            Bound::Fraction => (value > 0.0 && value <= 1.0, "in (0, 1]"),
-            Bound::Finite => (true, "finite"),
-            Bound::NonZero => (value != 0.0, "nonzero"),
+            Bound::Positive => (value > 0.0, "> 0".to_string()),
+            Bound::NonNegative => (value >= 0.0, ">= 0".to_string()),
+            Bound::Fraction => (value > 0.0 && value <= 1.0, "in (0, 1]".to_string()),
+            Bound::Finite => (true, "finite".to_string()),
+            Bound::NonZero => (value != 0.0, "nonzero".to_string()),
+            Bound::Within {
+                min,
+                max,
+                unit,
+                why,
+            } => (
+                (min..=max).contains(&value),
+                format!("between {min} and {max} {unit} ({why})"),
+            ),
         };
         if !value.is_finite() {
             Some(format!("{} must be a finite number", self.what))

@@ -15,6 +15,7 @@ use crate::rig::doc::Origin;
 use crate::rig::{
     DbcSelect, Delimiter, FieldRef, FileFormat, Pacing, SourceKind, SourceSpec, TimeUnit,
 };
+use crate::simulation;
 use std::path::{Path, PathBuf};
 
 const SERIAL: &[&str] = &[
@@ -138,7 +139,12 @@ const TIME_UNITS: &[TimeUnit] = &[TimeUnit::S, TimeUnit::Ms, TimeUnit::Us, TimeU
 const FIELDS_NAMES: &[&str] = &["all"];
 const FIELDS: &[bool] = &[true];
 
-const RATE: Rule = Rule::positive("a sample rate");
+const RATE: Rule = Rule::within(
+    "a sample rate",
+    (simulation::MIN_RATE_HZ, simulation::MAX_RATE_HZ),
+    "Hz",
+    "below 1 Hz the suspension's modes are not sampled; above 1 MHz is faster than any bench acquisition",
+);
 const DEFAULT_BAUD: u64 = 115_200;
 /// A sanity bound: no UART a rig uses runs faster.
 const MAX_BAUD: u64 = 4_000_000;

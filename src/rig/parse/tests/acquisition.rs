@@ -726,7 +726,16 @@ fn source_values_are_checked() {
             "time_unit = \"min\"",
             "is not one of \"s\", \"ms\", \"us\", \"ns\"",
         ),
-        (SIM_SOURCE, "rate_hz = 0", "a sample rate must be > 0"),
+        (SIM_SOURCE, "rate_hz = 0", RATE_RANGE),
+        (SIM_SOURCE, "rate_hz = 1e-300", RATE_RANGE),
+        (SIM_SOURCE, "rate_hz = 0.001", RATE_RANGE),
+        (SIM_SOURCE, "rate_hz = 1e7", RATE_RANGE),
+        (SIM_SOURCE, "rate_hz = 1e9", RATE_RANGE),
+        (
+            SIM_SOURCE,
+            "rate_hz = nan",
+            "a sample rate must be a finite number",
+        ),
         (
             SIM_SOURCE,
             "pacing = \"fast\"",
@@ -748,3 +757,7 @@ fn source_values_are_checked() {
         "rigs/t.toml:20:1: missing required key `source.interface` in [source]"
     );
 }
+
+/// The message for a simulated source's `rate_hz` outside 1 Hz ..= 1 MHz.
+const RATE_RANGE: &str = "a sample rate must be between 1 and 1000000 Hz (below 1 Hz the \
+    suspension's modes are not sampled; above 1 MHz is faster than any bench acquisition)";
