@@ -16,4 +16,5 @@ pub mod pipeline;
 pub mod recording;
 pub mod rig;
 pub mod simulation;
+pub mod study;
 pub mod viewer;

@@ -50,6 +50,8 @@ enum Command {
     Recover(cli::recordings::RecoverArgs),
     /// Throughput benchmarks: simulation, recording, decoding, identification.
     Bench(cli::bench::BenchArgs),
+    /// Design studies: parameter sweeps, constrained optima, Monte Carlo sensitivity.
+    Study(cli::study::StudyArgs),
 }
 
 fn main() -> ExitCode {
@@ -76,6 +78,7 @@ fn main() -> ExitCode {
         Command::Info(a) => done(cli::recordings::info(a)),
         Command::Recover(a) => done(cli::recordings::recover(a)),
         Command::Bench(a) => done(cli::bench::run(a)),
+        Command::Study(a) => done(cli::study::run(a)),
     };
     match result {
         Ok(false) => ExitCode::SUCCESS,

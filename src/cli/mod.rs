@@ -16,6 +16,7 @@ pub mod record;
 pub mod recordings;
 pub mod simulate;
 pub mod sources;
+pub mod study;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;

@@ -162,7 +162,8 @@ pub fn log_grid(from_hz: f64, to_hz: f64, points: usize) -> Vec<f64> {
     }
 }
 
-fn golden_max(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+/// The maximiser of `f` on `[a, b]` by golden-section search (f unimodal there).
+pub fn golden_max(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     let g = (5f64.sqrt() - 1.0) / 2.0;
     let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
     let (mut f1, mut f2) = (f(x1), f(x2));

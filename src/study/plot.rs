@@ -1,0 +1,380 @@
+//! SVG figures of the studies, drawn with `plotters` into a string (the
+//! edge writes the file): a metric against one parameter, a metric over
+//! two (a colour map, the best point marked), and percentile bands of a
+//! curve against frequency. This module owns the drawing; it must not
+//! compute metrics or touch files.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+type Svg<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// A figure that could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("drawing the figure")]
+    Draw {
+        #[source]
+        source: DrawingAreaErrorKind<std::io::Error>,
+    },
+    #[error("nothing finite to plot for {what}")]
+    Empty { what: String },
+}
+
+impl From<DrawingAreaErrorKind<std::io::Error>> for PlotError {
+    fn from(source: DrawingAreaErrorKind<std::io::Error>) -> Self {
+        PlotError::Draw { source }
+    }
+}
+
+const SIZE: (u32, u32) = (900, 560);
+
+/// Axis labels and title.
+pub struct Labels<'a> {
+    pub title: &'a str,
+    pub x: &'a str,
+    pub y: &'a str,
+}
+
+fn range(values: impl Iterator<Item = f64>, what: &str) -> Result<(f64, f64), PlotError> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(PlotError::Empty { what: what.into() });
+    }
+    if hi > lo {
+        Ok((lo, hi))
+    } else {
+        let pad = lo.abs().max(1e-12) * 0.05;
+        Ok((lo - pad, hi + pad))
+    }
+}
+
+fn positive_range(values: impl Iterator<Item = f64>, what: &str) -> Result<(f64, f64), PlotError> {
+    range(values.filter(|v| *v > 0.0), what)
+}
+
+/// Curves `y(x)` on one chart, each with a legend name; `log_x` and
+/// `log_y` pick log axes (non-positive values are left out there).
+pub fn lines(
+    labels: &Labels,
+    x: &[f64],
+    curves: &[(String, Vec<f64>)],
+    log_x: bool,
+    log_y: bool,
+) -> Result<String, PlotError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let all_y = || curves.iter().flat_map(|(_, y)| y.iter().copied());
+        let (x0, x1) = if log_x {
+            positive_range(x.iter().copied(), labels.x)?
+        } else {
+            range(x.iter().copied(), labels.x)?
+        };
+        let (y0, y1) = if log_y {
+            positive_range(all_y(), labels.y)?
+        } else {
+            let (a, b) = range(all_y(), labels.y)?;
+            (a.min(0.0), b * 1.05)
+        };
+        match (log_x, log_y) {
+            (false, false) => draw_lines(&root, labels, x, curves, x0..x1, y0..y1)?,
+            (true, false) => draw_lines(&root, labels, x, curves, (x0..x1).log_scale(), y0..y1)?,
+            (false, true) => draw_lines(&root, labels, x, curves, x0..x1, (y0..y1).log_scale())?,
+            (true, true) => draw_lines(
+                &root,
+                labels,
+                x,
+                curves,
+                (x0..x1).log_scale(),
+                (y0..y1).log_scale(),
+            )?,
+        }
+        root.present()?;
+    }
+    Ok(out)
+}
+
+fn palette(i: usize) -> RGBColor {
+    const COLOURS: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+    ];
+    COLOURS[i % COLOURS.len()]
+}
+
+fn draw_lines<X, Y>(
+    root: &Svg,
+    labels: &Labels,
+    x: &[f64],
+    curves: &[(String, Vec<f64>)],
+    xr: X,
+    yr: Y,
+) -> Result<(), PlotError>
+where
+    X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+    Y::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    let mut chart = ChartBuilder::on(root)
+        .caption(labels.title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(xr, yr)?;
+    chart
+        .configure_mesh()
+        .x_desc(labels.x)
+        .y_desc(labels.y)
+        .draw()?;
+    for (i, (name, y)) in curves.iter().enumerate() {
+        let colour = palette(i);
+        let points = x
+            .iter()
+            .zip(y)
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .map(|(a, b)| (*a, *b));
+        chart
+            .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
+            .label(name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+    }
+    if curves.len() > 1 {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// A blue-to-yellow colour for `t` in 0..=1 (a viridis-like ramp).
+fn ramp(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let i = (t.floor() as usize).min(STOPS.len() - 2);
+    let f = t - i as f64;
+    let mix = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// A colour map of `z[i][j]` over `x[i]`, `y[j]`, the best cell marked,
+/// and an optional curve drawn over it (e.g. a constraint, Fig 3.17).
+pub fn map(
+    labels: &Labels,
+    x: &[f64],
+    y: &[f64],
+    z: &[Vec<f64>],
+    best: (f64, f64),
+    curve: Option<(&str, &[(f64, f64)])>,
+) -> Result<String, PlotError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (main, bar) = root.split_horizontally(SIZE.0 - 110);
+        let (x0, x1) = range(x.iter().copied(), labels.x)?;
+        let (y0, y1) = range(y.iter().copied(), labels.y)?;
+        let (z0, z1) = range(z.iter().flatten().copied(), labels.title)?;
+        let mut chart = ChartBuilder::on(&main)
+            .caption(labels.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(labels.x)
+            .y_desc(labels.y)
+            .draw()?;
+        let edges = |v: &[f64], k: usize| -> (f64, f64) {
+            let lo = if k == 0 {
+                v[0]
+            } else {
+                0.5 * (v[k - 1] + v[k])
+            };
+            let hi = if k + 1 == v.len() {
+                v[k]
+            } else {
+                0.5 * (v[k] + v[k + 1])
+            };
+            (lo, hi)
+        };
+        let cells = (0..x.len()).flat_map(|i| (0..y.len()).map(move |j| (i, j)));
+        chart.draw_series(cells.filter(|&(i, j)| z[i][j].is_finite()).map(|(i, j)| {
+            let (xa, xb) = edges(x, i);
+            let (ya, yb) = edges(y, j);
+            let t = (z[i][j] - z0) / (z1 - z0);
+            Rectangle::new([(xa, ya), (xb, yb)], ramp(t).filled())
+        }))?;
+        if let Some((name, pts)) = curve {
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), RED.stroke_width(2)))?
+                .label(name)
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        chart.draw_series(std::iter::once(Cross::new(best, 8, WHITE.stroke_width(3))))?;
+        colour_bar(&bar, z0, z1)?;
+        root.present()?;
+    }
+    Ok(out)
+}
+
+fn colour_bar(area: &Svg, z0: f64, z1: f64) -> Result<(), PlotError> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(45)
+        .margin_bottom(60)
+        .margin_right(10)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, z0..z1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .draw()?;
+    let steps = 100;
+    chart.draw_series((0..steps).map(|k| {
+        let a = z0 + (z1 - z0) * k as f64 / steps as f64;
+        let b = z0 + (z1 - z0) * (k + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], ramp(k as f64 / steps as f64).filled())
+    }))?;
+    Ok(())
+}
+
+/// Percentile bands of a curve against frequency: the 5-95 % band
+/// shaded, the median drawn, on a log power axis.
+pub fn bands(
+    labels: &Labels,
+    freqs: &[f64],
+    p5: &[f64],
+    p50: &[f64],
+    p95: &[f64],
+    nominal: Option<&[f64]>,
+) -> Result<String, PlotError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (x0, x1) = range(freqs.iter().copied(), labels.x)?;
+        let (y0, y1) = positive_range(p5.iter().chain(p95).copied(), labels.y)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(labels.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc(labels.x)
+            .y_desc(labels.y)
+            .draw()?;
+        let shade = RGBColor(31, 119, 180);
+        let upper = freqs.iter().zip(p95).map(|(f, v)| (*f, v.max(y0)));
+        let lower = freqs.iter().zip(p5).rev().map(|(f, v)| (*f, v.max(y0)));
+        let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                shade.mix(0.3).filled(),
+            )))?
+            .label("5-95 %")
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], shade.mix(0.3).filled())
+            });
+        let line = |v: &[f64]| -> Vec<(f64, f64)> {
+            freqs
+                .iter()
+                .zip(v)
+                .filter(|(_, p)| **p > 0.0)
+                .map(|(f, p)| (*f, *p))
+                .collect()
+        };
+        chart
+            .draw_series(LineSeries::new(line(p50), shade.stroke_width(2)))?
+            .label("median")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], shade.stroke_width(2))
+            });
+        if let Some(nom) = nominal {
+            chart
+                .draw_series(LineSeries::new(line(nom), RED.stroke_width(1)))?
+                .label("nominal rig")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(1)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_plot_is_svg_with_its_labels() {
+        let x = [1.0, 2.0, 3.0];
+        let svg = lines(
+            &Labels {
+                title: "t",
+                x: "bl_tm",
+                y: "peak_power_w",
+            },
+            &x,
+            &[("a".into(), vec![1.0, 4.0, 2.0])],
+            false,
+            false,
+        )
+        .unwrap();
+        assert!(svg.starts_with("<svg"), "{}", &svg[..50]);
+        assert!(svg.contains("peak_power_w") && svg.contains("<polyline"));
+    }
+
+    #[test]
+    fn nothing_finite_is_an_error() {
+        let r = lines(
+            &Labels {
+                title: "t",
+                x: "x",
+                y: "y",
+            },
+            &[1.0],
+            &[("a".into(), vec![f64::NAN])],
+            false,
+            false,
+        );
+        assert!(matches!(r, Err(PlotError::Empty { .. })));
+    }
+}
