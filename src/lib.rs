@@ -8,6 +8,7 @@
 //! write them.
 
 pub mod acquire;
+pub mod analysis;
 pub mod excitation;
 pub mod format;
 pub mod identify;

@@ -48,6 +48,8 @@ enum Command {
     Info(cli::recordings::InfoArgs),
     /// Rebuild a readable, indexed recording from a truncated one.
     Recover(cli::recordings::RecoverArgs),
+    /// Test report of recordings: segments, FRF points, damper loops, power, quality, fit.
+    Report(cli::report::ReportArgs),
     /// Throughput benchmarks: simulation, recording, decoding, identification.
     Bench(cli::bench::BenchArgs),
 }
@@ -75,6 +77,7 @@ fn main() -> ExitCode {
         Command::Replay(a) => cli::recordings::replay(a),
         Command::Info(a) => done(cli::recordings::info(a)),
         Command::Recover(a) => done(cli::recordings::recover(a)),
+        Command::Report(a) => done(cli::report::run(a)),
         Command::Bench(a) => done(cli::bench::run(a)),
     };
     match result {

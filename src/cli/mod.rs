@@ -14,6 +14,7 @@ pub mod modal;
 pub mod output;
 pub mod record;
 pub mod recordings;
+pub mod report;
 pub mod simulate;
 pub mod sources;
 

@@ -1,0 +1,171 @@
+//! Damper loops (ISO 4968 / SAE J1023 practice): over whole cycles of one
+//! step, the work of the force on the displacement, the equivalent
+//! viscous damping `c_eq = W_cycle / (pi * omega * X^2)`, peak force
+//! against peak velocity and the rebound/jounce asymmetry. Force and
+//! displacement are given (measured, or derived by the caller); the
+//! velocity is given or differentiated here. Owns the loop numbers; it
+//! must not plot them.
+
+use super::harmonic::fit_harmonic;
+use super::stepped::whole_cycles;
+use super::{AnalysisError, check_finite, check_same_len, finite};
+use std::f64::consts::PI;
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DamperLoop {
+    pub cycles: usize,
+    /// Work of the force over one cycle, `W = (1/cycles) * oint F dx`, J.
+    pub work_per_cycle_j: f64,
+    /// Fundamental displacement amplitude X, m.
+    pub displacement_amplitude_m: f64,
+    pub c_eq_ns_per_m: f64,
+    pub peak_force_n: f64,
+    pub peak_velocity_m_per_s: f64,
+    /// Largest force while extending (velocity > 0), N.
+    pub rebound_peak_n: f64,
+    /// Largest force magnitude while compressing (velocity < 0), N.
+    pub jounce_peak_n: f64,
+    /// (rebound - jounce) / (rebound + jounce): 0 for a symmetric damper.
+    pub asymmetry: f64,
+}
+
+/// The loop of `force` (N) on `displacement` (m) at `freq_hz`; `velocity`
+/// (m/s) when measured, else the central difference of the displacement.
+/// The force is taken as the damper's resisting force, positive when it
+/// opposes extension, so W and c_eq are positive for a dissipating damper.
+pub fn damper_loop(
+    force: &[f64],
+    displacement: &[f64],
+    velocity: Option<&[f64]>,
+    rate_hz: f64,
+    freq_hz: f64,
+) -> Result<DamperLoop, AnalysisError> {
+    check_same_len("damper loop force and displacement", force, displacement)?;
+    check_finite("damper loop force", force)?;
+    let (cycles, n) = whole_cycles(force.len(), rate_hz, freq_hz);
+    if cycles < 1 {
+        return Err(AnalysisError::TooShort {
+            what: format!("damper loop at {freq_hz:.3} Hz (whole cycles)"),
+            got: cycles,
+            needed: 1,
+        });
+    }
+    let (f, x) = (&force[..n], &displacement[..n]);
+    let derived;
+    let v = match velocity {
+        Some(v) => {
+            check_same_len("damper loop velocity and displacement", v, displacement)?;
+            &v[..n]
+        }
+        None => {
+            derived = differentiate(x, rate_hz);
+            &derived[..]
+        }
+    };
+    check_finite("damper loop velocity", v)?;
+    // Trapezoidal oint F dx, closed from the last sample back to the first.
+    let mut work = 0.0;
+    for i in 0..n {
+        let j = (i + 1) % n;
+        work += 0.5 * (f[i] + f[j]) * (x[j] - x[i]);
+    }
+    // oint F dx = int F v dt: positive when the force follows the velocity.
+    let work = work / cycles as f64;
+    let amplitude = fit_harmonic(x, rate_hz, freq_hz, 1)?.amplitude;
+    let omega = 2.0 * PI * freq_hz;
+    let c_eq = finite("c_eq", work / (PI * omega * amplitude * amplitude))?;
+    let rebound = f
+        .iter()
+        .zip(v)
+        .filter(|(_, v)| **v > 0.0)
+        .fold(0.0f64, |m, (f, _)| m.max(*f));
+    let jounce = f
+        .iter()
+        .zip(v)
+        .filter(|(_, v)| **v < 0.0)
+        .fold(0.0f64, |m, (f, _)| m.max(-*f));
+    let asymmetry = if rebound + jounce > 0.0 {
+        (rebound - jounce) / (rebound + jounce)
+    } else {
+        0.0
+    };
+    Ok(DamperLoop {
+        cycles,
+        work_per_cycle_j: work,
+        displacement_amplitude_m: amplitude,
+        c_eq_ns_per_m: c_eq,
+        peak_force_n: f.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        peak_velocity_m_per_s: v.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        rebound_peak_n: rebound,
+        jounce_peak_n: jounce,
+        asymmetry,
+    })
+}
+
+/// Central differences inside, one-sided at the ends.
+pub fn differentiate(x: &[f64], rate_hz: f64) -> Vec<f64> {
+    let n = x.len();
+    (0..n)
+        .map(|i| match i {
+            _ if n < 2 => 0.0,
+            0 => (x[1] - x[0]) * rate_hz,
+            _ if i == n - 1 => (x[n - 1] - x[n - 2]) * rate_hz,
+            _ => 0.5 * (x[i + 1] - x[i - 1]) * rate_hz,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn viscous(c_ext: f64, c_comp: f64, f_hz: f64, x_m: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let rate = 2000.0;
+        let w = 2.0 * PI * f_hz;
+        let n = (3.0 * rate) as usize;
+        let x: Vec<f64> = (0..n).map(|i| x_m * (w * i as f64 / rate).sin()).collect();
+        let v: Vec<f64> = (0..n)
+            .map(|i| x_m * w * (w * i as f64 / rate).cos())
+            .collect();
+        let f = v
+            .iter()
+            .map(|v| if *v > 0.0 { c_ext * v } else { c_comp * v })
+            .collect();
+        (f, x, v)
+    }
+
+    #[test]
+    fn c_eq_of_a_pure_viscous_damper_is_c() {
+        for (c, f_hz, x_m) in [(50.0, 7.0, 0.002), (1200.0, 1.5, 0.03), (8.0, 23.0, 0.0005)] {
+            let (f, x, v) = viscous(c, c, f_hz, x_m);
+            for given in [Some(&v[..]), None] {
+                let l = damper_loop(&f, &x, given, 2000.0, f_hz).unwrap();
+                let err = (l.c_eq_ns_per_m - c).abs() / c;
+                assert!(
+                    err < 0.01,
+                    "c={c} f={f_hz}: c_eq {} ({err})",
+                    l.c_eq_ns_per_m
+                );
+                assert!((l.peak_force_n - c * x_m * 2.0 * PI * f_hz).abs() < 0.01 * l.peak_force_n);
+                assert!(l.asymmetry.abs() < 0.01, "{l:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_stiffer_rebound_shows_as_asymmetry_and_the_mean_damping() {
+        let (f, x, v) = viscous(90.0, 30.0, 5.0, 0.01);
+        let l = damper_loop(&f, &x, Some(&v), 2000.0, 5.0).unwrap();
+        assert!((l.asymmetry - 0.5).abs() < 0.01, "{l:?}");
+        // Half a cycle at each coefficient dissipates the mean of the two.
+        assert!((l.c_eq_ns_per_m - 60.0).abs() < 0.6, "{l:?}");
+    }
+
+    #[test]
+    fn a_spring_does_no_work() {
+        let (_, x, _) = viscous(0.0, 0.0, 4.0, 0.01);
+        let f: Vec<f64> = x.iter().map(|x| 9000.0 * x).collect();
+        let l = damper_loop(&f, &x, None, 2000.0, 4.0).unwrap();
+        assert!(l.c_eq_ns_per_m.abs() < 0.05, "{l:?}");
+    }
+}

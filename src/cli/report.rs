@@ -1,0 +1,324 @@
+//! `rigscope report`: the test report of one or more recordings of a rig:
+//! segments found, dwells reduced, damper loops, harvested power, load
+//! curve, data quality and (with `--fit`) the identification with its
+//! diagnostics, as a self-contained HTML file or as JSON. Reads each
+//! recording through the streaming reader, keeping only the fit group's
+//! columns; the numbers come from `rigscope::analysis`.
+
+use super::RigArgs;
+use super::identify::dotted_key;
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use rigscope::analysis::quality::QualityScan;
+use rigscope::analysis::report::{self, FitInput, RecordingInput};
+use rigscope::analysis::{ChannelQuality, html};
+use rigscope::identify::{self, Dataset, FitChannels, Options};
+use rigscope::model::{Model, frf};
+use rigscope::recording::{EventKind, Item, SampleBlock, Window};
+use rigscope::rig::Rig;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  rigscope report recordings/stepped-sine.mcap --rig rigs/thesis-2dof-halbach.toml --out report.html
+  rigscope report recordings/load-*.mcap --rig rigs/thesis-2dof-halbach.toml --format json
+  rigscope report run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m
+
+Each recording's test segments (sine dwells and stepped-sine steps, sweeps, random, road,
+impacts) are found from its base channel. Every dwell is reduced over its second half (past
+the transient): FRF points of every channel over the base displacement with their standard
+deviation, the harvester's force-displacement loop and c_eq, the mean harvested power across
+the load of the recording's own stored rig, and the efficiency where the shaker force
+(quantity base_force) is recorded. Dwells at one frequency and amplitude across recordings at
+three or more loads give the load curve. --fit identifies the rig from the first recording
+and adds the residual diagnostics (Ljung-Box p, correlograms with 99 % bands). JSON quality and
+segment keys name the channel, prefixed by the file when there are several recordings.")]
+pub struct ReportArgs {
+    /// Recordings (.mcap, or .csv, .wav, .log through the rig's mapping).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// Identify these rig keys (comma separated; `default` for identify's
+    /// defaults) from the first recording and add the fit diagnostics.
+    #[arg(long, value_name = "KEYS", value_delimiter = ',')]
+    pub fit: Vec<String>,
+    /// Output file (default: report.html for html, standard output for json).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Format::Html)]
+    pub format: Format,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Format {
+    Html,
+    Json,
+}
+
+/// One recording as read: its datasets (split at gaps), the recorded
+/// names of the input and outputs, the stored rig's load and the quality.
+struct Read {
+    datasets: Vec<Dataset>,
+    input_name: String,
+    output_names: Vec<String>,
+    /// (recorded name, quantity, harvester) of each output.
+    channels: Vec<(String, String, usize)>,
+    load_ohm: Option<f64>,
+    quality: BTreeMap<String, ChannelQuality>,
+}
+
+pub fn run(args: &ReportArgs) -> Result<()> {
+    let rig = args.rig.load()?;
+    rig.model_for("report")?;
+    Model::from_rig_finite(&rig)?;
+    let mut read = Vec::new();
+    for f in &args.files {
+        read.push(read_recording(f, &rig).with_context(|| format!("{}", f.display()))?);
+    }
+    let inputs: Vec<RecordingInput> = args
+        .files
+        .iter()
+        .zip(&read)
+        .map(|(f, r)| RecordingInput {
+            file: f.display().to_string(),
+            rig_name: rig.name.clone(),
+            data: r
+                .datasets
+                .iter()
+                .max_by_key(|d| d.samples())
+                .expect("read_recording returns at least one dataset"),
+            output_names: r.output_names.clone(),
+            input_name: r.input_name.clone(),
+            load_ohm: r.load_ohm,
+            quality: r.quality.clone(),
+        })
+        .collect();
+    let fitted = if args.fit.is_empty() {
+        None
+    } else {
+        Some(fit(&rig, &args.fit, &read[0], &args.files[0])?)
+    };
+    let fit_input = fitted.as_ref().map(|(result, predictions)| FitInput {
+        result,
+        segments: &read[0].datasets,
+        predictions,
+        output_names: &read[0].output_names,
+    });
+    let mut report = report::build(&inputs, fit_input).context("analysing the recordings")?;
+    model_curves(
+        &rig,
+        &mut report,
+        &read[0].channels,
+        fitted.as_ref().map(|f| &f.0),
+    )?;
+    if report.segments.is_empty() {
+        bail!(
+            "no test segment found in {} recording(s): nothing to report",
+            inputs.len()
+        );
+    }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let text = match args.format {
+        Format::Json => serde_json::to_string_pretty(&report)? + "\n",
+        Format::Html => html::render(&report),
+    };
+    match (&args.out, args.format) {
+        (None, Format::Json) => print!("{text}"),
+        (out, _) => {
+            let out = out.clone().unwrap_or_else(|| PathBuf::from("report.html"));
+            write_atomically(&out, text.as_bytes())?;
+            eprintln!(
+                "wrote {} ({} segments, {} bytes)",
+                out.display(),
+                report.segments.len(),
+                text.len()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The model FRF of the rig (and of the fitted rig) over the dwells'
+/// frequencies, for the figures.
+fn model_curves(
+    rig: &Rig,
+    report: &mut report::Report,
+    channels: &[(String, String, usize)],
+    fitted: Option<&identify::Identification>,
+) -> Result<()> {
+    let freqs = report.segments.iter().filter_map(|s| s.freq_hz);
+    let (lo, hi) = freqs.fold((f64::INFINITY, 0.0f64), |(l, h), f| (l.min(f), h.max(f)));
+    if !lo.is_finite() {
+        return Ok(());
+    }
+    let grid = frf::log_grid(lo / 1.5, hi * 1.5, 200);
+    report.model_frf = report::model_frf(&Model::from_rig_finite(rig)?.ss, channels, &grid);
+    if let Some(f) = fitted {
+        let mut fitted_rig = rig.clone();
+        for (k, v) in f.overrides() {
+            fitted_rig = fitted_rig.with_value(&k, v)?;
+        }
+        report.fitted_frf =
+            report::model_frf(&Model::from_rig_finite(&fitted_rig)?.ss, channels, &grid);
+    }
+    Ok(())
+}
+
+fn fit(
+    rig: &Rig,
+    keys: &[String],
+    r: &Read,
+    file: &Path,
+) -> Result<(identify::Identification, Vec<identify::SegmentPrediction>)> {
+    let mut options = Options::default();
+    if keys != ["default"] {
+        options.keys = keys
+            .iter()
+            .map(|k| dotted_key(rig, k))
+            .collect::<Result<_>>()?;
+    }
+    let result = identify::identify(rig, &r.datasets, &options)
+        .with_context(|| format!("identifying {} from {}", rig.name, file.display()))?;
+    let predictions = identify::predict(rig, &r.datasets, &result.warm)
+        .with_context(|| format!("predicting {} with the fitted values", file.display()))?;
+    Ok((result, predictions))
+}
+
+/// Stream one recording: the fit group's wanted columns, their quality
+/// and the group's drops; the load from the recording's stored rig.
+fn read_recording(path: &Path, rig: &Rig) -> Result<Read> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let (groups, plan, cols, drops, stored);
+    if ext == "mcap" {
+        let rec = super::recordings::open_recording(path)?;
+        groups = rec.groups().to_vec();
+        stored = Some(rec.meta().rig_toml.clone()).filter(|t| !t.trim().is_empty());
+        plan = FitChannels::find(rig, &groups)?;
+        let mut acc = Columns::new(
+            plan.group,
+            groups[plan.group].channels.len(),
+            plan.columns(),
+        );
+        let mut dropped = 0;
+        for item in rec.read(Window::default()) {
+            match item.with_context(|| format!("reading {}", path.display()))? {
+                Item::Block(b) => acc.push(&b),
+                Item::Event(e)
+                    if e.kind == EventKind::Drop
+                        && e.group.map(usize::from) == Some(plan.group) =>
+                {
+                    dropped += e.count
+                }
+                _ => {}
+            }
+        }
+        (cols, drops) = (acc, dropped);
+    } else {
+        let blocks: Vec<SampleBlock>;
+        (groups, blocks) = super::identify::load(path, rig)?;
+        plan = FitChannels::find(rig, &groups)?;
+        let mut acc = Columns::new(
+            plan.group,
+            groups[plan.group].channels.len(),
+            plan.columns(),
+        );
+        blocks.iter().for_each(|b| acc.push(b));
+        (cols, drops, stored) = (acc, 0, None);
+    }
+    let group = &groups[plan.group];
+    let names: Vec<String> = plan
+        .columns()
+        .iter()
+        .map(|&c| group.channels[c].name.clone())
+        .collect();
+    let Columns { t, cols, .. } = cols;
+    if t.len() < 16 {
+        bail!(
+            "group {} holds {} samples: too few for a report",
+            group.name,
+            t.len()
+        );
+    }
+    let datasets = plan.segments(&t, &cols, i64::MIN, i64::MAX);
+    let rate_hz = datasets.first().map(|d| d.rate_hz).context("no samples")?;
+    let quality = names
+        .iter()
+        .zip(&cols)
+        .map(|(n, c)| {
+            let mut scan = QualityScan::new(rate_hz);
+            for (t, v) in t.iter().zip(c) {
+                scan.push(*t, *v);
+            }
+            (n.clone(), scan.finish(drops))
+        })
+        .collect();
+    let load_ohm = match stored {
+        Some(text) => Rig::parse(&text, &format!("{} (stored rig)", path.display()), &[])
+            .with_context(|| format!("the rig stored in {}", path.display()))?
+            .load_resistance_ohm(),
+        None => rig.load_resistance_ohm(),
+    };
+    Ok(Read {
+        datasets,
+        input_name: names[0].clone(),
+        output_names: names[1..].to_vec(),
+        channels: plan
+            .outputs
+            .iter()
+            .map(|o| {
+                (
+                    group.channels[o.column].name.clone(),
+                    o.quantity.clone(),
+                    o.harvester,
+                )
+            })
+            .collect(),
+        load_ohm,
+        quality,
+    })
+}
+
+/// The times and the wanted columns of one group, gathered block by block.
+struct Columns {
+    group: usize,
+    width: usize,
+    wanted: Vec<usize>,
+    t: Vec<i64>,
+    cols: Vec<Vec<f64>>,
+}
+
+impl Columns {
+    fn new(group: usize, width: usize, wanted: Vec<usize>) -> Columns {
+        let cols = vec![Vec::new(); wanted.len()];
+        Columns {
+            group,
+            width: width.max(1),
+            wanted,
+            t: Vec::new(),
+            cols,
+        }
+    }
+
+    fn push(&mut self, b: &SampleBlock) {
+        if usize::from(b.group) != self.group {
+            return;
+        }
+        self.t.extend_from_slice(&b.t_source_ns);
+        for row in b.values.chunks_exact(self.width) {
+            for (j, c) in self.wanted.iter().enumerate() {
+                self.cols[j].push(row[*c]);
+            }
+        }
+    }
+}
+
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp-report");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
