@@ -501,3 +501,29 @@ fn a_viewer_that_never_reads_does_not_hold_up_the_recording() {
     assert_eq!(info["dropped_samples"].as_u64().unwrap_or(0), 0);
     drop(held);
 }
+
+/// Before: `record --duration-s 30` at 2 kHz wrote 59,980 of 60,000 rows:
+/// the wall-clock stop at the duration came before the simulated rig's
+/// last block was due (the source starts a few ms after the timer), and
+/// the block was lost; here 2.005 s wrote 4000 of 4010 rows. The duration
+/// is now cut by source time, so every row of it is kept, and no more.
+#[test]
+fn record_duration_keeps_every_row_of_it() {
+    let out = scratch("duration").join("d.mcap");
+    let o = rigscope(&[
+        "record",
+        "--rig",
+        "rigs/thesis-2dof-shaker.toml",
+        "--source",
+        "sim",
+        "--duration-s",
+        "2.005",
+        "--rate-hz",
+        "2000",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", err(&o));
+    let info = info_json(&out);
+    assert_eq!(info["groups"][0]["rows"], 4010, "{}", err(&o));
+}

@@ -13,6 +13,7 @@ pub mod serial;
 pub mod wav;
 
 use crate::recording::{Event, EventKind, SampleBlock};
+use std::sync::{Arc, Mutex};
 use tokio::sync::{mpsc, watch};
 
 /// What a source hands the pipeline.
@@ -51,6 +52,33 @@ pub struct SourceOutput {
     pub dropped_rows: u64,
     /// Blocks delivered so far.
     pub sent_blocks: u64,
+    /// Rows delivered so far, all groups.
+    pub sent_rows: u64,
+    /// Where the counts and undelivered drops go when the output is
+    /// dropped (the runner's copy; see [`SourceOutput::with_ledger`]).
+    ledger: Option<Arc<Mutex<OutputLedger>>>,
+    end: Option<SourceEnd>,
+}
+
+/// What an output leaves behind when its source is done with it: the
+/// counts, and the Drop events it had not delivered yet (a source that
+/// returns without [`SourceOutput::finish`] loses none of them).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OutputLedger {
+    pub sent_blocks: u64,
+    pub sent_rows: u64,
+    pub dropped_rows: u64,
+    pub undelivered: Vec<Event>,
+}
+
+/// A run's end in source time: rows at or after the first row's time plus
+/// `duration_ns` are not sent, and `stop` fires when one is offered.
+#[derive(Debug)]
+struct SourceEnd {
+    duration_ns: i64,
+    origin_ns: Option<i64>,
+    reached: bool,
+    stop: watch::Sender<bool>,
 }
 
 impl SourceOutput {
@@ -61,12 +89,71 @@ impl SourceOutput {
             pending: Vec::new(),
             dropped_rows: 0,
             sent_blocks: 0,
+            sent_rows: 0,
+            ledger: None,
+            end: None,
         }
+    }
+
+    /// An output that leaves its counts and undelivered drops in the
+    /// returned ledger when it is dropped.
+    pub fn with_ledger(
+        tx: mpsc::Sender<SourceMessage>,
+        overflow: Overflow,
+    ) -> (SourceOutput, Arc<Mutex<OutputLedger>>) {
+        let ledger = Arc::new(Mutex::new(OutputLedger::default()));
+        let mut out = SourceOutput::new(tx, overflow);
+        out.ledger = Some(Arc::clone(&ledger));
+        (out, ledger)
+    }
+
+    /// End the run after `duration_ns` of source time from the first row:
+    /// later rows are cut (not counted as lost: they are past the end) and
+    /// `stop` fires, so the source stops as it would at Ctrl-C.
+    pub fn ending_after(mut self, duration_ns: i64, stop: watch::Sender<bool>) -> SourceOutput {
+        self.end = Some(SourceEnd {
+            duration_ns,
+            origin_ns: None,
+            reached: false,
+            stop,
+        });
+        self
+    }
+
+    /// Cut `block` at the run's end in source time; false when nothing of
+    /// it is left to send.
+    fn cut_at_end(&mut self, block: &mut SampleBlock) -> bool {
+        let Some(end) = &mut self.end else {
+            return true;
+        };
+        let Some(&first) = block.t_source_ns.first() else {
+            return !end.reached;
+        };
+        if end.reached {
+            return false;
+        }
+        let stop_at = end
+            .origin_ns
+            .get_or_insert(first)
+            .saturating_add(end.duration_ns);
+        let Some(keep) = block.t_source_ns.iter().position(|&t| t >= stop_at) else {
+            return true;
+        };
+        end.reached = true;
+        let _ = end.stop.send(true);
+        let channels = block.values.len() / block.rows().max(1);
+        block.t_source_ns.truncate(keep);
+        block.values.truncate(keep * channels);
+        keep > 0
     }
 
     /// Send one block (its `group`, `first_seq` and rows set by the
     /// source; sequence numbers count rows per group, so a drop is a gap).
-    pub async fn block(&mut self, block: SampleBlock) -> Result<(), Closed> {
+    pub async fn block(&mut self, mut block: SampleBlock) -> Result<(), Closed> {
+        if !self.cut_at_end(&mut block) {
+            return Ok(());
+        }
+        let rows = block.rows() as u64;
         let g = usize::from(block.group);
         if self.pending.len() <= g {
             self.pending.resize(g + 1, None);
@@ -79,6 +166,7 @@ impl SourceOutput {
                     .await
                     .map_err(|_| Closed)?;
                 self.sent_blocks += 1;
+                self.sent_rows += rows;
                 Ok(())
             }
             Overflow::DropAndCount => {
@@ -89,6 +177,7 @@ impl SourceOutput {
                 match self.tx.try_send(SourceMessage::Block(block)) {
                     Ok(()) => {
                         self.sent_blocks += 1;
+                        self.sent_rows += rows;
                         Ok(())
                     }
                     Err(mpsc::error::TrySendError::Full(SourceMessage::Block(b))) => {
@@ -162,6 +251,24 @@ impl SourceOutput {
             self.pending[g] = None;
         }
         Ok(())
+    }
+}
+
+impl Drop for SourceOutput {
+    fn drop(&mut self) {
+        let Some(ledger) = self.ledger.take() else {
+            return;
+        };
+        let undelivered: Vec<Event> = (0..self.pending.len())
+            .filter_map(|g| self.drop_event(g))
+            .collect();
+        let mut l = ledger.lock().unwrap_or_else(|e| e.into_inner());
+        *l = OutputLedger {
+            sent_blocks: self.sent_blocks,
+            sent_rows: self.sent_rows,
+            dropped_rows: self.dropped_rows,
+            undelivered,
+        };
     }
 }
 

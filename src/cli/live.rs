@@ -114,6 +114,7 @@ impl LivePlan {
 
     /// The sink that fits, sending estimates to `view` when there is one.
     pub fn sink(&self, groups: &[ChannelGroup], view: Option<ViewerHandle>) -> Result<SinkSpec> {
+        let view = view.map(|v| std::sync::Arc::new(v) as rigscope::pipeline::view::SharedCanvas);
         let sink = LiveFitSink::new(
             &self.start,
             groups,

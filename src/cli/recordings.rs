@@ -220,6 +220,10 @@ pub fn counting_sink() -> SinkSpec {
     }
 }
 
+/// How long after `--duration-s` of wall time a source that has not
+/// reached the duration in its own time is stopped anyway.
+const DURATION_GRACE: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// Run the pipeline on a fresh runtime with Ctrl-C / SIGTERM handling: the
 /// first signal stops the sources and drains the queues, so every file
 /// is finished; a second one aborts at once. `duration_s` stops it too.
@@ -259,13 +263,19 @@ pub fn run_pipeline_with_status(
             eprintln!("aborted");
             std::process::exit(130);
         });
+        // The duration is source time: each source ends after `d` of its
+        // own samples, all of them kept. The wall clock only ends a source
+        // that sends nothing, a little after.
         if let Some(d) = duration_s {
             let trigger = stop_tx.clone();
             tokio::spawn(async move {
-                tokio::time::sleep(std::time::Duration::from_secs_f64(d)).await;
+                tokio::time::sleep(std::time::Duration::from_secs_f64(d) + DURATION_GRACE).await;
                 let _ = trigger.send(true);
             });
         }
+        let options = pipeline::RunOptions {
+            duration_ns: duration_s.map(|d| (d * 1e9).round() as i64),
+        };
         let stats = Arc::new(LiveStats::default());
         let shown = stats.clone();
         let mut done = stop.clone();
@@ -303,7 +313,8 @@ pub fn run_pipeline_with_status(
                 }
             })
         });
-        let report = pipeline::run(sources, sinks, stop_tx.clone(), stop, stats).await?;
+        let report =
+            pipeline::run_with(sources, sinks, stop_tx.clone(), stop, stats, options).await?;
         let _ = stop_tx.send(true);
         if let Some(t) = status_task {
             let _ = t.await;
@@ -714,7 +725,7 @@ pub fn viewer_and_fit_sinks(
     if let Some(l) = live {
         sinks.push(l.sink(groups, Some(view.handle.clone()))?);
     }
-    if let Some(overlay) = OverlaySink::new(rig, groups, view.handle) {
+    if let Some(overlay) = OverlaySink::new(rig, groups, std::sync::Arc::new(view.handle)) {
         let overlay = match live {
             Some(l) => overlay.follow(l.shared.clone()),
             None => overlay,

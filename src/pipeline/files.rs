@@ -2,6 +2,7 @@
 //! live data, paced at real time or as fast as possible. The readers come
 //! from the edge (the CLI opens the paths).
 
+use super::pace::Pace;
 use super::sim::now_ns;
 use super::{BoxFuture, PipelineError, Source, SourceReport};
 use crate::acquire::wav::WavDecoder;
@@ -9,7 +10,6 @@ use crate::acquire::{Overflow, SourceOutput, Stop};
 use crate::recording::ChannelGroup;
 use crate::rig::Pacing;
 use std::io::Read;
-use std::time::Duration;
 
 /// A WAV file as a source.
 pub struct WavSource<R: Read + Send + 'static> {
@@ -37,13 +37,14 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
         self: Box<Self>,
         group_base: u16,
         mut out: SourceOutput,
-        stop: Stop,
+        mut stop: Stop,
     ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
             let mut this = *self;
             let rate = this.decoder.rate_hz();
             let rows = ((rate / 20.0).round() as usize).clamp(1, 8192);
-            let start = tokio::time::Instant::now();
+            let mut pace = Pace::new(1.0);
+            pace.origin(0);
             let mut report = SourceReport {
                 name: this.name.clone(),
                 ..Default::default()
@@ -65,9 +66,9 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
                     }
                 }
                 let Some(block) = block else { break };
-                if this.pacing == Pacing::Realtime {
-                    let due = (block.first_seq + block.rows() as u64) as f64 / rate;
-                    tokio::time::sleep_until(start + Duration::from_secs_f64(due)).await;
+                let end_ns = ((block.first_seq + block.rows() as u64) as f64 / rate * 1e9) as i64;
+                if this.pacing == Pacing::Realtime && !pace.until(end_ns, &mut stop).await {
+                    break;
                 }
                 report.rows += block.rows() as u64;
                 report.input = this.decoder.input().clone();
@@ -79,7 +80,6 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
                 let _ = out.event(event).await;
             }
             report.input = this.decoder.input().clone();
-            report.blocks = out.sent_blocks;
             report.input.format = "wav".into();
             report.input.read = report.rows;
             Ok(report)
@@ -140,7 +140,7 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
         self: Box<Self>,
         group_base: u16,
         mut out: SourceOutput,
-        stop: Stop,
+        mut stop: Stop,
     ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
             let mut this = *self;
@@ -161,12 +161,11 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 name: this.name.clone(),
                 ..Default::default()
             };
-            let start = tokio::time::Instant::now();
-            let mut t0: Option<i64> = None;
+            let mut pace = Pace::new(1.0);
             let stream = this.decoder.stream().to_string();
             // Rejected lines written as events so far (their counts).
             let mut reported = 0u64;
-            loop {
+            'read: loop {
                 if stop.is_stopped() {
                     break;
                 }
@@ -194,10 +193,12 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 for block in std::mem::take(&mut sink.done) {
                     if this.pacing == Pacing::Realtime
                         && let Some(&last) = block.t_source_ns.last()
+                        && !pace
+                            .origin(block.t_source_ns[0])
+                            .until(last, &mut stop)
+                            .await
                     {
-                        let first = *t0.get_or_insert(block.t_source_ns[0]);
-                        let due = Duration::from_nanos((last - first).max(0) as u64);
-                        tokio::time::sleep_until(start + due).await;
+                        break 'read;
                     }
                     report.rows += block.rows() as u64;
                     if out.block(block).await.is_err() {
@@ -224,7 +225,6 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 };
                 let _ = out.event(event).await;
             }
-            report.blocks = out.sent_blocks;
             report.input.format = "csv".into();
             report.input.read = s.lines_ok + s.error_lines();
             report.input.rejected = s.error_lines();
@@ -307,13 +307,11 @@ impl Source for SerialSource {
                 name: name.clone(),
                 message: e.to_string(),
             })?;
-            let _ = out.finish().await;
             let l = &stats.lines;
+            // Rows, blocks and drops are the output's (the runner's
+            // ledger): the decoded rows include dropped ones.
             Ok(SourceReport {
                 name,
-                blocks: stats.blocks_sent,
-                rows: stats.rows_sent,
-                dropped_rows: out.dropped_rows,
                 detail: format!(
                     "; {} lines, {} bad lines, {} reconnects",
                     l.lines_ok,

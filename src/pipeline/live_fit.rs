@@ -17,13 +17,13 @@
 //! Owns the threads and the hand-over; the policy is `identify::live`'s.
 
 use super::Sink;
+use super::view::{Canvas, SharedCanvas};
 use crate::identify::{
     Dataset, FitChannels, Identification, IdentifyError, LiveFitStats, LiveFitter, LiveOptions,
     LiveWindow,
 };
 use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
 use crate::rig::Rig;
-use crate::viewer::ViewerHandle;
 use std::collections::BTreeMap;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -159,7 +159,7 @@ impl LiveFitSink {
         rig: &Rig,
         groups: &[ChannelGroup],
         options: LiveOptions,
-        view: Option<ViewerHandle>,
+        view: Option<SharedCanvas>,
         shared: Arc<LiveFitShared>,
     ) -> Result<LiveFitSink, IdentifyError> {
         let plan = FitChannels::find(rig, groups)?;
@@ -226,7 +226,7 @@ fn work(
     rx: Receiver<Job>,
     mut fitter: LiveFitter,
     shared: Arc<LiveFitShared>,
-    view: Option<(ViewerHandle, Arc<Mutex<Marks>>)>,
+    view: Option<(SharedCanvas, Arc<Mutex<Marks>>)>,
     (plan, ss): (FitChannels, crate::model::StateSpace),
 ) {
     for job in rx {
@@ -245,7 +245,7 @@ fn work(
             Ok(r) => {
                 if let Some((v, marks)) = &view {
                     let marks = marks.lock().unwrap_or_else(|e| e.into_inner()).clone();
-                    publish(v, t_end, window, &r, &marks);
+                    publish(v.as_ref(), t_end, window, &r, &marks);
                 }
                 s.version += 1;
                 s.fitted = r.overrides();
@@ -289,7 +289,7 @@ fn estimate(window: (f64, f64), r: &Identification) -> WindowEstimate {
 
 /// Each parameter with its band, where it started and (when known) the
 /// truth, and one line in the events log.
-fn publish(view: &ViewerHandle, t_ns: i64, window: (f64, f64), r: &Identification, marks: &Marks) {
+fn publish(view: &dyn Canvas, t_ns: i64, window: (f64, f64), r: &Identification, marks: &Marks) {
     let mut parts = Vec::new();
     for (key, p) in &r.parameters {
         let (lo, hi) = if p.identifiable {

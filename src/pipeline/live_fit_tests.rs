@@ -86,9 +86,15 @@ fn estimates_stream_to_the_view_and_the_overlay_follows_them() {
     let storage = view.memory().expect("memory sink");
     let shared = Arc::new(LiveFitShared::default());
     let live = LiveOptions::default();
-    let mut fit = LiveFitSink::new(&wrong, &groups, live, Some(view.handle()), shared.clone())
-        .expect("fit sink");
-    let mut overlay = OverlaySink::new(&wrong, &groups, view.handle())
+    let mut fit = LiveFitSink::new(
+        &wrong,
+        &groups,
+        live,
+        Some(std::sync::Arc::new(view.handle())),
+        shared.clone(),
+    )
+    .expect("fit sink");
+    let mut overlay = OverlaySink::new(&wrong, &groups, std::sync::Arc::new(view.handle()))
         .expect("overlay")
         .follow(shared.clone());
     for b in blocks(&truth) {

@@ -11,20 +11,24 @@
 //! plumbing; it must not decode devices or know file formats.
 
 pub mod can;
+#[cfg(test)]
+mod drift_tests;
 pub mod files;
 pub mod live_fit;
 pub mod overlay;
+pub mod pace;
 pub mod replay;
 pub mod sim;
 #[cfg(test)]
 mod tests;
+pub mod view;
 
-use crate::acquire::{Overflow, SourceMessage, SourceOutput, Stop};
+use crate::acquire::{OutputLedger, Overflow, SourceMessage, SourceOutput, Stop};
 use crate::recording::{ChannelGroup, Event, EventKind, RecordingError, SampleSink};
 use std::future::Future;
 use std::pin::Pin;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use tokio::sync::mpsc;
 
 /// Queue capacity between sources and the router, in messages (blocks).
@@ -124,12 +128,22 @@ pub enum PipelineError {
     TooManyGroups,
 }
 
+/// Why a sink did not finish: its own error, kept whole (with its
+/// sources), or a panic of its thread.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkFailure {
+    #[error(transparent)]
+    Sink(#[from] RecordingError),
+    #[error("sink thread panicked")]
+    Panicked,
+}
+
 /// What a whole run did.
 #[derive(Debug, Default)]
 pub struct PipelineReport {
     pub sources: Vec<SourceReport>,
     /// Per sink: its summary or its error.
-    pub sinks: Vec<(String, Result<String, String>)>,
+    pub sinks: Vec<(String, Result<String, SinkFailure>)>,
     /// Rows a lossy sink could not take, per sink name.
     pub lossy_drops: Vec<(String, u64)>,
     /// Source errors (the run went on without them).
@@ -193,24 +207,32 @@ pub fn all_groups(sources: &[Box<dyn Source>]) -> Vec<ChannelGroup> {
     sources.iter().flat_map(|s| s.groups()).collect()
 }
 
+/// A message on its way to the sinks: one block shared by all of them,
+/// never copied per sink.
+#[derive(Clone)]
+enum Shared {
+    Block(Arc<crate::recording::SampleBlock>),
+    Event(Event),
+}
+
 struct SinkThread {
     name: String,
     policy: SinkPolicy,
-    tx: Option<mpsc::Sender<SourceMessage>>,
+    tx: Option<mpsc::Sender<Shared>>,
     join: std::thread::JoinHandle<Result<String, RecordingError>>,
     dropped_rows: u64,
 }
 
 fn spawn_sink(spec: SinkSpec) -> SinkThread {
-    let (tx, mut rx) = mpsc::channel::<SourceMessage>(SINK_QUEUE);
+    let (tx, mut rx) = mpsc::channel::<Shared>(SINK_QUEUE);
     let mut sink = spec.sink;
     let join = std::thread::Builder::new()
         .name(format!("sink {}", spec.name))
         .spawn(move || {
             while let Some(msg) = rx.blocking_recv() {
                 let r = match &msg {
-                    SourceMessage::Block(b) => sink.write_block(b),
-                    SourceMessage::Event(e) => sink.write_event(e),
+                    Shared::Block(b) => sink.write_block(b),
+                    Shared::Event(e) => sink.write_event(e),
                 };
                 if let Err(e) = r {
                     // Finish what can be finished, then report the error.
@@ -231,6 +253,14 @@ fn spawn_sink(spec: SinkSpec) -> SinkThread {
     }
 }
 
+/// How a run ends besides its sources ending and `stop`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunOptions {
+    /// Each source ends after this much source time from its first row
+    /// (`--duration-s`): later rows are cut, and the source is stopped.
+    pub duration_ns: Option<i64>,
+}
+
 /// Run sources into sinks until every source ends or `stop` fires; then
 /// drain the queues and finish every sink. Must be called inside a tokio
 /// runtime.
@@ -240,6 +270,54 @@ pub async fn run(
     stop_tx: tokio::sync::watch::Sender<bool>,
     stop: Stop,
     stats: Arc<LiveStats>,
+) -> Result<PipelineReport, PipelineError> {
+    run_with(sources, sinks, stop_tx, stop, stats, RunOptions::default()).await
+}
+
+/// A source running on its own thread, and what its output leaves.
+struct SourceTask {
+    name: String,
+    join: tokio::task::JoinHandle<Result<SourceReport, PipelineError>>,
+    ledger: Arc<Mutex<OutputLedger>>,
+}
+
+/// Start `source` on a blocking thread of its own, so a device read that
+/// blocks (a CAN socket, a file) never holds up the runtime's workers:
+/// the router and the other sources go on meanwhile.
+fn start_source(
+    source: Box<dyn Source>,
+    group_base: u16,
+    tx: &mpsc::Sender<SourceMessage>,
+    stop: &Stop,
+    options: RunOptions,
+) -> SourceTask {
+    let name = source.name();
+    let (out, ledger) = SourceOutput::with_ledger(tx.clone(), source.overflow());
+    let (own_tx, own_stop) = Stop::new();
+    let out = match options.duration_ns {
+        Some(d) => out.ending_after(d, own_tx.clone()),
+        None => out,
+    };
+    // The run's stop stops this source too.
+    let mut all = stop.clone();
+    tokio::spawn(async move {
+        all.stopped().await;
+        let _ = own_tx.send(true);
+    });
+    let handle = tokio::runtime::Handle::current();
+    let join =
+        tokio::task::spawn_blocking(move || handle.block_on(source.run(group_base, out, own_stop)));
+    SourceTask { name, join, ledger }
+}
+
+/// Run as [`run`], with `options`.
+pub async fn run_with(
+    sources: Vec<Box<dyn Source>>,
+    sinks: Vec<SinkSpec>,
+    stop_tx: tokio::sync::watch::Sender<bool>,
+    stop: Stop,
+    stats: Arc<LiveStats>,
+    options: RunOptions,
 ) -> Result<PipelineReport, PipelineError> {
     let (tx, mut rx) = mpsc::channel::<SourceMessage>(SOURCE_QUEUE);
     let mut base: usize = 0;
@@ -251,12 +329,7 @@ pub async fn run(
         if base > usize::from(u16::MAX) {
             return Err(PipelineError::TooManyGroups);
         }
-        let out = SourceOutput::new(tx.clone(), source.overflow());
-        let name = source.name();
-        tasks.push((
-            name,
-            tokio::spawn(source.run(group_base, out, stop.clone())),
-        ));
+        tasks.push(start_source(source, group_base, &tx, &stop, options));
     }
     drop(tx);
     let mut threads: Vec<SinkThread> = sinks.into_iter().map(spawn_sink).collect();
@@ -268,13 +341,27 @@ pub async fn run(
             let _ = stop_tx.send(true);
         }
     }
-    for (name, task) in tasks {
-        match task.await {
-            Ok(Ok(r)) => report.sources.push(r),
+    for task in tasks {
+        let result = task.join.await;
+        // The output is gone with its source: its counts are final, and
+        // drops it had not reported yet are reported here.
+        let ledger = std::mem::take(&mut *task.ledger.lock().unwrap_or_else(|e| e.into_inner()));
+        for event in ledger.undelivered {
+            let msg = SourceMessage::Event(event);
+            stats.count(&msg);
+            route(&mut threads, msg).await;
+        }
+        match result {
+            Ok(Ok(mut r)) => {
+                r.blocks = ledger.sent_blocks;
+                r.rows = ledger.sent_rows;
+                r.dropped_rows = ledger.dropped_rows;
+                report.sources.push(r);
+            }
             Ok(Err(e)) => report.source_errors.push(e.to_string()),
             Err(e) => report
                 .source_errors
-                .push(format!("source {name} panicked: {e}")),
+                .push(format!("source {} panicked: {e}", task.name)),
         }
     }
     for t in threads.iter_mut() {
@@ -284,8 +371,8 @@ pub async fn run(
     for t in threads {
         let result = match t.join.join() {
             Ok(Ok(summary)) => Ok(summary),
-            Ok(Err(e)) => Err(e.to_string()),
-            Err(_) => Err("sink thread panicked".to_string()),
+            Ok(Err(e)) => Err(SinkFailure::Sink(e)),
+            Err(_) => Err(SinkFailure::Panicked),
         };
         report.sinks.push((t.name, result));
     }
@@ -304,18 +391,15 @@ async fn route(threads: &mut [SinkThread], msg: SourceMessage) -> bool {
         ),
         SourceMessage::Event(e) => (0, e.t_ns, e.group),
     };
-    // Every sink but the last open one gets a copy; the last gets the
-    // message itself (with one sink, blocks are never copied).
-    let last = threads.iter().rposition(|t| t.tx.is_some());
-    let mut msg = Some(msg);
+    // Every sink gets the same block (a shared pointer, not a copy).
+    let msg = match msg {
+        SourceMessage::Block(b) => Shared::Block(Arc::new(b)),
+        SourceMessage::Event(e) => Shared::Event(e),
+    };
     let mut lossy_drop = Vec::new();
-    for (i, t) in threads.iter_mut().enumerate() {
+    for t in threads.iter_mut() {
         let Some(tx) = &t.tx else { continue };
-        let m = if Some(i) == last {
-            msg.take().expect("taken once")
-        } else {
-            msg.clone().expect("not yet taken")
-        };
+        let m = msg.clone();
         match t.policy {
             SinkPolicy::Lossless => {
                 if tx.send(m).await.is_err() {
@@ -351,7 +435,7 @@ async fn route(threads: &mut [SinkThread], msg: SourceMessage) -> bool {
             .filter(|t| t.policy == SinkPolicy::Lossless)
         {
             if let Some(tx) = &t.tx
-                && tx.send(SourceMessage::Event(e.clone())).await.is_err()
+                && tx.send(Shared::Event(e.clone())).await.is_err()
             {
                 t.tx = None;
                 healthy = false;

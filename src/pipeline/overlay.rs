@@ -9,11 +9,10 @@
 
 use super::Sink;
 use super::live_fit::LiveFitShared;
+use super::view::{FrfView, SharedCanvas};
 use crate::model::{Discrete, Hold, InputBlock, Model, Simulator};
 use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
 use crate::rig::Rig;
-use crate::viewer::ViewerHandle;
-use crate::viewer::frfplot::FrfView;
 use nalgebra::DMatrix;
 use std::sync::Arc;
 
@@ -44,7 +43,7 @@ pub struct OverlaySink {
     /// A live fit to follow, and the estimate version last applied.
     follow: Option<(Arc<LiveFitShared>, u64)>,
     plan: Plan,
-    view: ViewerHandle,
+    view: SharedCanvas,
     sim: Option<Simulator>,
     last_input: Option<f64>,
     /// Sequence number the next block should start at.
@@ -67,7 +66,7 @@ impl OverlaySink {
     /// An overlay for the first group that records a base displacement and
     /// a channel the model predicts; None when there is none (or the rig
     /// has several base inputs).
-    pub fn new(rig: &Rig, groups: &[ChannelGroup], view: ViewerHandle) -> Option<OverlaySink> {
+    pub fn new(rig: &Rig, groups: &[ChannelGroup], view: SharedCanvas) -> Option<OverlaySink> {
         let model = Model::from_rig(rig).ok()?;
         if model.ss.inputs() != 1 {
             return None;
@@ -399,7 +398,7 @@ mod tests {
             &crate::viewer::ViewerOptions::default(),
         )
         .unwrap();
-        let overlay = OverlaySink::new(&rig, &groups, view.handle()).unwrap();
+        let overlay = OverlaySink::new(&rig, &groups, Arc::new(view.handle())).unwrap();
         let names: Vec<String> = overlay.plan.outputs.iter().map(|o| o.2.clone()).collect();
         assert_eq!(names, frf, "the overlay and the tabs agree");
     }

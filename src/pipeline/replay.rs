@@ -4,11 +4,11 @@
 //! thread a few chunks ahead of the pacing loop, so memory does not grow
 //! with the recording; a slice starts at its chunk, found by the index.
 
+use super::pace::Pace;
 use super::{BoxFuture, PipelineError, Source, SourceReport};
 use crate::acquire::{Overflow, SourceOutput, Stop};
 use crate::recording::{ChannelGroup, Item, RecordingError, RecordingReader, SampleBlock, Window};
 use std::io::{Read, Seek};
-use std::time::Duration;
 
 /// Replay options.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -115,7 +115,7 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
         mut self: Box<Self>,
         group_base: u16,
         mut out: SourceOutput,
-        stop: Stop,
+        mut stop: Stop,
     ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
             let name = self.name.clone();
@@ -138,12 +138,11 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
                     name: name.clone(),
                     message: format!("cannot start the reader thread: {e}"),
                 })?;
-            let start = tokio::time::Instant::now();
-            let origin = lo.max(t0);
-            let mut report = SourceReport {
-                name: name.clone(),
-                ..Default::default()
-            };
+            let mut pace = speed.map(|speed| {
+                let mut pace = Pace::new(speed);
+                pace.origin(lo.max(t0));
+                pace
+            });
             let mut error = None;
             'play: while let Some(batch) = rx.recv().await {
                 let batch = match batch {
@@ -157,15 +156,13 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
                     if stop.is_stopped() {
                         break 'play;
                     }
-                    if let Some(speed) = speed {
-                        let due = (t - origin).max(0) as f64 / 1e9 / speed;
-                        tokio::time::sleep_until(start + Duration::from_secs_f64(due)).await;
+                    if let Some(pace) = &mut pace
+                        && !pace.until(t, &mut stop).await
+                    {
+                        break 'play;
                     }
                     let sent = match item {
-                        Item::Block(b) => {
-                            report.rows += b.rows() as u64;
-                            out.block(b).await
-                        }
+                        Item::Block(b) => out.block(b).await,
                         Item::Event(e) => out.event(e).await,
                     };
                     if sent.is_err() {
@@ -175,13 +172,15 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
             }
             drop(rx);
             let _ = thread.join();
-            report.blocks = out.sent_blocks;
             match error {
                 Some(e) => Err(PipelineError::Source {
                     name,
                     message: e.to_string(),
                 }),
-                None => Ok(report),
+                None => Ok(SourceReport {
+                    name,
+                    ..Default::default()
+                }),
             }
         })
     }

@@ -3,6 +3,7 @@
 //! channels a real rig of that file would (or, when the file declares no
 //! channels, every model output).
 
+use super::pace::Pace;
 use super::{BoxFuture, PipelineError, Source, SourceReport};
 use crate::acquire::{Overflow, SourceOutput, Stop};
 use crate::model::StateSpace;
@@ -10,7 +11,6 @@ use crate::recording::{ChannelGroup, ChannelInfo, SampleBlock};
 use crate::rig::{Channel, Pacing};
 use crate::simulation::{self, Column, ColumnKind, Run};
 use rand::{RngExt, SeedableRng};
-use std::time::Duration;
 
 /// One recorded channel of the simulated source.
 #[derive(Clone, Debug)]
@@ -113,7 +113,7 @@ impl Source for SimSource {
         self: Box<Self>,
         group_base: u16,
         mut out: SourceOutput,
-        stop: Stop,
+        mut stop: Stop,
     ) -> BoxFuture<Result<SourceReport, PipelineError>> {
         Box::pin(async move {
             let this = *self;
@@ -121,11 +121,8 @@ impl Source for SimSource {
             let cols: Vec<Column> = simulation::columns(&this.ss);
             let mut stepper = this.run.stepper(&this.ss);
             let dt_ns = 1e9 / this.run.rate_hz;
-            let started = tokio::time::Instant::now();
-            let mut report = SourceReport {
-                name: this.name.clone(),
-                ..Default::default()
-            };
+            let mut pace = Pace::new(1.0);
+            pace.origin(0);
             let index: Vec<Option<usize>> = this
                 .channels
                 .iter()
@@ -152,22 +149,21 @@ impl Source for SimSource {
                     let t = this.start_ns + ((first + k) as f64 * dt_ns).round() as i64;
                     block.push_row(t, &row);
                 }
-                if this.pacing == Pacing::Realtime {
-                    let due =
-                        Duration::from_secs_f64((first + y.ncols()) as f64 / this.run.rate_hz);
-                    tokio::time::sleep_until(started + due).await;
+                // Due when its last sample is: the source time of its end.
+                let end_ns = ((first + y.ncols()) as f64 * dt_ns).round() as i64;
+                if this.pacing == Pacing::Realtime && !pace.until(end_ns, &mut stop).await {
+                    break;
                 }
                 block.t_host_ns = now_ns();
-                report.rows += block.rows() as u64;
                 if out.block(block).await.is_err() {
                     break;
                 }
             }
-            let _ = out.finish().await;
-            report.dropped_rows = out.dropped_rows;
-            report.rows -= out.dropped_rows;
-            report.blocks = out.sent_blocks;
-            Ok(report)
+            // Rows, blocks and drops come from the output (the runner).
+            Ok(SourceReport {
+                name: this.name,
+                ..Default::default()
+            })
         })
     }
 }

@@ -343,7 +343,7 @@ fn model_overlay_predicts_the_measured_channels() {
     };
     let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
     let storage = view.memory().unwrap();
-    let mut overlay = overlay::OverlaySink::new(&rig, &groups, view.handle())
+    let mut overlay = overlay::OverlaySink::new(&rig, &groups, Arc::new(view.handle()))
         .expect("a base displacement is recorded");
     for b in &blocks {
         overlay.write_block(b).unwrap();
@@ -390,7 +390,7 @@ fn live_frf_estimate_matches_the_model_frf() {
     };
     let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
     let storage = view.memory().unwrap();
-    let mut overlay = overlay::OverlaySink::new(&rig, &groups, view.handle()).unwrap();
+    let mut overlay = overlay::OverlaySink::new(&rig, &groups, Arc::new(view.handle())).unwrap();
     for b in &blocks {
         overlay.write_block(b).unwrap();
     }

@@ -20,19 +20,8 @@ pub const MIN_INPUT_POWER: f64 = 0.01;
 pub const SPECTRUM_SPAN: f64 = 2.0;
 pub const ENERGY_SHARE: f64 = 0.99;
 
-/// One FRF estimate, from the base input to a channel.
-pub struct FrfView<'a> {
-    pub freqs_hz: &'a [f64],
-    /// |H1| and its phase, degrees.
-    pub magnitude: &'a [f64],
-    pub phase_deg: &'a [f64],
-    /// The model's at the same frequencies.
-    pub model_magnitude: &'a [f64],
-    pub model_phase_deg: &'a [f64],
-    pub coherence: &'a [f64],
-    /// The input's auto power per bin (any scale).
-    pub input_power: &'a [f64],
-}
+/// One FRF estimate (defined beside the pipeline's live-view trait).
+pub use crate::pipeline::view::FrfView;
 
 /// Which bins of an H1 estimate to draw: coherence at least
 /// [`MIN_COHERENCE`] and input power at least [`MIN_INPUT_POWER`] of the

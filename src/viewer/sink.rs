@@ -856,6 +856,37 @@ impl RerunSink {
     }
 }
 
+/// The pipeline draws into the view through this (the overlay, the live
+/// fit); each call is the handle's own method.
+impl crate::pipeline::view::Canvas for ViewerHandle {
+    fn log_overlay(
+        &self,
+        channel: &str,
+        t_ns: &[i64],
+        model: &[f64],
+        measured: &[f64],
+    ) -> Result<(), crate::pipeline::view::ViewError> {
+        Ok(ViewerHandle::log_overlay(
+            self, channel, t_ns, model, measured,
+        )?)
+    }
+    fn log_frf(&self, channel: &str, t_ns: i64, estimate: &FrfView) {
+        ViewerHandle::log_frf(self, channel, t_ns, estimate);
+    }
+    fn log_parameter(&self, key: &str, t_ns: i64, value: f64, lo: f64, hi: f64) {
+        ViewerHandle::log_parameter(self, key, t_ns, value, lo, hi);
+    }
+    fn log_parameter_marks(&self, key: &str, t_ns: i64, start: f64, truth: Option<f64>) {
+        ViewerHandle::log_parameter_marks(self, key, t_ns, start, truth);
+    }
+    fn is_lossless(&self) -> bool {
+        ViewerHandle::is_lossless(self)
+    }
+    fn log_note(&self, t_ns: i64, warn: bool, text: String) {
+        ViewerHandle::log_note(self, t_ns, warn, text);
+    }
+}
+
 impl Sink for RerunSink {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         let g = usize::from(block.group);

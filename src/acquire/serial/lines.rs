@@ -249,6 +249,17 @@ struct Layout {
     header: Option<String>,
 }
 
+/// How the decoder finds the start of a line after a (re)open.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Resync {
+    /// Decode every line.
+    Off,
+    /// Skip to the first line end (a port opened mid-line).
+    Skip,
+    /// Keep the first line if it is whole (after a reconnect).
+    Tentative,
+}
+
 /// The decoder. Feed it chunks with [`feed`](Self::feed); it reuses its
 /// buffers, so after the first lines it does not allocate.
 #[derive(Clone, Debug)]
@@ -260,7 +271,7 @@ pub struct LineDecoder {
     partial: Vec<u8>,
     /// The current line passed [`MAX_LINE_BYTES`]; skip to its end.
     overlong: bool,
-    resyncing: bool,
+    resync: Resync,
     line_no: u64,
     values: Vec<f64>,
     bad_channels: Vec<usize>,
@@ -311,7 +322,11 @@ impl LineDecoder {
         }
         let n = fields.len();
         Ok(LineDecoder {
-            resyncing: config.resync_at_start,
+            resync: if config.resync_at_start {
+                Resync::Skip
+            } else {
+                Resync::Off
+            },
             config,
             channels: fields,
             layout: None,
@@ -396,11 +411,19 @@ impl LineDecoder {
         while let Some(end) = bytes.iter().position(|&b| b == b'\n') {
             let (line, rest) = (&bytes[..end], &bytes[end + 1..]);
             bytes = rest;
-            if self.resyncing {
+            let skip = match self.resync {
+                Resync::Off => false,
+                Resync::Skip => true,
+                Resync::Tentative => !self.is_whole_line(line),
+            };
+            if self.resync == Resync::Tentative {
+                self.resync = Resync::Off;
+            }
+            if skip {
                 self.stats.resync_bytes += (self.partial.len() + end + 1) as u64;
                 self.partial.clear();
                 self.overlong = false;
-                self.resyncing = false;
+                self.resync = Resync::Off;
             } else if self.overlong || self.partial.len() + line.len() > MAX_LINE_BYTES {
                 self.line_no += 1;
                 self.stats.too_long += 1;
@@ -430,7 +453,7 @@ impl LineDecoder {
 
     /// End of input (a file): decode a last line that has no line end.
     pub fn finish<S: RowSink>(&mut self, t_host_ns: i64, sink: &mut S) -> Result<(), LineError> {
-        if self.resyncing || (self.partial.is_empty() && !self.overlong) {
+        if self.resync == Resync::Skip || (self.partial.is_empty() && !self.overlong) {
             return Ok(());
         }
         self.feed(b"\n", t_host_ns, sink)?;
@@ -438,15 +461,56 @@ impl LineDecoder {
         Ok(())
     }
 
-    /// The stream broke (port lost, stop): drop an unterminated line, and
-    /// find the next line end before decoding again when `resync`.
+    /// The stream broke (port lost, stop): drop an unterminated line. When
+    /// `resync` (the port comes back), the first line after it is decoded
+    /// if it is a whole one, and skipped into `resync_bytes` if it is the
+    /// tail of a line the break cut (see [`Self::is_whole_line`]).
     pub fn discard_partial(&mut self, resync: bool) {
         if !self.partial.is_empty() || self.overlong {
             self.stats.partial_discarded += 1;
         }
         self.partial.clear();
         self.overlong = false;
-        self.resyncing = resync;
+        self.resync = if resync {
+            Resync::Tentative
+        } else {
+            Resync::Off
+        };
+    }
+
+    /// After a reconnect: is `line` (with what is buffered before it) a
+    /// whole line rather than the tail of one? It must decode cleanly with
+    /// the layout the stream already has: UTF-8, its field count, a time
+    /// and values that parse (an empty line or the header count as whole).
+    /// Before any layout, nothing is known, and the line is skipped.
+    fn is_whole_line(&self, line: &[u8]) -> bool {
+        let Some(layout) = &self.layout else {
+            return false;
+        };
+        if self.overlong || self.partial.len() + line.len() > MAX_LINE_BYTES {
+            return false;
+        }
+        let mut raw = self.partial.clone();
+        raw.extend_from_slice(line);
+        let raw = raw.strip_suffix(b"\r").unwrap_or(&raw[..]);
+        let Ok(text) = std::str::from_utf8(raw) else {
+            return false;
+        };
+        if text.trim().is_empty() || layout.header.as_deref() == Some(text) {
+            return true;
+        }
+        let unit = self.config.time_unit;
+        let mut clean = true;
+        let count = for_each_field(text, layout.separator, |i, f| {
+            if i >= layout.fields {
+                return;
+            }
+            let bad_time = layout.time_field == Some(i) && parse_time_ns(f.trim(), unit).is_none();
+            let bad_value =
+                !layout.field_channels[i].is_empty() && f.trim().parse::<f64>().is_err();
+            clean &= !(bad_time || bad_value);
+        });
+        clean && count == layout.fields
     }
 
     /// Decode everything `reader` yields (a CSV file), then [`finish`].
@@ -474,7 +538,7 @@ impl LineDecoder {
     }
 
     fn buffer_partial(&mut self, bytes: &[u8]) {
-        if self.resyncing {
+        if self.resync == Resync::Skip {
             self.stats.resync_bytes += bytes.len() as u64;
         } else if !self.overlong {
             if self.partial.len() + bytes.len() > MAX_LINE_BYTES {

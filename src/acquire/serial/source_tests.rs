@@ -126,3 +126,59 @@ async fn a_missing_port_is_a_start_up_error() {
         "{e}"
     );
 }
+
+/// Before: after a reconnect the decoder skipped to the first line end, so
+/// a device that came back at the start of a line lost that whole line,
+/// counted nowhere. Now a whole first line is decoded, and a fragment (the
+/// tail of a line cut by the unplug) is skipped into `resync_bytes`.
+#[tokio::test]
+async fn the_first_line_after_a_reconnect_is_kept() {
+    let mut back = Vec::new();
+    for i in 400..450u32 {
+        back.extend_from_slice(format!("{i},{}\n", i * 2).as_bytes());
+    }
+    // The third connection starts mid-line: ",902" is the tail of "451,902".
+    let mut cut = b",902\n".to_vec();
+    cut.extend_from_slice(b"452,904\n");
+    let opener = Streams(VecDeque::from([lines(0..10), back, cut]));
+    let (tx, mut rx) = mpsc::channel(16);
+    let (stop_tx, stop) = Stop::new();
+    let options = SourceOptions {
+        backoff_initial: Duration::from_millis(1),
+        ..SourceOptions::default()
+    };
+    let channels = vec![channel("v", FieldRef::Index(1), 0.5, 0.0)];
+    let source = tokio::spawn(async move {
+        let mut out = SourceOutput::new(tx, Overflow::Wait);
+        run_line_source(opener, config(), &channels, 0, &mut out, stop, options).await
+    });
+    let mut values = Vec::new();
+    let mut reconnects = 0;
+    // A guard against a hang: the device stays unplugged after its third
+    // stream, so stop once it has reconnected twice and gone quiet.
+    while reconnects < 2 || values.len() < 61 {
+        match tokio::time::timeout(Duration::from_secs(20), rx.recv()).await {
+            Ok(Some(SourceMessage::Block(b))) => values.extend(b.values),
+            Ok(Some(SourceMessage::Event(e))) => {
+                reconnects += u32::from(e.kind == EventKind::Reconnect);
+            }
+            Ok(None) | Err(_) => break,
+        }
+    }
+    stop_tx.send(true).unwrap();
+    while let Some(m) = rx.recv().await {
+        if let SourceMessage::Block(b) = m {
+            values.extend(b.values);
+        }
+    }
+    let stats = source.await.unwrap().unwrap();
+    let want: Vec<f64> = (0..10)
+        .chain(400..450)
+        .chain([452])
+        .map(f64::from)
+        .collect();
+    assert_eq!(values, want);
+    assert_eq!(stats.lines.lines_ok, 61);
+    // "partial\n" at the start, ",902\n" after the second reconnect.
+    assert_eq!(stats.lines.resync_bytes, 8 + 5);
+}

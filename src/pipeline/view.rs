@@ -1,0 +1,50 @@
+//! The live view as the pipeline sees it: a small trait the overlay and
+//! the live fit draw into, so `pipeline/` does not depend on the concrete
+//! viewer (the viewer implements [`Canvas`] for its handle, as it
+//! implements the pipeline's `Sink`). It owns the interface only; it must
+//! not draw, decimate or talk to rerun.
+
+use std::sync::Arc;
+
+/// One FRF estimate, from the base input to a channel.
+pub struct FrfView<'a> {
+    pub freqs_hz: &'a [f64],
+    /// |H1| and its phase, degrees.
+    pub magnitude: &'a [f64],
+    pub phase_deg: &'a [f64],
+    /// The model's at the same frequencies.
+    pub model_magnitude: &'a [f64],
+    pub model_phase_deg: &'a [f64],
+    pub coherence: &'a [f64],
+    /// The input's auto power per bin (any scale).
+    pub input_power: &'a [f64],
+}
+
+/// The view's own error, boxed so each view keeps its type.
+pub type ViewError = Box<dyn std::error::Error + Send + Sync>;
+
+/// What the overlay and the live fit draw.
+pub trait Canvas: Send + Sync {
+    /// A model's prediction of measured channel `channel` (its leaf name)
+    /// beside the measurement.
+    fn log_overlay(
+        &self,
+        channel: &str,
+        t_ns: &[i64],
+        model: &[f64],
+        measured: &[f64],
+    ) -> Result<(), ViewError>;
+    /// An FRF estimate from the base input to `channel` at source time `t_ns`.
+    fn log_frf(&self, channel: &str, t_ns: i64, estimate: &FrfView);
+    /// A parameter estimate with its band at source time `t_ns`.
+    fn log_parameter(&self, key: &str, t_ns: i64, value: f64, lo: f64, hi: f64);
+    /// Where a parameter's fit started and, when known, its truth.
+    fn log_parameter_marks(&self, key: &str, t_ns: i64, start: f64, truth: Option<f64>);
+    /// Whether this view holds every sample (a saved view).
+    fn is_lossless(&self) -> bool;
+    /// A line in the events log (a warning when `warn`).
+    fn log_note(&self, t_ns: i64, warn: bool, text: String);
+}
+
+/// A shared live view.
+pub type SharedCanvas = Arc<dyn Canvas>;
