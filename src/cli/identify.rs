@@ -28,6 +28,7 @@ Examples:
   rigscope identify daq.csv --rig rigs/thesis-2dof-bench.toml --write-rig fitted.toml
   rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --viewer spawn
   rigscope identify hammer.csv --rig hammer.toml --modal --output a_top --to-hz 40
+  rigscope identify endurance.mcap --rig rigs/thesis-2dof-halbach.toml --window-s 60 --format csv
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model
@@ -38,7 +39,23 @@ c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig
 --modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
 force (quantity impact_force, else force, or --input) in, every acceleration channel of its
 clock (or --output) out; H1 and coherence averaged over the hits, and per resonance its natural
-frequency, half-power loss factor (eq 3.9) and damping ratio.")]
+frequency, half-power loss factor (eq 3.9) and damping ratio.
+
+--window-s W fits each W-second window in turn (every --step-s, default W): one row per window
+as a table, --format csv, or --format json ({\"windows\":[{\"from_s\",\"to_s\",\"parameters\",\"fit\",...}]}),
+progress on stderr. Each window starts from the previous window's estimate unless that one failed
+or did not converge. An .mcap is streamed chunk by chunk, so memory is bounded by one window
+whatever the recording's length; .csv, .wav and .log files are decoded whole first. A window that
+cannot be fitted (too few samples, a flat channel, a gap over all of it) is a row with its reason,
+and the exit code is 1 when any window failed. A temperature channel gets its window mean in each
+row: the first channel of quantity temperature, else of unit C, degC, °C or K, else whose name
+contains \"temp\" (the fit's group first, then the others).
+
+Without --window-s one fit takes at most --max-fit-samples samples of the fit's group (default
+1000000 / the output channels: 100000 samples, 50 s at 2 kHz, with 10 outputs; 333333 with 3).
+The fit's working set is about 190 bytes per sample and output channel, so the default stays near
+200 MB, well inside 256 MB. A longer recording or --from-s/--to-s slice is refused with the limit
+and the way out (--window-s, --from-s/--to-s, or a larger --max-fit-samples).")]
 pub struct IdentifyArgs {
     /// The recording: .mcap, or .csv, .wav, .log (candump) through the rig's mapping.
     pub file: PathBuf,
@@ -95,12 +112,40 @@ pub struct IdentifyArgs {
     /// force spectrum has fallen 10 dB, at most 0.45 x the rate).
     #[arg(long, value_name = "F1", requires = "modal")]
     pub to_hz: Option<f64>,
+    /// Fit each window of this many seconds in turn (one estimate per
+    /// window; an .mcap is streamed, in bounded memory).
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        conflicts_with_all = ["modal", "write_rig", "viewer"]
+    )]
+    pub window_s: Option<f64>,
+    /// --window-s: seconds from one window's start to the next (default:
+    /// the window length, windows side by side).
+    #[arg(long, value_name = "SECONDS", requires = "window_s")]
+    pub step_s: Option<f64>,
+    /// Most samples one fit (without --window-s) takes; a longer recording
+    /// or slice is refused. Default: 1000000 / the number of output
+    /// channels (100000 samples with 10 outputs, 333333 with 3), about
+    /// 200 MB of the fit's working set. Raise it only with the memory to
+    /// match (about 190 bytes per sample and output channel).
+    #[arg(long, value_name = "N")]
+    pub max_fit_samples: Option<usize>,
 }
+
+/// Samples times output channels one fit takes by default. Measured: the
+/// fit's peak resident memory grows by 1.93 KB per sample with 10 output
+/// channels (50 MB at 20000 samples, 128 MB at 60000, 244 MB at 120000;
+/// about 12 MB of it does not grow), so 1e6 keeps one fit near 200 MB,
+/// well inside 256 MB.
+pub const MAX_FIT_VALUES: usize = 1_000_000;
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum Format {
     Table,
     Json,
+    /// --window-s: one row per window.
+    Csv,
 }
 
 /// A dotted rig key from what users type: `bl_tm` -> `harvester.bl_tm`.
@@ -134,15 +179,6 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     let rig = args.rig.load()?;
     rig.model_for("identify")?;
-    let (groups, blocks, t0) = match load_slice(&args.file, &rig, args.from_s, args.to_s)? {
-        Some(slice) => slice,
-        None => {
-            let (groups, blocks) = load(&args.file, &rig)?;
-            (groups, blocks, None)
-        }
-    };
-    let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
-        .with_context(|| format!("{}", args.file.display()))?;
     let mut options = Options::default();
     if !args.fit.is_empty() {
         options.keys = args
@@ -151,12 +187,22 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             .map(|k| dotted_key(&rig, k))
             .collect::<Result<_>>()?;
     }
+    if let Some(window_s) = args.window_s {
+        return super::identify_windows::run(args, &rig, &options, window_s);
+    }
+    if args.format == Format::Csv {
+        bail!("--format csv is one row per window: add --window-s");
+    }
+    let keep_all = args.viewer != "none";
+    let (groups, blocks, t0) = load_fit(args, &rig, keep_all)?;
+    let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
+        .with_context(|| format!("{}", args.file.display()))?;
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
     plan.name_results(&Model::from_rig(&rig)?.ss, &mut result);
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
-        Format::Table => print!("{}", table(&rig, &result, &segments)?),
+        Format::Table | Format::Csv => print!("{}", table(&rig, &result, &segments)?),
     }
     if let Some(out) = &args.write_rig {
         write_rig(&rig, &result, out, args.force)?;
@@ -217,40 +263,133 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
 /// Groups, blocks and the time a slice counts from.
 type Loaded = (Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>);
 
-/// For an `.mcap` and a `--from-s`/`--to-s` slice: the groups and only the
-/// fit group's blocks that can hold the slice (the reader seeks to them by
-/// the chunk index), with the group's first sample time the slice counts
-/// from. `None` for other files or without a slice.
-fn load_slice(
-    path: &Path,
-    rig: &Rig,
-    from_s: Option<f64>,
-    to_s: Option<f64>,
-) -> Result<Option<Loaded>> {
-    let mcap = path.extension().and_then(|e| e.to_str()) == Some("mcap");
-    if !mcap || (from_s.is_none() && to_s.is_none()) {
-        return Ok(None);
+/// The data of one fit: the groups, the fit group's blocks that can hold
+/// the `--from-s`/`--to-s` slice (every group's with `keep_all`, for the
+/// view) and, for an `.mcap`, the group's first sample time the slice
+/// counts from. An `.mcap` is streamed (the reader seeks to the slice by
+/// the chunk index); more than `--max-fit-samples` samples in the slice are
+/// refused as soon as they are seen.
+fn load_fit(args: &IdentifyArgs, rig: &Rig, keep_all: bool) -> Result<Loaded> {
+    let path = &args.file;
+    if path.extension().and_then(|e| e.to_str()) != Some("mcap") {
+        let (groups, blocks) = load(path, rig)?;
+        let plan = FitChannels::find(rig, &groups)?;
+        let (group, mut limit) = (plan.group, SampleLimit::new(args, &plan));
+        let t0 = blocks
+            .iter()
+            .filter(|b| usize::from(b.group) == group)
+            .find_map(|b| b.t_source_ns.first().copied());
+        if let Some(t0) = t0 {
+            limit.start(t0);
+            for b in blocks.iter().filter(|b| usize::from(b.group) == group) {
+                limit.count(b, path, &groups[group].name)?;
+            }
+        }
+        return Ok((groups, blocks, None));
     }
     let mut rec = super::recordings::open_recording(path)?;
     let groups = rec.groups().to_vec();
-    let group = FitChannels::find(rig, &groups)?.group as u16;
+    let plan = FitChannels::find(rig, &groups)?;
+    let (group, mut limit) = (plan.group, SampleLimit::new(args, &plan));
     let reading = || format!("reading {}", path.display());
-    let Some(t0) = rec.first_sample_ns(Some(group)).with_context(reading)? else {
-        return Ok(Some((groups, Vec::new(), None)));
+    let Some(t0) = rec
+        .first_sample_ns(Some(group as u16))
+        .with_context(reading)?
+    else {
+        return Ok((groups, Vec::new(), None));
     };
-    let window = Window {
-        from_ns: from_s.map(|s| t0 + (s * 1e9) as i64),
-        to_ns: to_s.map(|s| t0 + (s * 1e9) as i64),
-    };
+    let window = limit.start(t0);
     let mut blocks = Vec::new();
     for item in rec.read(window) {
-        if let Item::Block(b) = item.with_context(reading)?
-            && b.group == group
-        {
+        if let Item::Block(b) = item.with_context(reading)? {
+            if usize::from(b.group) == group {
+                limit.count(&b, path, &groups[group].name)?;
+            } else if !keep_all {
+                continue;
+            }
             blocks.push(b);
         }
     }
-    Ok(Some((groups, blocks, Some(t0))))
+    Ok((groups, blocks, Some(t0)))
+}
+
+/// Counts the fit group's samples in the slice against `--max-fit-samples`.
+struct SampleLimit {
+    max: usize,
+    outputs: usize,
+    slice: (Option<f64>, Option<f64>),
+    bounds: (i64, i64),
+    seen: usize,
+    /// Two sample times, for the rate in the message.
+    first: Option<(i64, Option<i64>)>,
+}
+
+impl SampleLimit {
+    fn new(args: &IdentifyArgs, plan: &FitChannels) -> SampleLimit {
+        let outputs = plan.outputs.len().max(1);
+        SampleLimit {
+            max: args.max_fit_samples.unwrap_or(MAX_FIT_VALUES / outputs),
+            outputs,
+            slice: (args.from_s, args.to_s),
+            bounds: (i64::MIN, i64::MAX),
+            seen: 0,
+            first: None,
+        }
+    }
+
+    /// Times count from `t0`: the slice's window.
+    fn start(&mut self, t0: i64) -> Window {
+        let at = |s: f64| t0 + (s * 1e9) as i64;
+        let window = Window {
+            from_ns: self.slice.0.map(at),
+            to_ns: self.slice.1.map(at),
+        };
+        self.bounds = (
+            window.from_ns.unwrap_or(i64::MIN),
+            window.to_ns.unwrap_or(i64::MAX),
+        );
+        window
+    }
+
+    fn count(&mut self, b: &SampleBlock, path: &Path, group: &str) -> Result<()> {
+        for &t in &b.t_source_ns {
+            if (self.bounds.0..self.bounds.1).contains(&t) {
+                self.seen += 1;
+                self.first = match self.first {
+                    None => Some((t, None)),
+                    Some((a, None)) => Some((a, Some(t))),
+                    kept => kept,
+                };
+            }
+        }
+        if self.seen > self.max {
+            bail!("{}", self.too_long(path, group));
+        }
+        Ok(())
+    }
+
+    fn too_long(&self, path: &Path, group: &str) -> String {
+        let rate_hz = match self.first {
+            Some((a, Some(b))) if b > a => 1e9 / (b - a) as f64,
+            _ => f64::NAN,
+        };
+        let what = match self.slice {
+            (None, None) => "the recording",
+            _ => "the slice --from-s/--to-s",
+        };
+        format!(
+            "{}: {what} holds more than {} samples of group {group} ({} s at {} Hz), the most \
+             one fit takes with {} output channels (--max-fit-samples; the fit needs about {} \
+             MB for them): fit it window by window with --window-s 60, or pick a slice with \
+             --from-s/--to-s (or raise --max-fit-samples with the memory to match)",
+            path.display(),
+            self.max,
+            sig(self.max as f64 / rate_hz),
+            sig(rate_hz),
+            self.outputs,
+            (12.0 + self.max as f64 * self.outputs as f64 * 193e-6).round()
+        )
+    }
 }
 
 struct Collect(Arc<Mutex<Vec<SampleBlock>>>);

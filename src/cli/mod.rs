@@ -8,6 +8,7 @@ pub mod demo;
 pub mod frf;
 pub mod identify;
 pub mod identify_view;
+pub mod identify_windows;
 pub mod inputs;
 pub mod live;
 pub mod modal;

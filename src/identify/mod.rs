@@ -10,7 +10,9 @@
 //! projection, `timefit`, its per-sample loops in `kernel`), and the
 //! uncertainty of the result (`uncertainty`). The parameters are rig keys
 //! (`params`); the result is a serialisable [`Identification`]
-//! (`result`); bad records are caught first (`validate`).
+//! (`result`); bad records are caught first (`validate`). `windows` fits
+//! a long recording window by window in bounded memory; `modal` is the
+//! impact-hammer analysis policy of `identify --modal`.
 //!
 //! Pure: datasets and rigs in, numbers out. This module must not read
 //! files, parse command lines or print; the CLI does that.
@@ -21,6 +23,7 @@ mod freqfit;
 mod kernel;
 pub mod live;
 mod lm;
+pub mod modal;
 pub mod nonparam;
 mod params;
 pub mod plan;
@@ -30,6 +33,7 @@ pub(crate) mod synth;
 mod timefit;
 mod uncertainty;
 mod validate;
+pub mod windows;
 
 #[cfg(test)]
 mod tests;
@@ -43,6 +47,7 @@ pub use result::{
     FitSummary, Identification, ModalSummary, ParameterEstimate, PredictedChannel,
     SegmentPrediction, WarmStart,
 };
+pub use windows::{LeftOut, TemperatureChannel, WindowError, WindowFit, WindowSpan, Windows};
 
 use crate::rig::Rig;
 

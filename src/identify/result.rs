@@ -103,7 +103,10 @@ impl Identification {
     }
 }
 
-fn ordered_map<S: Serializer>(v: &[(String, ParameterEstimate)], s: S) -> Result<S::Ok, S::Error> {
+pub(crate) fn ordered_map<S: Serializer>(
+    v: &[(String, ParameterEstimate)],
+    s: S,
+) -> Result<S::Ok, S::Error> {
     let mut map = s.serialize_map(Some(v.len()))?;
     for (k, p) in v {
         map.serialize_entry(k, p)?;
