@@ -1,7 +1,7 @@
 //! `identify --window-s` at the process boundary: a recording whose Bl
 //! steps half way (two simulations joined, with a gap between them and a
 //! slow temperature channel on its own clock) is fitted window by window;
-//! each half's Bl comes back inside its window's interval, the windows in
+//! each half's Bl comes back within 0.2 % in its window, the windows in
 //! the gap are rows with their reason and the exit code says so. Without
 //! `--window-s`, a recording over `--max-fit-samples` is refused.
 
@@ -157,12 +157,14 @@ fn windows_recover_each_half_of_a_bl_step_and_report_the_gap() {
         .into_iter()
         .zip([(BL[0], 20.0), (BL[1], 40.0)])
     {
+        // Within 0.2 %: `simulate` and the fitter discretise differently,
+        // and on its (noise-free) output that bias is wider than the
+        // interval; the interval check is the unit test's, on data made
+        // independently at 10 times the rate (`identify::windows`).
         let p = &w["parameters"]["bl_tm"];
-        let (lo, hi) = (
-            p["ci95"][0].as_f64().unwrap(),
-            p["ci95"][1].as_f64().unwrap(),
-        );
-        assert!(lo <= bl && bl <= hi, "{w}");
+        let value = p["value"].as_f64().unwrap();
+        assert!((value / bl - 1.0).abs() < 0.002, "{w}");
+        assert!(p["ci95"][0].as_f64().unwrap() <= value, "{w}");
         assert!(w["fit"]["converged"].as_bool().unwrap(), "{w}");
         assert!(w["fit"]["nrmse"].as_object().unwrap().len() >= 2, "{w}");
         assert_eq!(w["temperature"]["mean"].as_f64(), Some(temp), "{w}");
