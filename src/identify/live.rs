@@ -15,7 +15,9 @@
 //! fits clearly worse than the last window (summed NRMSE up by half) is
 //! redone in full and the better of the two kept, so a wrong local minimum
 //! cannot persist. Segments too short to fit (a few periods of the lowest
-//! mode, between gaps) are left out of a window rather than failing it. Pure: blocks in, estimates out; the threads that run it
+//! mode, between gaps) are left out of a window rather than failing it.
+//! [`WhenBusy`] says whether a window due while a fit runs is skipped (a
+//! live view) or waited for (a saved view). Pure: blocks in, estimates out; the threads that run it
 //! live in `pipeline::live_fit`.
 
 use super::{Dataset, FitChannels, Identification, IdentifyError, Options, WarmStart};
@@ -34,6 +36,21 @@ pub struct LiveOptions {
     pub max_iterations: usize,
     /// The full identification's options (keys to fit, restarts).
     pub fit: Options,
+    /// What happens to a window that comes due (by source time, every
+    /// `every_s` of data) while the last fit is still running.
+    pub when_busy: WhenBusy,
+}
+
+/// What to do with a due window while a fit is still running.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WhenBusy {
+    /// Skip it (counted): a live view must keep up with its source, and a
+    /// slow fit only delays the estimates.
+    #[default]
+    Skip,
+    /// Wait for the fit: a saved view holds every fit a real-time run
+    /// would make, however fast the source (`--max-speed`).
+    Wait,
 }
 
 impl Default for LiveOptions {
@@ -43,6 +60,7 @@ impl Default for LiveOptions {
             every_s: 2.0,
             max_iterations: 10,
             fit: Options::default(),
+            when_busy: WhenBusy::Skip,
         }
     }
 }

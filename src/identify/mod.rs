@@ -35,7 +35,7 @@ mod validate;
 mod tests;
 
 pub use bench::{BenchFigures, bench};
-pub use live::{LiveFitStats, LiveFitter, LiveOptions, LiveWindow};
+pub use live::{LiveFitStats, LiveFitter, LiveOptions, LiveWindow, WhenBusy};
 pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, resolved_modes, welch_h1};
 pub use params::{DEFAULT_KEYS, display_name};
 pub use plan::{FitChannels, FitOutput, OUTPUT_QUANTITIES};

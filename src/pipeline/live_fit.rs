@@ -12,14 +12,15 @@
 //! leave gaps in the window whenever a fast replay outran it). Fits run
 //! beside it on one thread with a one-window queue; a window that comes
 //! due while a fit is still running is skipped (counted), so a slow fit
-//! delays estimates but never slows the recording or grows memory. At the
+//! delays estimates but never slows the recording or grows memory (a saved
+//! view waits instead: `identify::WhenBusy`). At the
 //! end the newest data gets one last fit.
 //! Owns the threads and the hand-over; the policy is `identify::live`'s.
 
 use super::Sink;
 use crate::identify::{
     Dataset, FitChannels, Identification, IdentifyError, LiveFitStats, LiveFitter, LiveOptions,
-    LiveWindow,
+    LiveWindow, WhenBusy,
 };
 use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
 use crate::rig::Rig;
@@ -141,6 +142,9 @@ pub struct LiveFitSink {
     t0_ns: Option<i64>,
     /// Reference values for the view.
     marks: Arc<Mutex<Marks>>,
+    /// Wait for a running fit instead of skipping a due window (see
+    /// `identify::WhenBusy`): asked for, or a saved view.
+    wait_for_fits: bool,
 }
 
 /// What the view draws beside each parameter's estimates, by parameter
@@ -173,6 +177,8 @@ impl LiveFitSink {
             .map_err(|e| IdentifyError::Model(e.to_string()))?
             .ss;
         let plan = window.plan.clone();
+        let wait_for_fits = options.when_busy == WhenBusy::Wait
+            || view.as_ref().is_some_and(ViewerHandle::is_lossless);
         let worker_shared = shared.clone();
         let start = options
             .fit
@@ -196,6 +202,7 @@ impl LiveFitSink {
             shared,
             t0_ns: None,
             marks,
+            wait_for_fits,
         })
     }
 
@@ -332,7 +339,12 @@ impl Sink for LiveFitSink {
         }
         let Some(job) = self.job() else { return Ok(()) };
         if let Some(tx) = &self.jobs {
-            match tx.try_send(job) {
+            let sent = if self.wait_for_fits {
+                tx.send(job).map_err(|e| TrySendError::Disconnected(e.0))
+            } else {
+                tx.try_send(job)
+            };
+            match sent {
                 Ok(()) => self.shared.state().submitted += 1,
                 Err(TrySendError::Full(_)) => self.shared.state().skipped += 1,
                 Err(TrySendError::Disconnected(_)) => {}

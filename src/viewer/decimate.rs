@@ -45,6 +45,55 @@ pub fn decimate_min_max(t: &[i64], v: &[f64], bucket: usize) -> (Vec<i64>, Vec<f
     (t_out, v_out)
 }
 
+/// [`decimate_min_max`] of a series that arrives in pieces: only whole
+/// buckets go out, the rest waits for the next piece (or
+/// [`finish`](Self::finish)), so the envelope does not depend on how the
+/// series was cut. (Decimating each 10-row piece of a real-time source on
+/// its own gave two points per piece whatever the bucket.)
+#[derive(Clone, Debug, Default)]
+pub struct StreamingEnvelope {
+    bucket: usize,
+    t: Vec<i64>,
+    v: Vec<f64>,
+}
+
+impl StreamingEnvelope {
+    pub fn new(bucket: usize) -> Self {
+        StreamingEnvelope {
+            bucket: bucket.max(1),
+            ..Self::default()
+        }
+    }
+
+    /// The bucket size, for series whose rate is only known later.
+    pub fn set_bucket(&mut self, bucket: usize) {
+        self.bucket = bucket.max(1);
+    }
+
+    /// Take a piece; the envelope of the whole buckets so far.
+    pub fn push(&mut self, t: &[i64], v: &[f64]) -> (Vec<i64>, Vec<f64>) {
+        let n = t.len().min(v.len());
+        if self.bucket == 1 && self.t.is_empty() {
+            return (t[..n].to_vec(), v[..n].to_vec());
+        }
+        self.t.extend_from_slice(&t[..n]);
+        self.v.extend_from_slice(&v[..n]);
+        let whole = self.t.len() / self.bucket * self.bucket;
+        let out = decimate_min_max(&self.t[..whole], &self.v[..whole], self.bucket);
+        self.t.drain(..whole);
+        self.v.drain(..whole);
+        out
+    }
+
+    /// The envelope of what is left (a last, partial bucket).
+    pub fn finish(&mut self) -> (Vec<i64>, Vec<f64>) {
+        let out = decimate_min_max(&self.t, &self.v, self.bucket);
+        self.t.clear();
+        self.v.clear();
+        out
+    }
+}
+
 /// Indices of the (first) minimum and (first) maximum, ignoring NaN.
 fn extremes(v: &[f64]) -> Option<(usize, usize)> {
     let mut best: Option<(usize, usize)> = None;
@@ -181,6 +230,31 @@ mod tests {
         assert_eq!(t, vec![1, 2, 3]);
         assert_eq!(&v[..2], &[1.0, 2.0]);
         assert!(v[2].is_nan());
+    }
+
+    #[test]
+    fn a_series_in_pieces_is_thinned_as_the_whole() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 1003;
+        let t: Vec<i64> = (0..n).map(|k| k as i64).collect();
+        let v: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        for (bucket, piece) in [(10, 10), (50, 10), (50, 7), (3, 100), (1, 10)] {
+            let mut s = StreamingEnvelope::new(bucket);
+            let (mut td, mut vd) = (Vec::new(), Vec::new());
+            for (pt, pv) in t.chunks(piece).zip(v.chunks(piece)) {
+                let (a, b) = s.push(pt, pv);
+                td.extend(a);
+                vd.extend(b);
+            }
+            let (a, b) = s.finish();
+            td.extend(a);
+            vd.extend(b);
+            assert_eq!(
+                (td, vd),
+                decimate_min_max(&t, &v, bucket),
+                "{bucket}/{piece}"
+            );
+        }
     }
 
     #[test]

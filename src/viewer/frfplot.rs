@@ -122,13 +122,13 @@ pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str
     );
     let (measured, model) = colors;
     let mut p = Plot::new(0.0, top);
-    let m = p.panel("", lo, hi, 260.0, plot::fmt_number);
+    let m = p.panel("", lo, hi, 200.0, plot::fmt_number);
     p.line(m, e.freqs_hz, &model_db, None, model, 1.5);
     p.line(m, e.freqs_hz, &mag_db, Some(&keep), measured, 2.5);
     p.legend(m, &[("measured H1", measured), ("model", model)]);
     let magnitude = p.finish("");
     let mut p = Plot::new(0.0, top);
-    let ph = p.panel("", -180.0, 180.0, 200.0, plot::fmt_number);
+    let ph = p.panel("", -180.0, 180.0, 140.0, plot::fmt_number);
     let all = vec![true; e.freqs_hz.len()];
     let model_keep = phase_breaks(e.model_phase_deg, &all);
     p.line(
@@ -150,7 +150,7 @@ pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str
     );
     let phase = p.finish("");
     let mut p = Plot::new(0.0, top);
-    let c = p.panel("", 0.0, 1.0, 200.0, plot::fmt_number);
+    let c = p.panel("", 0.0, 1.0, 140.0, plot::fmt_number);
     p.hline(c, MIN_COHERENCE, [200, 90, 90]);
     p.line(c, e.freqs_hz, e.coherence, None, [220, 220, 220], 1.5);
     let coherence = p.finish("frequency, Hz");

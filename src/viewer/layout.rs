@@ -428,8 +428,11 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
     let mut shares = Vec::new();
     let tabs = frequency_tabs(layout);
     if !tabs.is_empty() {
+        // The plots against frequency need the height: each FRF tab
+        // stacks three of them, and their labels are drawn at a fixed
+        // size, so a short view makes them overlap.
         right.push(Tabs::new(tabs).into());
-        shares.push(4.0);
+        shares.push(6.5);
     }
     if let Some(p) = parameters(&layout.params) {
         right.push(p);
@@ -441,14 +444,14 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
                 .with_contents([EVENTS_PATH, "labels/**"])
                 .into(),
         );
-        shares.push(1.5);
+        shares.push(1.2);
     }
     right.push(
         TextDocumentView::new("channels")
             .with_contents([ABOUT_PATH])
             .into(),
     );
-    shares.push(1.0);
+    shares.push(0.8);
     let right = Vertical::new(right).with_row_shares(shares);
     // Many panels stacked would each be too short for its legend: two
     // columns then.

@@ -119,7 +119,10 @@ impl Plot {
             hi,
         });
         let i = self.panels.len() - 1;
-        for v in nice_ticks(lo, hi, 5) {
+        // Value labels are drawn at a fixed size: fewer on short panels,
+        // so they do not overlap when the view is small.
+        let ticks = (height / 45.0).round().clamp(2.0, 5.0) as usize;
+        for v in nice_ticks(lo, hi, ticks) {
             let y = self.y(i, v);
             self.segment([0.0, y], [WIDTH, y], GRID, 0.5);
             self.label([-LEFT_MARGIN / 2.0, y], fmt(v), TEXT);
@@ -203,7 +206,7 @@ impl Plot {
     /// The frequency axis under the last panel, and the drawing.
     pub fn finish(mut self, x_title: &str) -> Drawing {
         let bottom = self.next_top - GAP;
-        for v in nice_ticks(self.x_lo, self.x_hi, 8) {
+        for v in nice_ticks(self.x_lo, self.x_hi, 6) {
             let x = self.x(v);
             for i in 0..self.panels.len() {
                 let (top, height) = (self.panels[i].top, self.panels[i].height);

@@ -8,7 +8,7 @@
 //! most `flush_timeout`. A saved view (an `.rrd` file, memory) is lossless:
 //! it waits for the queue, and the pipeline treats it as a lossless sink.
 
-use super::decimate::{Decimation, decimate_min_max};
+use super::decimate::{Decimation, StreamingEnvelope, decimate_min_max};
 use super::derived::{self, DerivedState};
 use super::frfplot::{self, FrfView};
 use super::layout::{self, Layout, Trace};
@@ -55,6 +55,10 @@ pub struct ViewerOptions {
     /// (`spectrum_window_s` 0: no spectra).
     pub spectrum_window_s: f64,
     pub spectrum_every_s: f64,
+    /// A saved view's spectra at most this often, s: each is a whole
+    /// drawing (line, grid, labels), about 6 kB in the file, and one every
+    /// 2 s of four channels was a tenth of the demo's `.rrd`.
+    pub saved_spectrum_every_s: f64,
     /// Highest frequency the spectra may show (`None`: Nyquist). Within
     /// it, each spectrum's axis spans its content (see
     /// [`frfplot::spectrum_top_hz`]): rig and vehicle dynamics live well
@@ -96,6 +100,7 @@ impl Default for ViewerOptions {
             adapt_when_behind: true,
             spectrum_window_s: 4.0,
             spectrum_every_s: 2.0,
+            saved_spectrum_every_s: SAVED_SPECTRUM_EVERY_S,
             spectrum_max_hz: None,
             batch_s: 0.1,
             queue: 256,
@@ -112,9 +117,25 @@ impl Default for ViewerOptions {
     }
 }
 
-/// See [`ViewerOptions::saved_computed_points_per_s`]: 100 min/max pairs
-/// a second draw the envelope of rig dynamics up to a few tens of Hz.
-pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 200.0;
+/// See [`ViewerOptions::saved_computed_points_per_s`]: 75 min/max pairs
+/// a second draw the envelope of rig dynamics up to a few tens of Hz
+/// (the demo's sweep ends at 30 Hz). Every computed point costs about 22
+/// bytes in the file, as much as a sample: at 200 the model overlays
+/// alone were a tenth of the demo's `.rrd`.
+pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 150.0;
+
+/// Shares of [`ViewerOptions::saved_computed_points_per_s`] per kind of
+/// computed series: the model overlay at the full rate (it is what one
+/// compares the trace with), residuals and power at a quarter (noise
+/// around zero, a positive envelope), the energy (smooth, rising) at a
+/// twentieth.
+pub const MODEL_SHARE: f64 = 1.0;
+pub const RESIDUAL_SHARE: f64 = 0.25;
+pub const POWER_SHARE: f64 = 0.25;
+pub const ENERGY_SHARE: f64 = 0.05;
+
+/// See [`ViewerOptions::saved_spectrum_every_s`].
+pub const SAVED_SPECTRUM_EVERY_S: f64 = 4.0;
 
 /// How long a saved view's `finish` waits for the overlay and the live
 /// fit to send their last data (the handles they hold to be dropped).
@@ -205,6 +226,8 @@ pub struct ViewerHandle {
     layout: Arc<Layout>,
     dropped: Arc<AtomicU64>,
     styled_params: Arc<Mutex<HashSet<String>>>,
+    /// Per thinned overlay entity: the samples of its last, partial bucket.
+    envelopes: Arc<Mutex<HashMap<rerun::EntityPath, StreamingEnvelope>>>,
 }
 
 impl ViewerHandle {
@@ -241,11 +264,50 @@ impl ViewerHandle {
         }
         let residual: Vec<f64> = measured.iter().zip(model).map(|(y, m)| y - m).collect();
         let rate = rate_of(t_ns);
-        let (t, m) = decimate_min_max(t_ns, model, self.computed.bucket(1.0, rate));
-        self.send(layout::model_path(channel), t, m);
-        let (t, r) = decimate_min_max(t_ns, &residual, self.computed.bucket(0.5, rate));
-        self.send(layout::residual_path(channel), t, r);
+        let model_bucket = self.computed.bucket(MODEL_SHARE, rate);
+        self.send_thinned(layout::model_path(channel), model_bucket, t_ns, model);
+        let residual_bucket = self.computed.bucket(RESIDUAL_SHARE, rate);
+        self.send_thinned(
+            layout::residual_path(channel),
+            residual_bucket,
+            t_ns,
+            &residual,
+        );
         Ok(())
+    }
+
+    /// Send `(t_ns, values)` thinned to buckets of `bucket` across calls
+    /// (an overlay arrives 10 rows at a time from a real-time source).
+    fn send_thinned(&self, path: rerun::EntityPath, bucket: usize, t_ns: &[i64], values: &[f64]) {
+        let (t, v) = if self.computed.0.is_none() || bucket <= 1 {
+            (t_ns.to_vec(), values.to_vec())
+        } else {
+            let mut envelopes = self.envelopes.lock().unwrap_or_else(|e| e.into_inner());
+            let e = envelopes
+                .entry(path.clone())
+                .or_insert_with(|| StreamingEnvelope::new(bucket));
+            e.set_bucket(bucket);
+            e.push(t_ns, values)
+        };
+        if !t.is_empty() {
+            self.send(path, t, v);
+        }
+    }
+
+    /// Send the last, partial buckets of the thinned overlays.
+    fn finish_thinned(&self) {
+        let rest: Vec<_> = {
+            let mut envelopes = self.envelopes.lock().unwrap_or_else(|e| e.into_inner());
+            envelopes
+                .iter_mut()
+                .map(|(path, e)| (path.clone(), e.finish()))
+                .collect()
+        };
+        for (path, (t, v)) in rest {
+            if !t.is_empty() {
+                self.send(path, t, v);
+            }
+        }
     }
 
     /// An FRF estimate from the base input to `channel` at source time
@@ -379,6 +441,8 @@ fn rate_of(t: &[i64]) -> f64 {
 struct Pending {
     t_ns: Vec<i64>,
     values: Vec<f64>,
+    /// A thinned (computed) trace's last, partial bucket.
+    envelope: StreamingEnvelope,
 }
 
 /// Per channel group: where its blocks stand.
@@ -463,6 +527,11 @@ impl RerunSink {
                 .spawn(move || worker::run(rec, remote, partial, rx, error))
                 .map_err(|e| ViewerError::Send(format!("cannot start the Rerun worker: {e}")))?
         };
+        let spectrum_every_s = if lossless {
+            options.spectrum_every_s.max(options.saved_spectrum_every_s)
+        } else {
+            options.spectrum_every_s
+        };
         let state = groups
             .iter()
             .zip(plans)
@@ -471,9 +540,7 @@ impl RerunSink {
                 rate_hz: f64::NAN,
                 derived: DerivedState::new(plan),
                 spectra: (0..g.channels.len())
-                    .map(|_| {
-                        RollingSpectrum::new(options.spectrum_window_s, options.spectrum_every_s)
-                    })
+                    .map(|_| RollingSpectrum::new(options.spectrum_window_s, spectrum_every_s))
                     .collect(),
                 spectrum_top_hz: vec![0.0; g.channels.len()],
             })
@@ -497,6 +564,7 @@ impl RerunSink {
             layout: layout.clone(),
             dropped: Arc::new(AtomicU64::new(0)),
             styled_params: Arc::new(Mutex::new(HashSet::new())),
+            envelopes: Arc::new(Mutex::new(HashMap::new())),
         };
         let sink = RerunSink {
             groups: groups.to_vec(),
@@ -711,15 +779,22 @@ impl RerunSink {
         let derived = self.state[g].derived.compute(t, |i| columns[i].clone());
         let rate = self.state[g].rate_hz;
         for (k, col) in columns.iter().chain(&derived).enumerate() {
-            let b = match k.checked_sub(channels) {
-                None => bucket,
+            let thin = match k.checked_sub(channels) {
+                None => 1,
                 Some(d) if self.layout.derived[g][d].family == "energy" => {
-                    bucket.max(self.computed.bucket(0.1, rate))
+                    self.computed.bucket(ENERGY_SHARE, rate)
                 }
-                Some(_) => bucket.max(self.computed.bucket(0.5, rate)),
+                Some(_) => self.computed.bucket(POWER_SHARE, rate),
             };
-            let (td, vd) = decimate_min_max(t, col, b);
             let p = &mut self.pending[g][k];
+            // Computed series are thinned across blocks (a block may be
+            // 10 rows), measured ones decimated only when asked or behind.
+            let (td, vd) = if thin > bucket {
+                p.envelope.set_bucket(thin);
+                p.envelope.push(t, col)
+            } else {
+                decimate_min_max(t, col, bucket)
+            };
             p.t_ns.extend_from_slice(&td);
             p.values.extend_from_slice(&vd);
         }
@@ -799,6 +874,11 @@ impl RerunSink {
     /// Send what is pending, then wait (at most the flush timeout) for the
     /// viewer to take it, and close.
     pub fn finish_view(mut self) -> Result<Finished, ViewerError> {
+        for p in self.pending.iter_mut().flatten() {
+            let (t, v) = p.envelope.finish();
+            p.t_ns.extend(t);
+            p.values.extend(v);
+        }
         self.flush_pending();
         // A saved view holds everything: the overlay and the live fit
         // finish beside this sink and may still be sending.
@@ -808,6 +888,7 @@ impl RerunSink {
                 std::thread::sleep(Duration::from_millis(5));
             }
         }
+        self.handle.finish_thinned();
         // The timeout is for viewers that stopped answering. A local file
         // is waited for: giving up would leave it without its footer.
         let wait = if self.remote {

@@ -546,3 +546,148 @@ fn saved_view_keeps_every_sample_and_thins_computed_series() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The same from a real-time source: blocks and overlay pieces of 10
+/// rows. Before, each piece was thinned on its own, which left two points
+/// of every 10 rows whatever the share (the demo's energy had as many
+/// points as its model overlay).
+#[test]
+fn computed_series_in_small_pieces_are_thinned_as_in_large_ones() {
+    let dir = std::env::temp_dir().join(format!("rigscope-view-thin10-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.rrd");
+    let opts = ViewerOptions {
+        saved_computed_points_per_s: Some(200.0), // 2 kHz: buckets of 20
+        ..options()
+    };
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Save(path.clone()), &opts).unwrap();
+    let input = blocks(2.0);
+    let mut small = Vec::new();
+    for b in &input {
+        for k in (0..b.rows()).step_by(10) {
+            let mut s = SampleBlock::new(0, b.first_seq + k as u64, 0);
+            for r in k..(k + 10).min(b.rows()) {
+                s.push_row(b.t_source_ns[r], &b.values[2 * r..2 * r + 2]);
+            }
+            small.push(s);
+        }
+    }
+    run(&mut sink, &small);
+    let u = column(&input, 1);
+    let handle = sink.handle();
+    for piece in u.chunks(10) {
+        let t: Vec<i64> = piece.iter().map(|p| p.0).collect();
+        let y: Vec<f64> = piece.iter().map(|p| p.1).collect();
+        let model: Vec<f64> = y.iter().map(|v| 0.9 * v).collect();
+        handle.log_overlay("u", &t, &model, &y).unwrap();
+    }
+    drop(handle);
+    sink.finish_view().unwrap();
+    let r = Readback::from_rrd(&path);
+    assert_eq!(r.series["/signals/u"], u, "every sample");
+    let n = u.len();
+    let counts = [
+        ("/model/u", r.series["/model/u"].len(), n / 10),
+        ("/residual/u", r.series["/residual/u"].len(), n / 40),
+        (
+            "/derived/u_power",
+            r.series["/derived/u_power"].len(),
+            n / 40,
+        ),
+        (
+            "/derived/u_energy",
+            r.series["/derived/u_energy"].len(),
+            n / 200,
+        ),
+    ];
+    for (name, got, most) in counts {
+        assert!(got <= most + 2, "{name}: {got} points, at most {most}");
+        assert!(
+            got >= most / 2,
+            "{name}: {got} points, expected about {most}"
+        );
+    }
+    // Every bucket's extremes are still there.
+    let model = &r.series["/model/u"];
+    for bucket in u.chunks(20) {
+        let hi = bucket.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        assert!(
+            model.contains(&(hi.0, 0.9 * hi.1)),
+            "bucket at {}",
+            bucket[0].0
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A saved view at max speed (blocks as fast as they come) gets a fit for
+/// every 2 s of data, as a real-time run would: the live fit waits for a
+/// running fit instead of skipping the window. Before, `demo --max-speed
+/// --viewer save=...` got 3 fits of 15.
+#[test]
+fn a_saved_view_gets_every_fit_however_fast_the_source() {
+    use crate::identify::synth::{self, Recipe};
+    use crate::identify::{BaseInput, LiveOptions};
+    use crate::pipeline::live_fit::{LiveFitShared, LiveFitSink};
+    let rig = crate::rig::Rig::parse(
+        include_str!("../../rigs/thesis-2dof-halbach.toml"),
+        "halbach",
+        &[],
+    )
+    .expect("rig");
+    let groups = vec![ChannelGroup {
+        name: "daq".into(),
+        channels: vec![
+            ChannelInfo::new("zb", "base_displacement", "m"),
+            ChannelInfo::new("u", "voltage", "V"),
+            ChannelInfo::new("a", "top_acceleration", "m/s^2"),
+        ],
+    }];
+    let quantities = ["voltage", "top_acceleration"];
+    let d = synth::dataset(
+        &rig,
+        &Recipe {
+            excitation: "random:from_hz=1,to_hz=40,rms_m=0.001,seed=5",
+            duration_s: 12.0,
+            skip_s: 0.0,
+            rate_hz: 1000.0,
+            input_kind: BaseInput::Displacement,
+            quantities: &quantities,
+            noise: 0.01,
+            seed: 5,
+        },
+    );
+    let dir = std::env::temp_dir().join(format!("rigscope-view-fits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f.rrd");
+    let opts = ViewerOptions {
+        params: vec!["bl_tm".into()],
+        ..options()
+    };
+    let mut view = RerunSink::new(&groups, &ViewerTarget::Save(path.clone()), &opts).unwrap();
+    let shared = std::sync::Arc::new(LiveFitShared::default());
+    let mut fit = LiveFitSink::new(
+        &rig,
+        &groups,
+        LiveOptions::default(),
+        Some(view.handle()),
+        shared.clone(),
+    )
+    .expect("fit sink");
+    for b in synth::blocks(&d, 10) {
+        fit.write_block(&b).unwrap();
+        view.write_block(&b).unwrap();
+    }
+    Box::new(fit).finish().unwrap();
+    view.finish_view().unwrap();
+    let s = shared.state();
+    // Due at 2, 4, ..., 12 s of data: 6 windows (the last one also ends
+    // the data, so no extra final fit).
+    assert_eq!(s.skipped, 0, "no window skipped");
+    assert_eq!(s.submitted, 6, "{:?}", s.stats);
+    assert_eq!(s.stats.fits + s.stats.failures, 6, "{:?}", s.stats);
+    let r = Readback::from_rrd(&path);
+    let values = r.series.get("/params/bl_tm/value").map_or(0, Vec::len);
+    assert_eq!(values, s.stats.fits, "every fit in the saved view");
+    std::fs::remove_dir_all(&dir).ok();
+}
