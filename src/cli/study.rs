@@ -64,6 +64,10 @@ pub struct CommonArgs {
     /// derived parameters field_t and coil_length_m (B0 = Bl / l0).
     #[arg(long, value_name = "L0")]
     pub coil_length_m: Option<f64>,
+    /// Keep the load resistance equal to the coil's at every point (R =
+    /// R_e, the matched load the thesis keeps from Fig 4.42 on).
+    #[arg(long)]
+    pub match_load: bool,
     /// Apply a parameter at every point, e.g. `--scale windings=10`;
     /// repeatable.
     #[arg(long, value_name = "PARAM=V")]
@@ -275,7 +279,8 @@ fn setup(common: &CommonArgs) -> Result<(Base, Band, Point)> {
         pattern,
     };
     band.check()?;
-    let base = Base::new(rig, common.coil_length_m)?;
+    let mut base = Base::new(rig, common.coil_length_m)?;
+    base.match_load = common.match_load;
     let mut fixed = Vec::new();
     for s in &common.scale {
         let (k, v) = s

@@ -41,7 +41,7 @@ pub enum StudyError {
     Rig {
         point: String,
         #[source]
-        source: crate::rig::RigError,
+        source: Box<crate::rig::RigError>,
     },
     #[error("the rig with {point} has no model")]
     Model {

@@ -24,6 +24,7 @@ pub const FIELD_LAW: &str = "field_t = B, coil_length_m = l: Bl = B l; a longer 
 const BL: &str = "harvester.bl_tm";
 const RE: &str = "harvester.coil_resistance_ohm";
 const LE: &str = "harvester.coil_inductance_h";
+const LOAD: &str = "harvester.load_resistance_ohm";
 
 /// One study parameter.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,6 +109,9 @@ pub struct Base {
     /// The base coil's wire length l0 in m (Table 3.1: 110.2 m), needed by
     /// `field_t` and `coil_length_m`.
     pub coil_length_m: Option<f64>,
+    /// Keep the load matched to the coil at every point (R = R_e, as the
+    /// thesis does from Fig 4.42 on): set after every other value.
+    pub match_load: bool,
     bl_tm: f64,
     re_ohm: f64,
     le_h: f64,
@@ -125,6 +129,7 @@ impl Base {
         Ok(Base {
             rig,
             coil_length_m,
+            match_load: false,
             bl_tm,
             re_ohm,
             le_h,
@@ -152,10 +157,24 @@ impl Base {
                 overrides.push(Override::number(k, *v));
             }
         }
-        Rig::parse(&self.rig.text, &self.rig.origin, &overrides).map_err(|source| StudyError::Rig {
-            point: describe(point),
-            source,
-        })
+        let parse = |overrides: &[Override]| {
+            Rig::parse(&self.rig.text, &self.rig.origin, overrides).map_err(|source| {
+                StudyError::Rig {
+                    point: describe(point),
+                    source: Box::new(source),
+                }
+            })
+        };
+        let rig = parse(&overrides)?;
+        if !self.match_load {
+            return Ok(rig);
+        }
+        let coil = rig.value(RE).unwrap_or(self.re_ohm);
+        if rig.value(LOAD) == Some(coil) {
+            return Ok(rig);
+        }
+        overrides.push(Override::number(LOAD, coil));
+        parse(&overrides)
     }
 
     /// Bl, R_e and L_e overrides of the derived parameters in `point`.
@@ -206,8 +225,13 @@ mod tests {
         assert!((rig.value(BL).unwrap() - 28.0).abs() < 1e-9);
         assert!((rig.value(RE).unwrap() - 100.0).abs() < 1e-9);
         assert!((rig.value(LE).unwrap() - 0.415).abs() < 1e-9);
-        // The load is the user's choice, not the coil's.
-        assert_eq!(rig.value("harvester.load_resistance_ohm"), Some(10.0));
+        // The load is the user's choice, not the coil's...
+        assert_eq!(rig.value(LOAD), Some(10.0));
+        // ...unless it is kept matched.
+        let mut matched = base();
+        matched.match_load = true;
+        let rig = matched.rig_at(&[(Param::Windings, 10.0)]).unwrap();
+        assert!((rig.value(LOAD).unwrap() - 100.0).abs() < 1e-9);
     }
 
     #[test]
