@@ -133,7 +133,7 @@ fn segments(h: &mut String, r: &Report) {
         return;
     }
     let channels: Vec<&String> = dwells[0].frf.keys().collect();
-    h.push_str("<h3>FRF points (channel over base displacement, per metre; std one sigma)</h3>\n<table><tr><th>frequency, Hz</th>");
+    h.push_str("<h3>FRF points (channel over base displacement, per metre; std one sigma)</h3>\n<div style=\"overflow-x:auto\"><table><tr><th>frequency, Hz</th>");
     for c in &channels {
         let _ = write!(
             h,
@@ -161,7 +161,7 @@ fn segments(h: &mut String, r: &Report) {
         }
         h.push_str("</tr>\n");
     }
-    h.push_str("</table>\n");
+    h.push_str("</table></div>\n");
 }
 
 /// A figure's SVG, or a visible note of why it could not be drawn.
@@ -353,6 +353,7 @@ fn harvest_figures(h: &mut String, r: &Report) {
             "mean power, mW",
             &pts,
             (true, false),
+            true,
         );
     }
     for a in &r.power_against_amplitude {
@@ -368,6 +369,7 @@ fn harvest_figures(h: &mut String, r: &Report) {
             "mean power, mW",
             &pts,
             (true, true),
+            true,
         );
     }
     let dwells: Vec<(f64, f64)> = r
@@ -384,10 +386,12 @@ fn harvest_figures(h: &mut String, r: &Report) {
             "mean power, mW",
             &dwells,
             (true, true),
+            false,
         );
     }
 }
 
+/// Points, joined in order of x when `joined` (a curve), else alone.
 fn scatter(
     h: &mut String,
     title: &str,
@@ -395,7 +399,11 @@ fn scatter(
     y_desc: &str,
     pts: &[(f64, f64)],
     (xlog, ylog): (bool, bool),
+    joined: bool,
 ) {
+    let mut sorted = pts.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let line: Vec<(f64, f64)> = if joined { sorted } else { Vec::new() };
     figure(h, |svg| {
         let (x0, x1) = bounds(pts.iter().map(|p| p.0), xlog).ok_or("no points")?;
         let (y0, y1) = bounds(pts.iter().map(|p| p.1), ylog).ok_or("no points")?;
@@ -418,7 +426,7 @@ fn scatter(
                     .y_desc(y_desc)
                     .draw()
                     .map_err(|e| e.to_string())?;
-                c.draw_series(LineSeries::new(pts.iter().copied(), MEASURED.mix(0.5)))
+                c.draw_series(LineSeries::new(line.iter().copied(), MEASURED.mix(0.5)))
                     .map_err(|e| e.to_string())?;
                 c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, MEASURED.filled())))
                     .map_err(|e| e.to_string())?;

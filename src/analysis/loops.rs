@@ -63,15 +63,20 @@ pub fn damper_loop(
         }
     };
     check_finite("damper loop velocity", v)?;
-    // Trapezoidal oint F dx, closed from the last sample back to the first.
-    let mut work = 0.0;
-    for i in 0..n {
-        let j = (i + 1) % n;
-        work += 0.5 * (f[i] + f[j]) * (x[j] - x[i]);
-    }
-    // oint F dx = int F v dt: positive when the force follows the velocity.
-    let work = work / cycles as f64;
-    let amplitude = fit_harmonic(x, rate_hz, freq_hz, 1)?.amplitude;
+    // oint F dx = int F v dt over whole cycles. A sum of F dx over the
+    // samples (trapezoids) underestimates it by about (w T)^2 / 6 (3 % at
+    // 14 samples a cycle), so: the plain sum of F v with a measured
+    // velocity (exact for sampled sinusoids over whole periods), else the
+    // fundamentals, W = pi F1 X sin(phi_F - phi_x).
+    let x_fit = fit_harmonic(x, rate_hz, freq_hz, 1)?;
+    let amplitude = x_fit.amplitude;
+    let work = match velocity {
+        Some(_) => f.iter().zip(v).map(|(f, v)| f * v).sum::<f64>() / rate_hz / cycles as f64,
+        None => {
+            let f_fit = fit_harmonic(f, rate_hz, freq_hz, 1)?;
+            PI * f_fit.amplitude * amplitude * (f_fit.phase_rad - x_fit.phase_rad).sin()
+        }
+    };
     let omega = 2.0 * PI * freq_hz;
     let c_eq = finite("c_eq", work / (PI * omega * amplitude * amplitude))?;
     let rebound = f
@@ -159,6 +164,27 @@ mod tests {
         assert!((l.asymmetry - 0.5).abs() < 0.01, "{l:?}");
         // Half a cycle at each coefficient dissipates the mean of the two.
         assert!((l.c_eq_ns_per_m - 60.0).abs() < 0.6, "{l:?}");
+    }
+
+    /// 250 Hz at 18 Hz is 14 samples a cycle: summing F dx over the
+    /// samples gave c_eq 3 % low (0.379 for 0.392 on the example stepped
+    /// sine); both ways of getting W are now within 0.5 %.
+    #[test]
+    fn c_eq_is_unbiased_at_few_samples_a_cycle() {
+        let (rate, f_hz, c, x_m) = (250.0, 18.0, 0.392, 0.001);
+        let w = 2.0 * PI * f_hz;
+        let n = 1500;
+        let x: Vec<f64> = (0..n)
+            .map(|i| x_m * (w * i as f64 / rate + 0.3).sin())
+            .collect();
+        let v: Vec<f64> = (0..n)
+            .map(|i| x_m * w * (w * i as f64 / rate + 0.3).cos())
+            .collect();
+        let f: Vec<f64> = v.iter().map(|v| c * v).collect();
+        for given in [Some(&v[..]), None] {
+            let l = damper_loop(&f, &x, given, rate, f_hz).unwrap();
+            assert!((l.c_eq_ns_per_m - c).abs() < 0.005 * c, "{given:?}: {l:?}");
+        }
     }
 
     #[test]

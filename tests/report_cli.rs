@@ -1,0 +1,189 @@
+//! `rigscope report` at the process boundary, on the committed examples
+//! (`recordings/stepped-sine.mcap`, `recordings/load-*ohm.mcap`, made by
+//! `recordings/make-report-examples.py`): the JSON against the known
+//! answers of the Table 3.1 rig they were simulated from, and the HTML's
+//! self-containedness.
+
+use rigscope::model::Model;
+use rigscope::model::frf::{self, InputPattern};
+use rigscope::rig::Rig;
+use serde_json::Value;
+use std::process::{Command, Output};
+
+const RIG: &str = "recordings/thesis-2dof-lab.toml";
+const LOADS: [&str; 3] = [
+    "recordings/load-3ohm.mcap",
+    "recordings/load-10ohm.mcap",
+    "recordings/load-30ohm.mcap",
+];
+/// The steps as simulated: (Hz, base amplitude m).
+const STEPS: [(f64, f64); 8] = [
+    (4.0, 0.002),
+    (6.5, 0.002),
+    (9.0, 0.002),
+    (12.0, 0.002),
+    (18.0, 0.002),
+    (7.0, 0.001),
+    (7.0, 0.002),
+    (7.0, 0.004),
+];
+
+fn rigscope(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rigscope"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run rigscope")
+}
+
+fn json(args: &[&str]) -> Value {
+    let o = rigscope(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).expect("JSON")
+}
+
+fn rig() -> Rig {
+    Rig::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(RIG),
+        &[],
+    )
+    .expect("rig")
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[test]
+fn stepped_sine_report_matches_the_simulated_rig() {
+    let r = json(&[
+        "report",
+        "recordings/stepped-sine.mcap",
+        "--rig",
+        RIG,
+        "--format",
+        "json",
+    ]);
+    let segs = r["segments"].as_array().unwrap();
+    assert_eq!(segs.len(), STEPS.len(), "{segs:#?}");
+    let ss = Model::from_rig(&rig()).unwrap().ss;
+    let out = |q: &str| ss.outputs.iter().position(|o| o.quantity == q).unwrap();
+    for (s, (freq, amp)) in segs.iter().zip(STEPS) {
+        assert_eq!(s["kind"], "sine", "{s}");
+        assert!((f(&s["freq_hz"]) - freq).abs() < 1e-3 * freq, "{s}");
+        assert!((f(&s["amplitude_m"]) - amp).abs() < 0.01 * amp, "{s}");
+        let h = frf::response(&ss, &InputPattern::Single(0), freq);
+        for (ch, q) in [
+            ("a_top", "top_acceleration"),
+            ("x_rel", "relative_displacement"),
+            ("v_load", "voltage"),
+        ] {
+            let truth = h[out(q)].norm();
+            let got = f(&s["frf"][ch]["magnitude"]);
+            assert!(
+                (got - truth).abs() < 0.01 * truth,
+                "{ch} at {freq} Hz: {got} vs {truth}"
+            );
+            assert!(f(&s["frf"][ch]["std"]) < 0.01 * truth, "{s}");
+            let dphi = (f(&s["frf"][ch]["phase_deg"]) - h[out(q)].arg().to_degrees() + 540.0)
+                .rem_euclid(360.0)
+                - 180.0;
+            assert!(dphi.abs() < 1.0, "{ch} at {freq} Hz: phase off by {dphi}");
+        }
+        // The harvester is a viscous damper of Re(Bl^2 / (R + Rc + jwL)).
+        let w = 2.0 * std::f64::consts::PI * freq;
+        let c = 2.8f64.powi(2) * 20.0 / (400.0 + (w * 0.00415).powi(2));
+        let c_eq = f(&s["c_eq_ns_per_m"]);
+        assert!(
+            (c_eq - c).abs() < 0.03 * c,
+            "c_eq at {freq} Hz: {c_eq} vs {c}"
+        );
+        let v = h[out("voltage")].norm() * amp;
+        let p = v * v / 2.0 / 10.0;
+        assert!((f(&s["mean_power_w"]) - p).abs() < 0.02 * p, "{s}");
+        let e = f(&s["efficiency"]);
+        assert!(e > 0.0 && e < 1.0, "{s}");
+    }
+    let laws = r["power_against_amplitude"].as_array().unwrap();
+    let at7 = laws
+        .iter()
+        .find(|l| (f(&l["freq_hz"]) - 7.0).abs() < 0.01)
+        .expect("7 Hz power law");
+    assert!((f(&at7["law"]["exponent"]) - 2.0).abs() < 0.02, "{at7}");
+    for (ch, q) in r["quality"].as_object().unwrap() {
+        assert_eq!(
+            (f(&q["clipped_s"]), f(&q["gaps"]), f(&q["drops"])),
+            (0.0, 0.0, 0.0),
+            "{ch}: {q}"
+        );
+    }
+    assert!(r["fit"].is_null());
+}
+
+#[test]
+fn load_series_report_peaks_at_the_coil_resistance() {
+    let mut args = vec!["report"];
+    args.extend(LOADS);
+    args.extend(["--rig", RIG, "--format", "json"]);
+    let r = json(&args);
+    let loads: Vec<f64> = r["recordings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| f(&x["load_resistance_ohm"]))
+        .collect();
+    assert_eq!(loads, vec![3.0, 10.0, 30.0]);
+    let curves = r["load_curves"].as_array().unwrap();
+    assert_eq!(curves.len(), 1, "{curves:#?}");
+    let peak = f(&curves[0]["curve"]["peak_load_ohm"]);
+    assert!(
+        (peak - 10.0).abs() < 1.0,
+        "peak at {peak} ohm: {}",
+        curves[0]
+    );
+    // Every key of the quality map names the file and the channel.
+    assert!(
+        r["quality"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .all(|k| k.starts_with("recordings/load-"))
+    );
+}
+
+#[test]
+fn html_report_is_one_self_contained_page() {
+    let dir = std::env::temp_dir().join(format!("rigscope-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("report.html");
+    let o = rigscope(&[
+        "report",
+        "recordings/stepped-sine.mcap",
+        "--rig",
+        RIG,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(&out).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(html.matches("<svg").count() >= 5, "figures missing");
+    assert!(!html.contains("<script") && !html.contains("src=") && !html.contains("https:"));
+    assert!(!html.contains("figure not drawn"), "a figure failed");
+    assert!(html.contains("frequency, Hz") && html.contains("force, N"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_missing_recording_is_an_error_naming_it() {
+    let o = rigscope(&[
+        "report",
+        "recordings/no-such.mcap",
+        "--rig",
+        RIG,
+        "--format",
+        "json",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("recordings/no-such.mcap"));
+}
