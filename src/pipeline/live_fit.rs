@@ -178,7 +178,7 @@ impl LiveFitSink {
             .ss;
         let plan = window.plan.clone();
         let wait_for_fits = options.when_busy == WhenBusy::Wait
-            || view.as_ref().is_some_and(ViewerHandle::is_lossless);
+            || view.as_ref().is_some_and(|v| v.is_lossless());
         let worker_shared = shared.clone();
         let start = options
             .fit
