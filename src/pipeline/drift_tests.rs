@@ -64,10 +64,16 @@ struct Collected(Arc<Mutex<(Vec<SampleBlock>, Vec<Event>)>>);
 struct Collect {
     into: Collected,
     delay: Duration,
+    /// Hold the first block until this says go (or is dropped): a sink
+    /// that falls behind for certain, whatever the machine's load.
+    gate: Option<std::sync::mpsc::Receiver<()>>,
 }
 
 impl Sink for Collect {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        if let Some(gate) = self.gate.take() {
+            let _ = gate.recv();
+        }
         std::thread::sleep(self.delay);
         self.into.0.lock().unwrap().0.push(block.clone());
         Ok(())
@@ -82,6 +88,13 @@ impl Sink for Collect {
 }
 
 fn collect(delay: Duration) -> (SinkSpec, Collected) {
+    gated_collect(delay, None)
+}
+
+fn gated_collect(
+    delay: Duration,
+    gate: Option<std::sync::mpsc::Receiver<()>>,
+) -> (SinkSpec, Collected) {
     let into = Collected::default();
     let spec = SinkSpec {
         name: "collect".into(),
@@ -89,6 +102,7 @@ fn collect(delay: Duration) -> (SinkSpec, Collected) {
         sink: Box::new(Collect {
             into: into.clone(),
             delay,
+            gate,
         }),
     };
     (spec, into)
@@ -253,7 +267,10 @@ fn serial_drops_are_not_counted_as_delivered() {
         channels: vec![channel],
     });
     let lines = 60_000u64;
-    let (sink, got) = collect(Duration::from_millis(20));
+    // The sink holds its first block until the device has sent every
+    // line: the queues fill and the source must drop.
+    let (go, gate) = std::sync::mpsc::channel();
+    let (sink, got) = gated_collect(Duration::ZERO, Some(gate));
     let report = runtime().block_on(async {
         let (stop_tx, stop) = Stop::new();
         let run = tokio::spawn(run(
@@ -272,6 +289,7 @@ fn serial_drops_are_not_counted_as_delivered() {
             }
             // Settle: let the source read what is in the pty.
             std::thread::sleep(Duration::from_millis(1000));
+            let _ = go.send(());
             (master, slave)
         });
         let _ports = writer.await.unwrap();
