@@ -191,8 +191,16 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
         );
     }
     if args.format == Format::Json {
-        let json = serde_json::json!({ "windows": printer.json });
-        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
+        // A struct, not `json!`: keys keep their order (from_s, to_s,
+        // parameters in fit order, fit, ...).
+        #[derive(serde::Serialize)]
+        struct Report<'a> {
+            windows: &'a [WindowFit],
+        }
+        let report = Report {
+            windows: &printer.json,
+        };
+        writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
     }
     tally.conclude(file)
 }
