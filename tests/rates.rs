@@ -53,8 +53,14 @@ fn simulate(dir: &Path, flag: &str, value: &str) -> Output {
         }
     }
     args.push(&pair);
+    let _ = std::fs::remove_file(&out);
     let o = rigscope(&args);
-    assert!(!out.exists(), "{flag} {value} wrote {}", out.display());
+    assert_eq!(
+        o.status.success(),
+        out.exists(),
+        "{flag} {value}: {}",
+        stderr(&o)
+    );
     o
 }
 

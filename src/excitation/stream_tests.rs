@@ -136,7 +136,7 @@ fn join_is_the_windowed_sum_of_two_segments() {
 
 #[test]
 fn random_rms_is_close_over_the_run() {
-    // 400 s at 200 Hz, 1..30 Hz (seeds 0..19: std SCATTER_RANDOM).
+    // 400 s at 200 Hz, 1..30 Hz (seeds 0..19: std 0.37 %, worst 0.77 %).
     let x = spec("random:from_hz=1,to_hz=30,rms_m=0.002,seed=7");
     let y = run(&x, 200.0, 80_000);
     assert!((mean_square(&y).sqrt() / 0.002 - 1.0).abs() < 0.03);
@@ -254,7 +254,7 @@ fn iso_variance_m2(gd_n0_m3: f64) -> f64 {
 fn iso_road_variance_matches_the_psd_integral() {
     // 4000 s at 100 Hz, about 30 segments: the 1/f^2 PSD puts most
     // variance at the lowest frequencies, so it scatters (seeds 0..19:
-    // SCATTER_ISO).
+    // std 1.9 %, worst 5.5 %).
     for (class, gd) in [("A", 16e-6), ("C", 256e-6), ("H", 262_144e-6)] {
         let x = spec(&format!("road:class={class},speed_kmh=20,seed=7"));
         let ratio = mean_square(&run(&x, 100.0, 400_000)) / iso_variance_m2(gd);
@@ -264,7 +264,8 @@ fn iso_road_variance_matches_the_psd_integral() {
 
 #[test]
 fn iso_road_spectrum_has_the_class_level() {
-    // Welch estimate near 2 Hz against G(f) = G_d(n0) n0^2 V / f^2.
+    // Welch estimate near 2 Hz against G(f) = G_d(n0) n0^2 V / f^2
+    // (seeds 0..19: std 1.0 %, worst 2.4 %).
     let (rate, v) = (100.0, 20.0 / 3.6);
     let x = spec("road:class=B,speed_kmh=20,seed=4");
     let (df, psd) = welch(&run(&x, rate, 400_000), rate, 2000);
@@ -298,7 +299,7 @@ fn one_class_up_is_twice_the_rms_for_the_same_seed() {
 fn shaping_variance_is_sigma_squared() {
     // At 50 km/h, beta = 1.76 /s: the power above Nyquist (100 Hz) is
     // ~ 4 sigma^2 beta / (4 pi^2 * 100) ~ 0.2 %. 2000 s at 200 Hz
-    // (seeds 0..19: SCATTER_SHAPING).
+    // (seeds 0..19: std 1.6 %, worst 3.7 %).
     let x = spec("road:class=C,speed_kmh=50,seed=21,model=shaping");
     let ratio = mean_square(&run(&x, 200.0, 400_000)) / 8e-3f64.powi(2);
     assert!((ratio - 1.0).abs() < 0.06, "{ratio}");
