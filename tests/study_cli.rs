@@ -160,24 +160,33 @@ fn b_sweep_of_table_3_1_peaks_near_0_79_t_and_3_w() {
 #[test]
 fn ten_times_the_windings_gives_about_ten_times_the_power() {
     // Fig 3.12: 10 x 585 turns, 0.3 W at the first natural frequency,
-    // "more than ten times" the 585-turn coil's.
-    let v = study(&[
-        "sweep",
-        "--rig",
-        "thesis-2dof-halbach",
-        "--amplitude-m",
-        "0.002",
-        "--param",
-        "windings",
-        "--from",
-        "1",
-        "--to",
-        "10",
-        "--points",
-        "2",
-        "--resonance",
-        "1",
-    ]);
+    // "more than ten times" the 585-turn coil's. Ten times the wire is ten
+    // times R_e, and the thesis keeps the load matched (R = R_e): our
+    // model gives 0.237 W, x9.4. With the 10 ohm load kept on the 100 ohm
+    // coil instead, the power grows only x2.9 (0.0738 W): the coil's own
+    // resistance takes the rest.
+    let windings = |extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--rig",
+            "thesis-2dof-halbach",
+            "--amplitude-m",
+            "0.002",
+            "--param",
+            "windings",
+            "--from",
+            "1",
+            "--to",
+            "10",
+            "--points",
+            "2",
+            "--resonance",
+            "1",
+        ];
+        args.extend_from_slice(extra);
+        study(&args)
+    };
+    let v = windings(&["--match-load"]);
     let p = column(&v, "peak_power_w");
     let ratio = p[1] / p[0];
     assert!(
@@ -193,30 +202,28 @@ fn ten_times_the_windings_gives_about_ten_times_the_power() {
     );
     // The law is stated in the output.
     assert!(v["laws"][0].as_str().unwrap().contains("L_e x N^2"));
-    // The shape does not change: same first-mode frequency within 1 %.
+    // The shape does not change: the same first-mode frequency within 1 %.
     let fr = column(&v, "peak_freq_hz");
     assert!(near(fr[1], fr[0], 0.01), "{fr:?}");
-    // And the fixed --scale gives the same rig as the swept one.
-    let s = study(&[
-        "sweep",
-        "--rig",
+    // The load kept at 10 ohm.
+    let fixed = column(&windings(&[]), "peak_power_w");
+    assert!(
+        (2.0..4.0).contains(&(fixed[1] / fixed[0])),
+        "fixed load: x{}",
+        fixed[1] / fixed[0]
+    );
+    // frf --set with the law's values gives the same power.
+    let res = frf_resonances(
         "thesis-2dof-halbach",
-        "--amplitude-m",
         "0.002",
-        "--scale",
-        "windings=10",
-        "--param",
-        "harvester.load_resistance_ohm",
-        "--from",
-        "10",
-        "--to",
-        "10",
-        "--points",
-        "1",
-        "--resonance",
-        "1",
-    ]);
-    assert!(near(column(&s, "peak_power_w")[0], p[1], 1e-9));
+        &[
+            "harvester.bl_tm=28".into(),
+            "harvester.coil_resistance_ohm=100".into(),
+            "harvester.coil_inductance_h=0.415".into(),
+            "harvester.load_resistance_ohm=100".into(),
+        ],
+    );
+    assert!(near(p[1], res[0].1, 1e-6), "{} vs frf {}", p[1], res[0].1);
 }
 
 #[test]
