@@ -407,7 +407,7 @@ fn sweep_table(name: &str, s: &sweep::Sweep, laws: &[&str], spec: &sweep::Spec) 
         "rel_disp_m",
         "top_acc",
     ];
-    let _ = write!(out, "\n");
+    let _ = writeln!(out);
     for p in &s.params {
         let _ = write!(out, "{:>14} ", short_param(p));
     }
