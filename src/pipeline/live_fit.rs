@@ -177,8 +177,8 @@ impl LiveFitSink {
             .map_err(|e| IdentifyError::Model(e.to_string()))?
             .ss;
         let plan = window.plan.clone();
-        let wait_for_fits = options.when_busy == WhenBusy::Wait
-            || view.as_ref().is_some_and(|v| v.is_lossless());
+        let wait_for_fits =
+            options.when_busy == WhenBusy::Wait || view.as_ref().is_some_and(|v| v.is_lossless());
         let worker_shared = shared.clone();
         let start = options
             .fit

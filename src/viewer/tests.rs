@@ -670,7 +670,7 @@ fn a_saved_view_gets_every_fit_however_fast_the_source() {
         &rig,
         &groups,
         LiveOptions::default(),
-        Some(view.handle()),
+        Some(std::sync::Arc::new(view.handle()) as crate::pipeline::view::SharedCanvas),
         shared.clone(),
     )
     .expect("fit sink");
