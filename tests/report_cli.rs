@@ -80,8 +80,12 @@ fn stepped_sine_report_matches_the_simulated_rig() {
         ] {
             let truth = h[out(q)].norm();
             let got = f(&s["frf"][ch]["magnitude"]);
+            // The example is simulated at 250 Hz: at 18 Hz (14 samples a
+            // cycle) its sampled a_top is 1.7 % off the continuous FRF; the
+            // reduction itself holds 1 % (the unit test at 2 kHz).
+            let tol = if freq > 15.0 { 0.02 } else { 0.01 };
             assert!(
-                (got - truth).abs() < 0.01 * truth,
+                (got - truth).abs() < tol * truth,
                 "{ch} at {freq} Hz: {got} vs {truth}"
             );
             assert!(f(&s["frf"][ch]["std"]) < 0.01 * truth, "{s}");
@@ -95,12 +99,14 @@ fn stepped_sine_report_matches_the_simulated_rig() {
         let c = 2.8f64.powi(2) * 20.0 / (400.0 + (w * 0.00415).powi(2));
         let c_eq = f(&s["c_eq_ns_per_m"]);
         assert!(
-            (c_eq - c).abs() < 0.03 * c,
+            (c_eq - c).abs() < 0.01 * c,
             "c_eq at {freq} Hz: {c_eq} vs {c}"
         );
         let v = h[out("voltage")].norm() * amp;
         let p = v * v / 2.0 / 10.0;
-        assert!((f(&s["mean_power_w"]) - p).abs() < 0.02 * p, "{s}");
+        // Power goes with V^2: twice the sampled response's deviation.
+        let tol = if freq > 15.0 { 0.04 } else { 0.02 };
+        assert!((f(&s["mean_power_w"]) - p).abs() < tol * p, "{s}");
         let e = f(&s["efficiency"]);
         assert!(e > 0.0 && e < 1.0, "{s}");
     }
