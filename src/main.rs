@@ -18,10 +18,16 @@ const EXIT_ERROR: u8 = 1;
 Examples:
   rigscope demo
   rigscope frf --rig rigs/thesis-2dof-halbach.toml --amplitude-m 0.002
-  rigscope identify recordings/shaker-table-3-1.mcap --rig rigs/thesis-2dof-halbach.toml
-  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap --viewer spawn
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml
+  rigscope ports
+  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap \\
+      --viewer spawn   # needs the board
 
-Exit codes: 0 success, 1 error (the message names the file, line, key or flag; also a run that\ndecoded no samples or mostly garbage), 2 bad usage, 3 finished but data was lost (drops are\ncounted in the recording and on screen), 130 aborted."
+Exit codes: 0 success, 1 error (the message names the file, line, key or
+flag; also a run that decoded no samples or mostly garbage), 2 bad usage,
+3 finished but data was lost (drops are counted in the recording and on
+screen), 130 aborted."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -50,6 +56,8 @@ enum Command {
     Recover(cli::recordings::RecoverArgs),
     /// Throughput benchmarks: simulation, recording, decoding, identification.
     Bench(cli::bench::BenchArgs),
+    /// List serial ports (with USB vendor and product) and CAN interfaces.
+    Ports(cli::ports::PortsArgs),
 }
 
 fn main() -> ExitCode {
@@ -76,6 +84,7 @@ fn main() -> ExitCode {
         Command::Info(a) => done(cli::recordings::info(a)),
         Command::Recover(a) => done(cli::recordings::recover(a)),
         Command::Bench(a) => done(cli::bench::run(a)),
+        Command::Ports(a) => done(cli::ports::run(a)),
     };
     match result {
         Ok(false) => ExitCode::SUCCESS,

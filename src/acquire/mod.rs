@@ -8,6 +8,7 @@
 
 pub mod can;
 pub mod detect;
+pub mod ports;
 pub mod report;
 pub mod serial;
 pub mod wav;

@@ -13,7 +13,7 @@ use std::time::Instant;
 #[command(after_help = "\
 Examples:
   rigscope bench
-  rigscope bench --samples 4000000 --repeats 7")]
+  rigscope bench --samples 200000 --repeats 3   # a quick look")]
 pub struct BenchArgs {
     /// Samples per timed simulation run.
     #[arg(long, default_value_t = 2_000_000)]

@@ -20,19 +20,23 @@ use std::path::{Path, PathBuf};
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope convert shaker.wav --rig rigs/bench.toml --out shaker.mcap
-  rigscope convert daq.csv --rig rigs/bench.toml --out daq.mcap
-  rigscope convert drive.log --rig rigs/bench.toml --dbc car.dbc --out drive.mcap
-  rigscope convert run.mcap --out run.csv            # long: time_ns,channel,value
-  rigscope convert run.mcap --out run.csv --wide     # one column per channel
-  rigscope convert run.mcap --out run.csv --labels   # DBC value labels, not numbers
+  rigscope convert recordings/shaker.wav --rig rigs/thesis-2dof-wav.toml \\
+      --out shaker.mcap
+  rigscope convert recordings/daq.csv --rig rigs/thesis-2dof-bench.toml \\
+      --out daq.mcap
+  rigscope convert recordings/can-logger.log --rig rigs/can-logger.toml \\
+      --dbc recordings/can-logger.dbc --out bus.mcap
+  rigscope convert daq.mcap --out daq.csv   # long: time_ns,channel,value
+  rigscope convert daq.mcap --out wide.csv --wide   # a column per channel
+  rigscope convert bus.mcap --out bus.csv --labels  # DBC value labels
 
-Input by extension: .wav (channels by `wav_channel` and `full_scale` in the rig), .csv (a
-time column, `time_field` / `time_unit` of the rig's csv source, default the first column in
-seconds; channels by `field`) or a CAN log (.log candump -l or console output, .asc Vector ASC, .blf Vector BLF, .trc
-PCAN-View TRC, python-can CSV; channels by `dbc_signal` or inline `can`) -> .mcap; any other
-input is recognised from its content;
-.mcap -> .csv. The rig is needed to decode raw files, not to export recordings.")]
+Input by extension: .wav (channels by `wav_channel` and `full_scale` in the
+rig), .csv (a time column, `time_field` / `time_unit` of the rig's csv
+source, default the first column in seconds; channels by `field`) or a CAN
+log (.log candump -l or console output, .asc Vector ASC, .blf Vector BLF,
+.trc PCAN-View TRC, python-can CSV; channels by `dbc_signal` or inline
+`can`) -> .mcap; any other input is recognised from its content; .mcap ->
+.csv. The rig is needed to decode raw files, not to export recordings.")]
 pub struct ConvertArgs {
     /// The file to convert.
     pub input: PathBuf,

@@ -28,9 +28,11 @@ Examples:
   rigscope demo
   rigscope demo --viewer save=demo.rrd --max-speed
   rigscope demo --no-identify
-  rigscope demo --identify-window-s 10 --excitation random:from_hz=1,to_hz=40,rms_m=0.001
+  rigscope demo --identify-window-s 10 \\
+      --excitation random:from_hz=1,to_hz=40,rms_m=0.001
   rigscope demo --duration-s 60 --excitation road:class=C,speed_kmh=20,seed=7
-  rigscope demo --rig rigs/quarter-car-double-speed.toml --excitation chirp:from_hz=1,to_hz=20,amplitude_m=0.01")]
+  rigscope demo --rig rigs/quarter-car-double-speed.toml \\
+      --excitation chirp:from_hz=1,to_hz=20,amplitude_m=0.01")]
 pub struct DemoArgs {
     /// Rig file or built-in rig name (default: the built-in 2-DOF Halbach
     /// rig of thesis Table 3.1 with shaker instrumentation: table

@@ -13,8 +13,10 @@ use std::fmt::Write as _;
 #[command(after_help = "\
 Examples:
   rigscope frf --rig rigs/thesis-2dof-halbach.toml --amplitude-m 0.002
-  rigscope frf --rig rigs/quarter-car-double-speed.toml --amplitude-m 0.035 --format csv > ds.csv
-  rigscope frf --rig rigs/thesis-2dof-halbach.toml --amplitude-m 0.002 --set harvester.bl_tm=86.8 --format json
+  rigscope frf --rig rigs/quarter-car-double-speed.toml --amplitude-m 0.035 \\
+      --format csv > ds.csv
+  rigscope frf --rig rigs/thesis-2dof-halbach.toml --amplitude-m 0.002 \\
+      --set harvester.bl_tm=86.8 --format json
   rigscope frf --rig rigs/full-car-indirect.toml --amplitude-m 0.01 --wheel fr
 
 Columns (CSV, and the JSON arrays): freq_hz, voltage_v, power_w (peak voltage across the

@@ -22,12 +22,19 @@ use std::sync::{Arc, Mutex};
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope identify recordings/shaker-table-3-1.mcap --rig rigs/thesis-2dof-halbach.toml
-  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --format json
-  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m --from-s 5 --to-s 65
-  rigscope identify daq.csv --rig rigs/thesis-2dof-bench.toml --write-rig fitted.toml
-  rigscope identify run.mcap --rig rigs/thesis-2dof-halbach.toml --viewer spawn
-  rigscope identify hammer.csv --rig hammer.toml --modal --output a_top --to-hz 40
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml --format json
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m \\
+      --from-s 5 --to-s 25
+  rigscope identify recordings/daq.csv --rig rigs/thesis-2dof-bench.toml \\
+      --write-rig fitted.toml
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml --viewer spawn
+  rigscope identify recordings/hammer.csv --rig rigs/thesis-2dof-hammer.toml \\
+      --modal --output a_top --to-hz 40
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod convert;
 pub mod demo;
+pub mod dry_run;
 pub mod frf;
 pub mod identify;
 pub mod identify_view;
@@ -12,6 +13,7 @@ pub mod inputs;
 pub mod live;
 pub mod modal;
 pub mod output;
+pub mod ports;
 pub mod record;
 pub mod recordings;
 pub mod simulate;
@@ -118,4 +120,101 @@ pub fn builtin_rig(name: &str) -> Result<Rig> {
         .find(|(n, _)| *n == name)
         .with_context(|| format!("no built-in rig {name}"))?;
     Ok(Rig::parse(text, &format!("<built-in {name}>"), &[])?)
+}
+
+/// `--port` and `--interface`: the serial port or CAN interface of the
+/// rig's one source of that kind, without editing the rig file (the same as
+/// `--set source.NAME.port=...`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct PortArgs {
+    /// Serial port of the rig's serial source (when it has one), e.g.
+    /// /dev/ttyACM0; see `rigscope ports`.
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
+    /// CAN interface of the rig's CAN source (when it has one), e.g. can1.
+    #[arg(long, value_name = "IFACE")]
+    pub interface: Option<String>,
+}
+
+impl PortArgs {
+    /// Load the rig with `--set`, then with the port and interface laid on
+    /// the one source of their kind among `picked` (the `--source` names;
+    /// all sources when empty).
+    pub fn load(&self, rig: &RigArgs, picked: &[String]) -> Result<Rig> {
+        let loaded = rig.load()?;
+        let wanted = [
+            ("--port", "serial", "port", &self.port),
+            ("--interface", "can", "interface", &self.interface),
+        ];
+        let mut set = rig.set.clone();
+        for (flag, kind, key, value) in wanted {
+            let Some(value) = value else { continue };
+            let name = one_source(&loaded, picked, flag, kind)?;
+            set.push(format!(
+                "source.{name}.{key}={}",
+                serde_json::to_string(value)?
+            ));
+        }
+        match set.len() == rig.set.len() {
+            true => Ok(loaded),
+            false => load_rig(&rig.rig, &set),
+        }
+    }
+}
+
+/// The name of the rig's one source of `kind` ("serial", "can") among
+/// `picked`, or an error naming the sources there are.
+fn one_source(rig: &Rig, picked: &[String], flag: &str, kind: &str) -> Result<String> {
+    let considered: Vec<&rigscope::rig::SourceSpec> = rig
+        .sources
+        .iter()
+        .filter(|s| picked.is_empty() || picked.contains(&s.name))
+        .collect();
+    let of_kind: Vec<&str> = considered
+        .iter()
+        .filter(|s| source_kind(&s.kind) == kind)
+        .map(|s| s.name.as_str())
+        .collect();
+    match of_kind.as_slice() {
+        [one] => Ok(one.to_string()),
+        [] => {
+            let all: Vec<String> = considered
+                .iter()
+                .map(|s| format!("{} ({})", s.name, source_kind(&s.kind)))
+                .collect();
+            bail!(
+                "{flag}: {} has no {kind} source{} (sources: {})",
+                rig.origin,
+                if picked.is_empty() {
+                    ""
+                } else {
+                    " among --source"
+                },
+                if all.is_empty() {
+                    "none".to_string()
+                } else {
+                    all.join(", ")
+                }
+            )
+        }
+        several => bail!(
+            "{flag}: {} has {} {kind} sources ({}): pick one with --source NAME, or set it \
+             with --set source.NAME.{}=...",
+            rig.origin,
+            several.len(),
+            several.join(", "),
+            if kind == "can" { "interface" } else { "port" }
+        ),
+    }
+}
+
+/// The rig-file word for a source's kind.
+pub fn source_kind(kind: &rigscope::rig::SourceKind) -> &'static str {
+    use rigscope::rig::SourceKind;
+    match kind {
+        SourceKind::Serial { .. } => "serial",
+        SourceKind::Can { .. } => "can",
+        SourceKind::File { .. } => "file",
+        SourceKind::Sim { .. } => "sim",
+    }
 }

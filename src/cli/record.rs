@@ -19,26 +19,43 @@ use std::path::PathBuf;
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim --out run.mcap --duration-s 60
-  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap
-  rigscope record --rig rigs/thesis-2dof-bench.toml --source daq --out run.mcap --viewer spawn
-  rigscope record --rig thesis-2dof-shaker --out run.mcap --duration-s 30 --identify --viewer spawn
+  rigscope record --rig rigs/thesis-2dof-halbach.toml --source sim \\
+      --out sim.mcap --duration-s 60
+  rigscope record --rig thesis-2dof-shaker --out shaker.mcap --duration-s 30 \\
+      --identify --viewer spawn
+  rigscope record --rig rigs/can-logger.toml --out bus.mcap
+  rigscope record --rig rigs/can-logger.toml --dry-run
+  rigscope record --rig rigs/thesis-2dof-bench.toml --port /dev/ttyACM0 \\
+      --dry-run --duration-s 5   # needs the board
+  rigscope record --rig rigs/thesis-2dof-bench.toml --out run.mcap \\
+      --viewer spawn   # needs the board
+  rigscope record --rig rigs/thesis-2dof-bench.toml --source daq \\
+      --set source.daq.port=/dev/ttyACM0 --out run.mcap   # needs the board
 
-Sources come from the rig file's [source] / [[source]] tables; --source NAME picks some of
-them, and --source sim is the simulated rig (the rig's model driven by --excitation, at real
-time, with the channels' noise_rms and resolution). A lone [source] table's keys can be
-overridden with --set source.KEY=VALUE. Ctrl-C or
-SIGTERM stops the sources, drains the queues and finishes the file; a second Ctrl-C aborts.
-The file is written as .NAME.partial and renamed on finish; `rigscope recover` rebuilds a
-killed recording from the partial file. Exit code 3: finished, but samples were dropped.
-Exit code 1 when nothing was decoded, or a file source rejected most of its lines or frames
-(the message names the format, the counts and the first bad line).")]
+Sources come from the rig file's [source] / [[source]] tables; --source NAME
+picks some of them, and --source sim is the simulated rig (the rig's model
+driven by --excitation, at real time, with the channels' noise_rms and
+resolution). A source's keys can be overridden with --set
+source.NAME.KEY=VALUE (or source.INDEX.KEY, from 0; a lone [source] table
+also as source.KEY). Ctrl-C or SIGTERM stops the sources, drains the
+queues and finishes the file; a second Ctrl-C aborts. The file is written
+as .NAME.partial and renamed on finish; `rigscope recover` rebuilds a
+killed recording from the partial file. Exit code 3: finished, but samples
+were dropped. Exit code 1 when nothing was decoded, or a file source
+rejected most of its lines or frames (the message names the format, the
+counts and the first bad line).")]
 pub struct RecordArgs {
     #[command(flatten)]
     pub rig: RigArgs,
-    /// The recording (.mcap).
-    #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
+    #[command(flatten)]
+    pub ports: super::PortArgs,
+    /// The recording (.mcap); not with --dry-run.
+    #[arg(long, value_name = "FILE", required_unless_present = "dry_run")]
+    pub out: Option<PathBuf>,
+    /// Print the decoded rows (channel names and units) and the events
+    /// instead of recording them: check a board's link. No file is written.
+    #[arg(long, conflicts_with = "out")]
+    pub dry_run: bool,
     /// Stop after this long (default: until Ctrl-C).
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
@@ -65,7 +82,7 @@ pub struct RecordArgs {
 }
 
 pub fn run(args: &RecordArgs) -> Result<bool> {
-    let rig = args.rig.load()?;
+    let rig = args.ports.load(&args.rig, &args.source)?;
     if let Some(d) = args.duration_s
         && !(d > 0.0 && d.is_finite())
     {
@@ -76,33 +93,36 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
     for spec in &specs {
         sources.push(build_source(&rig, spec, args)?);
     }
+    let Some(out) = args.out.as_ref().filter(|_| !args.dry_run) else {
+        return super::dry_run::run(sources, &specs, args.duration_s);
+    };
     let mut extra = BTreeMap::new();
     let kinds: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
     extra.insert("sources".into(), kinds.join(","));
     let groups = all_groups(&sources);
     let live = args.live.plan(&rig)?;
     let mut sinks = vec![mcap_sink_with_fit(
-        &args.out,
+        out,
         &args.mcap,
         &groups,
         &meta(&rig, extra),
         live.as_ref().map(|l| l.shared.clone()),
     )?];
-    let title = format!("rigscope record {}", args.out.display());
+    let title = format!("rigscope record {}", out.display());
     let request =
         ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
     sinks.extend(viewer_and_fit_sinks(
         &request,
         &groups,
         &rig,
-        args.out.with_extension("rrd"),
+        out.with_extension("rrd"),
         live.as_ref(),
     )?);
     eprintln!(
         "recording {} from {} to {} (Ctrl-C to stop)",
         rig.name,
         kinds.join(", "),
-        args.out.display()
+        out.display()
     );
     let mut report = run_pipeline_with_status(sources, sinks, args.duration_s, true)?;
     let notes: Vec<InputNote> = specs.iter().filter_map(InputNote::of_spec).collect();
@@ -112,7 +132,7 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         Err(e) if !report.failed() => {
             return Err(e.context(format!(
                 "recording {} decoded nothing usable (the file is kept)",
-                args.out.display()
+                out.display()
             )));
         }
         result => result?,

@@ -385,10 +385,12 @@ fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> 
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope replay run.mcap --max-speed
-  rigscope replay run.mcap --speed 4 --from-s 10 --to-s 20 --out slice.mcap
-  rigscope replay run.mcap --viewer spawn
-  rigscope replay recordings/shaker-table-3-1.mcap --max-speed --identify --rig rigs/thesis-2dof-halbach.toml")]
+  rigscope replay recordings/shaker-table-3-1.mcap --max-speed
+  rigscope replay recordings/shaker-table-3-1.mcap --speed 4 --from-s 10 \\
+      --to-s 20 --out slice.mcap
+  rigscope replay recordings/shaker-table-3-1.mcap --speed 10 --viewer spawn
+  rigscope replay recordings/shaker-table-3-1.mcap --max-speed --identify \\
+      --rig rigs/thesis-2dof-halbach.toml")]
 pub struct ReplayArgs {
     /// The recording to play.
     pub file: PathBuf,
@@ -526,8 +528,8 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope info run.mcap
-  rigscope info run.mcap --json | jq .groups")]
+  rigscope info recordings/shaker-table-3-1.mcap
+  rigscope info recordings/shaker-table-3-1.mcap --json | jq .groups")]
 pub struct InfoArgs {
     pub file: PathBuf,
     /// Print JSON instead of a table.
@@ -557,7 +559,7 @@ pub fn info(args: &InfoArgs) -> Result<()> {
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope recover killed.mcap --out fixed.mcap")]
+  rigscope recover recordings/truncated.mcap --out fixed.mcap")]
 pub struct RecoverArgs {
     /// The truncated or damaged recording (also its `.NAME.partial` file).
     pub file: PathBuf,

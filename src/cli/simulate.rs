@@ -23,13 +23,17 @@ use std::path::{Path, PathBuf};
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope simulate --rig rigs/thesis-2dof-halbach.toml --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
+  rigscope simulate --rig rigs/thesis-2dof-halbach.toml \\
+      --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
       --duration-s 10 --rate-hz 2000 --out sine.mcap
-  rigscope simulate --rig rigs/thesis-2dof-halbach.toml --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
+  rigscope simulate --rig rigs/thesis-2dof-halbach.toml \\
+      --excitation sine:freq_hz=6.2,amplitude_m=0.002 \\
       --duration-s 10 --rate-hz 2000 --out sine.csv
-  rigscope simulate --rig rigs/quarter-car-direct.toml --excitation road:class=C,speed_kmh=20,seed=7 \\
+  rigscope simulate --rig rigs/quarter-car-direct.toml \\
+      --excitation road:class=C,speed_kmh=20,seed=7 \\
       --duration-s 60 --rate-hz 1000 --out road.csv
-  rigscope simulate --rig rigs/half-car-indirect.toml --excitation chirp:from_hz=1,to_hz=30,amplitude_m=0.002 \\
+  rigscope simulate --rig rigs/half-car-indirect.toml \\
+      --excitation chirp:from_hz=1,to_hz=30,amplitude_m=0.002 \\
       --duration-s 30 --rate-hz 1000 --out chirp.csv
 
 SPEC is one of:

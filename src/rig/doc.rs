@@ -248,8 +248,18 @@ fn insert(table: &mut Table, path: &[&str], node: Node, origin: &Origin) -> Resu
         });
     }
     let entry = table.get_mut(first).expect("just ensured");
+    let at = entry.node.origin.clone();
     match &mut entry.node.value {
+        // A lone `[source]` table is reached as `source.NAME.KEY` or
+        // `source.0.KEY` too, as if it were the array's one element.
+        Value::Table(inner) if rest.len() > 1 && is_lone_element(inner, rest[0]) => {
+            insert(inner, &rest[1..], node, origin)
+        }
         Value::Table(inner) => insert(inner, rest, node, origin),
+        Value::Array(items) => {
+            let inner = element(items, first, rest, &at, origin)?;
+            insert(inner, &rest[1..], node, origin)
+        }
         other => Err(RigError::BadOverride {
             origin: origin.clone(),
             problem: format!(
@@ -260,6 +270,93 @@ fn insert(table: &mut Table, path: &[&str], node: Node, origin: &Origin) -> Resu
             ),
         }),
     }
+}
+
+/// The table of an array of tables (`[[source]]`) that `rest[0]` picks,
+/// by its `name` or by its 0-based index, with a key left to set inside it
+/// (`source.daq.port`, `source.0.port`).
+fn element<'a>(
+    items: &'a mut [Node],
+    first: &str,
+    rest: &[&str],
+    at: &Origin,
+    origin: &Origin,
+) -> Result<&'a mut Table, RigError> {
+    let wanted = rest[0];
+    let names = element_names(items);
+    let found = match wanted.parse::<usize>() {
+        Ok(index) => (index < items.len()).then_some(index),
+        Err(_) => names.iter().position(|n| n == wanted),
+    };
+    let problem = match found {
+        Some(index) if rest.len() > 1 => match &mut items[index].value {
+            Value::Table(table) => return Ok(table),
+            other => format!(
+                "`{first}.{index}` is {} {}, not a table",
+                article(other.type_name()),
+                other.type_name()
+            ),
+        },
+        Some(_) => format!("`{first}.{wanted}` is a whole table: name a key inside it"),
+        None => {
+            let key = rest.last().expect("rest is not empty");
+            format!(
+                "`{first}` is an array ({at}): pick one of its {} tables by name or index, \
+                 e.g. `{first}.{}.{key}` or `{first}.0.{key}` (names: {})",
+                items.len(),
+                names.first().map_or("NAME", String::as_str),
+                names.join(", ")
+            )
+        }
+    };
+    Err(RigError::BadOverride {
+        origin: origin.clone(),
+        problem,
+    })
+}
+
+/// Whether `part` names a lone table itself (its `name`, or index 0)
+/// rather than a key inside it.
+fn is_lone_element(table: &Table, part: &str) -> bool {
+    if table.get(part).is_some() {
+        return false;
+    }
+    let lone = Node {
+        origin: Origin::Argument {
+            argument: String::new(),
+        },
+        value: Value::Table(table.clone()),
+    };
+    part == "0" || element_names(std::slice::from_ref(&lone))[0] == part
+}
+
+/// The array elements' names, for lookup and messages: each one's `name`,
+/// else the name the source parser gives an unnamed `[[source]]`: its
+/// `kind`, then `kind2`, `kind3`, ... for later ones of the same kind
+/// (`parse::sources::default_name`); else its index.
+fn element_names(items: &[Node]) -> Vec<String> {
+    let word = |node: &Node, key: &str| match &node.value {
+        Value::Table(table) => table.get(key).and_then(|e| match &e.node.value {
+            Value::String(s) => Some(s.clone()),
+            _ => None,
+        }),
+        _ => None,
+    };
+    let kinds: Vec<Option<String>> = items.iter().map(|n| word(n, "kind")).collect();
+    let names = items.iter().enumerate().map(|(index, node)| {
+        word(node, "name").unwrap_or_else(|| match &kinds[index] {
+            Some(kind) => match kinds[..index]
+                .iter()
+                .filter(|k| k.as_ref() == Some(kind))
+                .count()
+            {
+                0 => kind.clone(),
+                n => format!("{kind}{}", n + 1),
+            },
+            None => index.to_string(),
+        })
+    });
+    names.collect()
 }
 
 fn article(word: &str) -> &'static str {

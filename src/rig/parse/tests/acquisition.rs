@@ -351,6 +351,56 @@ fn set_reaches_a_lone_source_table_but_not_arrays() {
     );
 }
 
+#[test]
+fn set_picks_an_array_source_by_name_or_index() {
+    // The serial source has no `name`: it is `serial`, as `--source` says.
+    let rig = with(
+        &bench(),
+        &[
+            "source.serial.port=/dev/ttyUSB3",
+            "source.vehicle.interface=can1",
+            "source.0.baud=115200",
+        ],
+    );
+    let SourceKind::Serial { port, baud, .. } = &rig.sources[0].kind else {
+        panic!()
+    };
+    assert_eq!((port.as_str(), *baud), ("/dev/ttyUSB3", 115_200));
+    let SourceKind::Can { interface, .. } = &rig.sources[1].kind else {
+        panic!()
+    };
+    assert_eq!(interface, "can1");
+    let text = format!("{QUARTER_CAR}\n[source]\nkind = \"serial\"\nport = \"/dev/ttyUSB0\"\n");
+    for set in ["source.serial.port=/dev/ttyS1", "source.0.port=/dev/ttyS1"] {
+        let rig = with(&text, &[set]);
+        let SourceKind::Serial { port, .. } = &rig.sources[0].kind else {
+            panic!()
+        };
+        assert_eq!(port, "/dev/ttyS1", "{set}");
+    }
+}
+
+#[test]
+fn set_on_a_source_array_without_a_name_lists_the_names() {
+    for set in ["source.port=/dev/ttyUSB1", "source.2.port=/dev/ttyUSB1"] {
+        let message = error_with(&bench(), &[set]);
+        let (head, tail) = message.split_once(" (rigs/t.toml:").expect(&message);
+        assert_eq!(head, format!("--set {set}: `source` is an array"));
+        assert!(
+            tail.ends_with(
+                "): pick one of its 2 tables by name or index, e.g. `source.serial.port` \
+                 or `source.0.port` (names: serial, vehicle)"
+            ),
+            "{message}"
+        );
+    }
+    let message = error_with(&bench(), &["source.vehicle=x"]);
+    assert_eq!(
+        message,
+        "--set source.vehicle=x: `source.vehicle` is a whole table: name a key inside it"
+    );
+}
+
 // ---- mistakes ---------------------------------------------------------
 
 #[test]
