@@ -103,7 +103,7 @@ fn check_dry_run(dir: &Path, out: &Output) {
         }
     }
     assert!(
-        stdout.contains("event parse_error daq: ") && stdout.contains("garbage line"),
+        stdout.contains("event parse_error daq: ") && stdout.contains("lines skipped on"),
         "bad lines not shown:\n{stdout}"
     );
     // The closing counts: the lines and the bad lines, and no file.

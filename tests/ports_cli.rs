@@ -151,7 +151,7 @@ fn port_shortcut_names_the_sources_when_it_cannot_choose() {
         "--dry-run",
     ]);
     assert!(
-        message.contains("serial port /nonexistent/tty does not exist"),
+        message.contains("source daq2: ") && message.contains("/nonexistent/tty"),
         "{message}"
     );
 }
