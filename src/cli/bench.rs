@@ -150,9 +150,9 @@ fn cpu_seconds() -> f64 {
 }
 
 /// Sustained recording: the simulated rig, as fast as it goes, through the
-/// pipeline into a zstd-compressed MCAP file.
+/// pipeline into an MCAP file with `record`'s sink (uncompressed, 100 ms chunks).
 pub fn recording(seconds_of_data: f64, rate_hz: f64) -> Result<()> {
-    use super::recordings::{McapArgs, mcap_sink, meta, run_pipeline};
+    use super::recordings::{McapArgs, mcap_sink_with_fit, meta, run_pipeline};
     use super::simulate::sim_source;
     use rigscope::pipeline::Source;
     let rig = builtin_rig("thesis-2dof-halbach")?;
@@ -175,11 +175,12 @@ pub fn recording(seconds_of_data: f64, rate_hz: f64) -> Result<()> {
         chunk_ms: 100,
         force: true,
     };
-    let sink = mcap_sink(
+    let sink = mcap_sink_with_fit(
         &path,
         &args,
         &source.groups(),
         &meta(&rig, Default::default()),
+        None,
     )?;
     let (t, cpu) = (Instant::now(), cpu_seconds());
     let report = run_pipeline(vec![Box::new(source)], vec![sink], None)?;
@@ -189,7 +190,7 @@ pub fn recording(seconds_of_data: f64, rate_hz: f64) -> Result<()> {
     let rows: u64 = report.sources.iter().map(|s| s.rows).sum();
     let samples = rows as f64 * channels as f64;
     println!(
-        "recording, simulated 2-DOF rig -> pipeline -> MCAP (zstd), {channels} channels, {rows} rows"
+        "recording, simulated 2-DOF rig -> pipeline -> record's MCAP sink (uncompressed, 100 ms chunks), {channels} channels, {rows} rows"
     );
     println!(
         "  {:.1} million samples/s wall, {:.1} million samples per CPU-second ({:.2} s wall, {:.2} s CPU), {:.1} MB/s raw, file {:.1} MB; drops {}; target >= 10",

@@ -31,7 +31,9 @@ pub const EXIT_DATA_LOST: u8 = 3;
 #[derive(Args, Debug, Clone)]
 pub struct McapArgs {
     /// Close an MCAP chunk (and flush it to disk) at least this often, in
-    /// ms of data: a crash loses at most this much. 10 to 1000.
+    /// ms of data: a crash loses at most this much. 10 to 1000. Commands
+    /// whose input is a file or the simulator (simulate, convert, replay
+    /// --out) also fill each chunk to 1 MiB first.
     #[arg(long, default_value_t = 100, value_name = "MS")]
     pub chunk_ms: u64,
     /// Overwrite an existing output file.
@@ -121,13 +123,18 @@ pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
 }
 
 /// The MCAP file sink.
+/// The MCAP file sink of a command whose input is a file or the simulator
+/// (`simulate`, `convert`): chunks of at least 1 MiB
+/// (`RecordingOptions::for_file_input`), since a crash loses nothing the
+/// input does not still hold.
 pub fn mcap_sink(
     path: &Path,
     args: &McapArgs,
     groups: &[ChannelGroup],
     meta: &RecordingMeta,
 ) -> Result<SinkSpec> {
-    mcap_sink_with_fit(path, args, groups, meta, None)
+    let options = args.options()?.for_file_input();
+    mcap_sink_with_options(path, args, options, groups, meta, None)
 }
 
 /// How long a finishing recording waits for a live fit's last estimate.
@@ -142,7 +149,18 @@ pub fn mcap_sink_with_fit(
     meta: &RecordingMeta,
     fit: Option<Arc<LiveFitShared>>,
 ) -> Result<SinkSpec> {
-    let file = create_recording(path, args.force, groups, meta, args.options()?)
+    mcap_sink_with_options(path, args, args.options()?, groups, meta, fit)
+}
+
+fn mcap_sink_with_options(
+    path: &Path,
+    args: &McapArgs,
+    options: RecordingOptions,
+    groups: &[ChannelGroup],
+    meta: &RecordingMeta,
+    fit: Option<Arc<LiveFitShared>>,
+) -> Result<SinkSpec> {
+    let file = create_recording(path, args.force, groups, meta, options)
         .map_err(|e| match e {
             RecordingError::Exists { path } => anyhow::anyhow!(
                 "{} already exists; pass --force to overwrite it",
@@ -501,7 +519,11 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         };
         // The re-recorded file gets the live fit's result.
         let fit = live.as_ref().map(|l| l.shared.clone());
-        sinks.push(mcap_sink_with_fit(out, &args.mcap, &groups, &m, fit)?);
+        // A replay's input is a file: chunks fill to 1 MiB, as `mcap_sink`'s.
+        let options = args.mcap.options()?.for_file_input();
+        sinks.push(mcap_sink_with_options(
+            out, &args.mcap, options, &groups, &m, fit,
+        )?);
     }
     if let Some(rig) = &view_rig {
         let title = format!("rigscope replay {}", args.file.display());

@@ -38,23 +38,20 @@ impl<R: Read + Seek> ReplaySource<R> {
     }
 }
 
-/// Keep the rows of `b` with `lo <= t < hi`; None when none remain.
-fn slice(b: &SampleBlock, lo: i64, hi: i64) -> Option<SampleBlock> {
+/// Keep the rows of `b` with `lo <= t < hi`; None when none remain. A
+/// block whose rows are all kept (every block but the slice's first and
+/// last) is handed on as it is, not copied.
+fn slice(b: SampleBlock, lo: i64, hi: i64) -> Option<SampleBlock> {
+    let inside = |t: &i64| (lo..hi).contains(t);
+    if b.t_source_ns.iter().all(inside) {
+        return (b.rows() > 0).then_some(b);
+    }
     let rows = b.rows();
     let channels = b.values.len().checked_div(rows).unwrap_or(0);
-    let keep: Vec<usize> = (0..rows)
-        .filter(|&k| (lo..hi).contains(&b.t_source_ns[k]))
-        .collect();
-    let first = *keep.first()?;
-    if keep.len() == rows {
-        return Some(b.clone());
-    }
+    let first = b.t_source_ns.iter().position(inside)?;
     let mut out = SampleBlock::new(b.group, b.first_seq + first as u64, b.t_host_ns);
-    for &k in &keep {
-        out.push_row(
-            b.t_source_ns[k],
-            &b.values[k * channels..(k + 1) * channels],
-        );
+    for (k, t) in b.t_source_ns.iter().enumerate().filter(|(_, t)| inside(t)) {
+        out.push_row(*t, &b.values[k * channels..(k + 1) * channels]);
     }
     Some(out)
 }
@@ -75,7 +72,7 @@ fn read_slice<R: Read + Seek>(
                 let _ = tx.blocking_send(Err(e));
                 return;
             }
-            Ok(Item::Block(b)) => slice(&b, lo, hi).map(|mut s| {
+            Ok(Item::Block(b)) => slice(b, lo, hi).map(|mut s| {
                 s.group += group_base;
                 (s.t_source_ns[0], Item::Block(s))
             }),

@@ -70,19 +70,47 @@ pub struct RecordingOptions {
     /// Close a chunk once its uncompressed messages exceed this many bytes,
     /// whatever the data time (a bound on memory and on loss).
     pub max_chunk_bytes: u64,
+    /// Close a chunk by data time only once its uncompressed messages hold
+    /// at least this many bytes (0: always at the interval). For inputs a
+    /// crash cannot lose (a file, the simulator) [`Self::for_file_input`]
+    /// sets 1 MiB: fewer, larger chunks, so an hours-long recording has a
+    /// short chunk index, and the writer, which keeps one index entry per
+    /// chunk until the summary, stays small.
+    pub min_chunk_bytes: u64,
     pub compression: Compression,
 }
 
 impl RecordingOptions {
     pub const MIN_CHUNK_INTERVAL_NS: i64 = 10_000_000;
+    /// [`Self::min_chunk_bytes`] for [`Self::for_file_input`]: the python
+    /// `mcap` writer's chunk size.
+    pub const FILE_INPUT_CHUNK_BYTES: u64 = 1 << 20;
+
+    /// The same options for a writer whose input is a file or the
+    /// simulator (`simulate`, `convert`, `replay --out`): chunks of at
+    /// least [`Self::FILE_INPUT_CHUNK_BYTES`].
+    pub fn for_file_input(self) -> Self {
+        RecordingOptions {
+            min_chunk_bytes: Self::FILE_INPUT_CHUNK_BYTES,
+            ..self
+        }
+    }
 }
 
 impl Default for RecordingOptions {
+    /// Uncompressed chunks: sensor doubles are mostly mantissa noise, and
+    /// on the simulated 13-channel rig zstd level 1 saved 5 % of the file
+    /// for over half of `simulate --out`'s CPU time, lz4 1 % for a third
+    /// of `replay --out`'s (its frame checksum repeats the chunk CRC).
+    /// Every MCAP reader reads uncompressed chunks, the chunk CRC still
+    /// guards them, and [`Compression::Zstd`] and [`Compression::Lz4`]
+    /// stay available for data that does shrink.
     fn default() -> Self {
         RecordingOptions {
             chunk_interval_ns: 100_000_000,
             max_chunk_bytes: 8 << 20,
-            compression: Compression::Zstd { level: 1 },
+            min_chunk_bytes: 0,
+            compression: Compression::None,
         }
     }
 }
@@ -367,7 +395,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         // Close the open chunk before a block that starts past its interval,
         // so chunks hold whole blocks and at most one interval of data.
         if let Some(start) = self.chunk_start_ns[usize::from(b.group)]
-            && first.saturating_sub(start) >= self.options.chunk_interval_ns
+            && self.interval_full(first.saturating_sub(start))
         {
             self.close_chunk()?;
         }
@@ -407,12 +435,19 @@ impl<W: Write + Seek> RecordingWriter<W> {
             [a, b, ..] => b.saturating_sub(*a).max(0),
             _ => 0,
         };
-        if last.saturating_sub(start).saturating_add(step) >= self.options.chunk_interval_ns
+        if self.interval_full(last.saturating_sub(start).saturating_add(step))
             || self.chunk_bytes >= self.options.max_chunk_bytes
         {
             self.close_chunk()?;
         }
         Ok(())
+    }
+
+    /// Whether the open chunk, spanning `span_ns` of data time, is due to
+    /// close by time: a full interval, and at least `min_chunk_bytes`.
+    fn interval_full(&self, span_ns: i64) -> bool {
+        span_ns >= self.options.chunk_interval_ns
+            && self.chunk_bytes >= self.options.min_chunk_bytes
     }
 
     /// Writes one event on [`EVENTS_TOPIC`] (log time = event time).
@@ -618,6 +653,58 @@ mod tests {
             w.write_block(&b).unwrap();
         }
         assert_eq!(w.finish_with_stats().unwrap().1.chunks, 10);
+    }
+
+    #[test]
+    fn file_input_chunks_fill_to_the_minimum_and_read_back_whole() {
+        let options = RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        };
+        let blocks = testutil::sim_blocks(2.0, 5, 0);
+        let write = |options: RecordingOptions| {
+            let mut w = RecordingWriter::new(
+                Cursor::new(Vec::new()),
+                &testutil::groups(),
+                &testutil::meta(),
+                options,
+            )
+            .unwrap();
+            for b in &blocks {
+                w.write_block(b).unwrap();
+            }
+            w.finish_with_stats().unwrap()
+        };
+        let (_, by_time) = write(options);
+        let options = RecordingOptions {
+            min_chunk_bytes: 20_000,
+            ..options
+        };
+        let (file, filled) = write(options);
+        assert_eq!(by_time.chunks, 200);
+        // Each chunk holds at least 20 kB of messages, the last one less.
+        let mut buf = Vec::new();
+        let message_bytes: u64 = blocks
+            .iter()
+            .map(|b| {
+                proto::encode_block(&mut buf, "sim", 0, 0, &b.t_source_ns, 3, &b.values);
+                buf.len() as u64
+            })
+            .sum();
+        assert!(filled.chunks > 1, "{filled:?}");
+        assert!(
+            filled.chunks <= message_bytes / 20_000 + 1,
+            "{filled:?} for {message_bytes} bytes"
+        );
+        let read = crate::recording::RecordingReader::open(Cursor::new(file.into_inner()))
+            .unwrap()
+            .read_all()
+            .unwrap();
+        assert_eq!(read.blocks, blocks);
+        assert_eq!(
+            RecordingOptions::default().for_file_input().min_chunk_bytes,
+            1 << 20
+        );
     }
 
     #[test]

@@ -184,18 +184,28 @@ pub fn encode_block(
     if !t_ns.is_empty() {
         put_tag(out, block_field::T_NS, WIRE_LEN);
         put_varint(out, 8 * t_ns.len() as u64);
-        for t in t_ns {
-            out.extend_from_slice(&t.to_le_bytes());
-        }
+        put_words(out, t_ns.iter().map(|t| t.to_le_bytes()), t_ns.len());
     }
     put_tag(out, block_field::N_CHANNELS, WIRE_VARINT);
     put_varint(out, u64::from(n_channels));
     if !values.is_empty() {
         put_tag(out, block_field::VALUES, WIRE_LEN);
         put_varint(out, 8 * values.len() as u64);
-        for v in values {
-            out.extend_from_slice(&v.to_bits().to_le_bytes());
-        }
+        put_words(
+            out,
+            values.iter().map(|v| v.to_bits().to_le_bytes()),
+            values.len(),
+        );
+    }
+}
+
+/// Appends `n` 8-byte words: one resize and a loop the compiler turns into
+/// a copy, instead of a capacity check per word (the encoder's main cost).
+fn put_words(out: &mut Vec<u8>, words: impl Iterator<Item = [u8; 8]>, n: usize) {
+    let start = out.len();
+    out.resize(start + 8 * n, 0);
+    for (dst, w) in out[start..].chunks_exact_mut(8).zip(words) {
+        dst.copy_from_slice(&w);
     }
 }
 
@@ -304,7 +314,10 @@ impl<'a> Fields<'a> {
     }
 }
 
-fn words<'a>(bytes: &'a [u8], what: &str) -> Result<impl Iterator<Item = [u8; 8]> + 'a, String> {
+fn words<'a>(
+    bytes: &'a [u8],
+    what: &str,
+) -> Result<impl ExactSizeIterator<Item = [u8; 8]> + 'a, String> {
     if !bytes.len().is_multiple_of(8) {
         return Err(format!(
             "packed {what} has {} bytes, not a multiple of 8",
@@ -336,15 +349,20 @@ pub fn decode_block(buf: &[u8]) -> Result<WireBlock, String> {
             (block_field::FIRST_SEQ, Value::Varint(v)) => b.first_seq = v,
             (block_field::T_HOST_NS, Value::I64(w)) => b.t_host_ns = i64::from_le_bytes(w),
             (block_field::T_NS, Value::Len(s)) => {
-                b.t_ns.extend(words(s, "t_ns")?.map(i64::from_le_bytes))
+                let w = words(s, "t_ns")?;
+                b.t_ns.reserve(w.len());
+                b.t_ns.extend(w.map(i64::from_le_bytes))
             }
             (block_field::T_NS, Value::I64(w)) => b.t_ns.push(i64::from_le_bytes(w)),
             (block_field::N_CHANNELS, Value::Varint(v)) => {
                 b.n_channels = u32::try_from(v).map_err(|_| format!("n_channels {v} too large"))?
             }
-            (block_field::VALUES, Value::Len(s)) => b
-                .values
-                .extend(words(s, "values")?.map(|w| f64::from_bits(u64::from_le_bytes(w)))),
+            (block_field::VALUES, Value::Len(s)) => {
+                let w = words(s, "values")?;
+                b.values.reserve(w.len());
+                b.values
+                    .extend(w.map(|w| f64::from_bits(u64::from_le_bytes(w))))
+            }
             (block_field::VALUES, Value::I64(w)) => {
                 b.values.push(f64::from_bits(u64::from_le_bytes(w)))
             }

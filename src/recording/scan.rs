@@ -201,11 +201,9 @@ fn decompress(
     }
     let out = match compression {
         "" => data.to_vec(),
-        "zstd" => {
-            zstd::bulk::decompress(data, size as usize).map_err(|e| bad(format!("zstd: {e}")))?
-        }
+        "zstd" => zstd_decompress(data, size as usize).map_err(|e| bad(format!("zstd: {e}")))?,
         "lz4" => {
-            let mut out = Vec::new();
+            let mut out = Vec::with_capacity(size as usize);
             lz4::Decoder::new(data)
                 .and_then(|d| d.take(size + 1).read_to_end(&mut out))
                 .map_err(|e| bad(format!("lz4: {e}")))?;
@@ -220,6 +218,26 @@ fn decompress(
         )));
     }
     Ok(out)
+}
+
+thread_local! {
+    /// One zstd decompression context per thread, reused for every chunk:
+    /// creating one costs as much as decompressing a 20 KB chunk (a third
+    /// of a replay's time before it was reused). Reuse keeps no data
+    /// between chunks; each chunk is still its own frame.
+    static ZSTD: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+fn zstd_decompress(data: &[u8], size: usize) -> std::io::Result<Vec<u8>> {
+    ZSTD.with(|cell| {
+        let mut cell = cell.borrow_mut();
+        let d = match cell.as_mut() {
+            Some(d) => d,
+            None => cell.insert(zstd::bulk::Decompressor::new()?),
+        };
+        d.decompress(data, size)
+    })
 }
 
 /// The decompressed, CRC-checked contents of the chunk record at `offset`.
