@@ -203,8 +203,17 @@ fn recover_keeps_the_chunks_on_both_sides_of_a_damaged_one() {
     let full = read(&file);
     let r = read(&fixed);
     let kept: usize = r.blocks.iter().map(|b| b.rows()).sum();
-    // One 100 ms chunk of 1 kHz data is lost, no more.
-    assert!((20_001 - 100..20_001).contains(&kept), "kept {kept}");
+    // One chunk is lost, no more. `simulate` fills chunks to 1 MiB
+    // (`RecordingOptions::for_file_input`) and closes one after the block
+    // that reaches it: at most 1 MiB / (13 values + a time, 8 bytes each)
+    // rows plus one 100-row block, about 9,400 of the 20,001 rows.
+    assert!(all.len() >= 3, "{} chunks", all.len());
+    let most = (1 << 20) / (14 * 8) + 100;
+    assert!(
+        (20_001 - most..20_001).contains(&kept),
+        "kept {kept} of 20001 rows in {} chunks",
+        all.len()
+    );
     assert_eq!(r.blocks.first(), full.blocks.first());
     assert_eq!(r.blocks.last(), full.blocks.last());
     let gaps: Vec<_> = r
