@@ -212,7 +212,8 @@ fn run_in(dir: &Path, path: &str, command: &str) -> (bool, String) {
 /// Run every example of one help page in order; `page` is "" for the
 /// top-level help.
 fn run_page(page: &str) {
-    let args: Vec<&str> = if page.is_empty() { vec![] } else { vec![page] };
+    // "study sweep": a subcommand's own subcommand.
+    let args: Vec<&str> = page.split_whitespace().collect();
     let text = help(&args);
     let found = examples(page, &text);
     assert!(!found.is_empty(), "`{page} --help` shows no examples");
@@ -236,7 +237,7 @@ fn run_page(page: &str) {
 /// The pages tested below: a new subcommand must be added here.
 const PAGES: &[&str] = &[
     "demo", "frf", "simulate", "identify", "record", "convert", "replay", "info", "recover",
-    "bench", "ports",
+    "report", "bench", "study", "ports",
 ];
 
 #[test]
@@ -296,6 +297,10 @@ macro_rules! page_test {
 
 page_test!(main_help_examples_run, "");
 page_test!(demo_help_examples_run, "demo");
+page_test!(report_help_examples_run, "report");
+page_test!(study_sweep_help_examples_run, "study sweep");
+page_test!(study_optimize_help_examples_run, "study optimize");
+page_test!(study_montecarlo_help_examples_run, "study montecarlo");
 page_test!(frf_help_examples_run, "frf");
 page_test!(simulate_help_examples_run, "simulate");
 page_test!(identify_help_examples_run, "identify");

@@ -143,7 +143,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let path = args.out_dir.join(format!("demo-{}.mcap", timestamp()));
+    let path = unused_name(&args.out_dir, &format!("demo-{}", timestamp()), "mcap");
     println!("rigscope demo: {} ({})", rig.name, rig.description);
     println!(
         "excitation {spec}, {} s at {} Hz",
@@ -355,6 +355,18 @@ fn print_summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Powe
         args.duration_s,
         w.energy_j / args.duration_s
     );
+}
+
+/// `DIR/STEM.EXT`, or `DIR/STEM-2.EXT`, `-3`, ... when that exists: two
+/// demos started in the same second get a file each.
+pub fn unused_name(dir: &std::path::Path, stem: &str, ext: &str) -> std::path::PathBuf {
+    let mut path = dir.join(format!("{stem}.{ext}"));
+    let mut n = 2;
+    while path.exists() || dir.join(format!(".{stem}.{ext}.partial")).exists() {
+        path = dir.join(format!("{stem}-{n}.{ext}"));
+        n += 1;
+    }
+    path
 }
 
 /// UTC `YYYYMMDDTHHMMSS` from the system clock, for file names.

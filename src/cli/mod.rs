@@ -62,6 +62,16 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         "thesis-2dof-shaker",
         include_str!("../../rigs/thesis-2dof-shaker.toml"),
     ),
+    (
+        "thesis-2dof-wav",
+        include_str!("../../rigs/thesis-2dof-wav.toml"),
+    ),
+    // Its file source's path is relative to the rig file: by name only from
+    // the checkout's top directory.
+    (
+        "thesis-2dof-hammer",
+        include_str!("../../rigs/thesis-2dof-hammer.toml"),
+    ),
     // No model: logs a CAN bus (its paths are relative to the rig file, so
     // by name only from the checkout's top directory).
     ("can-logger", include_str!("../../rigs/can-logger.toml")),

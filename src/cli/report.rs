@@ -22,9 +22,13 @@ use std::path::{Path, PathBuf};
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope report recordings/stepped-sine.mcap --rig rigs/thesis-2dof-halbach.toml --out report.html
-  rigscope report recordings/load-*.mcap --rig rigs/thesis-2dof-halbach.toml --format json
-  rigscope report run.mcap --rig rigs/thesis-2dof-halbach.toml --fit bl_tm,c2_ns_per_m
+  rigscope report recordings/stepped-sine.mcap \\
+      --rig recordings/thesis-2dof-lab.toml --out report.html
+  rigscope report recordings/load-*.mcap \\
+      --rig recordings/thesis-2dof-lab.toml --format json
+  rigscope report recordings/load-10ohm.mcap \\
+      --rig recordings/thesis-2dof-lab.toml --fit bl_tm,c2_ns_per_m \\
+      --out fit-report.html
 
 Each recording's test segments (sine dwells and stepped-sine steps, sweeps, random, road,
 impacts) are found from its base channel. Every dwell is reduced over its second half (past

@@ -85,11 +85,14 @@ pub struct CommonArgs {
 #[derive(Args, Debug)]
 #[command(after_help = concat!("\
 Examples:
-  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 --coil-length-m 110.2 \\
-      --param field_t --from 0.0254 --to 1.2954 --points 51 --resonance 1 --plot b.svg
-  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 --param windings --from 1 --to 10 --points 10
-  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 --coil-length-m 110.2 \\
-      --param field_t --from 0.1 --to 1.3 --points 100 --param2 coil_length_m --from2 50 --to2 400 --points2 100
+  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 \\
+      --coil-length-m 110.2 --param field_t --from 0.0254 --to 1.2954 \\
+      --points 51 --resonance 1 --plot b.svg
+  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 \\
+      --param windings --from 1 --to 10 --points 10
+  rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 \\
+      --coil-length-m 110.2 --param field_t --from 0.1 --to 1.3 --points 100 \\
+      --param2 coil_length_m --from2 50 --to2 400 --points2 100
 
 JSON: {\"params\":[...],\"values\":[[...] one row per point],\"metrics\":{\"peak_power_w\":[...],...},
 \"best\":{...},\"laws\":[...]}; with two parameters the points run over the first slowest.
@@ -135,10 +138,12 @@ pub struct SweepArgs {
 #[command(after_help = "\
 Examples:
   # the matched load (Fig 3.11, 4.42)
-  rigscope study optimize --rig thesis-2dof-halbach --amplitude-m 0.002 --resonance 1 \\
-      --param harvester.load_resistance_ohm --from 1 --to 100
-  # the most power at the damping a car needs (Fig 3.17-3.18): B free, l solved for C_e
-  rigscope study optimize --rig thesis-2dof-halbach --amplitude-m 0.002 --coil-length-m 110.2 --resonance 1 \\
+  rigscope study optimize --rig thesis-2dof-halbach --amplitude-m 0.002 \\
+      --resonance 1 --param harvester.load_resistance_ohm --from 1 --to 100
+  # the most power at the damping a car needs (Fig 3.17-3.18):
+  # B free, l solved for C_e
+  rigscope study optimize --rig thesis-2dof-halbach --amplitude-m 0.002 \\
+      --coil-length-m 110.2 --resonance 1 \\
       --param field_t --from 0.1 --to 1.5 --param coil_length_m --from 10 --to 2000 \\
       --constraint c_e_ns_per_m=6250
 
@@ -179,10 +184,15 @@ pub struct OptimizeArgs {
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
-  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 --vary model.m1_kg=20% --samples 8000 --seed 1
-  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 --vary model.k1_n_per_m=20% \\
-      --vary harvester.bl_tm=uniform:5..8 --plot mc.svg
-  rigscope study montecarlo --rig rigs/thesis-2dof-halbach.toml --from-fit fit.json --amplitude-m 0.002
+  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 \\
+      --vary model.m1_kg=20% --samples 8000 --seed 1
+  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 \\
+      --vary model.k1_n_per_m=20% --vary harvester.bl_tm=uniform:5..8 \\
+      --plot mc.svg
+  rigscope identify recordings/shaker-table-3-1.mcap \\
+      --rig rigs/thesis-2dof-halbach.toml --format json > fit.json
+  rigscope study montecarlo --rig rigs/thesis-2dof-halbach.toml \\
+      --from-fit fit.json --amplitude-m 0.002
 
 Normal variation is redrawn while a value would not be positive. --from-fit samples every fitted
 parameter together, log-normally with the fit's standard errors and correlation (the JSON of

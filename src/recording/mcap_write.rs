@@ -89,28 +89,30 @@ impl RecordingOptions {
     /// The same options for a writer whose input is a file or the
     /// simulator (`simulate`, `convert`, `replay --out`): chunks of at
     /// least [`Self::FILE_INPUT_CHUNK_BYTES`].
+    ///
+    /// Their chunks are uncompressed: on the simulated 13-channel rig zstd
+    /// level 1 saved 5 % of the file for over half of `simulate --out`'s
+    /// CPU time, and lz4 1 % for a third of `replay --out`'s (its frame
+    /// checksum repeats the chunk CRC). Every MCAP reader reads
+    /// uncompressed chunks and the chunk CRC still guards them.
     pub fn for_file_input(self) -> Self {
         RecordingOptions {
             min_chunk_bytes: Self::FILE_INPUT_CHUNK_BYTES,
+            compression: Compression::None,
             ..self
         }
     }
 }
 
 impl Default for RecordingOptions {
-    /// Uncompressed chunks: sensor doubles are mostly mantissa noise, and
-    /// on the simulated 13-channel rig zstd level 1 saved 5 % of the file
-    /// for over half of `simulate --out`'s CPU time, lz4 1 % for a third
-    /// of `replay --out`'s (its frame checksum repeats the chunk CRC).
-    /// Every MCAP reader reads uncompressed chunks, the chunk CRC still
-    /// guards them, and [`Compression::Zstd`] and [`Compression::Lz4`]
-    /// stay available for data that does shrink.
+    /// zstd level 1 chunks, 100 ms of data time each: what `record` writes,
+    /// where a crash may cut the file and quantised sensor data shrinks.
     fn default() -> Self {
         RecordingOptions {
             chunk_interval_ns: 100_000_000,
             max_chunk_bytes: 8 << 20,
             min_chunk_bytes: 0,
-            compression: Compression::None,
+            compression: Compression::Zstd { level: 1 },
         }
     }
 }
