@@ -76,6 +76,10 @@ fn examples(page: &str, text: &str) -> Vec<Example> {
             line.chars().count() <= COLUMNS,
             "`{page} --help`: example line wider than {COLUMNS} columns: {line:?}"
         );
+        // A comment line between examples says what the next one does.
+        if !continues && line.starts_with("  # ") {
+            continue;
+        }
         let (code, comment) = split_comment(line);
         if continues {
             let last = found.last_mut().expect("a command to continue");

@@ -144,7 +144,8 @@ Examples:
   # B free, l solved for C_e
   rigscope study optimize --rig thesis-2dof-halbach --amplitude-m 0.002 \\
       --coil-length-m 110.2 --resonance 1 \\
-      --param field_t --from 0.1 --to 1.5 --param coil_length_m --from 10 --to 2000 \\
+      --param field_t --from 0.1 --to 1.5 \\
+      --param coil_length_m --from 10 --to 2000 \\
       --constraint c_e_ns_per_m=6250
 
 Each --param takes the next --from/--to pair. An equality constraint is solved for the last
