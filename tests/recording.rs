@@ -121,7 +121,11 @@ fn bad_files_name_the_file_and_the_offset() {
     assert_eq!(o.status.code(), Some(1));
     let e = err(&o);
     assert!(
-        e.contains("junk.mcap") && e.contains("offset 0") && e.contains("recover"),
+        // Not MCAP at all: `recover` cannot read it either; `convert` may.
+        e.contains("junk.mcap")
+            && e.contains("offset 0")
+            && e.contains("rigscope convert")
+            && !e.contains("recover"),
         "{e}"
     );
     let o = rigscope(&["replay", s(&junk), "--max-speed"]);

@@ -275,7 +275,8 @@ impl PowerSummary {
         }));
         let sink = Finishing {
             sink: Tap(shared.clone()),
-            finish: Box::new(|_| Ok("summary".into())),
+            // The demo prints the summary itself.
+            finish: Box::new(|_| Ok(String::new())),
         };
         (
             SinkSpec {

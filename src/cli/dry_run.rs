@@ -50,7 +50,7 @@ impl<W: Write> DryRunSink<W> {
             .map(|(kind, n)| format!("{n} {}", kind_name(*kind)))
             .collect();
         format!(
-            "nothing (dry run): {} rows decoded, {} printed; events: {}",
+            "wrote nothing (dry run): {} rows decoded, {} printed; events: {}",
             self.rows,
             self.printed,
             if events.is_empty() {
@@ -194,7 +194,7 @@ mod tests {
         assert_eq!(
             sink.summary(),
             format!(
-                "nothing (dry run): 1000 rows decoded, 10 printed; events: 1 {}",
+                "wrote nothing (dry run): 1000 rows decoded, 10 printed; events: 1 {}",
                 kind_name(EventKind::ParseError)
             )
         );

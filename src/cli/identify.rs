@@ -252,7 +252,7 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
     let collected = Arc::new(Mutex::new(Vec::new()));
     let sink = Finishing {
         sink: Collect(collected.clone()),
-        finish: Box::new(|_| Ok("decoded".into())),
+        finish: Box::new(|_| Ok(String::new())),
     };
     let report = run_pipeline(
         vec![source],

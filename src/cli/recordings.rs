@@ -170,8 +170,9 @@ fn mcap_sink_with_options(
         })
         .with_context(|| format!("cannot start recording {}", path.display()))?;
     let sink = Finishing {
-        sink: file,
-        finish: Box::new(move |mut f| {
+        sink: Spanned::new(file),
+        finish: Box::new(move |spanned| {
+            let Spanned { sink: mut f, span } = spanned;
             if let Some(fit) = fit {
                 if !fit.wait_done(FINAL_FIT_WAIT) {
                     eprintln!(
@@ -182,9 +183,10 @@ fn mcap_sink_with_options(
             }
             let done = f.finish()?;
             Ok(format!(
-                "{}: {} rows, {} samples, {} events, {} bytes",
+                "wrote recording {}: {} rows ({} of data), {} samples, {} events, {} bytes",
                 done.path.display(),
                 done.stats.rows_written,
+                span.describe(),
                 done.stats.samples_written,
                 done.stats.events,
                 done.stats.bytes
@@ -198,17 +200,69 @@ fn mcap_sink_with_options(
     })
 }
 
+/// The time span of the samples a sink was given (source time).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Span {
+    first_ns: Option<i64>,
+    last_ns: Option<i64>,
+}
+
+impl Span {
+    fn add(&mut self, block: &SampleBlock) {
+        let (Some(&a), Some(&b)) = (block.t_source_ns.first(), block.t_source_ns.last()) else {
+            return;
+        };
+        self.first_ns = Some(self.first_ns.map_or(a, |f| f.min(a)));
+        self.last_ns = Some(self.last_ns.map_or(b, |l| l.max(b)));
+    }
+
+    /// "12.345 s", from the first sample to the last.
+    fn describe(&self) -> String {
+        match (self.first_ns, self.last_ns) {
+            (Some(a), Some(b)) => format!("{:.3} s", b.saturating_sub(a) as f64 * 1e-9),
+            _ => "no samples".into(),
+        }
+    }
+}
+
+/// A sink that also keeps the time span of what passes through it.
+struct Spanned<S> {
+    sink: S,
+    span: Span,
+}
+
+impl<S> Spanned<S> {
+    fn new(sink: S) -> Spanned<S> {
+        Spanned {
+            sink,
+            span: Span::default(),
+        }
+    }
+}
+
+impl<S: SampleSink> SampleSink for Spanned<S> {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        self.span.add(block);
+        self.sink.write_block(block)
+    }
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        self.sink.write_event(event)
+    }
+}
+
 /// A sink that only counts (replay with nowhere to go).
 struct Count {
     rows: u64,
     blocks: u64,
     events: u64,
+    span: Span,
 }
 
 impl SampleSink for Count {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         self.rows += block.rows() as u64;
         self.blocks += 1;
+        self.span.add(block);
         Ok(())
     }
     fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
@@ -217,17 +271,24 @@ impl SampleSink for Count {
     }
 }
 
-pub fn counting_sink() -> SinkSpec {
+/// Counts what a replay of `file` played; its summary says so (a replay
+/// without `--out` writes nothing).
+pub fn counting_sink(file: &Path) -> SinkSpec {
+    let file = file.display().to_string();
     let sink = Finishing {
         sink: Count {
             rows: 0,
             blocks: 0,
             events: 0,
+            span: Span::default(),
         },
-        finish: Box::new(|c| {
+        finish: Box::new(move |c| {
             Ok(format!(
-                "played {} rows in {} blocks, {} events",
-                c.rows, c.blocks, c.events
+                "played {file}: {} rows ({} of data) in {} blocks, {} events",
+                c.rows,
+                c.span.describe(),
+                c.blocks,
+                c.events
             ))
         }),
     };
@@ -400,7 +461,11 @@ fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> 
     let mut failed = Vec::new();
     for (name, r) in &report.sinks {
         match r {
-            Ok(summary) => eprintln!("wrote {summary}"),
+            // Each sink says what it did ("wrote recording X: ...",
+            // "played X: ...", "live view ..."); one that only feeds the
+            // command (a tap for its own summary) says nothing.
+            Ok(summary) if summary.is_empty() => {}
+            Ok(summary) => eprintln!("{summary}"),
             Err(e) => failed.push(format!("{name}: {e}")),
         }
     }
@@ -515,7 +580,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         Some(rig) => args.live.plan(rig)?,
         None => None,
     };
-    let mut sinks = vec![counting_sink()];
+    let mut sinks = vec![counting_sink(&args.file)];
     if let Some(out) = &args.out {
         let mut extra = BTreeMap::new();
         extra.insert("replayed_from".into(), args.file.display().to_string());
@@ -573,13 +638,7 @@ pub struct InfoArgs {
 pub fn info(args: &InfoArgs) -> Result<()> {
     let file = std::fs::File::open(&args.file)
         .with_context(|| format!("cannot read {}", args.file.display()))?;
-    let info = recording::recording_info_from(file).map_err(|e| {
-        anyhow::anyhow!(
-            "{}: {e}\nhint: `rigscope recover {} --out FIXED.mcap` rebuilds what it can",
-            args.file.display(),
-            args.file.display()
-        )
-    })?;
+    let info = recording::recording_info_from(file).map_err(|e| info_error(&args.file, e))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
     } else {
@@ -587,6 +646,48 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         println!("{}", info.to_string().trim_end());
     }
     Ok(())
+}
+
+/// Why `info` cannot summarise `path`, and what to run instead: a file
+/// that is not MCAP at all (bad magic at offset 0) is named by its format
+/// and sent to `convert` (`recover` cannot read it either); a damaged
+/// recording is sent to `recover`.
+fn info_error(path: &Path, e: RecordingError) -> anyhow::Error {
+    let shown = path.display();
+    if !matches!(e, RecordingError::BadMagic { offset: 0 }) {
+        return anyhow::anyhow!(
+            "{shown}: {e}\nhint: `rigscope recover {shown} --out FIXED.mcap` rebuilds what it can"
+        );
+    }
+    let convert = format!("`rigscope convert {shown} --rig RIG --out OUT.mcap`");
+    match sniff_format(path) {
+        Some(format) => anyhow::anyhow!(
+            "{shown} is a {} file, not an MCAP recording (bad magic at byte offset 0): \
+             `info` reads recordings only.\n\
+             hint: {convert} reads it into one (RIG: a rig file that maps its columns or \
+             signals to channels)",
+            format.name()
+        ),
+        None => anyhow::anyhow!(
+            "{shown} is not an MCAP recording ({e}), and not a CSV, WAV or CAN log rigscope \
+             recognises\nhint: {convert} reads CSV, WAV and CAN logs"
+        ),
+    }
+}
+
+/// The format of a file from its first bytes, if rigscope reads it.
+fn sniff_format(path: &Path) -> Option<rigscope::rig::FileFormat> {
+    use std::io::Read as _;
+    let mut head = Vec::new();
+    std::fs::File::open(path)
+        .ok()?
+        .take(rigscope::acquire::detect::HEAD_BYTES as u64)
+        .read_to_end(&mut head)
+        .ok()?;
+    rigscope::acquire::detect::detect(&head)
+        .ok()
+        .map(|d| d.format)
+        .filter(|&f| f != rigscope::rig::FileFormat::Mcap)
 }
 
 #[derive(Args, Debug)]

@@ -344,7 +344,7 @@ impl Sink for OverlaySink {
 
     fn finish(self: Box<Self>) -> Result<String, RecordingError> {
         Ok(format!(
-            "model overlay of {} channel(s)",
+            "live view: model overlay of {} channel(s)",
             self.plan.outputs.len()
         ))
     }

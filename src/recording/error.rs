@@ -11,13 +11,30 @@ pub enum RecordingError {
     #[error("not an MCAP file: bad magic at byte offset {offset}")]
     BadMagic { offset: u64 },
 
+    // No advice on what to run: `recover` shows this too, and the command
+    // that reads the file adds its own hint.
     #[error(
         "file is truncated at byte offset {offset}: the record there needs {needed} bytes, \
-         {available} are left (an unfinished recording; `rigscope recover` can rebuild it)"
+         {available} are left (an unfinished recording)"
     )]
     Truncated {
         offset: u64,
         needed: u64,
+        available: u64,
+    },
+
+    /// A record length no file could hold: the writer had not filled it in
+    /// yet (it writes a placeholder and fills it in when the chunk closes),
+    /// or the bytes are damaged. Not a byte count to show as one.
+    #[error(
+        "the record at byte offset {offset} (opcode {opcode:#04x}) has an impossible length \
+         field ({length:#x}; {available} bytes are left in the file): the length was never \
+         written (a recording still being written, or one stopped mid-chunk) or is damaged"
+    )]
+    UnwrittenLength {
+        offset: u64,
+        opcode: u8,
+        length: u64,
         available: u64,
     },
 

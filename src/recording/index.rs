@@ -155,11 +155,7 @@ pub fn by_framing<R: Read + Seek>(input: &mut Input<R>) -> Result<Index, Recordi
             .checked_add(RECORD_HEAD)
             .and_then(|p| p.checked_add(len))
             .filter(|&n| n <= input.len())
-            .ok_or(RecordingError::Truncated {
-                offset: pos,
-                needed: RECORD_HEAD.saturating_add(len),
-                available: input.len() - pos,
-            })?;
+            .ok_or_else(|| super::input::short_record(pos, opcode, len, input.len() - pos))?;
         match opcode {
             op::CHUNK => {
                 let (start, end) = input.chunk_log_times_at(pos).unwrap_or((0, u64::MAX));

@@ -37,6 +37,11 @@ pub struct GroupSummary {
     pub rows: u64,
     pub first_time_ns: Option<i64>,
     pub last_time_ns: Option<i64>,
+    /// Which clock the sample times (and the table's `first_s`, `last_s`)
+    /// are on: [`CLOCK_UNIX`] or [`CLOCK_SOURCE`]; `None` without rows.
+    pub clock: Option<String>,
+    /// The first sample's UTC time, when the clock is [`CLOCK_UNIX`].
+    pub start_utc: Option<String>,
     pub duration_s: f64,
     /// Rows per second over the span, `None` with fewer than two rows.
     pub mean_rate_hz: Option<f64>,
@@ -211,6 +216,26 @@ fn summarise(
     }
 }
 
+/// Sample times are Unix-epoch nanoseconds (hardware sources stamp rows
+/// with the host clock).
+pub const CLOCK_UNIX: &str = "unix";
+/// Sample times count from the source's own zero (the simulator, a file
+/// whose time column starts near 0): not a wall time.
+pub const CLOCK_SOURCE: &str = "source";
+
+/// Times from 1980 on are taken as Unix-epoch; no source's own clock runs
+/// for ten years, and no recording predates 1980.
+const UNIX_FROM_NS: i64 = 315_532_800 * 1_000_000_000;
+
+/// The clock of a group whose first sample is at `first_ns`.
+fn clock_of(first_ns: i64) -> &'static str {
+    if first_ns >= UNIX_FROM_NS {
+        CLOCK_UNIX
+    } else {
+        CLOCK_SOURCE
+    }
+}
+
 fn group_summary(g: &ChannelGroup, s: &GroupTotals, dropped: u64) -> GroupSummary {
     let span_ns = match (s.first_time_ns, s.last_time_ns) {
         (Some(a), Some(b)) => b.saturating_sub(a),
@@ -223,6 +248,11 @@ fn group_summary(g: &ChannelGroup, s: &GroupTotals, dropped: u64) -> GroupSummar
         rows: s.rows,
         first_time_ns: s.first_time_ns,
         last_time_ns: s.last_time_ns,
+        clock: s.first_time_ns.map(|t| clock_of(t).to_string()),
+        start_utc: s
+            .first_time_ns
+            .filter(|&t| clock_of(t) == CLOCK_UNIX)
+            .map(utc),
         duration_s,
         mean_rate_hz: (s.rows >= 2 && span_ns > 0).then(|| (s.rows - 1) as f64 / duration_s),
         median_step_ns: s.median_step_ns,
@@ -275,6 +305,9 @@ impl fmt::Display for RecordingInfo {
             self.rigscope_version
         )?;
         writeln!(f, "command:   {}", self.command_line.join(" "))?;
+        for g in &self.groups {
+            write_clock(f, g)?;
+        }
         if self.complete {
             writeln!(
                 f,
@@ -349,6 +382,25 @@ impl fmt::Display for RecordingInfo {
             write_identification(f, id)?;
         }
         Ok(())
+    }
+}
+
+/// Which clock `first_s` and `last_s` of group `g` are on, and its UTC
+/// start where there is one.
+fn write_clock(f: &mut fmt::Formatter<'_>, g: &GroupSummary) -> fmt::Result {
+    match (g.clock.as_deref(), &g.start_utc) {
+        (Some(CLOCK_UNIX), Some(start)) => writeln!(
+            f,
+            "clock:     {}: first_s/last_s are Unix-epoch seconds; first sample at {start} (UTC)",
+            g.name
+        ),
+        (Some(_), _) => writeln!(
+            f,
+            "clock:     {}: first_s/last_s are seconds on the source's own clock \
+             (from its zero, not a wall time)",
+            g.name
+        ),
+        (None, _) => Ok(()),
     }
 }
 
@@ -450,6 +502,77 @@ mod tests {
         assert!(!info.complete);
         assert!(info.groups[0].rows > 100 && info.groups[0].rows < 1000);
         assert!(info.to_string().contains("rigscope recover"));
+    }
+
+    #[test]
+    fn the_clock_of_first_s_is_named_with_a_utc_start() {
+        // The simulator's times start at 0; a host-stamped source's are
+        // Unix-epoch.
+        let sim = recording_info(&testutil::write(
+            &testutil::sim_blocks(0.1, 10, 0),
+            &[],
+            RecordingOptions::default(),
+        ))
+        .unwrap();
+        let g = &sim.groups[0];
+        assert_eq!(g.clock.as_deref(), Some(CLOCK_SOURCE));
+        assert_eq!(g.start_utc, None);
+        let text = sim.to_string();
+        assert!(
+            text.contains("clock:     sim: first_s/last_s are seconds on the source's own clock"),
+            "{text}"
+        );
+        let epoch = 1_700_000_000_123_000_000;
+        let blocks = testutil::sim_blocks(0.1, 10, epoch);
+        let host =
+            recording_info(&testutil::write(&blocks, &[], RecordingOptions::default())).unwrap();
+        let g = &host.groups[0];
+        assert_eq!(g.clock.as_deref(), Some(CLOCK_UNIX));
+        assert_eq!(g.start_utc.as_deref(), Some("2023-11-14T22:13:20.123Z"));
+        let text = host.to_string();
+        assert!(
+            text.contains(
+                "clock:     sim: first_s/last_s are Unix-epoch seconds; \
+                 first sample at 2023-11-14T22:13:20.123Z (UTC)"
+            ),
+            "{text}"
+        );
+        let json = serde_json::to_value(&host).unwrap();
+        assert_eq!(json["groups"][0]["clock"], "unix");
+        assert_eq!(json["groups"][0]["start_utc"], "2023-11-14T22:13:20.123Z");
+    }
+
+    /// A file still being written ends in a chunk whose length field is the
+    /// writer's placeholder (all ones): that is said, not printed as a
+    /// byte count, and the library does not advise `recover`.
+    #[test]
+    fn an_unwritten_chunk_length_is_named_not_counted() {
+        let options = RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        };
+        let mut bytes = testutil::write(&testutil::sim_blocks(0.2, 10, 0), &[], options);
+        let mut pos = 8;
+        let mut chunks = 0;
+        loop {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            if bytes[pos] == mcap::records::op::CHUNK {
+                chunks += 1;
+                if chunks == 3 {
+                    bytes.truncate(pos + 9 + len / 2);
+                    bytes[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+                    break;
+                }
+            }
+            pos += 9 + len;
+        }
+        let info = recording_info(&bytes).unwrap();
+        assert!(!info.complete);
+        let reason = info.incomplete_reason.unwrap();
+        assert!(reason.contains("impossible length field"), "{reason}");
+        assert!(reason.contains("never written"), "{reason}");
+        assert!(!reason.contains("18446744073709551615"), "{reason}");
+        assert!(!reason.contains("rigscope recover"), "{reason}");
     }
 
     #[test]

@@ -109,11 +109,7 @@ impl<R: Read + Seek> Input<R> {
         let available = self.len.saturating_sub(pos);
         let needed = RECORD_HEAD.saturating_add(body_len);
         if needed > available {
-            return Err(RecordingError::Truncated {
-                offset: pos,
-                needed,
-                available,
-            });
+            return Err(short_record(pos, opcode, body_len, available));
         }
         if body_len > RECORD_LIMIT {
             return Err(RecordingError::BadRecord {
@@ -180,4 +176,25 @@ impl<R: Read + Seek> Input<R> {
 
 fn read_error(offset: u64, source: std::io::Error) -> RecordingError {
     RecordingError::Read { offset, source }
+}
+
+/// The error for a record at `offset` whose `body_len` runs past the
+/// `available` bytes: an unfinished recording's last record, or, when no
+/// record this reader accepts could be that long, a length field that was
+/// never written or is damaged (the count is then not worth printing).
+pub fn short_record(offset: u64, opcode: u8, body_len: u64, available: u64) -> RecordingError {
+    if body_len > RECORD_LIMIT {
+        RecordingError::UnwrittenLength {
+            offset,
+            opcode,
+            length: body_len,
+            available,
+        }
+    } else {
+        RecordingError::Truncated {
+            offset,
+            needed: RECORD_HEAD.saturating_add(body_len),
+            available,
+        }
+    }
 }

@@ -420,6 +420,43 @@ mod tests {
         ends
     }
 
+    /// `recover` on a file still being written: its last chunk's length is
+    /// the writer's placeholder (all ones). The report says the length was
+    /// never written, not "needs 18446744073709551615 bytes", and does not
+    /// suggest running `recover`.
+    #[test]
+    fn an_unwritten_chunk_length_is_reported_as_such() {
+        let mut bytes = testutil::write(&testutil::sim_blocks(0.2, 10, 0), &[], ten_ms());
+        let mut pos = 8;
+        let mut chunks = 0;
+        loop {
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            if bytes[pos] == op::CHUNK {
+                chunks += 1;
+                if chunks == 3 {
+                    bytes.truncate(pos + 9 + len / 2);
+                    bytes[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+                    break;
+                }
+            }
+            pos += 9 + len;
+        }
+        let (report, _) = recovered(&bytes);
+        assert_eq!(report.chunks_kept, 2);
+        let said: Vec<String> = report
+            .stop_reason
+            .iter()
+            .cloned()
+            .chain(report.lost.iter().map(|l| l.reason.clone()))
+            .collect();
+        assert!(!said.is_empty());
+        for text in &said {
+            assert!(text.contains("never written"), "{text}");
+            assert!(!text.contains("18446744073709551615"), "{text}");
+            assert!(!text.contains("rigscope recover"), "{text}");
+        }
+    }
+
     #[test]
     fn nothing_to_keep_is_an_error() {
         let mut out = Cursor::new(Vec::new());
