@@ -51,9 +51,9 @@ enum Command {
     /// Play a recording through the pipeline (and re-record a slice).
     Replay(cli::recordings::ReplayArgs),
     /// Summarise a recording: channels, rates, gaps, drops, the rig.
-    Info(cli::recordings::InfoArgs),
+    Info(cli::inspect::InfoArgs),
     /// Rebuild a readable, indexed recording from a truncated one.
-    Recover(cli::recordings::RecoverArgs),
+    Recover(cli::inspect::RecoverArgs),
     /// Test report of recordings: segments, FRF points, damper loops, power, quality, fit.
     Report(cli::report::ReportArgs),
     /// Throughput benchmarks: simulation, recording, decoding, identification.
@@ -85,8 +85,8 @@ fn main() -> ExitCode {
         Command::Record(a) => cli::record::run(a),
         Command::Convert(a) => cli::convert::run(a),
         Command::Replay(a) => cli::recordings::replay(a),
-        Command::Info(a) => done(cli::recordings::info(a)),
-        Command::Recover(a) => done(cli::recordings::recover(a)),
+        Command::Info(a) => done(cli::inspect::info(a)),
+        Command::Recover(a) => done(cli::inspect::recover(a)),
         Command::Report(a) => done(cli::report::run(a)),
         Command::Bench(a) => done(cli::bench::run(a)),
         Command::Study(a) => done(cli::study::run(a)),

@@ -11,6 +11,7 @@ pub mod identify;
 pub mod identify_view;
 pub mod identify_windows;
 pub mod inputs;
+pub mod inspect;
 pub mod live;
 pub mod modal;
 pub mod output;
