@@ -1,5 +1,6 @@
 //! Recording commands and the shared running of the pipeline: MCAP sinks,
-//! Ctrl-C and SIGTERM handling, status, and `replay`, `info`, `recover`.
+//! Ctrl-C and SIGTERM handling, status, and `replay` (`info` and `recover`
+//! are in `inspect`).
 
 use super::inputs::InputNote;
 use super::live::{IdentifyLiveArgs, LivePlan};
@@ -170,8 +171,9 @@ fn mcap_sink_with_options(
         })
         .with_context(|| format!("cannot start recording {}", path.display()))?;
     let sink = Finishing {
-        sink: file,
-        finish: Box::new(move |mut f| {
+        sink: Spanned::new(file),
+        finish: Box::new(move |spanned| {
+            let Spanned { sink: mut f, span } = spanned;
             if let Some(fit) = fit {
                 if !fit.wait_done(FINAL_FIT_WAIT) {
                     eprintln!(
@@ -182,9 +184,10 @@ fn mcap_sink_with_options(
             }
             let done = f.finish()?;
             Ok(format!(
-                "{}: {} rows, {} samples, {} events, {} bytes",
+                "wrote recording {}: {} rows ({} of data), {} samples, {} events, {} bytes",
                 done.path.display(),
                 done.stats.rows_written,
+                span.describe(),
                 done.stats.samples_written,
                 done.stats.events,
                 done.stats.bytes
@@ -198,17 +201,69 @@ fn mcap_sink_with_options(
     })
 }
 
+/// The time span of the samples a sink was given (source time).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Span {
+    first_ns: Option<i64>,
+    last_ns: Option<i64>,
+}
+
+impl Span {
+    fn add(&mut self, block: &SampleBlock) {
+        let (Some(&a), Some(&b)) = (block.t_source_ns.first(), block.t_source_ns.last()) else {
+            return;
+        };
+        self.first_ns = Some(self.first_ns.map_or(a, |f| f.min(a)));
+        self.last_ns = Some(self.last_ns.map_or(b, |l| l.max(b)));
+    }
+
+    /// "12.345 s", from the first sample to the last.
+    fn describe(&self) -> String {
+        match (self.first_ns, self.last_ns) {
+            (Some(a), Some(b)) => format!("{:.3} s", b.saturating_sub(a) as f64 * 1e-9),
+            _ => "no samples".into(),
+        }
+    }
+}
+
+/// A sink that also keeps the time span of what passes through it.
+struct Spanned<S> {
+    sink: S,
+    span: Span,
+}
+
+impl<S> Spanned<S> {
+    fn new(sink: S) -> Spanned<S> {
+        Spanned {
+            sink,
+            span: Span::default(),
+        }
+    }
+}
+
+impl<S: SampleSink> SampleSink for Spanned<S> {
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        self.span.add(block);
+        self.sink.write_block(block)
+    }
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        self.sink.write_event(event)
+    }
+}
+
 /// A sink that only counts (replay with nowhere to go).
 struct Count {
     rows: u64,
     blocks: u64,
     events: u64,
+    span: Span,
 }
 
 impl SampleSink for Count {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         self.rows += block.rows() as u64;
         self.blocks += 1;
+        self.span.add(block);
         Ok(())
     }
     fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
@@ -217,17 +272,24 @@ impl SampleSink for Count {
     }
 }
 
-pub fn counting_sink() -> SinkSpec {
+/// Counts what a replay of `file` played; its summary says so (a replay
+/// without `--out` writes nothing).
+pub fn counting_sink(file: &Path) -> SinkSpec {
+    let file = file.display().to_string();
     let sink = Finishing {
         sink: Count {
             rows: 0,
             blocks: 0,
             events: 0,
+            span: Span::default(),
         },
-        finish: Box::new(|c| {
+        finish: Box::new(move |c| {
             Ok(format!(
-                "played {} rows in {} blocks, {} events",
-                c.rows, c.blocks, c.events
+                "played {file}: {} rows ({} of data) in {} blocks, {} events",
+                c.rows,
+                c.span.describe(),
+                c.blocks,
+                c.events
             ))
         }),
     };
@@ -400,7 +462,11 @@ fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> 
     let mut failed = Vec::new();
     for (name, r) in &report.sinks {
         match r {
-            Ok(summary) => eprintln!("wrote {summary}"),
+            // Each sink says what it did ("wrote recording X: ...",
+            // "played X: ...", "live view ..."); one that only feeds the
+            // command (a tap for its own summary) says nothing.
+            Ok(summary) if summary.is_empty() => {}
+            Ok(summary) => eprintln!("{summary}"),
             Err(e) => failed.push(format!("{name}: {e}")),
         }
     }
@@ -515,7 +581,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         Some(rig) => args.live.plan(rig)?,
         None => None,
     };
-    let mut sinks = vec![counting_sink()];
+    let mut sinks = vec![counting_sink(&args.file)];
     if let Some(out) = &args.out {
         let mut extra = BTreeMap::new();
         extra.insert("replayed_from".into(), args.file.display().to_string());
@@ -556,89 +622,6 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         l.print_summary(None);
     }
     Ok(lost)
-}
-
-#[derive(Args, Debug)]
-#[command(after_help = "\
-Examples:
-  rigscope info recordings/shaker-table-3-1.mcap
-  rigscope info recordings/shaker-table-3-1.mcap --json | jq .groups")]
-pub struct InfoArgs {
-    pub file: PathBuf,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    pub json: bool,
-}
-
-pub fn info(args: &InfoArgs) -> Result<()> {
-    let file = std::fs::File::open(&args.file)
-        .with_context(|| format!("cannot read {}", args.file.display()))?;
-    let info = recording::recording_info_from(file).map_err(|e| {
-        anyhow::anyhow!(
-            "{}: {e}\nhint: `rigscope recover {} --out FIXED.mcap` rebuilds what it can",
-            args.file.display(),
-            args.file.display()
-        )
-    })?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&info)?);
-    } else {
-        println!("file:      {}", args.file.display());
-        println!("{}", info.to_string().trim_end());
-    }
-    Ok(())
-}
-
-#[derive(Args, Debug)]
-#[command(after_help = "\
-Examples:
-  rigscope recover recordings/truncated.mcap --out fixed.mcap")]
-pub struct RecoverArgs {
-    /// The truncated or damaged recording (also its `.NAME.partial` file).
-    pub file: PathBuf,
-    #[arg(long, value_name = "FIXED")]
-    pub out: PathBuf,
-    /// Overwrite an existing output file.
-    #[arg(long)]
-    pub force: bool,
-}
-
-pub fn recover(args: &RecoverArgs) -> Result<()> {
-    let file = std::fs::File::open(&args.file)
-        .with_context(|| format!("cannot read {}", args.file.display()))?;
-    let mut out = super::output::OutputFile::create(&args.out, args.force)?;
-    // Read a chunk at a time and written straight to the file.
-    let report = recording::recover_from(file, out.seekable())
-        .with_context(|| format!("recovering {}", args.file.display()))?;
-    out.finish()?;
-    println!(
-        "recovered {}: {} chunks, {} messages, {} samples kept; {} bytes dropped after offset {}{}",
-        args.out.display(),
-        report.chunks_kept,
-        report.messages_kept,
-        report.samples_kept,
-        report.bytes_dropped,
-        report.last_good_offset,
-        report
-            .stop_reason
-            .as_deref()
-            .map(|r| format!(" ({r})"))
-            .unwrap_or_default()
-    );
-    for lost in &report.lost {
-        println!(
-            "lost {} (damaged bytes {}..{}: {}); recorded as a gap event",
-            lost.times(),
-            lost.from_offset,
-            lost.to_offset
-                .map_or("the end".to_string(), |o| o.to_string()),
-            lost.reason
-        );
-    }
-    if let Some(t) = report.last_time_ns {
-        println!("last sample kept at t = {:.3} s", t as f64 / 1e9);
-    }
-    Ok(())
 }
 
 /// `--viewer` parsed (`none`: `None`). A viewer needs a display: without
