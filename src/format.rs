@@ -21,9 +21,34 @@ pub fn sig(v: f64, figures: usize) -> String {
     }
 }
 
+/// An interval as `[lo, hi]` with at least `figures` significant figures,
+/// and as many more (up to 15) as it takes for the two ends to differ: a
+/// narrow interval around a large value would otherwise print as
+/// `[9188, 9188]` and hide its width.
+pub fn interval(lo: f64, hi: f64, figures: usize) -> String {
+    let mut f = figures;
+    let distinct = lo.is_finite() && hi.is_finite() && lo != hi;
+    while distinct && f < 15 && sig(lo, f) == sig(hi, f) {
+        f += 1;
+    }
+    format!("[{}, {}]", sig(lo, f), sig(hi, f))
+}
+
 #[cfg(test)]
 mod tests {
-    use super::sig;
+    use super::{interval, sig};
+
+    #[test]
+    fn interval_ends_differ() {
+        assert_eq!(interval(9187.6, 9188.4, 4), "[9187.6, 9188.4]");
+        assert_eq!(interval(9187.96, 9188.04, 4), "[9187.96, 9188.04]");
+        // Wide intervals keep the plain figures.
+        assert_eq!(interval(2.8, 3.1, 4), "[2.800, 3.100]");
+        assert_eq!(interval(1.5e6, 1.5001e6, 4), "[1.5000e6, 1.5001e6]");
+        // Equal or non-finite ends stay as they are.
+        assert_eq!(interval(1.0, 1.0, 4), "[1.000, 1.000]");
+        assert_eq!(interval(f64::NAN, 1.0, 4), "[NaN, 1.000]");
+    }
 
     #[test]
     fn fixed_where_readable_else_scientific() {

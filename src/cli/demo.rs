@@ -243,6 +243,39 @@ pub struct PowerSummary {
     pub energy_j: f64,
     pub peak_power_w: f64,
     pub peak_time_s: f64,
+    /// Source times of the first and last row seen: the span the energy
+    /// covers, shorter than `--duration-s` when Ctrl-C stopped the run.
+    pub first_t_ns: Option<i64>,
+    pub last_t_ns: i64,
+}
+
+impl PowerSummary {
+    /// Seconds from the first row seen to the last (0 with under two rows).
+    pub fn span_s(&self) -> f64 {
+        self.first_t_ns
+            .map_or(0.0, |t0| (self.last_t_ns - t0) as f64 / 1e9)
+    }
+
+    /// The energy line, over the span actually run: a run stopped early
+    /// says so instead of claiming the `asked_s` it did not reach.
+    pub fn energy_line(&self, asked_s: f64) -> String {
+        let span = self.span_s();
+        let mean = if span > 0.0 {
+            format!("mean {:.4e} W", self.energy_j / span)
+        } else {
+            "no mean: under two samples".into()
+        };
+        // Short by more than two samples: stopped early.
+        let early = if span + 2.0 * self.dt_s < asked_s {
+            format!("; stopped early, {asked_s} s were asked")
+        } else {
+            String::new()
+        };
+        format!(
+            "harvested energy: {:.4e} J over the {span:.2} s run ({mean}{early})",
+            self.energy_j
+        )
+    }
 }
 
 impl PowerSummary {
@@ -294,6 +327,10 @@ impl SampleSink for Tap {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let channels = block.values.len().checked_div(block.rows()).unwrap_or(0);
+        if let (Some(first), Some(last)) = (block.t_source_ns.first(), block.t_source_ns.last()) {
+            s.first_t_ns.get_or_insert(*first);
+            s.last_t_ns = *last;
+        }
         for (k, row) in block.values.chunks_exact(channels.max(1)).enumerate() {
             let power = |v: f64| s.voltage_load.map_or(v, |r| v * v / r);
             let (p, p_first) = (power(row[s.total]), power(row[s.first]));
@@ -349,12 +386,7 @@ fn print_summary(model: &Model, spec: &ExcitationSpec, args: &DemoArgs, w: &Powe
             w.peak_power_w, w.peak_time_s
         );
     }
-    println!(
-        "harvested energy: {:.4e} J over {} s (mean {:.4e} W)",
-        w.energy_j,
-        args.duration_s,
-        w.energy_j / args.duration_s
-    );
+    println!("{}", w.energy_line(args.duration_s));
 }
 
 /// `DIR/STEM.EXT`, or `DIR/STEM-2.EXT`, `-3`, ... when that exists: two

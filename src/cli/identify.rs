@@ -195,6 +195,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             .map(|k| dotted_key(&rig, k))
             .collect::<Result<_>>()?;
     }
+    warn_rig_differs(&args.file, &rig);
     if let Some(window_s) = args.window_s {
         return super::identify_windows::run(args, &rig, &options, window_s);
     }
@@ -208,6 +209,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
     plan.name_results(&Model::from_rig(&rig)?.ss, &mut result);
+    if let Some(warning) = poor_fit_warning(&result) {
+        eprintln!("{warning}");
+    }
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
         Format::Table | Format::Csv => print!("{}", table(&rig, &result, &segments)?),
@@ -226,6 +230,107 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     };
     super::identify_view::show(&args.viewer, &args.file, args.force, &shown)?;
     Ok(())
+}
+
+/// Above this NRMSE on any channel the fit explains little of it: the
+/// residual's RMS is over half the channel's (under 75 % of its power
+/// explained). A rig that matches its recording fits well below it.
+pub const POOR_FIT_NRMSE: f64 = 0.5;
+
+/// A warning when a converged fit still explains little of the data.
+fn poor_fit_warning(r: &Identification) -> Option<String> {
+    let poor: Vec<String> = r
+        .fit
+        .nrmse
+        .iter()
+        .filter(|(_, e)| e.is_nan() || **e > POOR_FIT_NRMSE)
+        .map(|(channel, e)| format!("{channel} {e:.2}"))
+        .collect();
+    if poor.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "warning: the fit explains little of the data: NRMSE {} (above {POOR_FIT_NRMSE}; 0 is a perfect fit, 1 no better than predicting zero), even though the optimiser converged. Check that --rig is the rig that made this recording, that its channels map to the right quantities and units, and that --from-s/--to-s cover excited data.",
+        poor.join(", ")
+    ))
+}
+
+/// Warns on stderr when `rig` differs from the rig stored in an `.mcap`
+/// (its `rig.toml` attachment), key by key. Files without a stored rig,
+/// and recordings that do not open (reported by the read itself), pass.
+fn warn_rig_differs(path: &Path, rig: &Rig) {
+    if path.extension().and_then(|e| e.to_str()) != Some("mcap") {
+        return;
+    }
+    let Ok(rec) = super::recordings::open_recording(path) else {
+        return;
+    };
+    let text = &rec.meta().rig_toml;
+    if text.trim().is_empty() {
+        return;
+    }
+    let origin = format!("{} (its stored rig.toml)", path.display());
+    let stored = match Rig::parse(text, &origin, &[]) {
+        Ok(stored) => stored,
+        Err(e) => {
+            eprintln!("warning: cannot compare --rig with the rig stored in {origin}: {e}");
+            return;
+        }
+    };
+    let diffs = rig_differences(&stored, rig);
+    if diffs.is_empty() {
+        return;
+    }
+    const SHOWN: usize = 12;
+    // The name line, when there is one, is not a value.
+    let values = diffs.iter().filter(|d| !d.starts_with("name: ")).count();
+    eprintln!(
+        "warning: --rig {} differs from the rig stored in {} (its rig.toml attachment) in {} value(s); check that it describes the rig that made this recording (a fitted rig or --set differs on purpose):",
+        rig.origin,
+        path.display(),
+        values
+    );
+    for d in diffs.iter().take(SHOWN) {
+        eprintln!("  {d}");
+    }
+    if diffs.len() > SHOWN {
+        eprintln!("  ... and {} more", diffs.len() - SHOWN);
+    }
+}
+
+/// `key: recording X, --rig Y` for each numeric key whose values differ
+/// (or that only one of the two has), led by the names when they differ
+/// too. A rig renamed, with the same values, does not count: the shipped
+/// recording's `thesis-2dof-shaker` is `thesis-2dof-halbach` with its
+/// instruments.
+fn rig_differences(stored: &Rig, given: &Rig) -> Vec<String> {
+    let mut keys = stored.numeric_keys();
+    keys.extend(given.numeric_keys());
+    keys.sort();
+    keys.dedup();
+    let show = |v: Option<f64>| v.map_or("absent".into(), sig);
+    let mut out = Vec::new();
+    for key in keys {
+        let (a, b) = (stored.value(&key), given.value(&key));
+        let same = match (a, b) {
+            (Some(a), Some(b)) => a == b || (a - b).abs() <= 1e-12 * a.abs().max(b.abs()),
+            (None, None) => true,
+            _ => false,
+        };
+        if !same {
+            out.push(format!("{key}: recording {}, --rig {}", show(a), show(b)));
+        }
+    }
+    if !out.is_empty() && stored.name != given.name {
+        out.insert(
+            0,
+            format!(
+                "name: recording \"{}\", --rig \"{}\"",
+                stored.name, given.name
+            ),
+        );
+    }
+    out
 }
 
 /// Groups and blocks of any file rigscope reads.
@@ -473,7 +578,7 @@ fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> 
     );
     for (name, p) in &r.parameters {
         if p.identifiable {
-            let ci = format!("[{}, {}]", sig(p.ci95[0]), sig(p.ci95[1]));
+            let ci = rigscope::format::interval(p.ci95[0], p.ci95[1], 4);
             let _ = writeln!(
                 s,
                 "{name:<24} {:>14} {:>12} {ci:>28} {:>14}",
@@ -561,9 +666,8 @@ fn write_rig(rig: &Rig, r: &Identification, out: &Path, force: bool) -> Result<(
         }
         let note = if p.identifiable {
             format!(
-                " # fitted by rigscope identify: 95 % interval [{}, {}]",
-                sig(p.ci95[0]),
-                sig(p.ci95[1])
+                " # fitted by rigscope identify: 95 % interval {}",
+                rigscope::format::interval(p.ci95[0], p.ci95[1], 4)
             )
         } else {
             format!(" # {name}: not identifiable from this recording; kept")

@@ -149,8 +149,8 @@ impl LivePlan {
         };
         let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
         println!(
-            "live identification: {} fits ({} full, {} warm-started, {} failed); final window {a:.1}-{b:.1} s:",
-            s.stats.fits, s.stats.full_fits, s.stats.warm_fits, s.stats.failures
+            "live identification: {}; final window {a:.1}-{b:.1} s:",
+            s.stats.describe()
         );
         let header_truth = if truth.is_some() {
             "   truth   error"
@@ -164,7 +164,7 @@ impl LivePlan {
         for ((name, p), key) in last.parameters.iter().zip(&self.options.fit.keys) {
             let sig = super::frf::sig;
             let ci = if p.identifiable {
-                format!("[{}, {}]", sig(p.ci95[0]), sig(p.ci95[1]))
+                rigscope::format::interval(p.ci95[0], p.ci95[1], 4)
             } else {
                 "not identifiable".into()
             };

@@ -161,15 +161,46 @@ impl LiveWindow {
     }
 }
 
-/// Counts of what the live fitter did.
+/// Counts of what the live fitter did. Each window fitted counts once as
+/// `full_fits` (from the rig's start values) or `warm_fits` (from the
+/// previous estimate), and once as `fits` (an estimate) or `failures`, so
+/// `full_fits + warm_fits == fits + failures`.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LiveFitStats {
+    /// Windows that gave an estimate.
     pub fits: usize,
     pub full_fits: usize,
     pub warm_fits: usize,
-    /// Warm refits redone in full.
+    /// Warm-started windows whose refit was poor and was redone in full
+    /// (counted in `warm_fits` only).
     pub redone: usize,
     pub failures: usize,
+}
+
+impl LiveFitStats {
+    /// Windows fitted, whether or not they gave an estimate.
+    pub fn tried(&self) -> usize {
+        self.full_fits + self.warm_fits
+    }
+
+    /// The counts in words, adding up: "3 windows fitted (1 from the start
+    /// values, 2 warm-started from the previous estimate, 1 of them redone
+    /// in full): 3 estimates, 0 failed".
+    pub fn describe(&self) -> String {
+        let redone = if self.redone > 0 {
+            format!(", {} of them redone in full", self.redone)
+        } else {
+            String::new()
+        };
+        format!(
+            "{} windows fitted ({} from the start values, {} warm-started from the previous estimate{redone}): {} estimates, {} failed",
+            self.tried(),
+            self.full_fits,
+            self.warm_fits,
+            self.fits,
+            self.failures
+        )
+    }
 }
 
 /// The refit policy (module docs).
@@ -206,6 +237,12 @@ impl LiveFitter {
 
     /// Fit one window's segments (those long enough: see `min_segment`).
     pub fn fit(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
+        // Counted once here, whatever happens next (`LiveFitStats`).
+        if self.settled().is_some() {
+            self.stats.warm_fits += 1;
+        } else {
+            self.stats.full_fits += 1;
+        }
         let long: Vec<Dataset> = segments
             .iter()
             .filter(|d| d.samples() as f64 / d.rate_hz >= self.min_segment_s)
@@ -226,18 +263,19 @@ impl LiveFitter {
         result
     }
 
-    fn fit_inner(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
-        let settled = self
-            .last
+    /// The last estimate, when a refit can start from it.
+    fn settled(&self) -> Option<&Identification> {
+        self.last
             .as_ref()
-            .filter(|l| l.fit.converged && l.parameters.iter().all(|(_, p)| p.identifiable));
-        let Some(last) = settled else {
-            self.stats.full_fits += 1;
+            .filter(|l| l.fit.converged && l.parameters.iter().all(|(_, p)| p.identifiable))
+    }
+
+    fn fit_inner(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
+        let Some(last) = self.settled() else {
             return super::identify(&self.rig, segments, &self.options.fit);
         };
         let previous = nrmse_sum(last);
         let warm: WarmStart = last.warm.clone();
-        self.stats.warm_fits += 1;
         let refit = super::refit(&self.rig, segments, &warm, self.options.max_iterations);
         let good = refit
             .as_ref()
@@ -246,7 +284,6 @@ impl LiveFitter {
             return refit;
         }
         self.stats.redone += 1;
-        self.stats.full_fits += 1;
         let full = super::identify(&self.rig, segments, &self.options.fit);
         match (refit, full) {
             (Ok(a), Ok(b)) => Ok(if nrmse_sum(&a) < nrmse_sum(&b) { a } else { b }),
@@ -423,5 +460,22 @@ mod tests {
         assert_eq!(s.fits, 11, "{s:?}");
         assert!(s.warm_fits >= 8, "later windows refit warm: {s:?}");
         assert_eq!(s.failures, 0);
+        // Each window counts once as full or warm, once as fit or failed.
+        assert_eq!(s.full_fits + s.warm_fits, s.fits + s.failures, "{s:?}");
+    }
+
+    #[test]
+    fn counts_add_up_in_words() {
+        let s = LiveFitStats {
+            fits: 2,
+            full_fits: 1,
+            warm_fits: 2,
+            redone: 1,
+            failures: 1,
+        };
+        assert_eq!(
+            s.describe(),
+            "3 windows fitted (1 from the start values, 2 warm-started from the previous estimate, 1 of them redone in full): 2 estimates, 1 failed"
+        );
     }
 }

@@ -373,11 +373,8 @@ impl Sink for LiveFitSink {
         let s = self.shared.state();
         let tried = (s.stats.fits + s.stats.failures).max(1) as f64;
         Ok(format!(
-            "live identification: {} fits ({} full, {} warm), {} failed, {} windows skipped while busy; {:.0} ms a fit on average, {:.0} ms the longest",
-            s.stats.fits,
-            s.stats.full_fits,
-            s.stats.warm_fits,
-            s.stats.failures,
+            "live identification: {}; {} windows skipped while busy; {:.0} ms a fit on average, {:.0} ms the longest",
+            s.stats.describe(),
             s.skipped,
             s.fit_ms_total / tried,
             s.fit_ms_max

@@ -385,10 +385,9 @@ fn write_identification(
         match (num("value"), lo, hi) {
             (Some(v), Some(lo), Some(hi)) => write!(
                 f,
-                "\n  {key:<22} {:>12}  95 % [{}, {}]",
+                "\n  {key:<22} {:>12}  95 % {}",
                 sig(v),
-                sig(lo),
-                sig(hi)
+                crate::format::interval(lo, hi, 5)
             )?,
             (Some(v), _, _) => write!(f, "\n  {key:<22} {:>12}  not identifiable", sig(v))?,
             _ => write!(f, "\n  {key:<22} -")?,
