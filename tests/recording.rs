@@ -112,6 +112,35 @@ fn simulate_to_mcap_then_info_and_replay_a_slice() {
     assert!(err(&o).contains("--force"), "{}", err(&o));
 }
 
+/// `--out DIR --force` used to record the whole run and then fail at the
+/// rename, without naming the partial file it kept: a directory is refused
+/// before anything runs.
+#[test]
+fn a_directory_as_out_is_refused_before_recording() {
+    let dir = scratch("outdir");
+    let target = dir.join("runs");
+    std::fs::create_dir_all(&target).unwrap();
+    let o = rigscope(&[
+        "record",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--source",
+        "sim",
+        "--duration-s",
+        "1",
+        "--out",
+        s(&target),
+        "--force",
+    ]);
+    assert!(!o.status.success(), "exit 0: {}", err(&o));
+    let e = err(&o);
+    assert!(e.contains("is a directory: --out takes a file name"), "{e}");
+    assert!(
+        !dir.join(".runs.partial").exists(),
+        "a partial file was left"
+    );
+}
+
 #[test]
 fn bad_files_name_the_file_and_the_offset() {
     let dir = scratch("bad");

@@ -125,6 +125,20 @@ pub enum RecordingError {
     #[error("{path} already exists; pass --force to overwrite it")]
     Exists { path: PathBuf },
 
+    #[error("{path} is a directory: --out takes a file name, e.g. {path}/run.mcap")]
+    IsDirectory { path: PathBuf },
+
+    #[error(
+        "cannot rename {partial} to {path}: {source}; the finished recording is kept in \
+         {partial} (it is complete: rename it yourself)"
+    )]
+    Rename {
+        partial: PathBuf,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
     #[error(
         "{path}: {source} ({bytes_written} bytes and {samples_written} samples written; \
          the partial file is kept, `rigscope recover` can rebuild it)"

@@ -55,6 +55,13 @@ pub fn create_recording(
     meta: &RecordingMeta,
     options: RecordingOptions,
 ) -> Result<RecordingFile, RecordingError> {
+    // Even with --force: a directory is never replaced by a recording, and
+    // finding that out at the rename would cost the whole run.
+    if path.is_dir() {
+        return Err(RecordingError::IsDirectory {
+            path: path.to_path_buf(),
+        });
+    }
     if !force && path.exists() {
         return Err(RecordingError::Exists {
             path: path.to_path_buf(),
@@ -154,7 +161,11 @@ impl RecordingFile {
         if !self.force && self.path.exists() {
             return Err(RecordingError::Exists { path: self.path });
         }
-        fs::rename(&self.partial, &self.path).map_err(io_error(&self.path))?;
+        fs::rename(&self.partial, &self.path).map_err(|source| RecordingError::Rename {
+            partial: self.partial.clone(),
+            path: self.path.clone(),
+            source,
+        })?;
         Ok(FinishedFile {
             path: self.path,
             stats,
