@@ -13,6 +13,7 @@
 //! [`InputReport`] with a short excerpt) and skipped, never fatal and never
 //! a panic. It must not decode signals.
 
+use super::logs::Lines;
 use std::io::{self, BufRead};
 
 use super::frame::{CAN_ERR_FLAG, CanFrame};
@@ -213,9 +214,8 @@ fn trim(mut line: &[u8]) -> &[u8] {
 /// Reads frames from a candump log, line by line, counting bad lines.
 #[derive(Debug)]
 pub struct CandumpReader<R> {
-    input: R,
-    line: Vec<u8>,
-    line_no: u64,
+    /// Lines of at most `MAX_LINE_BYTES`, numbered from 1.
+    lines: Lines<R>,
     errors: Vec<CandumpError>,
     /// Bad lines kept so far, including those already taken.
     kept: usize,
@@ -226,9 +226,7 @@ pub struct CandumpReader<R> {
 impl<R: BufRead> CandumpReader<R> {
     pub fn new(input: R) -> Self {
         CandumpReader {
-            input,
-            line: Vec::with_capacity(MAX_LINE_BYTES),
-            line_no: 0,
+            lines: Lines::new(input, MAX_LINE_BYTES),
             errors: Vec::new(),
             kept: 0,
             bad_lines: 0,
@@ -243,13 +241,13 @@ impl<R: BufRead> CandumpReader<R> {
     /// end of the input. Only I/O errors are returned.
     pub fn next_frame(&mut self) -> io::Result<Option<CanFrame>> {
         loop {
-            let Some(too_long) = self.read_line()? else {
+            let Some(too_long) = self.lines.next_line()? else {
                 return Ok(None);
             };
             let parsed = if too_long {
                 Err("line longer than 512 bytes")
             } else {
-                parse_any_line(&self.line)
+                parse_any_line(&self.lines.line)
             };
             match parsed {
                 Ok(Some(frame)) => {
@@ -269,7 +267,7 @@ impl<R: BufRead> CandumpReader<R> {
 
     /// Lines read so far.
     pub fn lines(&self) -> u64 {
-        self.line_no
+        self.lines.number
     }
 
     /// The first [`MAX_KEPT_ERRORS`] bad lines, in order (less those
@@ -297,53 +295,18 @@ impl<R: BufRead> CandumpReader<R> {
     fn bad_line(&mut self, reason: &str) {
         self.bad_lines += 1;
         self.report.read += 1;
-        self.report
-            .reject(format!("line {}", self.line_no), &self.line, reason);
+        self.report.reject(
+            format!("line {}", self.lines.number),
+            &self.lines.line,
+            reason,
+        );
         if self.kept < MAX_KEPT_ERRORS {
             self.kept += 1;
             self.errors.push(CandumpError {
-                line: self.line_no,
+                line: self.lines.number,
                 reason: reason.to_string(),
             });
         }
-    }
-
-    /// Reads one line (without its newline) into `self.line`, keeping at
-    /// most `MAX_LINE_BYTES`. `None` at end of input; `Some(true)` when the
-    /// line was longer and its tail was discarded.
-    fn read_line(&mut self) -> io::Result<Option<bool>> {
-        self.line.clear();
-        let mut too_long = false;
-        let mut any = false;
-        loop {
-            let buf = match self.input.fill_buf() {
-                Ok(buf) => buf,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
-            if buf.is_empty() {
-                break;
-            }
-            any = true;
-            let (chunk, used, done) = match buf.iter().position(|&b| b == b'\n') {
-                Some(nl) => (&buf[..nl], nl + 1, true),
-                None => (buf, buf.len(), false),
-            };
-            let room = MAX_LINE_BYTES - self.line.len();
-            if chunk.len() > room {
-                too_long = true;
-            }
-            self.line.extend_from_slice(&chunk[..chunk.len().min(room)]);
-            self.input.consume(used);
-            if done {
-                break;
-            }
-        }
-        if !any {
-            return Ok(None);
-        }
-        self.line_no += 1;
-        Ok(Some(too_long))
     }
 }
 
@@ -471,6 +434,6 @@ mod tests {
         let mut r = CandumpReader::new(std::io::BufReader::with_capacity(64, log.as_bytes()));
         assert_eq!(r.next_frame().unwrap().map(|f| f.id), Some(0x123));
         assert_eq!(r.errors()[0].line, 1);
-        assert!(r.line.capacity() <= 2 * MAX_LINE_BYTES);
+        assert!(r.lines.line.capacity() <= 2 * MAX_LINE_BYTES);
     }
 }
