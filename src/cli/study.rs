@@ -1,5 +1,5 @@
 //! `rigscope study`: design studies of a rig (sweep, optimize,
-//! montecarlo). Thin: flags into `rigscope::study` specs, a runner over
+//! montecarlo here; taguchi and road in `study/`). Thin: flags into `rigscope::study` specs, a runner over
 //! every core with a progress bar on stderr, the result as a table, CSV
 //! or JSON, and the figure written where `--plot` says.
 
@@ -10,9 +10,12 @@ use clap::{Args, Subcommand};
 use rigscope::model::Model;
 use rigscope::study::metrics::{self, NAMES};
 use rigscope::study::params::{self, Base};
-use rigscope::study::{At, Band, Param, Point, Runner, montecarlo, optimize, plot, sweep};
+use rigscope::study::{At, Band, Param, Point, PowerOf, Runner, montecarlo, optimize, plot, sweep};
 use std::fmt::Write as _;
 use std::path::PathBuf;
+
+mod road;
+mod taguchi;
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
@@ -28,6 +31,19 @@ pub enum StudyCommand {
     Optimize(OptimizeArgs),
     /// Percentile bands and sensitivity ranking when parameters vary.
     Montecarlo(MonteCarloArgs),
+    /// A Taguchi orthogonal-array study: level averages and effects.
+    Taguchi(taguchi::TaguchiArgs),
+    /// Power, energy per km, comfort, tyre load and travel on ISO 8608 roads.
+    Road(road::RoadArgs),
+}
+
+/// Whose power the power metrics are of.
+#[derive(Clone, Copy, Debug, clap::ValueEnum, PartialEq, Eq)]
+pub enum PowerArg {
+    /// The first harvester's (the front one of a vehicle), as frf prints.
+    First,
+    /// Every harvester's together (the thesis's total power output).
+    Total,
 }
 
 /// The rig, the band and the output, shared by every study.
@@ -72,9 +88,13 @@ pub struct CommonArgs {
     /// repeatable.
     #[arg(long, value_name = "PARAM=V")]
     pub scale: Vec<String>,
+    /// Whose power the power metrics are of (default: first; total for
+    /// taguchi, as the thesis's Tables 5.3-5.6).
+    #[arg(long, value_enum, value_name = "WHOSE")]
+    pub power: Option<PowerArg>,
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
-    /// Draw the figure into this SVG file.
+    /// Draw the figure into this SVG file (.png is refused: SVG only).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Worker threads (default: every core).
@@ -132,6 +152,10 @@ pub struct SweepArgs {
     /// The metric `best` maximises (and the figure shows).
     #[arg(long, default_value = "peak_power_w", value_name = "METRIC")]
     pub metric: String,
+    /// Draw where METRIC equals V on the contour map, e.g. the damping
+    /// constraint `--line c_e_ns_per_m=6250` (Fig 3.17).
+    #[arg(long, value_name = "METRIC=V", requires = "param2")]
+    pub line: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -219,6 +243,8 @@ pub fn run(args: &StudyArgs) -> Result<()> {
         StudyCommand::Sweep(a) => run_sweep(a),
         StudyCommand::Optimize(a) => run_optimize(a),
         StudyCommand::Montecarlo(a) => run_montecarlo(a),
+        StudyCommand::Taguchi(a) => taguchi::run(a),
+        StudyCommand::Road(a) => road::run(a),
     }
 }
 
@@ -272,6 +298,9 @@ fn runner(common: &CommonArgs, what: &'static str) -> Threads {
 
 /// The base rig, the band and the fixed `--scale` values.
 fn setup(common: &CommonArgs) -> Result<(Base, Band, Point)> {
+    if let Some(path) = &common.plot {
+        check_plot_path(path)?;
+    }
     let rig = common.rig.load()?;
     rig.model_for("a study")?;
     let model = Model::from_rig(&rig)?;
@@ -288,6 +317,10 @@ fn setup(common: &CommonArgs) -> Result<(Base, Band, Point)> {
         amplitude_m: common.amplitude_m,
         at,
         pattern,
+        power: match common.power {
+            Some(PowerArg::Total) => PowerOf::Total,
+            Some(PowerArg::First) | None => PowerOf::First,
+        },
     };
     band.check()?;
     let mut base = Base::new(rig, common.coil_length_m)?;
@@ -321,7 +354,26 @@ fn laws(params: &[&Param]) -> Vec<&'static str> {
     out
 }
 
+/// Refuse a raster `--plot` before the study runs: plotters' bitmap
+/// backend draws text only through system font libraries (its `ttf`
+/// feature: font-kit, FreeType, Fontconfig) or a font file embedded in the
+/// binary (`ab_glyph`), and rigscope takes neither; the figures are SVG.
+fn check_plot_path(path: &std::path::Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("png" | "jpg" | "jpeg" | "bmp" | "gif") => bail!(
+            "--plot {}: only SVG figures are drawn (plotters' bitmap backend needs system              font libraries to draw text); write FILE.svg and convert it, e.g.              `chromium --headless --screenshot=fig.png fig.svg`",
+            path.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
 fn write_plot(path: &std::path::Path, svg: &str) -> Result<()> {
+    check_plot_path(path)?;
     std::fs::write(path, svg).with_context(|| format!("writing the figure {}", path.display()))?;
     eprintln!("figure written to {}", path.display());
     Ok(())
@@ -368,9 +420,22 @@ fn run_sweep(args: &SweepArgs) -> Result<()> {
     };
     print!("{text}");
     if let Some(path) = &c.plot {
-        write_plot(path, &sweep_plot(&result, metric)?)?;
+        let line = args.line.as_deref().map(level_line).transpose()?;
+        write_plot(path, &sweep_plot(&result, metric, line)?)?;
     }
     Ok(())
+}
+
+/// `--line METRIC=V`, checked.
+fn level_line(s: &str) -> Result<(&'static str, f64)> {
+    let (m, v) = s
+        .split_once('=')
+        .with_context(|| format!("--line {s}: expected METRIC=VALUE"))?;
+    let v: f64 = v
+        .trim()
+        .parse()
+        .with_context(|| format!("--line {s}: {v} is not a number"))?;
+    Ok((metrics::check_name(m.trim())?, v))
 }
 
 fn sweep_csv(s: &sweep::Sweep) -> String {
@@ -474,7 +539,7 @@ fn describe_at(at: At) -> String {
     }
 }
 
-fn sweep_plot(s: &sweep::Sweep, metric: &str) -> Result<String> {
+fn sweep_plot(s: &sweep::Sweep, metric: &str, line: Option<(&str, f64)>) -> Result<String> {
     let z = s.column(metric);
     let title = format!("{metric} over {}", s.params.join(" and "));
     let svg = match s.axes.as_slice() {
@@ -492,6 +557,12 @@ fn sweep_plot(s: &sweep::Sweep, metric: &str) -> Result<String> {
         [x, y] => {
             let grid: Vec<Vec<f64>> = z.chunks(y.len()).map(<[f64]>::to_vec).collect();
             let best = (s.values[s.best][0], s.values[s.best][1]);
+            let level = line.map(|(m, v)| (format!("{m} = {v}"), s.level_line(m, v)));
+            if let Some((name, pts)) = &level
+                && pts.is_empty()
+            {
+                eprintln!("(--line {name}: the grid does not cross it; no line drawn)");
+            }
             plot::map(
                 &plot::Labels {
                     title: &title,
@@ -502,7 +573,10 @@ fn sweep_plot(s: &sweep::Sweep, metric: &str) -> Result<String> {
                 y,
                 &grid,
                 best,
-                None,
+                level
+                    .as_ref()
+                    .filter(|(_, pts)| !pts.is_empty())
+                    .map(|(n, pts)| (n.as_str(), pts.as_slice())),
             )?
         }
         _ => bail!("a sweep has one or two parameters"),

@@ -2,8 +2,9 @@
 //! peak, the half-power bandwidth, the electromagnetic damping C_e (eq
 //! 3.18), the relative displacement and the body acceleration there.
 //!
-//! Power is the first harvester's, peak voltage squared over the load, as
-//! `model::frf` and `rigscope frf` compute it. This module owns the
+//! Power is the first harvester's (or every harvester's together, see
+//! [`PowerOf`]), peak voltage squared over the load, as `model::frf` and
+//! `rigscope frf` compute it. This module owns the
 //! metric definitions; it must not build rigs or run many of them.
 
 use super::StudyError;
@@ -33,6 +34,19 @@ pub struct Band {
     pub amplitude_m: f64,
     pub at: At,
     pub pattern: InputPattern,
+    /// Whose power the metrics are of.
+    pub power: PowerOf,
+}
+
+/// Whose harvested power the power metrics are of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PowerOf {
+    /// The first harvester's (the front one of a vehicle), as `frf` prints.
+    #[default]
+    First,
+    /// Every harvester's together: the thesis's "total power output" of a
+    /// vehicle (Tables 5.3-5.6, Fig 5.6).
+    Total,
 }
 
 impl Band {
@@ -147,10 +161,15 @@ pub fn check_name(name: &str) -> Result<&'static str, StudyError> {
     })
 }
 
-/// The first harvester's power at `f`, W.
+/// The power [`Band::power`] names at `f`, W.
 pub fn power_at(ss: &StateSpace, band: &Band, f: f64) -> f64 {
     let y = frf::response(ss, &band.pattern, f);
-    frf::harvester_peak(ss, 0, &y, band.amplitude_m).1
+    match band.power {
+        PowerOf::First => frf::harvester_peak(ss, 0, &y, band.amplitude_m).1,
+        PowerOf::Total => (0..ss.harvesters())
+            .map(|h| frf::harvester_peak(ss, h, &y, band.amplitude_m).1)
+            .sum(),
+    }
 }
 
 /// The power curve over [`Band::freqs`].
@@ -306,6 +325,7 @@ mod tests {
             pattern: InputPattern::Road {
                 speed_m_per_s: 20.0 / 3.6,
             },
+            power: PowerOf::First,
         }
     }
 

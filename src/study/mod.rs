@@ -1,24 +1,29 @@
-//! Design studies of a rig (thesis sections 3.8, 4.2.6, 4.3.5, 5.3): sweeps
-//! of one or two parameters, constrained optimisation, and Monte Carlo
-//! sensitivity, all built on the frequency response of `model`.
+//! Design studies of a rig (thesis sections 3.8, 4.2.6, 4.3.5, 5.3, 5.4):
+//! sweeps of one or two parameters, constrained optimisation, Monte Carlo
+//! sensitivity and Taguchi arrays, all built on the frequency response of
+//! `model`; and drives over ISO 8608 roads (`road`, simulated block by
+//! block, comfort weighted by ISO 2631-1 in `comfort`).
 //!
 //! This module owns the studies: which rig each point is (`params`), the
 //! metrics of one rig (`metrics`), and the studies over many rigs
-//! (`sweep`, `optimize`, `montecarlo`), plus their SVG figures (`plot`,
+//! (`sweep`, `optimize`, `montecarlo`, `taguchi`), plus their SVG figures (`plot`,
 //! drawn into a string). It is pure: rigs and numbers in, numbers and text
 //! out. It must not read or write files, start threads or read clocks:
 //! the many evaluations of a study go through a [`Runner`] that the edge
 //! supplies (the command line's runs on every core), and every result is
 //! the same whichever runner computes it.
 
+pub mod comfort;
 pub mod metrics;
 pub mod montecarlo;
 pub mod optimize;
 pub mod params;
 pub mod plot;
+pub mod road;
 pub mod sweep;
+pub mod taguchi;
 
-pub use metrics::{At, Band, Metrics};
+pub use metrics::{At, Band, Metrics, PowerOf};
 pub use params::{Param, Point};
 
 /// Why a study could not run.

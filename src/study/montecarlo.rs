@@ -245,21 +245,39 @@ fn draw(base: &Base, spec: &Spec) -> Result<(Vec<Param>, Vec<Vec<f64>>), StudyEr
                 .collect();
             Ok((vary.iter().map(|v| v.param.clone()).collect(), rows))
         }
-        Source::Fit(fit) => {
-            let l = fit.factor()?;
-            let n = fit.keys.len();
-            let rows = (0..spec.samples)
-                .map(|_| {
-                    let z = nalgebra::DVector::from_fn(n, |_, _| gauss(&mut rng));
-                    let d = &l * z;
-                    (0..n).map(|i| fit.values[i] * d[i].exp()).collect()
-                })
-                .collect();
-            Ok((
-                fit.keys.iter().map(|k| Param::Key(k.clone())).collect(),
-                rows,
-            ))
-        }
+        Source::Fit(fit) => fit.draw_with(spec.samples, &mut rng),
+    }
+}
+
+impl Fit {
+    /// `samples` rigs' values of the fitted keys, drawn log-normally with
+    /// the fit's covariance, seeded.
+    pub fn draw(
+        &self,
+        samples: usize,
+        seed: u64,
+    ) -> Result<(Vec<Param>, Vec<Vec<f64>>), StudyError> {
+        self.draw_with(samples, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+    }
+
+    fn draw_with(
+        &self,
+        samples: usize,
+        rng: &mut impl RngExt,
+    ) -> Result<(Vec<Param>, Vec<Vec<f64>>), StudyError> {
+        let l = self.factor()?;
+        let n = self.keys.len();
+        let rows = (0..samples)
+            .map(|_| {
+                let z = nalgebra::DVector::from_fn(n, |_, _| gauss(rng));
+                let d = &l * z;
+                (0..n).map(|i| self.values[i] * d[i].exp()).collect()
+            })
+            .collect();
+        Ok((
+            self.keys.iter().map(|k| Param::Key(k.clone())).collect(),
+            rows,
+        ))
     }
 }
 

@@ -429,6 +429,7 @@ mod tests {
             amplitude_m: 0.002,
             at,
             pattern: InputPattern::Road { speed_m_per_s: 5.0 },
+            power: Default::default(),
         }
     }
 

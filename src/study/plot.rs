@@ -1,7 +1,7 @@
 //! SVG figures of the studies, drawn with `plotters` into a string (the
 //! edge writes the file): a metric against one parameter, a metric over
-//! two (a colour map, the best point marked), and percentile bands of a
-//! curve against frequency. This module owns the drawing; it must not
+//! two (a colour map, the best point marked), percentile bands of a
+//! curve against frequency, and a Taguchi study's main effects. This module owns the drawing; it must not
 //! compute metrics or touch files.
 
 use plotters::coord::Shift;
@@ -255,10 +255,12 @@ fn colour_bar(area: &Svg, z0: f64, z1: f64) -> Result<(), PlotError> {
         .margin_right(10)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..1.0, z0..z1)?;
+    // The default 12 px labels read too small beside a 900 px map.
     chart
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
+        .y_label_style(("sans-serif", 16))
         .draw()?;
     let steps = 100;
     chart.draw_series((0..steps).map(|k| {
@@ -285,6 +287,8 @@ pub fn bands(
         root.fill(&WHITE)?;
         let (x0, x1) = range(freqs.iter().copied(), labels.x)?;
         let (y0, y1) = positive_range(p5.iter().chain(p95).copied(), labels.y)?;
+        // A margin above and below the band, so it does not touch the frame.
+        let (y0, y1) = (y0 / 1.5, y1 * 1.5);
         let mut chart = ChartBuilder::on(&root)
             .caption(labels.title, ("sans-serif", 20))
             .margin(15)
@@ -337,6 +341,84 @@ pub fn bands(
         root.present()?;
     }
     Ok(out)
+}
+
+/// The main-effects chart of a Taguchi study: one panel per target
+/// metric, each factor's level averages joined left (level 1) to right,
+/// the grand mean as a grey line (thesis Fig 5.7).
+pub fn main_effects(
+    title: &str,
+    factors: &[String],
+    effects: &[crate::study::taguchi::Effects],
+) -> Result<String, PlotError> {
+    let mut out = String::new();
+    {
+        let panels = effects.len().max(1);
+        let size = (SIZE.0, 60 + 300 * panels as u32);
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 20))?;
+        for (area, e) in root.split_evenly((panels, 1)).iter().zip(effects) {
+            effects_panel(area, factors, e)?;
+        }
+        root.present()?;
+    }
+    Ok(out)
+}
+
+fn effects_panel(
+    area: &Svg,
+    factors: &[String],
+    e: &crate::study::taguchi::Effects,
+) -> Result<(), PlotError> {
+    let n = factors.len();
+    let (y0, y1) = range(e.averages.iter().flatten().copied(), e.metric)?;
+    let pad = 0.12 * (y1 - y0);
+    let (y0, y1) = (y0 - pad, y1 + 2.0 * pad);
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .x_label_area_size(30)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..n as f64, y0..y1)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .x_desc("factor (levels left to right)")
+        .y_desc(e.metric)
+        .draw()?;
+    let grey = RGBColor(150, 150, 150);
+    let mean = [(0.0, e.grand_mean), (n as f64, e.grand_mean)];
+    chart.draw_series(LineSeries::new(mean, grey.stroke_width(1)))?;
+    for i in 1..n {
+        let x = i as f64;
+        chart.draw_series(LineSeries::new([(x, y0), (x, y1)], grey.mix(0.4)))?;
+    }
+    let label = TextStyle::from(("sans-serif", 14).into_font()).pos(
+        plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        ),
+    );
+    for (i, avg) in e.averages.iter().enumerate() {
+        let colour = palette(i);
+        let last = (avg.len() - 1).max(1) as f64;
+        let pts: Vec<(f64, f64)> = avg
+            .iter()
+            .enumerate()
+            .map(|(l, v)| (i as f64 + 0.2 + 0.6 * l as f64 / last, *v))
+            .collect();
+        chart.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?;
+        chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, colour.filled())))?;
+        let name = factors.get(i).map_or("", String::as_str);
+        let at = (i as f64 + 0.5, y1 - 0.1 * pad);
+        chart.draw_series(std::iter::once(Text::new(
+            name.to_string(),
+            at,
+            label.clone(),
+        )))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

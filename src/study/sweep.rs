@@ -152,6 +152,30 @@ pub fn best_index(metrics: &[Metrics], metric: &str) -> usize {
 }
 
 impl Sweep {
+    /// Where `metric` crosses `value` on a two-parameter grid: for each
+    /// value of the first parameter, the second's at every crossing
+    /// (linear between grid points), e.g. the damping constraint C_e =
+    /// 6250 Ns/m of Fig 3.17. Empty for a one-parameter sweep.
+    pub fn level_line(&self, metric: &str, value: f64) -> Vec<(f64, f64)> {
+        let [x, y] = self.axes.as_slice() else {
+            return Vec::new();
+        };
+        let z = self.column(metric);
+        let mut line = Vec::new();
+        for (i, &xi) in x.iter().enumerate() {
+            let row = &z[i * y.len()..(i + 1) * y.len()];
+            for j in 1..y.len() {
+                let (a, b) = (row[j - 1] - value, row[j] - value);
+                if a.is_finite() && b.is_finite() && a * b <= 0.0 && a != b {
+                    let t = a / (a - b);
+                    line.push((xi, y[j - 1] + t * (y[j] - y[j - 1])));
+                    break;
+                }
+            }
+        }
+        line
+    }
+
     /// The values of one metric over the points.
     pub fn column(&self, metric: &str) -> Vec<f64> {
         self.metrics
@@ -219,6 +243,7 @@ mod tests {
                 amplitude_m: 0.002,
                 at: At::Highest,
                 pattern: InputPattern::Road { speed_m_per_s: 5.0 },
+                power: Default::default(),
             },
             best_by: "peak_power_w",
         };
@@ -230,5 +255,11 @@ mod tests {
         assert!((c_e[3] - 9.0 / 15.0).abs() < 1e-12);
         let p = s.column("peak_power_w");
         assert!(p.iter().all(|&v| v <= p[s.best]));
+        // C_e = Bl^2 / (10 + R) = 0.5 only at Bl = 3 within the grid, at R
+        // = 8 (8.33 between the grid's 5 and 10 ohm, linearly).
+        let line = s.level_line("c_e_ns_per_m", 0.5);
+        assert_eq!(line.len(), 1, "{line:?}");
+        assert_eq!(line[0].0, 3.0);
+        assert!((line[0].1 - 8.0).abs() < 0.5, "{line:?}");
     }
 }
