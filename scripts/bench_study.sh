@@ -37,7 +37,7 @@ run "$BIN" study taguchi --rig half-car-indirect --amplitude-m 0.01 --design L8 
     --factor k2=model.front.k2_n_per_m,model.rear.k2_n_per_m=15000,30000 \
     --factor c2=model.front.c2_ns_per_m,model.rear.c2_ns_per_m=500,1500 \
     --factor k1=model.front.k1_n_per_m,model.rear.k1_n_per_m=100000,200000 \
-    --factor ke=harvester.generator_constant_vs_per_rad=0.01,0.1 \
+    --factor ke=harvester.bl_tm=1,10 \
     --factor c1=model.front.c1_ns_per_m,model.rear.c1_ns_per_m=100,300 \
     --factor R=harvester.coil_resistance_ohm,harvester.load_resistance_ohm=10,200 \
     --factor j=drive.gear_ratio=10,30 --format json

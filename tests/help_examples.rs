@@ -305,6 +305,8 @@ page_test!(report_help_examples_run, "report");
 page_test!(study_sweep_help_examples_run, "study sweep");
 page_test!(study_optimize_help_examples_run, "study optimize");
 page_test!(study_montecarlo_help_examples_run, "study montecarlo");
+page_test!(study_taguchi_help_examples_run, "study taguchi");
+page_test!(study_road_help_examples_run, "study road");
 page_test!(frf_help_examples_run, "frf");
 page_test!(simulate_help_examples_run, "simulate");
 page_test!(identify_help_examples_run, "identify");

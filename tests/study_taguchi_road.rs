@@ -41,12 +41,15 @@ fn floats(v: &Value) -> Vec<f64> {
         .collect()
 }
 
-/// Table 5.1's seven factors, front and rear together.
+/// Table 5.1's seven factors, front and rear together. The rig holds the
+/// generator constant k_e as Bl = k_e / r_g (r_g = 0.01 m, Table 4.3):
+/// k_e 0.01 and 0.1 V s/rad are Bl 1 and 10 T m.
+const R_G_M: f64 = 0.01;
 const TABLE_5_1: [&str; 7] = [
     "k2=model.front.k2_n_per_m,model.rear.k2_n_per_m=15000,30000",
     "c2=model.front.c2_ns_per_m,model.rear.c2_ns_per_m=500,1500",
     "k1=model.front.k1_n_per_m,model.rear.k1_n_per_m=100000,200000",
-    "ke=harvester.generator_constant_vs_per_rad=0.01,0.1",
+    "ke=harvester.bl_tm=1,10",
     "c1=model.front.c1_ns_per_m,model.rear.c1_ns_per_m=100,300",
     "R=harvester.coil_resistance_ohm,harvester.load_resistance_ohm=10,200",
     "j=drive.gear_ratio=10,30",
@@ -98,24 +101,19 @@ fn taguchi_l8_of_the_half_car_is_table_5_2_and_the_generator_constant_leads() {
     let v = half_car_l8(&[]);
     let values: Vec<Vec<f64>> = v["values"].as_array().unwrap().iter().map(floats).collect();
     for (run, row) in values.iter().enumerate() {
-        assert_eq!(row.as_slice(), TABLE_5_2[run].as_slice(), "run {}", run + 1);
+        let mut table = TABLE_5_2[run];
+        table[3] /= R_G_M;
+        for (got, want) in row.iter().zip(table) {
+            assert!(
+                (got - want).abs() < 1e-9 * want,
+                "run {}: {row:?} vs {table:?}",
+                run + 1
+            );
+        }
     }
     let ratio = floats(&v["metrics"]["power_ratio_w_per_m2"]);
-    let bandwidth = floats(&v["metrics"]["bandwidth_hz"]);
-    // Both tables, for the record: the model's numbers differ from Table
-    // 5.3's (the text gives no body mass, pitch inertia or axle distances
-    // for its half car, and its power ratio is "dimensionless"), so only
-    // the ranking of the factors is compared.
-    for run in 0..8 {
-        eprintln!(
-            "system {}: power ratio {:.4e} W/m^2 (Table 5.3: {:.4e}), bandwidth {:.3} Hz (Table 5.3: {})",
-            run + 1,
-            ratio[run],
-            TABLE_5_3[run].0,
-            bandwidth[run],
-            TABLE_5_3[run].1
-        );
-    }
+    // Table 5.3 is compared run by run in the in-phase test below; here,
+    // at the 20 km/h the thesis states, the ranking of the factors.
     let power = &v["effects"]["power_ratio_w_per_m2"];
     let ranking: Vec<&str> = power["ranking"]
         .as_array()
@@ -123,10 +121,15 @@ fn taguchi_l8_of_the_half_car_is_table_5_2_and_the_generator_constant_leads() {
         .iter()
         .map(|r| r.as_str().unwrap())
         .collect();
-    assert_eq!(
-        ranking[0], "ke",
-        "Table 5.5: the generator constant first; got {ranking:?}"
-    );
+    // Table 5.5: the generator constant first, the coil resistance second.
+    assert_eq!(&ranking[..2], &["ke", "R"], "{ranking:?}");
+    // Table 5.6: the suspension damping widens the band the most.
+    let widest = v["effects"]["bandwidth_hz"]["ranking"][0].as_str();
+    assert_eq!(widest, Some("c2"));
+    // Table 5.3: System 8 has the highest power ratio, System 7 the lowest.
+    assert_eq!(v["best"]["run"], 8);
+    let lowest = (0..8).min_by(|&a, &b| ratio[a].total_cmp(&ratio[b]));
+    assert_eq!(lowest, Some(6));
     // Table 5.4's arithmetic on the runs: Effect = Average (2) - Average (1).
     let averages: Vec<Vec<f64>> = power["averages"]
         .as_array()
@@ -140,36 +143,96 @@ fn taguchi_l8_of_the_half_car_is_table_5_2_and_the_generator_constant_leads() {
     assert!((effect - (averages[3][1] - averages[3][0])).abs() < 1e-9 * effect.abs());
 }
 
+/// The wheels in phase: at 10^6 km/h the rear wheel's delay (3.2 m / V)
+/// is 12 microseconds, under 0.03 rad at 30 Hz.
+const IN_PHASE_KMH: &str = "1000000";
+
+#[test]
+fn table_5_3_is_the_half_car_with_its_wheels_in_phase() {
+    // Table 5.3 is printed for 20 km/h, but its bandwidths are those of
+    // the half car with both wheels on the same road at the same time: at
+    // 20 km/h the rear wheel's delay (0.58 s) combs the total power curve
+    // and cuts every half-power band to 1.4-3.4 Hz. In phase, each run's
+    // power ratio and bandwidth come within 30 % of the table (System 8
+    // furthest: 7.1e5 vs 9.7e5 W/m^2, 7.0 vs 5.6 Hz).
+    let in_phase = half_car_l8(&["--speed-kmh", IN_PHASE_KMH]);
+    let at_20 = half_car_l8(&[]);
+    let ratio = floats(&in_phase["metrics"]["power_ratio_w_per_m2"]);
+    let bandwidth = floats(&in_phase["metrics"]["bandwidth_hz"]);
+    let bandwidth_20 = floats(&at_20["metrics"]["bandwidth_hz"]);
+    for run in 0..8 {
+        let (r, b) = TABLE_5_3[run];
+        eprintln!(
+            "system {}: power ratio {:.4e} W/m^2 (Table 5.3: {r:.4e}), bandwidth {:.3} Hz \
+             (Table 5.3: {b}; at 20 km/h with the delay: {:.3} Hz)",
+            run + 1,
+            ratio[run],
+            bandwidth[run],
+            bandwidth_20[run]
+        );
+        assert!((ratio[run] / r - 1.0).abs() < 0.3, "system {}", run + 1);
+        assert!((bandwidth[run] / b - 1.0).abs() < 0.3, "system {}", run + 1);
+        assert!(bandwidth_20[run] < 0.8 * b, "system {}", run + 1);
+    }
+}
+
 #[test]
 fn optimised_system_8_has_a_broader_bandwidth_than_system_8() {
     // System 8 is run 8 of the L8; the optimised System 8 (Table 5.7: c2
-    // 2000, c1 120, k_e 0.2) is the shipped half-car-indirect rig.
-    let v = half_car_l8(&[]);
-    let system_8 = floats(&v["metrics"]["bandwidth_hz"])[7];
-    let opt = study(&[
-        "sweep",
-        "--rig",
-        "half-car-indirect",
-        "--amplitude-m",
-        "0.01",
-        "--power",
-        "total",
-        "--param",
-        "harvester.generator_constant_vs_per_rad",
-        "--from",
-        "0.2",
-        "--to",
-        "0.2",
-        "--points",
-        "1",
-    ]);
-    let optimised = floats(&opt["metrics"]["bandwidth_hz"])[0];
-    // The thesis: System 8 5.6 Hz (Table 5.3), the optimised one "nearly
-    // doubles" it (Fig 5.8, no number printed).
-    eprintln!("bandwidth: System 8 {system_8:.3} Hz, optimised System 8 {optimised:.3} Hz");
+    // 2000, c1 120, k_e 0.2) is the shipped half-car-indirect rig. The
+    // thesis: System 8 5.6 Hz (Table 5.3), the optimised one "nearly
+    // doubles" it (Fig 5.8, no number printed), with a higher peak.
+    let optimised = |speed: &str| {
+        study(&[
+            "sweep",
+            "--rig",
+            "half-car-indirect",
+            "--amplitude-m",
+            "0.01",
+            "--power",
+            "total",
+            "--speed-kmh",
+            speed,
+            "--param",
+            "harvester.bl_tm",
+            "--from",
+            "20",
+            "--to",
+            "20",
+            "--points",
+            "1",
+        ])
+    };
+    let metric = |v: &Value, m: &str, i: usize| floats(&v["metrics"][m])[i];
+    let (s8, opt) = (
+        half_car_l8(&["--speed-kmh", IN_PHASE_KMH]),
+        optimised(IN_PHASE_KMH),
+    );
+    let (b8, bo) = (
+        metric(&s8, "bandwidth_hz", 7),
+        metric(&opt, "bandwidth_hz", 0),
+    );
+    eprintln!("wheels in phase: bandwidth System 8 {b8:.3} Hz, optimised {bo:.3} Hz");
     assert!(
-        optimised > system_8,
-        "optimised {optimised} Hz vs System 8 {system_8} Hz"
+        bo > 1.2 * b8,
+        "in phase: optimised {bo} Hz vs System 8 {b8} Hz"
+    );
+    // At 20 km/h the delay's comb splits the optimised system's band
+    // below System 8's (both stated, not the thesis's claim), while its
+    // peak power ratio stays the higher, as Fig 5.8 shows.
+    let (s8, opt) = (half_car_l8(&[]), optimised("20"));
+    let (b8, bo) = (
+        metric(&s8, "bandwidth_hz", 7),
+        metric(&opt, "bandwidth_hz", 0),
+    );
+    eprintln!("20 km/h: bandwidth System 8 {b8:.3} Hz, optimised {bo:.3} Hz");
+    let (p8, po) = (
+        metric(&s8, "power_ratio_w_per_m2", 7),
+        metric(&opt, "power_ratio_w_per_m2", 0),
+    );
+    assert!(
+        po > p8,
+        "20 km/h: optimised {po} W/m^2 vs System 8 {p8} W/m^2"
     );
 }
 
@@ -331,4 +394,62 @@ fn road_mean_power_matches_simulate_energy() {
     let per_km = f(&c["energy_per_km_j"]["mean"]);
     assert!((per_km - power * 3600.0 / 20.0).abs() < 1e-9 * per_km);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn road_from_fit_brackets_the_nominal_rig() {
+    // A fit of Bl alone with a 5 % standard error (as `identify --format
+    // json` prints it): the 95 % interval of the expected power holds the
+    // nominal rig's and is about 40 % wide (power ~ Bl^2 near the matched
+    // load: 2 x 1.96 x 2 x 5 %).
+    let dir = std::env::temp_dir().join(format!("rigscope-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fit = dir.join("fit.json");
+    let json = r#"{"parameters":{"bl_tm":{"value":2.8,"std":0.14}},"correlation":[[1.0]]}"#;
+    std::fs::write(&fit, json).unwrap();
+    let v = study(&[
+        "road",
+        "--rig",
+        "thesis-2dof-halbach",
+        "--class",
+        "C",
+        "--speed-kmh",
+        "60",
+        "--duration-s",
+        "20",
+        "--seeds",
+        "2",
+        "--from-fit",
+        fit.to_str().unwrap(),
+    ]);
+    let nominal = f(&v["classes"][0]["expected"]["total_mean_power_w"]);
+    let i = &v["fit"][0];
+    let (lo, mid, hi) = (f(&i["p2_5_w"]), f(&i["p50_w"]), f(&i["p97_5_w"]));
+    assert!(lo < nominal && nominal < hi, "{lo} < {nominal} < {hi}");
+    assert!(
+        (mid / nominal - 1.0).abs() < 0.03,
+        "median {mid} vs nominal {nominal}"
+    );
+    let width = (hi - lo) / nominal;
+    assert!(width > 0.25 && width < 0.55, "relative width {width}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn png_figures_are_refused_before_the_study_runs() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rigscope"))
+        .args([
+            "study",
+            "road",
+            "--rig",
+            "half-car-indirect",
+            "--plot",
+            "road.png",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("road.png") && err.contains("SVG"), "{err}");
+    assert!(out.stdout.is_empty());
 }

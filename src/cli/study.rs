@@ -42,7 +42,8 @@ pub enum StudyCommand {
 pub enum PowerArg {
     /// The first harvester's (the front one of a vehicle), as frf prints.
     First,
-    /// Every harvester's together (the thesis's total power output).
+    /// The peak of every harvester's power added up in time (the
+    /// thesis's total power output, section 5.2).
     Total,
 }
 

@@ -44,8 +44,11 @@ pub enum PowerOf {
     /// The first harvester's (the front one of a vehicle), as `frf` prints.
     #[default]
     First,
-    /// Every harvester's together: the thesis's "total power output" of a
-    /// vehicle (Tables 5.3-5.6, Fig 5.6).
+    /// The peak of every harvester's instantaneous power added up: the
+    /// thesis's "total power output ... harvested in the same time from
+    /// the front and rear" (section 5.2, Fig 5.4, Tables 5.3-5.6). The
+    /// struts do not peak together (the rear wheel meets the road later),
+    /// so this is at most the sum of their peaks, equal when in phase.
     Total,
 }
 
@@ -166,9 +169,18 @@ pub fn power_at(ss: &StateSpace, band: &Band, f: f64) -> f64 {
     let y = frf::response(ss, &band.pattern, f);
     match band.power {
         PowerOf::First => frf::harvester_peak(ss, 0, &y, band.amplitude_m).1,
-        PowerOf::Total => (0..ss.harvesters())
-            .map(|h| frf::harvester_peak(ss, h, &y, band.amplitude_m).1)
-            .sum(),
+        PowerOf::Total => {
+            // sum_h v_h(t)^2 / R_h with v_h = Re(V_h e^{jwt}) is
+            // (sum |V_h|^2 / R_h + Re(sum V_h^2 / R_h e^{2jwt})) / 2: its peak.
+            let (mut mean, mut swing) = (0.0, C64::new(0.0, 0.0));
+            for h in 0..ss.harvesters() {
+                let v = y[ss.voltage_index(h)] * band.amplitude_m;
+                let r = ss.load_resistance_ohm[h];
+                mean += v.norm_sqr() / r;
+                swing += v * v / r;
+            }
+            0.5 * (mean + swing.norm())
+        }
     }
 }
 
@@ -363,6 +375,36 @@ mod tests {
             "{width} vs {}",
             got.bandwidth_hz
         );
+    }
+
+    #[test]
+    fn total_power_is_the_peak_of_the_summed_signal() {
+        let m = model(include_str!("../../rigs/half-car-indirect.toml"));
+        let mut b = band(At::Highest);
+        b.power = PowerOf::Total;
+        let f = 3.0;
+        let y = frf::response(&m.ss, &b.pattern, f);
+        let v: Vec<C64> = (0..2)
+            .map(|h| y[m.ss.voltage_index(h)] * b.amplitude_m)
+            .collect();
+        // Walk one period of the summed instantaneous power.
+        let peak = (0..2000)
+            .map(|k| {
+                let wt = 2.0 * std::f64::consts::PI * k as f64 / 2000.0;
+                (0..2)
+                    .map(|h| {
+                        (v[h] * C64::from_polar(1.0, wt)).re.powi(2) / m.ss.load_resistance_ohm[h]
+                    })
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max);
+        let got = power_at(&m.ss, &b, f);
+        assert!((got - peak).abs() < 1e-5 * peak, "{got} vs {peak}");
+        // Below the sum of the two peaks: the rear is out of phase.
+        let sum: f64 = (0..2)
+            .map(|h| frf::harvester_peak(&m.ss, h, &y, b.amplitude_m).1)
+            .sum();
+        assert!(got < sum, "{got} vs {sum}");
     }
 
     #[test]

@@ -16,7 +16,7 @@ use std::fmt::Write as _;
 #[command(after_help = "\
 Examples:
   rigscope study taguchi --rig half-car-indirect --amplitude-m 0.01 \\
-      --design L4 --factor harvester.generator_constant_vs_per_rad=0.1,0.2 \\
+      --design L4 --factor ke=harvester.bl_tm=10,20 \\
       --factor c2=model.front.c2_ns_per_m,model.rear.c2_ns_per_m=1500,2000 \\
       --factor drive.gear_ratio=10,30 --plot effects.svg
   rigscope study taguchi --rig thesis-2dof-halbach --amplitude-m 0.002 \\
