@@ -1,7 +1,8 @@
-//! `rigscope study`: design studies of a rig (sweep, optimize,
-//! montecarlo here; taguchi and road in `study/`). Thin: flags into `rigscope::study` specs, a runner over
-//! every core with a progress bar on stderr, the result as a table, CSV
-//! or JSON, and the figure written where `--plot` says.
+//! `rigscope study`: design studies of a rig (sweep and optimize here;
+//! montecarlo, taguchi and road in `study/`). Thin: flags into
+//! `rigscope::study` specs, a runner over every core with a progress bar
+//! on stderr, the result as a table, CSV or JSON, and the figure written
+//! where `--plot` says.
 
 use super::RigArgs;
 use super::frf::{Format, pattern, sig};
@@ -10,10 +11,11 @@ use clap::{Args, Subcommand};
 use rigscope::model::Model;
 use rigscope::study::metrics::{self, NAMES};
 use rigscope::study::params::{self, Base};
-use rigscope::study::{At, Band, Param, Point, PowerOf, Runner, montecarlo, optimize, plot, sweep};
+use rigscope::study::{At, Band, Param, Point, PowerOf, Runner, optimize, plot, sweep};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+mod montecarlo;
 mod road;
 mod taguchi;
 
@@ -30,7 +32,7 @@ pub enum StudyCommand {
     /// Maximise a metric within bounds, under equality/inequality constraints.
     Optimize(OptimizeArgs),
     /// Percentile bands and sensitivity ranking when parameters vary.
-    Montecarlo(MonteCarloArgs),
+    Montecarlo(montecarlo::MonteCarloArgs),
     /// A Taguchi orthogonal-array study: level averages and effects.
     Taguchi(taguchi::TaguchiArgs),
     /// Power, energy per km, comfort, tyre load and travel on ISO 8608 roads.
@@ -207,43 +209,11 @@ pub struct OptimizeArgs {
     pub grid: usize,
 }
 
-#[derive(Args, Debug)]
-#[command(after_help = "\
-Examples:
-  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 \\
-      --vary model.m1_kg=20% --samples 8000 --seed 1
-  rigscope study montecarlo --rig quarter-car-direct --amplitude-m 0.035 \\
-      --vary model.k1_n_per_m=20% --vary harvester.bl_tm=uniform:5..8 \\
-      --plot mc.svg
-  rigscope identify recordings/shaker-table-3-1.mcap \\
-      --rig rigs/thesis-2dof-halbach.toml --format json > fit.json
-  rigscope study montecarlo --rig rigs/thesis-2dof-halbach.toml \\
-      --from-fit fit.json --amplitude-m 0.002
-
-Normal variation is redrawn while a value would not be positive. --from-fit samples every fitted
-parameter together, log-normally with the fit's standard errors and correlation (the JSON of
-rigscope identify --format json). Sensitivity: Spearman rank correlation of each varied parameter
-with the peak frequency, peak power and bandwidth, ranked by |peak power|.")]
-pub struct MonteCarloArgs {
-    #[command(flatten)]
-    pub common: CommonArgs,
-    /// `KEY=20%` (normal, relative standard deviation) or `KEY=uniform:LO..HI`; repeatable.
-    #[arg(long, value_name = "KEY=LAW", required_unless_present = "from_fit")]
-    pub vary: Vec<String>,
-    /// Sample from the covariance of this `identify --format json` result.
-    #[arg(long, value_name = "FIT.json", conflicts_with = "vary")]
-    pub from_fit: Option<PathBuf>,
-    #[arg(long, default_value_t = 8000, value_name = "N")]
-    pub samples: usize,
-    #[arg(long, default_value_t = 0, value_name = "S")]
-    pub seed: u64,
-}
-
 pub fn run(args: &StudyArgs) -> Result<()> {
     match &args.command {
         StudyCommand::Sweep(a) => run_sweep(a),
         StudyCommand::Optimize(a) => run_optimize(a),
-        StudyCommand::Montecarlo(a) => run_montecarlo(a),
+        StudyCommand::Montecarlo(a) => montecarlo::run(a),
         StudyCommand::Taguchi(a) => taguchi::run(a),
         StudyCommand::Road(a) => road::run(a),
     }
@@ -328,14 +298,8 @@ fn setup(common: &CommonArgs) -> Result<(Base, Band, Point)> {
     base.match_load = common.match_load;
     let mut fixed = Vec::new();
     for s in &common.scale {
-        let (k, v) = s
-            .split_once('=')
-            .with_context(|| format!("--scale {s}: expected PARAM=VALUE"))?;
-        let v: f64 = v
-            .trim()
-            .parse()
-            .with_context(|| format!("--scale {s}: {v} is not a number"))?;
-        fixed.push((Param::parse(k.trim(), &base.rig)?, v));
+        let (k, v) = name_value("--scale", "PARAM", s)?;
+        fixed.push((Param::parse(k, &base.rig)?, v));
     }
     Ok((base, band, fixed))
 }
@@ -427,16 +391,22 @@ fn run_sweep(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--line METRIC=V`, checked.
-fn level_line(s: &str) -> Result<(&'static str, f64)> {
-    let (m, v) = s
+/// `NAME=number` of `flag`, both trimmed.
+fn name_value<'a>(flag: &str, what: &str, s: &'a str) -> Result<(&'a str, f64)> {
+    let (k, v) = s
         .split_once('=')
-        .with_context(|| format!("--line {s}: expected METRIC=VALUE"))?;
+        .with_context(|| format!("{flag} {s}: expected {what}=VALUE"))?;
     let v: f64 = v
         .trim()
         .parse()
-        .with_context(|| format!("--line {s}: {v} is not a number"))?;
-    Ok((metrics::check_name(m.trim())?, v))
+        .with_context(|| format!("{flag} {s}: {v} is not a number"))?;
+    Ok((k.trim(), v))
+}
+
+/// `--line METRIC=V`, checked.
+fn level_line(s: &str) -> Result<(&'static str, f64)> {
+    let (m, v) = name_value("--line", "METRIC", s)?;
+    Ok((metrics::check_name(m)?, v))
 }
 
 fn sweep_csv(s: &sweep::Sweep) -> String {
@@ -720,137 +690,6 @@ fn optimize_table(
                 sig(x.ratio_plus_10_percent)
             );
         }
-    }
-    s
-}
-
-fn run_montecarlo(args: &MonteCarloArgs) -> Result<()> {
-    let c = &args.common;
-    let (base, band, fixed) = setup(c)?;
-    let source = match &args.from_fit {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading the fit {}", path.display()))?;
-            montecarlo::Source::Fit(
-                montecarlo::Fit::from_identify_json(&text, &base.rig)
-                    .with_context(|| format!("the fit {}", path.display()))?,
-            )
-        }
-        None => montecarlo::Source::Vary(
-            args.vary
-                .iter()
-                .map(|v| montecarlo::Vary::parse(v, &base))
-                .collect::<Result<Vec<_>, _>>()?,
-        ),
-    };
-    let spec = montecarlo::Spec {
-        source,
-        samples: args.samples,
-        seed: args.seed,
-        fixed,
-        band,
-    };
-    let mc = montecarlo::run(&base, &spec, &runner(c, "montecarlo"))?;
-    let text = match c.format {
-        Format::Json => serde_json::to_string_pretty(&mc.to_json())? + "\n",
-        Format::Csv => {
-            let mut s =
-                String::from("freq_hz,p5_w_per_m2,p50_w_per_m2,p95_w_per_m2,nominal_w_per_m2\n");
-            for k in 0..mc.freqs.len() {
-                let _ = writeln!(
-                    s,
-                    "{},{},{},{},{}",
-                    mc.freqs[k], mc.p5[k], mc.p50[k], mc.p95[k], mc.nominal[k]
-                );
-            }
-            s
-        }
-        Format::Table => montecarlo_table(&base.rig.name, &mc, &spec),
-    };
-    print!("{text}");
-    if let Some(path) = &c.plot {
-        let title = format!(
-            "{}: power ratio, {} samples varying {}",
-            base.rig.name,
-            mc.samples,
-            mc.params.join(", ")
-        );
-        let svg = plot::bands(
-            &plot::Labels {
-                title: &title,
-                x: "freq_hz",
-                y: "power_ratio_w_per_m2",
-            },
-            &mc.freqs,
-            &mc.p5,
-            &mc.p50,
-            &mc.p95,
-            Some(&mc.nominal),
-        )?;
-        write_plot(path, &svg)?;
-    }
-    Ok(())
-}
-
-fn montecarlo_table(name: &str, mc: &montecarlo::MonteCarlo, spec: &montecarlo::Spec) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{name}: Monte Carlo, {} samples (seed {}), varying {}; metrics at {}",
-        mc.samples,
-        spec.seed,
-        mc.params.join(", "),
-        describe_at(spec.band.at)
-    );
-    let _ = writeln!(
-        s,
-        "\n  {:<28} {:>11} {:>11} {:>11} {:>11} {:>11}",
-        "metric", "5 %", "median", "95 %", "mean", "std"
-    );
-    for (n, x) in &mc.summaries {
-        let _ = writeln!(
-            s,
-            "  {n:<28} {:>11} {:>11} {:>11} {:>11} {:>11}",
-            sig(x.p5),
-            sig(x.p50),
-            sig(x.p95),
-            sig(x.mean),
-            sig(x.std)
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nsensitivity (Spearman rank correlation), by |peak power|:"
-    );
-    let _ = writeln!(
-        s,
-        "  {:<36} {:>12} {:>12} {:>12}",
-        "param", "peak_power", "peak_freq", "bandwidth"
-    );
-    for r in &mc.ranking {
-        let _ = writeln!(
-            s,
-            "  {:<36} {:>12.3} {:>12.3} {:>12.3}",
-            r.param, r.peak_power_w, r.peak_freq_hz, r.bandwidth_hz
-        );
-    }
-    let _ = writeln!(s, "\npower ratio (W/m^2) against frequency:");
-    let _ = writeln!(
-        s,
-        "  {:>8} {:>11} {:>11} {:>11} {:>11}",
-        "freq_hz", "5 %", "median", "95 %", "nominal"
-    );
-    let stride = (mc.freqs.len() / 30).max(1);
-    for k in (0..mc.freqs.len()).step_by(stride) {
-        let _ = writeln!(
-            s,
-            "  {:>8.3} {:>11} {:>11} {:>11} {:>11}",
-            mc.freqs[k],
-            sig(mc.p5[k]),
-            sig(mc.p50[k]),
-            sig(mc.p95[k]),
-            sig(mc.nominal[k])
-        );
     }
     s
 }
