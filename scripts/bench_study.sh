@@ -19,7 +19,10 @@ run() {
     i=0
     while [ "$i" -lt "$RUNS" ]; do
         load=$(cut -d' ' -f1-3 /proc/loadavg)
-        /usr/bin/time -o "$OUT" -f "%e s wall, %U + %S s CPU, %M KiB peak" "$@" >/dev/null 2>&1
+        if ! /usr/bin/time -o "$OUT" -f "%e s wall, %U + %S s CPU, %M KiB peak" "$@" >/dev/null 2>&1; then
+            echo "  FAILED: $(cat "$OUT"): $*" >&2
+            exit 1
+        fi
         echo "  $(cat "$OUT"), load average before: $load"
         i=$((i + 1))
     done
