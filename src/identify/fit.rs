@@ -30,7 +30,7 @@ use super::timefit::TimeProblem;
 use super::uncertainty::{self, Z95};
 use super::validate::{self, Channel, Prepared};
 use super::{BaseInput, Dataset, IdentifyError, Options};
-use crate::model::{Model, frf};
+use crate::model::frf;
 use crate::rig::Rig;
 use nalgebra::DVector;
 use rand::{RngExt, SeedableRng};
@@ -44,9 +44,14 @@ struct Checked {
     warnings: Vec<String>,
 }
 
-fn check(rig: &Rig, segments: &[Dataset], keys: &[String]) -> Result<Checked, IdentifyError> {
-    let space = ParamSpace::new(rig, keys)?;
-    let model = Model::from_rig(rig).map_err(|e| IdentifyError::Model(e.to_string()))?;
+fn check(
+    rig: &Rig,
+    segments: &[Dataset],
+    keys: &[String],
+    stage: Option<usize>,
+) -> Result<Checked, IdentifyError> {
+    let space = ParamSpace::new(rig, keys, stage)?;
+    let model = space.model(&space.initial())?;
     if model.ss.inputs() != 1 {
         return Err(IdentifyError::MultipleInputs {
             inputs: model.ss.inputs(),
@@ -55,7 +60,14 @@ fn check(rig: &Rig, segments: &[Dataset], keys: &[String]) -> Result<Checked, Id
     let lowest = frf::modes(&model.ss)
         .first()
         .map_or(0.0, |m| m.natural_freq_hz);
-    let (channels, prepared, warnings) = validate::prepare(&model.ss, segments, lowest)?;
+    let (channels, prepared, mut warnings) = validate::prepare(&model.ss, segments, lowest)?;
+    if let Some(h) = stage {
+        warnings.push(format!(
+            "{} (the tyre) not identifiable from these channels: the road under the wheel is \
+             not measured, so the suspension stage alone was fitted, driven by the wheel motion",
+            super::stage::tyre_keys(rig, h).join(", ")
+        ));
+    }
     Ok(Checked {
         space,
         channels,
@@ -69,8 +81,8 @@ pub fn identify(
     segments: &[Dataset],
     options: &Options,
 ) -> Result<Identification, IdentifyError> {
-    let mut c = check(rig, segments, &options.keys)?;
-    let frfs = channel_frfs(&c.channels, &c.prepared);
+    let mut c = check(rig, segments, &options.keys, options.stage)?;
+    let frfs = channel_frfs(&c.channels, &c.prepared, c.space.input_kind());
     let theta0 = if options.time_domain_only {
         start_theta(&c, &frfs, &mut Vec::new())
     } else {
@@ -108,7 +120,7 @@ pub fn refit(
     previous: &WarmStart,
     max_iterations: usize,
 ) -> Result<Identification, IdentifyError> {
-    let c = check(rig, segments, &previous.keys)?;
+    let c = check(rig, segments, &previous.keys, previous.stage)?;
     let (noise, theta) = warm_start(&c, previous);
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
     let opts = LmOptions {
@@ -145,7 +157,7 @@ pub fn predict(
     segments: &[Dataset],
     fitted: &WarmStart,
 ) -> Result<Vec<SegmentPrediction>, IdentifyError> {
-    let c = check(rig, segments, &fitted.keys)?;
+    let c = check(rig, segments, &fitted.keys, fitted.stage)?;
     let (noise, theta) = warm_start(&c, fitted);
     let problem = TimeProblem::new(&c.space, &c.channels, &c.prepared, inverse(&noise));
     // The residual is w (y - y_model), segment by segment, channel by
@@ -229,8 +241,14 @@ fn per_channel_sums(problem: &TimeProblem, residual: &DVector<f64>) -> Vec<(f64,
     out
 }
 
-/// Displacement-based H1 of every channel from the longest segment.
-fn channel_frfs(channels: &[Channel], prepared: &[Prepared]) -> Vec<(usize, FrfEstimate)> {
+/// H1 of every channel from the longest segment, per unit of the
+/// realisation's input (`kind`): an acceleration H1 times `-w^2` for a
+/// displacement realisation, a displacement H1 over `-w^2` for the stage.
+fn channel_frfs(
+    channels: &[Channel],
+    prepared: &[Prepared],
+    kind: BaseInput,
+) -> Vec<(usize, FrfEstimate)> {
     let Some(p) = prepared.iter().max_by_key(|p| p.source.samples()) else {
         return Vec::new();
     };
@@ -238,10 +256,17 @@ fn channel_frfs(channels: &[Channel], prepared: &[Prepared]) -> Vec<(usize, FrfE
     let outputs: Vec<&[f64]> = p.channels.iter().map(|(_, y)| y.as_slice()).collect();
     let seg = nonparam::segment_len(d.samples());
     let mut frfs = nonparam::welch_h1_many(&d.input, &outputs, d.rate_hz, seg);
-    if d.input_kind == BaseInput::Acceleration {
+    let power = match (d.input_kind, kind) {
+        (BaseInput::Acceleration, BaseInput::Displacement) => 1,
+        (BaseInput::Displacement, BaseInput::Acceleration) => -1,
+        _ => 0,
+    };
+    if power != 0 {
         for frf in &mut frfs {
             for (h, f) in frf.h.iter_mut().zip(&frf.freq_hz) {
-                *h *= -(2.0 * PI * f).powi(2);
+                // The DC bin of a displacement H1 has no acceleration one.
+                let w2 = (2.0 * PI * f).powi(2).max(1e-300);
+                *h *= -w2.powi(power);
             }
         }
     }
@@ -327,16 +352,18 @@ fn finish(
     noise: Vec<f64>,
 ) -> Identification {
     let values: Vec<f64> = out.theta.iter().map(|t| t.exp()).collect();
-    let names: Vec<String> = c.space.keys.iter().map(|k| display_name(k)).collect();
+    let name = |k: &String| match c.space.stage() {
+        Some(_) => super::stage::display_name(k),
+        None => display_name(k),
+    };
+    let names: Vec<String> = c.space.keys.iter().map(name).collect();
     let unknowns: usize = c
         .prepared
         .iter()
         .map(|p| {
-            let extra = if p.source.input_kind == BaseInput::Acceleration {
-                2
-            } else {
-                0
-            };
+            let augmented = p.source.input_kind == BaseInput::Acceleration
+                && c.space.input_kind() == BaseInput::Displacement;
+            let extra = if augmented { 2 } else { 0 };
             c.space.base_states() + extra
         })
         .sum();
@@ -405,6 +432,7 @@ fn finish(
             keys: c.space.keys.clone(),
             values,
             noise: noise_map,
+            stage: c.space.stage(),
         },
     }
 }

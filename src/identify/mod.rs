@@ -28,6 +28,7 @@ pub mod nonparam;
 mod params;
 pub mod plan;
 mod result;
+pub mod stage;
 mod start;
 pub(crate) mod synth;
 mod timefit;
@@ -35,6 +36,8 @@ mod uncertainty;
 mod validate;
 pub mod windows;
 
+#[cfg(test)]
+mod stage_tests;
 #[cfg(test)]
 mod tests;
 
@@ -112,6 +115,10 @@ pub struct Options {
     /// Skip the frequency-domain pre-fit (start the time-domain fit from
     /// the non-parametric values or the rig).
     pub time_domain_only: bool,
+    /// Fit the suspension stage of this corner (harvester) alone, driven
+    /// by its measured wheel motion (`stage`), instead of the whole rig
+    /// driven by the base: a road test, where the road is not measured.
+    pub stage: Option<usize>,
 }
 
 impl Default for Options {
@@ -122,6 +129,7 @@ impl Default for Options {
             seed: 0,
             max_iterations: 40,
             time_domain_only: false,
+            stage: None,
         }
     }
 }
@@ -131,7 +139,7 @@ pub enum IdentifyError {
     #[error("no segments to identify from")]
     NoSegments,
     #[error(
-        "no base motion channel (quantity base_displacement or base_acceleration): the input of the fit is missing"
+        "no base motion channel (quantity base_displacement or base_acceleration) and no wheel motion (bottom_acceleration or bottom_displacement): the input of the fit is missing"
     )]
     NoBaseMotion,
     #[error("group {group} has no channel the model predicts (quantities {quantities})")]
@@ -196,8 +204,12 @@ pub enum IdentifyError {
     UnknownKey { key: String, known: String },
     #[error("rig key `{key}` starts at {value}: fitted parameters must be positive")]
     NonPositive { key: String, value: f64 },
-    #[error("the rig has {inputs} base inputs; identification supports one (a quarter car)")]
+    #[error(
+        "the rig has {inputs} base inputs; identification supports one (a quarter car), or each corner's suspension stage from its wheel motion (channels of quantity bottom_acceleration or bottom_displacement with `harvester = N`)"
+    )]
     MultipleInputs { inputs: usize },
+    #[error("no corner (harvester) {harvester}: the rig has {corners}")]
+    NoCorner { harvester: usize, corners: usize },
     #[error("rig rejected parameter values: {0}")]
     Rig(String),
     #[error("the model cannot be built: {0}")]
@@ -230,7 +242,7 @@ pub fn predict(
 /// Check that `keys` are numeric, positive keys of `rig` (what `--fit`
 /// names), before any data arrives.
 pub fn check_keys(rig: &Rig, keys: &[String]) -> Result<(), IdentifyError> {
-    params::ParamSpace::new(rig, keys).map(|_| ())
+    params::ParamSpace::new(rig, keys, None).map(|_| ())
 }
 
 /// Refit from a previous result (e.g. the last window of a live sliding

@@ -8,10 +8,12 @@
 //! derives nothing else, the field is set in a clone instead. Each such
 //! shortcut is checked once against `with_value` at construction and
 //! dropped if the two models differ (the indirect drive derives its loss
-//! damping from `bl_tm`, so `bl_tm` goes through the parser there). This
-//! module owns the key <-> value mapping; it must not simulate.
+//! damping from `bl_tm`, so `bl_tm` goes through the parser there). With
+//! a `stage`, the model is that corner's suspension stage (`stage`), not
+//! the whole rig. This module owns the key <-> value mapping; it must not
+//! simulate.
 
-use super::IdentifyError;
+use super::{BaseInput, IdentifyError, stage};
 use crate::model::{Model, StateSpace};
 use crate::rig::{Layout, Rig};
 
@@ -42,10 +44,16 @@ pub struct ParamSpace {
     pub keys: Vec<String>,
     /// Whether each key may be set directly in a clone.
     direct: Vec<bool>,
+    /// The corner whose suspension stage is the model, if not the rig.
+    stage: Option<usize>,
 }
 
 impl ParamSpace {
-    pub fn new(rig: &Rig, keys: &[String]) -> Result<ParamSpace, IdentifyError> {
+    pub fn new(
+        rig: &Rig,
+        keys: &[String],
+        stage: Option<usize>,
+    ) -> Result<ParamSpace, IdentifyError> {
         for key in keys {
             match rig.value(key) {
                 None => {
@@ -67,7 +75,11 @@ impl ParamSpace {
             base: rig.clone(),
             keys: keys.to_vec(),
             direct: vec![false; keys.len()],
+            stage,
         };
+        if let Some(h) = stage {
+            stage::stage_model(rig, h)?;
+        }
         for j in 0..keys.len() {
             space.direct[j] = space.shortcut_agrees(j);
         }
@@ -86,10 +98,24 @@ impl ParamSpace {
         &self.base
     }
 
-    /// States of the rig's realisation (the initial-state unknowns of a
-    /// displacement-input segment).
+    /// The corner whose suspension stage is fitted, if not the whole rig.
+    pub fn stage(&self) -> Option<usize> {
+        self.stage
+    }
+
+    /// What the realisation's input is: the base displacement for the
+    /// whole rig, the wheel acceleration for a stage.
+    pub fn input_kind(&self) -> BaseInput {
+        match self.stage {
+            Some(_) => stage::STAGE_INPUT,
+            None => BaseInput::Displacement,
+        }
+    }
+
+    /// States of the realisation (the initial-state unknowns of a segment
+    /// whose input the realisation takes as it is).
     pub fn base_states(&self) -> usize {
-        Model::from_rig(&self.base).map_or(0, |m| m.ss.states())
+        self.model(&self.initial()).map_or(0, |m| m.ss.states())
     }
 
     /// The rig with the keys set to `values`.
@@ -107,7 +133,10 @@ impl ParamSpace {
 
     pub fn model(&self, values: &[f64]) -> Result<Model, IdentifyError> {
         let rig = self.rig(values)?;
-        Model::from_rig(&rig).map_err(|e| IdentifyError::Model(e.to_string()))
+        match self.stage {
+            Some(h) => stage::stage_model(&rig, h),
+            None => Model::from_rig(&rig).map_err(|e| IdentifyError::Model(e.to_string())),
+        }
     }
 
     /// Whether setting key `j` directly gives the parser's model.
@@ -181,7 +210,7 @@ mod tests {
 
     #[test]
     fn shortcuts_match_the_parser_and_are_dropped_where_they_would_not() {
-        let direct = ParamSpace::new(&rig("rigs/thesis-2dof-halbach.toml"), &keys()).unwrap();
+        let direct = ParamSpace::new(&rig("rigs/thesis-2dof-halbach.toml"), &keys(), None).unwrap();
         assert_eq!(direct.direct, vec![true; 5]);
         let values = [3.0, 11.0, 45.0, 9000.0, 8000.0];
         let fast = direct.model(&values).unwrap();
@@ -194,19 +223,20 @@ mod tests {
             &Model::from_rig(&slow).unwrap().ss
         ));
         // The indirect drive's loss damping follows from bl_tm.
-        let indirect = ParamSpace::new(&rig("rigs/quarter-car-indirect.toml"), &keys()).unwrap();
+        let indirect =
+            ParamSpace::new(&rig("rigs/quarter-car-indirect.toml"), &keys(), None).unwrap();
         assert_eq!(indirect.direct, vec![false, true, true, true, true]);
     }
 
     #[test]
     fn unknown_and_non_positive_keys_are_refused() {
         let r = rig("rigs/thesis-2dof-halbach.toml");
-        let err = ParamSpace::new(&r, &["model.k3_n_per_m".to_string()]).unwrap_err();
+        let err = ParamSpace::new(&r, &["model.k3_n_per_m".to_string()], None).unwrap_err();
         assert!(
             matches!(err, IdentifyError::UnknownKey { ref key, .. } if key == "model.k3_n_per_m")
         );
         let zero = r.with_value("model.c1_ns_per_m", 0.0).unwrap();
-        let err = ParamSpace::new(&zero, &keys()).unwrap_err();
+        let err = ParamSpace::new(&zero, &keys(), None).unwrap_err();
         assert!(matches!(err, IdentifyError::NonPositive { .. }));
         assert_eq!(display_name("harvester.bl_tm"), "bl_tm");
         assert_eq!(display_name("model.m1_kg"), "model.m1_kg");

@@ -3,11 +3,15 @@
 //! `base_displacement` channel, else `base_acceleration`), every channel
 //! of that group the model predicts as an output, and the split of a
 //! time series at its gaps (a step over 1.5 times the median step; gaps
-//! are never bridged). Shared by the offline `identify` command and the
+//! are never bridged). Without base motion (a road test), a corner's
+//! wheel motion (`bottom_acceleration`, else `bottom_displacement`) drives
+//! that corner's suspension stage (`stage`), with the channels of its
+//! harvester as outputs. Shared by the offline `identify` command and the
 //! live sliding-window refit. Owns the mapping; it must not fit or read
 //! files.
 
-use super::{BaseInput, Dataset, Identification, IdentifyError, MeasuredChannel};
+use super::stage::{self, STAGE_OUTPUTS, WHEEL_INPUTS};
+use super::{BaseInput, Dataset, Identification, IdentifyError, MeasuredChannel, Options};
 use crate::model::StateSpace;
 use crate::recording::ChannelGroup;
 use crate::rig::Rig;
@@ -47,11 +51,121 @@ pub struct FitChannels {
     pub input: usize,
     pub input_kind: BaseInput,
     pub outputs: Vec<FitOutput>,
+    /// Without base motion: the corner (harvester) whose suspension stage
+    /// the wheel motion in `input` drives.
+    pub stage: Option<usize>,
+    /// The recorded input channel's name and quantity.
+    pub input_name: String,
+    pub input_quantity: String,
 }
 
 impl FitChannels {
-    /// Find the input and outputs among `groups`, naming what is missing.
+    /// Find the input and outputs among `groups`, naming what is missing:
+    /// the base motion, else the first corner's wheel motion.
     pub fn find(rig: &Rig, groups: &[ChannelGroup]) -> Result<FitChannels, IdentifyError> {
+        match FitChannels::find_base(rig, groups) {
+            Err(IdentifyError::NoBaseMotion) => FitChannels::find_corners(rig, groups)?
+                .into_iter()
+                .next()
+                .ok_or(IdentifyError::NoBaseMotion),
+            other => other,
+        }
+    }
+
+    /// One plan per corner with wheel motion, in harvester order (none
+    /// when the recording has base motion: the whole rig is fitted then).
+    pub fn find_corners(
+        rig: &Rig,
+        groups: &[ChannelGroup],
+    ) -> Result<Vec<FitChannels>, IdentifyError> {
+        if FitChannels::find_base(rig, groups).is_ok() {
+            return Ok(Vec::new());
+        }
+        let mut out = Vec::new();
+        for h in 0..stage::corners(rig) {
+            if let Some(plan) = FitChannels::find_stage(rig, groups, h)? {
+                out.push(plan);
+            }
+        }
+        Ok(out)
+    }
+
+    /// The plan of corner `h`'s stage: its wheel motion in, the channels
+    /// of its harvester and clock the stage predicts out.
+    fn find_stage(
+        rig: &Rig,
+        groups: &[ChannelGroup],
+        h: usize,
+    ) -> Result<Option<FitChannels>, IdentifyError> {
+        let on_corner = |name: &str| rig.harvester_of(name) == h;
+        let found = WHEEL_INPUTS.iter().find_map(|(q, kind)| {
+            groups.iter().enumerate().find_map(|(g, grp)| {
+                grp.channels
+                    .iter()
+                    .position(|c| c.quantity == *q && on_corner(&c.name))
+                    .map(|c| (g, c, *kind))
+            })
+        });
+        let Some((group, input, input_kind)) = found else {
+            return Ok(None);
+        };
+        let grp = &groups[group];
+        let outputs: Vec<FitOutput> = grp
+            .channels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| STAGE_OUTPUTS.contains(&c.quantity.as_str()) && on_corner(&c.name))
+            .map(|(column, c)| FitOutput {
+                column,
+                quantity: c.quantity.clone(),
+                harvester: h,
+                name: c.name.clone(),
+            })
+            .collect();
+        if outputs.is_empty() {
+            return Err(IdentifyError::NoOutputChannel {
+                group: grp.name.clone(),
+                quantities: STAGE_OUTPUTS.join(", "),
+            });
+        }
+        Ok(Some(FitChannels {
+            group,
+            input,
+            input_kind,
+            outputs,
+            stage: Some(h),
+            input_name: grp.channels[input].name.clone(),
+            input_quantity: grp.channels[input].quantity.clone(),
+        }))
+    }
+
+    /// `options` for this plan: the stage's corner, and for a stage the
+    /// stage's default keys unless `keys_given` (`--fit`).
+    pub fn options(&self, rig: &Rig, options: &Options, keys_given: bool) -> Options {
+        let mut out = options.clone();
+        out.stage = self.stage;
+        if let (Some(h), false) = (self.stage, keys_given) {
+            out.keys = stage::default_keys(rig, h);
+        }
+        out
+    }
+
+    /// Which input the fit uses and what it fits, for the user.
+    pub fn describe(&self) -> String {
+        match self.stage {
+            None => format!(
+                "input: {} `{}`: the whole rig, driven by the base motion",
+                self.input_quantity, self.input_name
+            ),
+            Some(h) => format!(
+                "input: {} `{}` (corner {h}): no base motion recorded, so the suspension \
+                 stage of corner {h} is fitted, driven by its wheel motion",
+                self.input_quantity, self.input_name
+            ),
+        }
+    }
+
+    fn find_base(rig: &Rig, groups: &[ChannelGroup]) -> Result<FitChannels, IdentifyError> {
         let find = |q: &str| {
             groups.iter().enumerate().find_map(|(g, grp)| {
                 grp.channels
@@ -90,6 +204,9 @@ impl FitChannels {
             input,
             input_kind,
             outputs,
+            stage: None,
+            input_name: grp.channels[input].name.clone(),
+            input_quantity: grp.channels[input].quantity.clone(),
         })
     }
 

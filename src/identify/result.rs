@@ -50,6 +50,8 @@ pub struct WarmStart {
     pub values: Vec<f64>,
     /// Noise level per channel name.
     pub noise: BTreeMap<String, f64>,
+    /// The corner whose suspension stage was fitted (`Options::stage`).
+    pub stage: Option<usize>,
 }
 
 /// The fitted model's response to one segment.

@@ -63,6 +63,11 @@ const KEYS: [&str; 5] = [
 /// than two resonances or the rig is not a 2-DOF layout.
 pub fn start_values(space: &ParamSpace, channels: &[ChannelFrf]) -> Start {
     let mut start = Start::default();
+    if space.stage().is_some() {
+        // One resonance, three keys: the fit starts from the rig and the
+        // pre-fit's restarts around it.
+        return start;
+    }
     let Ok(model) = Model::from_rig(space.base()) else {
         return start;
     };

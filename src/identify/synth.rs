@@ -49,6 +49,36 @@ pub struct Recipe<'a> {
 }
 
 pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
+    let input = match recipe.input_kind {
+        BaseInput::Displacement => "base_displacement",
+        BaseInput::Acceleration => "base_acceleration",
+    };
+    let outputs: Vec<(&str, usize)> = recipe.quantities.iter().map(|q| (*q, 0)).collect();
+    let channels = Channels {
+        input: (input, 0),
+        outputs: &outputs,
+        pattern: InputPattern::Single(0),
+        input_noise: 0.0,
+    };
+    record(rig, recipe, &channels)
+}
+
+/// Which of the model's outputs a record carries, each (quantity,
+/// harvester): the input (a base or a wheel motion) and the measured
+/// channels, the road pattern over the rig's inputs, and the input's
+/// noise relative to its RMS (0: clean, as `dataset`'s).
+#[derive(Clone, Debug)]
+pub struct Channels<'a> {
+    pub input: (&'a str, usize),
+    pub outputs: &'a [(&'a str, usize)],
+    pub pattern: InputPattern,
+    pub input_noise: f64,
+}
+
+/// A record of `channels` (`recipe.quantities` and `input_kind` are not
+/// used: `channels` says what is recorded; an input whose quantity ends
+/// in `acceleration` is an acceleration).
+pub fn record(rig: &Rig, recipe: &Recipe, channels: &Channels) -> Dataset {
     let model = Model::from_rig(rig).expect("rig builds");
     let ss = &model.ss;
     let factor = 10;
@@ -58,7 +88,7 @@ pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
         duration_s: recipe.duration_s + recipe.skip_s,
         rate_hz: recipe.rate_hz * factor as f64,
         hold: Hold::First,
-        pattern: InputPattern::Single(0),
+        pattern: channels.pattern.clone(),
     };
     let skip = (recipe.skip_s * run.rate_hz).round() as usize;
     let keep = (recipe.duration_s * recipe.rate_hz).round() as usize;
@@ -75,39 +105,43 @@ pub fn dataset(rig: &Rig, recipe: &Recipe) -> Dataset {
         Ok(())
     })
     .expect("simulation");
-    let find = |q: &str| {
+    let find = |(q, h): (&str, usize)| {
         ss.outputs
             .iter()
-            .position(|o| o.quantity == q && o.harvester == Some(0))
-            .expect("quarter-car output")
-    };
-    let input = match recipe.input_kind {
-        BaseInput::Displacement => columns[find("base_displacement")].clone(),
-        BaseInput::Acceleration => columns[find("base_acceleration")].clone(),
+            .position(|o| o.quantity == q && o.harvester == Some(h))
+            .expect("an output of the rig")
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(recipe.seed);
-    let outputs = recipe
-        .quantities
+    let mut noisy = |clean: &[f64], noise: f64| -> Vec<f64> {
+        if noise == 0.0 {
+            return clean.to_vec();
+        }
+        let rms = (clean.iter().map(|v| v * v).sum::<f64>() / clean.len() as f64).sqrt();
+        clean
+            .iter()
+            .map(|v| v + noise * rms * gauss(&mut rng))
+            .collect()
+    };
+    let input = noisy(&columns[find(channels.input)], channels.input_noise);
+    let outputs = channels
+        .outputs
         .iter()
-        .map(|q| {
-            let clean = &columns[find(q)];
-            let rms = (clean.iter().map(|v| v * v).sum::<f64>() / clean.len() as f64).sqrt();
-            let values = clean
-                .iter()
-                .map(|v| v + recipe.noise * rms * gauss(&mut rng))
-                .collect();
-            MeasuredChannel {
-                quantity: q.to_string(),
-                harvester: 0,
-                values,
-            }
+        .map(|&(q, h)| MeasuredChannel {
+            quantity: q.to_string(),
+            harvester: h,
+            values: noisy(&columns[find((q, h))], recipe.noise),
         })
         .collect();
+    let input_kind = if channels.input.0.ends_with("acceleration") {
+        BaseInput::Acceleration
+    } else {
+        BaseInput::Displacement
+    };
     Dataset {
         rate_hz: recipe.rate_hz,
         t0_ns: 0,
         input,
-        input_kind: recipe.input_kind,
+        input_kind,
         outputs,
     }
 }

@@ -13,7 +13,9 @@
 //! initial values are two more linear unknowns of the same least-squares
 //! problem (their free responses do not decay). For a displacement
 //! input, `u'` and `u''` (tyre damper and base acceleration feedthrough)
-//! are fourth-order central differences of the data.
+//! are fourth-order central differences of the data. A suspension stage's
+//! realisation takes the wheel acceleration itself (`stage`); a wheel
+//! displacement is turned into its input there.
 //!
 //! Owns the residual; the per-sample loops are `kernel`'s, the iteration
 //! `lm`'s.
@@ -88,9 +90,12 @@ impl<'a> TimeProblem<'a> {
             .map(|(c, _)| self.channels[*c].output)
             .collect();
         let sel = select_outputs(ss, &rows);
-        let eff = match p.source.input_kind {
-            BaseInput::Displacement => sel,
-            BaseInput::Acceleration => augment(&sel),
+        let eff = match (p.source.input_kind, self.space.input_kind()) {
+            (BaseInput::Acceleration, BaseInput::Displacement) => augment(&sel),
+            (BaseInput::Displacement, BaseInput::Acceleration) => {
+                super::stage::displacement_input(&sel)
+            }
+            _ => sel,
         };
         let disc = Discrete::new(&eff, p.source.rate_hz, Hold::First);
         let weights: Vec<f64> = p.channels.iter().map(|(c, _)| self.weights[*c]).collect();
