@@ -202,10 +202,22 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     if args.format == Format::Csv {
         bail!("--format csv is one row per window: add --window-s");
     }
-    let keep_all = args.viewer != "none";
+    // A road test's corners may sit in different groups: keep them all.
+    let keep_all = args.viewer != "none" || identify::stage::corners(&rig) > 1;
     let (groups, blocks, t0) = load_fit(args, &rig, keep_all)?;
+    let corners = FitChannels::find_corners(&rig, &groups)
+        .with_context(|| format!("{}", args.file.display()))?;
+    if corners.len() > 1 {
+        let slice = (args.from_s, args.to_s);
+        let data = (groups.as_slice(), blocks.as_slice());
+        return super::identify_corners::run(args, &rig, &options, &corners, data, slice, t0);
+    }
     let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
         .with_context(|| format!("{}", args.file.display()))?;
+    let options = plan.options(&rig, &options, !args.fit.is_empty());
+    if plan.stage.is_some() {
+        eprintln!("{}", plan.describe());
+    }
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
     plan.name_results(&Model::from_rig(&rig)?.ss, &mut result);
@@ -238,7 +250,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
 pub const POOR_FIT_NRMSE: f64 = 0.5;
 
 /// A warning when a converged fit still explains little of the data.
-fn poor_fit_warning(r: &Identification) -> Option<String> {
+pub(super) fn poor_fit_warning(r: &Identification) -> Option<String> {
     let poor: Vec<String> = r
         .fit
         .nrmse
@@ -527,10 +539,21 @@ fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
-    (from_s, to_s): (Option<f64>, Option<f64>),
+    slice: (Option<f64>, Option<f64>),
     t0: Option<i64>,
 ) -> Result<(Vec<Dataset>, FitChannels)> {
     let plan = FitChannels::find(rig, groups)?;
+    Ok((plan_segments(&plan, groups, blocks, slice, t0)?, plan))
+}
+
+/// `plan`'s data in `blocks`, sliced and split as [`segments`] does.
+pub(super) fn plan_segments(
+    plan: &FitChannels,
+    groups: &[ChannelGroup],
+    blocks: &[SampleBlock],
+    (from_s, to_s): (Option<f64>, Option<f64>),
+    t0: Option<i64>,
+) -> Result<Vec<Dataset>> {
     let group = &groups[plan.group];
     let n = group.channels.len();
     let wanted = plan.columns();
@@ -557,10 +580,10 @@ fn segments(
     if out.is_empty() {
         bail!("no samples between --from-s and --to-s");
     }
-    Ok((out, plan))
+    Ok(out)
 }
 
-fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {
+pub(super) fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {
     let mut s = String::new();
     let samples: usize = segments.iter().map(|d| d.samples()).sum();
     let _ = writeln!(

@@ -9,7 +9,7 @@ use super::frf::sig;
 use super::identify::{Format, IdentifyArgs, load};
 use anyhow::{Context, Result, bail};
 use rigscope::identify::windows::{csv_header, csv_row};
-use rigscope::identify::{FitChannels, Options, WindowFit, WindowSpan, Windows, display_name};
+use rigscope::identify::{FitChannels, Options, WindowFit, WindowSpan, Windows, parameter_name};
 use rigscope::model::Model;
 use rigscope::recording::{ChannelGroup, Item, SampleBlock, Window};
 use rigscope::rig::Rig;
@@ -132,6 +132,10 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
         (groups, Some(blocks))
     };
     let plan = FitChannels::find(rig, &groups).with_context(|| format!("{}", file.display()))?;
+    let options = &plan.options(rig, options, !args.fit.is_empty());
+    if plan.stage.is_some() {
+        eprintln!("{}", plan.describe());
+    }
     let t0 = match &decoded {
         None => super::recordings::open_recording(file)?
             .first_sample_ns(Some(plan.group as u16))
@@ -148,7 +152,9 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
     let mut windows = Windows::new(rig, &ss, &plan, options, &groups, span, t0);
     let mut printer = Printer {
         format: args.format,
-        names: options.keys.iter().map(|k| display_name(k)).collect(),
+        names: (options.keys.iter())
+            .map(|k| parameter_name(k, options.stage))
+            .collect(),
         temperature: windows.temperature_channel().map(|t| t.unit.clone()),
         json: Vec::new(),
     };

@@ -20,7 +20,7 @@
 use super::freqfit::FreqProblem;
 use super::lm::{self, LmOptions, LmOutcome};
 use super::nonparam::{self, FrfEstimate};
-use super::params::{ParamSpace, display_name};
+use super::params::ParamSpace;
 use super::result::{
     FitSummary, Identification, ModalSummary, ParameterEstimate, PredictedChannel,
     SegmentPrediction, WarmStart,
@@ -352,11 +352,9 @@ fn finish(
     noise: Vec<f64>,
 ) -> Identification {
     let values: Vec<f64> = out.theta.iter().map(|t| t.exp()).collect();
-    let name = |k: &String| match c.space.stage() {
-        Some(_) => super::stage::display_name(k),
-        None => display_name(k),
-    };
-    let names: Vec<String> = c.space.keys.iter().map(name).collect();
+    let names: Vec<String> = (c.space.keys.iter())
+        .map(|k| super::parameter_name(k, c.space.stage()))
+        .collect();
     let unknowns: usize = c
         .prepared
         .iter()

@@ -239,6 +239,15 @@ pub fn predict(
     fit::predict(rig, segments, fitted)
 }
 
+/// The name fitted key `key` has in results (`bl_tm`, `model.m2_kg`): a
+/// stage's corner keys are named as the quarter car's.
+pub fn parameter_name(key: &str, stage: Option<usize>) -> String {
+    match stage {
+        Some(_) => stage::display_name(key),
+        None => display_name(key),
+    }
+}
+
 /// Check that `keys` are numeric, positive keys of `rig` (what `--fit`
 /// names), before any data arrives.
 pub fn check_keys(rig: &Rig, keys: &[String]) -> Result<(), IdentifyError> {

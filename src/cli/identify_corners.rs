@@ -1,0 +1,119 @@
+//! `rigscope identify` on a half or full car's road test: each corner's
+//! suspension stage fitted from that corner's channels (`harvester = N`),
+//! reported corner by corner (JSON: a `corners` array). The plan and the
+//! fit are `identify`'s; this file only runs them per corner and prints.
+
+use super::identify::{Format, IdentifyArgs, plan_segments, poor_fit_warning, table};
+use anyhow::{Context, Result, bail};
+use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
+use rigscope::model::Model;
+use rigscope::recording::{ChannelGroup, SampleBlock};
+use rigscope::rig::Rig;
+
+/// One corner's fit.
+pub struct CornerFit {
+    /// The corner's name in the rig ("front", "fl", ...).
+    pub corner: String,
+    pub harvester: usize,
+    /// The recorded wheel-motion channel that drove it.
+    pub input: String,
+    pub segments: Vec<Dataset>,
+    pub result: Identification,
+}
+
+/// Fit every corner of `corners` from `data`.
+pub fn fit_corners(
+    rig: &Rig,
+    options: &Options,
+    keys_given: bool,
+    corners: &[FitChannels],
+    (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+    slice: (Option<f64>, Option<f64>),
+    t0: Option<i64>,
+) -> Result<Vec<CornerFit>> {
+    let ss = Model::from_rig(rig)?.ss;
+    let mut out = Vec::new();
+    for plan in corners {
+        let h = plan.stage.unwrap_or(0);
+        let corner = ss.corner_names.get(h).copied().unwrap_or("").to_string();
+        let segments = plan_segments(plan, groups, blocks, slice, t0)
+            .with_context(|| format!("corner {corner} (harvester {h})"))?;
+        let opts = plan.options(rig, options, keys_given);
+        let mut result = identify::identify(rig, &segments, &opts)
+            .with_context(|| format!("identifying corner {corner} (harvester {h})"))?;
+        plan.name_results(&ss, &mut result);
+        out.push(CornerFit {
+            corner,
+            harvester: h,
+            input: plan.input_name.clone(),
+            segments,
+            result,
+        });
+    }
+    Ok(out)
+}
+
+/// The JSON of several corners: `{"corners": [{"corner", "harvester",
+/// "input", ...one corner's identify JSON}]}`.
+pub fn corners_json(fits: &[CornerFit]) -> Result<serde_json::Value> {
+    let mut list = Vec::new();
+    for f in fits {
+        let mut v = serde_json::to_value(&f.result)?;
+        if let Some(obj) = v.as_object_mut() {
+            obj.insert("corner".into(), f.corner.clone().into());
+            obj.insert("harvester".into(), f.harvester.into());
+            obj.insert("input".into(), f.input.clone().into());
+        }
+        list.push(v);
+    }
+    Ok(serde_json::json!({ "corners": list }))
+}
+
+pub(super) fn run(
+    args: &IdentifyArgs,
+    rig: &Rig,
+    options: &Options,
+    corners: &[FitChannels],
+    data: (&[ChannelGroup], &[SampleBlock]),
+    slice: (Option<f64>, Option<f64>),
+    t0: Option<i64>,
+) -> Result<()> {
+    if args.write_rig.is_some() {
+        bail!(
+            "--write-rig takes one corner's fit: the {} corners each fit their own bl_tm, which \
+             the rig file's [harvester] shares",
+            corners.len()
+        );
+    }
+    if args.viewer != "none" {
+        bail!(
+            "--viewer shows one fit: it does not take the {} corners of a road test",
+            corners.len()
+        );
+    }
+    for plan in corners {
+        eprintln!("{}", plan.describe());
+    }
+    let keys_given = !args.fit.is_empty();
+    let fits = fit_corners(rig, options, keys_given, corners, data, slice, t0)
+        .with_context(|| format!("{}", args.file.display()))?;
+    for f in &fits {
+        if let Some(w) = poor_fit_warning(&f.result) {
+            eprintln!("corner {}: {w}", f.corner);
+        }
+    }
+    match args.format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&corners_json(&fits)?)?),
+        Format::Table | Format::Csv => {
+            for f in &fits {
+                println!(
+                    "corner {} (harvester {}), input {}:",
+                    f.corner, f.harvester, f.input
+                );
+                print!("{}", table(rig, &f.result, &f.segments)?);
+                println!();
+            }
+        }
+    }
+    Ok(())
+}
