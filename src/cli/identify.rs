@@ -139,6 +139,21 @@ pub struct IdentifyArgs {
     /// match (about 190 bytes per sample and output channel).
     #[arg(long, value_name = "N")]
     pub max_fit_samples: Option<usize>,
+    /// FILE is a glob of recordings ('runs/**/*.mcap', quoted): fit each
+    /// (every corner, every --window-s window) into the --out table.
+    #[arg(
+        long,
+        requires = "out",
+        conflicts_with_all = ["modal", "write_rig", "viewer", "from_s", "to_s"]
+    )]
+    pub batch: bool,
+    /// --batch: the table, .csv or .jsonl; rows already there for a file
+    /// with the same content are kept and the file is not refitted.
+    #[arg(long, value_name = "FITS.csv", requires = "batch")]
+    pub out: Option<PathBuf>,
+    /// --batch: recordings fitted at once (default: the cores).
+    #[arg(long, value_name = "N", requires = "batch")]
+    pub jobs: Option<usize>,
 }
 
 /// Samples times output channels one fit takes by default. Measured: the
@@ -194,6 +209,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             .iter()
             .map(|k| dotted_key(&rig, k))
             .collect::<Result<_>>()?;
+    }
+    if args.batch {
+        return super::identify_batch::run(args, &rig, &options);
     }
     warn_rig_differs(&args.file, &rig);
     if let Some(window_s) = args.window_s {

@@ -8,6 +8,7 @@ pub mod demo;
 pub mod dry_run;
 pub mod frf;
 pub mod identify;
+pub mod identify_batch;
 pub mod identify_corners;
 pub mod identify_view;
 pub mod identify_windows;

@@ -17,6 +17,7 @@
 //! Pure: datasets and rigs in, numbers out. This module must not read
 //! files, parse command lines or print; the CLI does that.
 
+pub mod batch;
 mod bench;
 mod fit;
 mod freqfit;

@@ -1,0 +1,476 @@
+//! `rigscope identify --batch 'runs/**/*.mcap' --rig RIG --out fits.csv`:
+//! fit every matching recording (each corner, each `--window-s` window)
+//! on all cores into one table, skipping files the table already holds
+//! with the same content, and reporting broken files without stopping.
+//! The policy (glob, hash, columns, resume) is `identify::batch`; this
+//! file walks, reads, runs the workers and writes.
+
+use super::identify::{IdentifyArgs, MAX_FIT_VALUES, load, plan_segments};
+use anyhow::{Context, Result, bail};
+use rigscope::identify::batch::{self, ContentHash, Glob, Row, RowKey, TableFormat};
+use rigscope::identify::{
+    self, DEFAULT_KEYS, FitChannels, Identification, Options, TemperatureChannel, parameter_name,
+};
+use rigscope::model::Model;
+use rigscope::recording::{ChannelGroup, SampleBlock, recording_info, utc};
+use rigscope::rig::Rig;
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// One fitted (or failed) row, owned, as a worker hands it back.
+struct RowData {
+    key: RowKey,
+    fit: Result<Identification, String>,
+    quantities: Vec<(String, String)>,
+    temperature_mean: Option<f64>,
+}
+
+/// What became of one file.
+enum Outcome {
+    Fitted(Vec<RowData>),
+    /// Already in the table with this content hash.
+    Skipped,
+    /// Unreadable: one error row.
+    Broken(Box<RowData>),
+}
+
+/// What every worker shares.
+struct Job<'a> {
+    rig: &'a Rig,
+    options: &'a Options,
+    keys_given: bool,
+    window: Option<(f64, f64)>,
+    done: &'a BTreeSet<(String, String)>,
+    max_fit_samples: Option<usize>,
+}
+
+pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<()> {
+    let out = args
+        .out
+        .as_ref()
+        .context("--batch needs --out fits.csv or fits.jsonl")?;
+    let format = table_format(out)?;
+    let pattern = args.file.to_string_lossy().to_string();
+    let glob = Glob::parse(&pattern)?;
+    let files = walk(&glob)?;
+    if files.is_empty() {
+        bail!(
+            "--batch {pattern}: no file matches (searched under {})",
+            glob.root()
+        );
+    }
+    let params = parameter_columns(options, !args.fit.is_empty());
+    let columns = batch::columns(&params);
+    let existing = match std::fs::read_to_string(out) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", out.display())),
+    };
+    let origin = out.display().to_string();
+    let done = batch::done(&existing, format, &columns, &origin)?;
+    let mut writer = TableWriter::open(out, format, existing.trim().is_empty(), &columns)?;
+    let job = Job {
+        rig,
+        options,
+        keys_given: !args.fit.is_empty(),
+        window: args.window_s.map(|w| (w, args.step_s.unwrap_or(w))),
+        done: &done,
+        max_fit_samples: args.max_fit_samples,
+    };
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let tally = run_workers(&job, &files, jobs.max(1), |outcome| {
+        writer.write(outcome, &params)
+    })?;
+    writer.finish()?;
+    eprintln!(
+        "{} recording(s): {} fitted ({} rows), {} already in {}, {} failed",
+        files.len(),
+        tally.fitted,
+        tally.rows,
+        tally.skipped,
+        out.display(),
+        tally.failed.len()
+    );
+    if !tally.failed.is_empty() {
+        bail!(
+            "{} of {} recording(s) or fits failed (rows with an error in {}): {}",
+            tally.failed.len(),
+            files.len(),
+            out.display(),
+            tally.failed.join("; ")
+        );
+    }
+    Ok(())
+}
+
+fn table_format(out: &Path) -> Result<TableFormat> {
+    match out.extension().and_then(|e| e.to_str()) {
+        Some("csv") => Ok(TableFormat::Csv),
+        Some("jsonl") => Ok(TableFormat::Jsonl),
+        Some("parquet") => bail!(
+            "--out {}: this build writes .csv and .jsonl (Parquet is not built in)",
+            out.display()
+        ),
+        _ => bail!("--out {}: give a .csv or .jsonl file", out.display()),
+    }
+}
+
+/// The parameter columns: the `--fit` keys, else the whole rig's default
+/// keys (a road test's stage fills bl_tm, c2 and k2 of them).
+fn parameter_columns(options: &Options, keys_given: bool) -> Vec<String> {
+    let keys: Vec<String> = if keys_given {
+        options.keys.clone()
+    } else {
+        DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
+    };
+    let mut names: Vec<String> = keys.iter().map(|k| parameter_name(k, Some(0))).collect();
+    names.dedup();
+    names
+}
+
+/// Every file under the glob's root that it matches, sorted.
+fn walk(glob: &Glob) -> Result<Vec<PathBuf>> {
+    let root = PathBuf::from(glob.root());
+    let mut out = Vec::new();
+    let mut stack = vec![root.clone()];
+    if root.is_file() {
+        stack.clear();
+        out.push(root.clone());
+    }
+    while let Some(dir) = stack.pop() {
+        let entries =
+            std::fs::read_dir(&dir).with_context(|| format!("listing {}", dir.display()))?;
+        for entry in entries {
+            let entry = entry.with_context(|| format!("listing {}", dir.display()))?;
+            let path = entry.path();
+            if entry.file_type().is_ok_and(|t| t.is_dir()) {
+                stack.push(path);
+            } else {
+                out.push(path);
+            }
+        }
+    }
+    out.retain(|p| glob.matches(&p.to_string_lossy()));
+    out.sort();
+    Ok(out)
+}
+
+#[derive(Default)]
+struct Tally {
+    fitted: usize,
+    rows: usize,
+    skipped: usize,
+    failed: Vec<String>,
+}
+
+/// Fit `files` on `jobs` threads; `write` takes each outcome on this
+/// thread as it arrives (bounded queues both ways).
+fn run_workers(
+    job: &Job,
+    files: &[PathBuf],
+    jobs: usize,
+    mut write: impl FnMut(&Outcome) -> Result<()>,
+) -> Result<Tally> {
+    let (todo_tx, todo_rx) = crossbeam_channel::bounded::<&PathBuf>(jobs);
+    let (done_tx, done_rx) = crossbeam_channel::bounded::<(&PathBuf, Outcome)>(jobs);
+    let mut tally = Tally::default();
+    std::thread::scope(|s| -> Result<()> {
+        s.spawn(move || {
+            for f in files {
+                if todo_tx.send(f).is_err() {
+                    return;
+                }
+            }
+        });
+        for _ in 0..jobs {
+            let (rx, tx) = (todo_rx.clone(), done_tx.clone());
+            s.spawn(move || {
+                for path in rx {
+                    if tx.send((path, fit_file(job, path))).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop((todo_rx, done_tx));
+        for (k, (path, outcome)) in done_rx.iter().enumerate() {
+            note(&mut tally, k + 1, files.len(), path, &outcome);
+            write(&outcome)?;
+        }
+        Ok(())
+    })?;
+    Ok(tally)
+}
+
+/// Progress on stderr, and the tally.
+fn note(tally: &mut Tally, k: usize, n: usize, path: &Path, outcome: &Outcome) {
+    let shown = path.display();
+    match outcome {
+        Outcome::Skipped => {
+            tally.skipped += 1;
+            eprintln!("[{k}/{n}] {shown}: already in the table, same content");
+        }
+        Outcome::Broken(row) => {
+            let why = row.fit.as_ref().err().cloned().unwrap_or_default();
+            eprintln!("[{k}/{n}] {shown}: FAILED: {why}");
+            tally.failed.push(format!("{shown}: {why}"));
+        }
+        Outcome::Fitted(rows) => {
+            tally.fitted += 1;
+            tally.rows += rows.len();
+            let bad: Vec<&RowData> = rows.iter().filter(|r| r.fit.is_err()).collect();
+            eprintln!(
+                "[{k}/{n}] {shown}: {} row(s), {} failed",
+                rows.len(),
+                bad.len()
+            );
+            for r in bad {
+                let why = r.fit.as_ref().err().cloned().unwrap_or_default();
+                let at = format!(
+                    "{shown} corner {:?} {}-{} s",
+                    r.key.corner, r.key.from_s, r.key.to_s
+                );
+                tally.failed.push(format!("{at}: {why}"));
+            }
+        }
+    }
+}
+
+/// Read, hash and fit one file.
+fn fit_file(job: &Job, path: &Path) -> Outcome {
+    let name = path.to_string_lossy().to_string();
+    let mut key = RowKey {
+        file: name.clone(),
+        content_hash: String::new(),
+        rig: job.rig.name.clone(),
+        start_time: String::new(),
+        corner: String::new(),
+        harvester: None,
+        from_s: f64::NAN,
+        to_s: f64::NAN,
+        samples: 0,
+    };
+    let broken = |key: RowKey, e: anyhow::Error| {
+        Outcome::Broken(Box::new(RowData {
+            key,
+            fit: Err(format!("{e:#}")),
+            quantities: Vec::new(),
+            temperature_mean: None,
+        }))
+    };
+    let bytes = match std::fs::read(path).with_context(|| format!("reading {name}")) {
+        Ok(b) => b,
+        Err(e) => return broken(key, e),
+    };
+    let mut hash = ContentHash::default();
+    hash.update(&bytes);
+    key.content_hash = hash.finish(bytes.len() as u64);
+    if job
+        .done
+        .contains(&(key.file.clone(), key.content_hash.clone()))
+    {
+        return Outcome::Skipped;
+    }
+    if name.ends_with(".mcap")
+        && let Ok(info) = recording_info(&bytes)
+    {
+        key.start_time = utc(info.start_time_ns);
+    }
+    drop(bytes);
+    match fit_recording(job, path, &key) {
+        Ok(rows) => Outcome::Fitted(rows),
+        Err(e) => broken(key, e),
+    }
+}
+
+/// Every corner's (or the whole rig's) rows of one readable file.
+fn fit_recording(job: &Job, path: &Path, key: &RowKey) -> Result<Vec<RowData>> {
+    let (groups, blocks) = load(path, job.rig)?;
+    let mut plans = FitChannels::find_corners(job.rig, &groups)?;
+    if plans.is_empty() {
+        plans.push(FitChannels::find(job.rig, &groups)?);
+    }
+    let names = Model::from_rig(job.rig)?.ss.corner_names;
+    let mut rows = Vec::new();
+    for plan in &plans {
+        let mut key = key.clone();
+        key.harvester = plan.stage;
+        key.corner = names
+            .get(plan.stage.unwrap_or(0))
+            .copied()
+            .unwrap_or("")
+            .to_string();
+        for slice in windows(job.window, &blocks, plan.group) {
+            rows.push(fit_slice(job, plan, (&groups, &blocks), slice, key.clone()));
+        }
+    }
+    Ok(rows)
+}
+
+/// The `(from_s, to_s)` slices of the fit: the whole record, or each
+/// window over the group's span.
+fn windows(
+    window: Option<(f64, f64)>,
+    blocks: &[SampleBlock],
+    group: usize,
+) -> Vec<(Option<f64>, Option<f64>)> {
+    let Some((len_s, step_s)) = window else {
+        return vec![(None, None)];
+    };
+    let t = || {
+        blocks
+            .iter()
+            .filter(|b| usize::from(b.group) == group)
+            .flat_map(|b| b.t_source_ns.iter().copied())
+    };
+    let (Some(first), Some(last)) = (t().min(), t().max()) else {
+        return vec![(None, None)];
+    };
+    let span_s = (last - first) as f64 * 1e-9;
+    let mut out = Vec::new();
+    let mut from = 0.0;
+    while from + len_s <= span_s + 1e-9 || out.is_empty() {
+        out.push((Some(from), Some(from + len_s)));
+        from += step_s.max(1e-9);
+    }
+    out
+}
+
+fn fit_slice(
+    job: &Job,
+    plan: &FitChannels,
+    (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+    slice: (Option<f64>, Option<f64>),
+    mut key: RowKey,
+) -> RowData {
+    let quantities = plan
+        .outputs
+        .iter()
+        .map(|o| (o.name.clone(), o.quantity.clone()))
+        .collect();
+    let mut fit = || -> Result<Identification> {
+        let segments = plan_segments(plan, groups, blocks, slice, None)?;
+        let samples: usize = segments.iter().map(|d| d.samples()).sum();
+        key.samples = samples;
+        key.from_s = slice.0.unwrap_or(0.0);
+        key.to_s = slice.1.unwrap_or(samples as f64 / segments[0].rate_hz);
+        let limit = job
+            .max_fit_samples
+            .unwrap_or(MAX_FIT_VALUES / plan.outputs.len().max(1));
+        if samples > limit {
+            bail!("{samples} samples are more than one fit takes ({limit}): add --window-s");
+        }
+        let opts = plan.options(job.rig, job.options, job.keys_given);
+        let mut r = identify::identify(job.rig, &segments, &opts)?;
+        plan.name_results(&Model::from_rig(job.rig)?.ss, &mut r);
+        Ok(r)
+    };
+    let fit = fit().map_err(|e| format!("{e:#}"));
+    let temperature_mean = temperature_mean(groups, blocks, plan.group, slice);
+    RowData {
+        key,
+        fit,
+        quantities,
+        temperature_mean,
+    }
+}
+
+/// Mean of the recording's temperature channel over the slice (seconds
+/// from the channel group's first sample).
+fn temperature_mean(
+    groups: &[ChannelGroup],
+    blocks: &[SampleBlock],
+    fit_group: usize,
+    (from_s, to_s): (Option<f64>, Option<f64>),
+) -> Option<f64> {
+    let tc = TemperatureChannel::find(groups, fit_group)?;
+    let width = groups[tc.group].channels.len().max(1);
+    let mine = || blocks.iter().filter(|b| usize::from(b.group) == tc.group);
+    let t0 = mine().find_map(|b| b.t_source_ns.first().copied())?;
+    let (lo, hi) = (
+        from_s.unwrap_or(f64::NEG_INFINITY),
+        to_s.unwrap_or(f64::INFINITY),
+    );
+    let (mut sum, mut n) = (0.0, 0usize);
+    for b in mine() {
+        for (t, row) in b.t_source_ns.iter().zip(b.values.chunks_exact(width)) {
+            let s = (t - t0) as f64 * 1e-9;
+            if (lo..hi).contains(&s) && row[tc.column].is_finite() {
+                sum += row[tc.column];
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// Appends rows to the table, flushing each so a stopped batch resumes.
+struct TableWriter {
+    file: std::io::BufWriter<std::fs::File>,
+    format: TableFormat,
+    path: PathBuf,
+}
+
+impl TableWriter {
+    fn open(
+        path: &Path,
+        format: TableFormat,
+        fresh: bool,
+        columns: &[String],
+    ) -> Result<TableWriter> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        let mut w = TableWriter {
+            file: std::io::BufWriter::new(file),
+            format,
+            path: path.to_path_buf(),
+        };
+        if fresh && format == TableFormat::Csv {
+            w.line(&columns.join(","))?;
+        }
+        Ok(w)
+    }
+
+    fn line(&mut self, line: &str) -> Result<()> {
+        writeln!(self.file, "{line}")
+            .and_then(|()| self.file.flush())
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    fn write(&mut self, outcome: &Outcome, params: &[String]) -> Result<()> {
+        let rows: Vec<&RowData> = match outcome {
+            Outcome::Skipped => return Ok(()),
+            Outcome::Broken(r) => vec![r.as_ref()],
+            Outcome::Fitted(rows) => rows.iter().collect(),
+        };
+        for r in rows {
+            let row = Row {
+                key: r.key.clone(),
+                fit: r.fit.as_ref().map_err(Clone::clone),
+                quantities: r.quantities.clone(),
+                temperature_mean: r.temperature_mean,
+            };
+            let line = match self.format {
+                TableFormat::Csv => row.to_csv(params),
+                TableFormat::Jsonl => serde_json::to_string(&row.to_json(params))?,
+            };
+            self.line(&line)?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.file
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        let file = self.file.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
