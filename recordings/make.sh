@@ -34,3 +34,11 @@ rigscope simulate --rig rigs/thesis-2dof-shaker.toml \
     --excitation chirp:from_hz=1,to_hz=30,amplitude_m=0.002,sweep_s=4 \
     --duration-s 4 --rate-hz 500 --out "$tmp/full.mcap"
 head -c 40000 "$tmp/full.mcap" > recordings/truncated.mcap
+
+# road-quarter-car.mcap: a road test with no road channel, the quarter car
+# of rigs/quarter-car-road.toml (wheel and body accelerations, travel,
+# voltage, current, each with its noise) on an ISO 8608 class C road at
+# 40 km/h, 15 s at 1 kHz.
+rigscope simulate --rig rigs/quarter-car-road.toml \
+    --excitation road:class=C,speed_kmh=40,seed=7 \
+    --duration-s 15 --rate-hz 1000 --out recordings/road-quarter-car.mcap --force

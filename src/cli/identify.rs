@@ -37,12 +37,33 @@ Examples:
       --modal --output a_top --to-hz 40
   rigscope identify recordings/shaker-table-3-1.mcap \\
       --rig rigs/thesis-2dof-halbach.toml --window-s 10 --format csv
+  rigscope identify recordings/road-quarter-car.mcap \\
+      --rig rigs/quarter-car-road.toml
+  rigscope identify --batch 'recordings/road-*.mcap' \\
+      --rig rigs/quarter-car-road.toml --out fits.csv
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model
 predicts (voltage, current, force, relative_displacement, relative_velocity, top_/bottom_
 displacement and acceleration), each weighted by its own noise level. Defaults fit bl_tm,
 c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig keys.
+
+A road test has no base motion: then the input is a corner's wheel motion (bottom_acceleration,
+else bottom_displacement) and the fit is that corner's suspension stage (the body-side mass with
+the spring, damper and harvester to the wheel), from the corner's top_acceleration, relative
+displacement/velocity, voltage, current and force channels. Defaults fit bl_tm, c2_ns_per_m and
+k2_n_per_m (add m2_kg with --fit when the corner load is unknown); the tyre is not identifiable
+without the road. A half or full car's channels carry `harvester = N` for their corner: each
+corner is fitted from its own channels (one table per corner; JSON {\"corners\":[...]}), its
+body-side mass the body's static share on it (exact when the pitch inertia is m a b, the corners
+then independent; an approximation otherwise).
+
+--batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
+and --window-s window to --out (.csv or .jsonl): file, content hash, start time, rig, each
+parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits
+--jobs recordings at once (default: the cores), reports a broken file as a row with its error
+and goes on (the exit code is then 1), and resumes: a file already in --out with the same
+content hash is not refitted.
 
 --modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
 force (quantity impact_force, else force, or --input) in, every acceleration channel of its

@@ -14,7 +14,7 @@ use rigscope::identify::{
 use rigscope::model::Model;
 use rigscope::recording::{ChannelGroup, SampleBlock, recording_info, utc};
 use rigscope::rig::Rig;
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -29,8 +29,11 @@ struct RowData {
 /// What became of one file.
 enum Outcome {
     Fitted(Vec<RowData>),
-    /// Already in the table with this content hash.
-    Skipped,
+    /// Already in the table with this content hash (and whether a row
+    /// of it there is an error).
+    Skipped {
+        failed: bool,
+    },
     /// Unreadable: one error row.
     Broken(Box<RowData>),
 }
@@ -41,7 +44,8 @@ struct Job<'a> {
     options: &'a Options,
     keys_given: bool,
     window: Option<(f64, f64)>,
-    done: &'a BTreeSet<(String, String)>,
+    /// (file, content hash) already in the table: whether it failed.
+    done: &'a BTreeMap<(String, String), bool>,
     max_fit_samples: Option<usize>,
 }
 
@@ -209,9 +213,14 @@ fn run_workers(
 fn note(tally: &mut Tally, k: usize, n: usize, path: &Path, outcome: &Outcome) {
     let shown = path.display();
     match outcome {
-        Outcome::Skipped => {
+        Outcome::Skipped { failed } => {
             tally.skipped += 1;
             eprintln!("[{k}/{n}] {shown}: already in the table, same content");
+            if *failed {
+                tally.failed.push(format!(
+                    "{shown}: failed before (its error row is in the table)"
+                ));
+            }
         }
         Outcome::Broken(row) => {
             let why = row.fit.as_ref().err().cloned().unwrap_or_default();
@@ -268,11 +277,8 @@ fn fit_file(job: &Job, path: &Path) -> Outcome {
     let mut hash = ContentHash::default();
     hash.update(&bytes);
     key.content_hash = hash.finish(bytes.len() as u64);
-    if job
-        .done
-        .contains(&(key.file.clone(), key.content_hash.clone()))
-    {
-        return Outcome::Skipped;
+    if let Some(&failed) = job.done.get(&(key.file.clone(), key.content_hash.clone())) {
+        return Outcome::Skipped { failed };
     }
     if name.ends_with(".mcap")
         && let Ok(info) = recording_info(&bytes)
@@ -445,7 +451,7 @@ impl TableWriter {
 
     fn write(&mut self, outcome: &Outcome, params: &[String]) -> Result<()> {
         let rows: Vec<&RowData> = match outcome {
-            Outcome::Skipped => return Ok(()),
+            Outcome::Skipped { .. } => return Ok(()),
             Outcome::Broken(r) => vec![r.as_ref()],
             Outcome::Fitted(rows) => rows.iter().collect(),
         };

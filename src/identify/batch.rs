@@ -7,7 +7,7 @@
 
 use super::{Identification, OUTPUT_QUANTITIES};
 use serde_json::{Map, Value, json};
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum BatchError {
@@ -313,16 +313,19 @@ pub enum TableFormat {
     Jsonl,
 }
 
-/// The (file, content hash) pairs an existing table holds, any row of
-/// theirs (fitted or failed), after checking a CSV's header is
-/// `columns`. `origin` names the table in errors.
+/// The (file, content hash) pairs an existing table holds (any row of
+/// theirs, fitted or failed: a resumed batch does not refit them), each
+/// with whether one of its rows is an error (so the resumed batch still
+/// fails), after checking a CSV's header is `columns`. `origin` names the
+/// table in errors.
 pub fn done(
     text: &str,
     format: TableFormat,
     columns: &[String],
     origin: &str,
-) -> Result<BTreeSet<(String, String)>, BatchError> {
-    let mut out = BTreeSet::new();
+) -> Result<BTreeMap<(String, String), bool>, BatchError> {
+    let mut out: BTreeMap<(String, String), bool> = BTreeMap::new();
+    let error_at = columns.iter().position(|c| c == "error");
     let mut lines = text
         .lines()
         .enumerate()
@@ -348,21 +351,26 @@ pub fn done(
             line: i + 1,
             reason,
         };
-        let (file, hash) = match format {
+        let (file, hash, failed) = match format {
             TableFormat::Csv => {
                 let f = csv_split(line);
-                (f.first().cloned(), f.get(1).cloned())
+                let failed = error_at
+                    .and_then(|i| f.get(i))
+                    .is_some_and(|e| !e.is_empty());
+                (f.first().cloned(), f.get(1).cloned(), failed)
             }
             TableFormat::Jsonl => {
                 let v: Value = serde_json::from_str(line).map_err(|e| row_error(e.to_string()))?;
                 let s = |k: &str| v.get(k).and_then(Value::as_str).map(String::from);
-                (s("file"), s("content_hash"))
+                (s("file"), s("content_hash"), s("error").is_some())
             }
         };
         match (file, hash) {
-            (Some(f), Some(h)) if !f.is_empty() && !h.is_empty() => out.insert((f, h)),
+            (Some(f), Some(h)) if !f.is_empty() && !h.is_empty() => {
+                *out.entry((f, h)).or_default() |= failed;
+            }
             _ => return Err(row_error("no file or content_hash".into())),
-        };
+        }
     }
     Ok(out)
 }
@@ -436,10 +444,11 @@ mod tests {
             failed_row("runs/a, b.mcap").to_csv(&params)
         );
         let set = done(&csv, TableFormat::Csv, &cols, "fits.csv").unwrap();
-        assert!(set.contains(&("runs/a, b.mcap".to_string(), "fnv1a64:00:1".to_string())));
+        let key = ("runs/a, b.mcap".to_string(), "fnv1a64:00:1".to_string());
+        assert_eq!(set.get(&key), Some(&true));
         let jsonl = serde_json::to_string(&failed_row("x.mcap").to_json(&params)).unwrap();
         let set = done(&jsonl, TableFormat::Jsonl, &cols, "fits.jsonl").unwrap();
-        assert_eq!(set.len(), 1);
+        assert_eq!(set.values().collect::<Vec<_>>(), vec![&true]);
         let other = columns(&["k2_n_per_m".to_string()]);
         let err = done(&csv, TableFormat::Csv, &other, "fits.csv").unwrap_err();
         assert!(

@@ -1,0 +1,284 @@
+//! Road tests at the process boundary: `identify` on recordings with no
+//! road channel (the suspension stage, per corner on a half car), and
+//! `identify --batch` over a directory of small simulated recordings with
+//! one broken file, resumed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rigscope");
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rigscope-road-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str], dir: &Path) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run rigscope")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// `rigscope simulate` of `rig` on a class C road at 40 km/h into `out`.
+fn simulate(rig: &str, seed: u64, duration_s: f64, out: &Path) {
+    let o = run(
+        &[
+            "simulate",
+            "--rig",
+            repo(rig).to_str().unwrap(),
+            "--excitation",
+            &format!("road:class=C,speed_kmh=40,seed={seed}"),
+            "--duration-s",
+            &duration_s.to_string(),
+            "--rate-hz",
+            "1000",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        out.parent().unwrap(),
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+}
+
+/// The relative error of each stage key in one identify JSON object.
+fn stage_errors(fit: &serde_json::Value, truth: &[(&str, f64)]) -> Vec<(String, f64)> {
+    truth
+        .iter()
+        .map(|(k, t)| {
+            let v = fit["parameters"][k]["value"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{k} in {fit}"));
+            (k.to_string(), (v / t - 1.0).abs())
+        })
+        .collect()
+}
+
+#[test]
+fn a_quarter_car_road_test_fits_the_suspension_stage_and_says_so() {
+    let dir = scratch("quarter");
+    let file = dir.join("run.mcap");
+    simulate("rigs/quarter-car-road.toml", 3, 20.0, &file);
+    let rig = repo("rigs/quarter-car-road.toml");
+    let o = run(
+        &[
+            "identify",
+            "run.mcap",
+            "--rig",
+            rig.to_str().unwrap(),
+            "--format",
+            "json",
+        ],
+        &dir,
+    );
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("input: bottom_acceleration `a_wheel`"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let truth = [
+        ("bl_tm", 6.5),
+        ("c2_ns_per_m", 520.0),
+        ("k2_n_per_m", 26000.0),
+    ];
+    for (k, e) in stage_errors(&v, &truth) {
+        assert!(e < 0.01, "{k} off by {e}: {v}");
+    }
+    let warnings = v["warnings"].to_string();
+    assert!(warnings.contains("model.k1_n_per_m"), "{warnings}");
+    // m2_kg with --fit, when the corner load is unknown.
+    let o = run(
+        &[
+            "identify",
+            "run.mcap",
+            "--rig",
+            rig.to_str().unwrap(),
+            "--fit",
+            "bl_tm,c2_ns_per_m,k2_n_per_m,m2_kg",
+            "--format",
+            "json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let m2 = v["parameters"]["model.m2_kg"]["value"].as_f64().unwrap();
+    assert!((m2 / 260.0 - 1.0).abs() < 0.01, "m2 {m2}");
+}
+
+#[test]
+fn a_half_car_road_test_fits_each_corner_from_its_own_channels() {
+    let dir = scratch("half");
+    let file = dir.join("half.mcap");
+    simulate("rigs/half-car-road.toml", 4, 20.0, &file);
+    let rig = repo("rigs/half-car-road.toml");
+    let o = run(
+        &[
+            "identify",
+            "half.mcap",
+            "--rig",
+            rig.to_str().unwrap(),
+            "--format",
+            "json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let corners = v["corners"].as_array().expect("a corners array");
+    assert_eq!(corners.len(), 2, "{v}");
+    let truth = [
+        ("bl_tm", 20.0),
+        ("c2_ns_per_m", 2000.0),
+        ("k2_n_per_m", 30000.0),
+    ];
+    for (c, name) in corners.iter().zip(["front", "rear"]) {
+        assert_eq!(c["corner"], name);
+        assert_eq!(c["input"], format!("a_wheel_{name}"));
+        for (k, e) in stage_errors(c, &truth) {
+            assert!(e < 0.01, "{name} {k} off by {e}");
+        }
+        let nrmse = c["fit"]["nrmse"].as_object().unwrap();
+        assert!(nrmse.keys().all(|k| k.ends_with(name)), "{nrmse:?}");
+    }
+}
+
+fn rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+#[test]
+fn a_batch_skips_a_broken_file_fails_and_resumes_by_content() {
+    let dir = scratch("batch");
+    std::fs::create_dir_all(dir.join("runs/day1")).unwrap();
+    std::fs::create_dir_all(dir.join("runs/day2")).unwrap();
+    for (seed, name) in [
+        (1, "runs/day1/a.mcap"),
+        (2, "runs/day1/b.mcap"),
+        (3, "runs/day2/c.mcap"),
+    ] {
+        simulate("rigs/quarter-car-road.toml", seed, 10.0, &dir.join(name));
+    }
+    let good = std::fs::read(dir.join("runs/day1/a.mcap")).unwrap();
+    std::fs::write(dir.join("runs/day2/broken.mcap"), &good[..good.len() / 3]).unwrap();
+    std::fs::write(dir.join("runs/notes.txt"), "not a recording").unwrap();
+    let rig = repo("rigs/quarter-car-road.toml");
+    let batch = |out: &str| {
+        run(
+            &[
+                "identify",
+                "--batch",
+                "runs/**/*.mcap",
+                "--rig",
+                rig.to_str().unwrap(),
+                "--out",
+                out,
+            ],
+            &dir,
+        )
+    };
+    let o = batch("fits.csv");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("runs/day2/broken.mcap: FAILED"), "{err}");
+    let table = rows(&dir.join("fits.csv"));
+    let header = &table[0];
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!(table.len(), 5, "header and four rows: {table:?}");
+    let mut files: Vec<&str> = table[1..].iter().map(|r| r[col("file")].as_str()).collect();
+    files.sort();
+    assert_eq!(
+        files,
+        [
+            "runs/day1/a.mcap",
+            "runs/day1/b.mcap",
+            "runs/day2/broken.mcap",
+            "runs/day2/c.mcap"
+        ]
+    );
+    for r in &table[1..] {
+        let broken = r[col("file")].ends_with("broken.mcap");
+        assert_eq!(r[col("error")].is_empty(), !broken, "{r:?}");
+        if !broken {
+            let k2: f64 = r[col("k2_n_per_m")].parse().unwrap();
+            let lo: f64 = r[col("k2_n_per_m_ci95_low")].parse().unwrap();
+            let hi: f64 = r[col("k2_n_per_m_ci95_high")].parse().unwrap();
+            assert!(
+                (k2 / 26000.0 - 1.0).abs() < 0.01 && lo < k2 && k2 < hi,
+                "{r:?}"
+            );
+            assert!(!r[col("nrmse_voltage")].is_empty() && r[col("nrmse_force")].is_empty());
+            assert_eq!(r[col("rig")], "quarter-car-road");
+            assert!(r[col("start_time")].starts_with("20"), "{r:?}");
+        }
+    }
+    // Resumed: nothing refitted, and the broken file still fails the run.
+    let o = batch("fits.csv");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("0 fitted (0 rows), 4 already in fits.csv"),
+        "{err}"
+    );
+    assert_eq!(rows(&dir.join("fits.csv")).len(), 5);
+    // A changed file is refitted, the others are not.
+    std::fs::remove_file(dir.join("runs/day2/broken.mcap")).unwrap();
+    simulate(
+        "rigs/quarter-car-road.toml",
+        9,
+        10.0,
+        &dir.join("runs/day1/b.mcap"),
+    );
+    let o = batch("fits.csv");
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("1 fitted (1 rows), 2 already in fits.csv, 0 failed"),
+        "{err}"
+    );
+    assert_eq!(rows(&dir.join("fits.csv")).len(), 6);
+    // JSON lines, one object per row, and a pattern that matches nothing.
+    let o = batch("fits.jsonl");
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let lines = std::fs::read_to_string(dir.join("fits.jsonl")).unwrap();
+    let objects: Vec<serde_json::Value> = lines
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(objects.len(), 3);
+    assert!(
+        objects
+            .iter()
+            .all(|o| o["bl_tm"].as_f64().is_some() && o["error"].is_null())
+    );
+    let o = run(
+        &[
+            "identify",
+            "--batch",
+            "nothing/*.mcap",
+            "--rig",
+            rig.to_str().unwrap(),
+            "--out",
+            "x.csv",
+        ],
+        &dir,
+    );
+    assert!(!o.status.success());
+}
