@@ -46,6 +46,7 @@ fn simulate(rig: &str, seed: u64, duration_s: f64, out: &Path) {
             "1000",
             "--out",
             out.to_str().unwrap(),
+            "--force",
         ],
         out.parent().unwrap(),
     );
