@@ -243,7 +243,10 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     // A road test's corners may sit in different groups: keep them all.
     let keep_all = args.viewer != "none" || identify::stage::corners(&rig) > 1;
-    let (groups, blocks, t0) = load_fit(args, &rig, keep_all)?;
+    let (groups, blocks, t0) = match load_fit(args, &rig, keep_all) {
+        Err(e) if no_base_motion(&e) => road_load(args, &rig)?,
+        other => other?,
+    };
     let corners = FitChannels::find_corners(&rig, &groups)
         .with_context(|| format!("{}", args.file.display()))?;
     if corners.len() > 1 {
@@ -256,6 +259,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     let options = plan.options(&rig, &options, !args.fit.is_empty());
     if plan.stage.is_some() {
         eprintln!("{}", plan.describe());
+        check_road_samples(args, &plan, &segments)?;
     }
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
@@ -280,6 +284,35 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         plan: &plan,
     };
     super::identify_view::show(&args.viewer, &args.file, args.force, &shown)?;
+    Ok(())
+}
+
+/// Whether `e` is the plan's "no base motion" (a road test, then).
+fn no_base_motion(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<identify::IdentifyError>() == Some(&identify::IdentifyError::NoBaseMotion)
+    })
+}
+
+/// A road test's data (no base motion: `load_fit` looks for it), the
+/// whole file read; [`check_road_samples`] applies `--max-fit-samples`.
+fn road_load(args: &IdentifyArgs, rig: &Rig) -> Result<Loaded> {
+    let (groups, blocks) = load(&args.file, rig)?;
+    Ok((groups, blocks, None))
+}
+
+/// A road test's fit refused past `--max-fit-samples`, as `load_fit`
+/// refuses a base-driven one.
+fn check_road_samples(args: &IdentifyArgs, plan: &FitChannels, segments: &[Dataset]) -> Result<()> {
+    let max = (args.max_fit_samples).unwrap_or(MAX_FIT_VALUES / plan.outputs.len().max(1));
+    let samples: usize = segments.iter().map(|d| d.samples()).sum();
+    if samples > max {
+        bail!(
+            "{}: {samples} samples are more than one fit takes ({max}, --max-fit-samples): fit \
+             windows (--window-s), a slice (--from-s/--to-s), or raise --max-fit-samples",
+            args.file.display()
+        );
+    }
     Ok(())
 }
 
@@ -581,7 +614,7 @@ fn segments(
     slice: (Option<f64>, Option<f64>),
     t0: Option<i64>,
 ) -> Result<(Vec<Dataset>, FitChannels)> {
-    let plan = FitChannels::find(rig, groups)?;
+    let plan = FitChannels::find_input(rig, groups)?;
     Ok((plan_segments(&plan, groups, blocks, slice, t0)?, plan))
 }
 

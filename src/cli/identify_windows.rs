@@ -131,7 +131,8 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
         let (groups, blocks) = load(file, rig)?;
         (groups, Some(blocks))
     };
-    let plan = FitChannels::find(rig, &groups).with_context(|| format!("{}", file.display()))?;
+    let plan =
+        FitChannels::find_input(rig, &groups).with_context(|| format!("{}", file.display()))?;
     let options = &plan.options(rig, options, !args.fit.is_empty());
     if plan.stage.is_some() {
         eprintln!("{}", plan.describe());

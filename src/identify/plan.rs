@@ -60,9 +60,17 @@ pub struct FitChannels {
 }
 
 impl FitChannels {
-    /// Find the input and outputs among `groups`, naming what is missing:
-    /// the base motion, else the first corner's wheel motion.
+    /// Find the base motion input and the outputs among `groups`, naming
+    /// what is missing. A caller that fits road tests too uses
+    /// [`FitChannels::find_input`] and [`FitChannels::options`].
     pub fn find(rig: &Rig, groups: &[ChannelGroup]) -> Result<FitChannels, IdentifyError> {
+        FitChannels::find_base(rig, groups)
+    }
+
+    /// As [`FitChannels::find`], else the first corner's wheel motion (a
+    /// road test): that plan's `stage` must reach the fit's options
+    /// ([`FitChannels::options`]), or the wheel would be taken for the base.
+    pub fn find_input(rig: &Rig, groups: &[ChannelGroup]) -> Result<FitChannels, IdentifyError> {
         match FitChannels::find_base(rig, groups) {
             Err(IdentifyError::NoBaseMotion) => FitChannels::find_corners(rig, groups)?
                 .into_iter()
@@ -337,5 +345,52 @@ mod tests {
             s.iter().map(|d| d.samples()).collect::<Vec<_>>(),
             vec![8, 2]
         );
+    }
+
+    #[test]
+    fn without_base_motion_each_corner_wheel_drives_its_stage() {
+        let text = include_str!("../../rigs/half-car-road.toml");
+        let rig = crate::rig::Rig::parse(text, "half-car-road", &[]).expect("rig");
+        let names = [
+            ("a_wheel_front", "bottom_acceleration"),
+            ("a_body_front", "top_acceleration"),
+            ("v_load_front", "voltage"),
+            ("a_wheel_rear", "bottom_acceleration"),
+            ("travel_rear", "relative_displacement"),
+        ];
+        let groups = vec![ChannelGroup {
+            name: "car".into(),
+            channels: names
+                .iter()
+                .map(|(n, q)| ChannelInfo::new(n, q, "-"))
+                .collect(),
+        }];
+        // The base-only plan refuses: a caller that ignored `stage` would
+        // take the wheel for the base.
+        assert_eq!(
+            FitChannels::find(&rig, &groups),
+            Err(IdentifyError::NoBaseMotion)
+        );
+        let corners = FitChannels::find_corners(&rig, &groups).unwrap();
+        assert_eq!(corners.len(), 2);
+        let rear = &corners[1];
+        assert_eq!(
+            (rear.stage, rear.input, rear.input_kind),
+            (Some(1), 3, BaseInput::Acceleration)
+        );
+        let outs: Vec<&str> = rear.outputs.iter().map(|o| o.name.as_str()).collect();
+        assert_eq!(outs, ["travel_rear"]);
+        assert_eq!(FitChannels::find_input(&rig, &groups).unwrap(), corners[0]);
+        let opts = rear.options(&rig, &Options::default(), false);
+        assert_eq!(opts.stage, Some(1));
+        assert_eq!(
+            opts.keys,
+            [
+                "harvester.bl_tm",
+                "model.rear.c2_ns_per_m",
+                "model.rear.k2_n_per_m"
+            ]
+        );
+        assert!(corners[0].describe().contains("`a_wheel_front` (corner 0)"));
     }
 }
