@@ -66,30 +66,35 @@ fn stage_errors(fit: &serde_json::Value, truth: &[(&str, f64)]) -> Vec<(String, 
         .collect()
 }
 
+/// `rigscope identify FILE --rig RIG --format json EXTRA...` in `dir`:
+/// its JSON and its stderr.
+fn identify_json(dir: &Path, file: &str, rig: &str, extra: &[&str]) -> (serde_json::Value, String) {
+    let rig = repo(rig);
+    let mut args = vec![
+        "identify",
+        file,
+        "--rig",
+        rig.to_str().unwrap(),
+        "--format",
+        "json",
+    ];
+    args.extend_from_slice(extra);
+    let o = run(&args, dir);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    (serde_json::from_slice(&o.stdout).expect("JSON"), err)
+}
+
 #[test]
 fn a_quarter_car_road_test_fits_the_suspension_stage_and_says_so() {
     let dir = scratch("quarter");
     let file = dir.join("run.mcap");
     simulate("rigs/quarter-car-road.toml", 3, 20.0, &file);
-    let rig = repo("rigs/quarter-car-road.toml");
-    let o = run(
-        &[
-            "identify",
-            "run.mcap",
-            "--rig",
-            rig.to_str().unwrap(),
-            "--format",
-            "json",
-        ],
-        &dir,
-    );
-    let err = text(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let (v, err) = identify_json(&dir, "run.mcap", "rigs/quarter-car-road.toml", &[]);
     assert!(
         err.contains("input: bottom_acceleration `a_wheel`"),
         "{err}"
     );
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let truth = [
         ("bl_tm", 6.5),
         ("c2_ns_per_m", 520.0),
@@ -101,21 +106,8 @@ fn a_quarter_car_road_test_fits_the_suspension_stage_and_says_so() {
     let warnings = v["warnings"].to_string();
     assert!(warnings.contains("model.k1_n_per_m"), "{warnings}");
     // m2_kg with --fit, when the corner load is unknown.
-    let o = run(
-        &[
-            "identify",
-            "run.mcap",
-            "--rig",
-            rig.to_str().unwrap(),
-            "--fit",
-            "bl_tm,c2_ns_per_m,k2_n_per_m,m2_kg",
-            "--format",
-            "json",
-        ],
-        &dir,
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fit = ["--fit", "bl_tm,c2_ns_per_m,k2_n_per_m,m2_kg"];
+    let (v, _) = identify_json(&dir, "run.mcap", "rigs/quarter-car-road.toml", &fit);
     let m2 = v["parameters"]["model.m2_kg"]["value"].as_f64().unwrap();
     assert!((m2 / 260.0 - 1.0).abs() < 0.01, "m2 {m2}");
 }
@@ -125,20 +117,7 @@ fn a_half_car_road_test_fits_each_corner_from_its_own_channels() {
     let dir = scratch("half");
     let file = dir.join("half.mcap");
     simulate("rigs/half-car-road.toml", 4, 20.0, &file);
-    let rig = repo("rigs/half-car-road.toml");
-    let o = run(
-        &[
-            "identify",
-            "half.mcap",
-            "--rig",
-            rig.to_str().unwrap(),
-            "--format",
-            "json",
-        ],
-        &dir,
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (v, _) = identify_json(&dir, "half.mcap", "rigs/half-car-road.toml", &[]);
     let corners = v["corners"].as_array().expect("a corners array");
     assert_eq!(corners.len(), 2, "{v}");
     let truth = [
