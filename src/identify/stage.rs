@@ -226,21 +226,3 @@ fn stage_outputs(ss: StateSpace, whole: &StateSpace, harvester: usize) -> StateS
     out.corner_names = vec![whole.corner_names.get(harvester).copied().unwrap_or("")];
     out
 }
-
-/// The stage's realisation with the wheel displacement `w` as its input,
-/// for a recording with `bottom_displacement`: with `x' = A x + B a`,
-/// `a = w''`, the state `x~ = x - B w' - A B w` obeys `x~' = A x~ + A^2 B
-/// w` and `y = C x~ + C A B w + C B w' + D w''` (exact; the derivative
-/// terms are the fit's differences of the data, as for the tyre damper).
-/// The stage has no `a'` or `a''` feedthrough, which this needs.
-pub fn displacement_input(ss: &StateSpace) -> StateSpace {
-    debug_assert!(ss.d1.iter().chain(ss.d2.iter()).all(|v| *v == 0.0));
-    let ab = &ss.a * &ss.b;
-    StateSpace {
-        b: &ss.a * &ab,
-        d: &ss.c * &ab,
-        d1: &ss.c * &ss.b,
-        d2: ss.d.clone(),
-        ..ss.clone()
-    }
-}

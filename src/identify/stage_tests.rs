@@ -3,7 +3,7 @@
 //! The whole quarter (half) car is simulated on an ISO 8608 road at 10
 //! times the data rate and decimated (`synth`), 1 % noise on the outputs.
 
-use super::stage::{self, displacement_input, stage_model};
+use super::stage::{self, stage_model};
 use super::synth::{self, Channels, Recipe};
 use super::*;
 use crate::model::frf::{self, InputPattern};
@@ -73,23 +73,6 @@ fn the_stage_is_the_rig_with_the_wheel_prescribed() {
             corners: 2
         })
     ));
-}
-
-#[test]
-fn a_wheel_displacement_input_is_the_acceleration_one_times_minus_w_squared() {
-    let st = stage_model(&rig(QUARTER, &[]), 0).unwrap().ss;
-    let disp = displacement_input(&st);
-    for f in [0.5, 2.0, 11.0] {
-        let w2 = (2.0 * std::f64::consts::PI * f).powi(2);
-        let a = frf::response(&st, &InputPattern::Single(0), f);
-        let d = frf::response(&disp, &InputPattern::Single(0), f);
-        for k in 0..a.len() {
-            // The current's state is shifted by (G / L) times the wheel
-            // displacement, a cancellation of up to R / (L w) ~ 1e6 here.
-            let err = (d[k] + a[k] * w2).norm() / (a[k] * w2).norm();
-            assert!(err < 1e-6, "{} at {f} Hz: {err:e}", st.outputs[k].name);
-        }
-    }
 }
 
 const ROAD_OUTPUTS: [&str; 3] = ["top_acceleration", "relative_displacement", "voltage"];

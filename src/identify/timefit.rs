@@ -14,8 +14,8 @@
 //! problem (their free responses do not decay). For a displacement
 //! input, `u'` and `u''` (tyre damper and base acceleration feedthrough)
 //! are fourth-order central differences of the data. A suspension stage's
-//! realisation takes the wheel acceleration itself (`stage`); a wheel
-//! displacement is turned into its input there.
+//! realisation takes the wheel acceleration itself (`stage`); a measured
+//! wheel displacement is differentiated twice (the same differences).
 //!
 //! Owns the residual; the per-sample loops are `kernel`'s, the iteration
 //! `lm`'s.
@@ -44,7 +44,10 @@ impl<'a> TimeProblem<'a> {
         segments: &'a [Prepared],
         weights: Vec<f64>,
     ) -> TimeProblem<'a> {
-        let inputs = segments.iter().map(|p| segment_inputs(&p.source)).collect();
+        let kind = space.input_kind();
+        let inputs = (segments.iter())
+            .map(|p| segment_inputs(&p.source, kind))
+            .collect();
         TimeProblem {
             space,
             channels,
@@ -92,9 +95,8 @@ impl<'a> TimeProblem<'a> {
         let sel = select_outputs(ss, &rows);
         let eff = match (p.source.input_kind, self.space.input_kind()) {
             (BaseInput::Acceleration, BaseInput::Displacement) => augment(&sel),
-            (BaseInput::Displacement, BaseInput::Acceleration) => {
-                super::stage::displacement_input(&sel)
-            }
+            // A displacement into an acceleration realisation is
+            // differentiated in `segment_inputs`.
             _ => sel,
         };
         let disc = Discrete::new(&eff, p.source.rate_hz, Hold::First);
@@ -178,7 +180,23 @@ fn decay_horizon(phi: &DMatrix<f64>, samples: usize) -> usize {
 }
 
 /// The inputs as the realisation sees them (module docs).
-fn segment_inputs(d: &Dataset) -> Inputs {
+fn segment_inputs(d: &Dataset, kind: BaseInput) -> Inputs {
+    if (d.input_kind, kind) == (BaseInput::Displacement, BaseInput::Acceleration) {
+        // A stage driven by a measured wheel displacement: its realisation
+        // takes the acceleration, the second difference of the data. (A
+        // realisation driven by the piecewise-linear displacement itself
+        // would see the wheel velocity jump at every sample, and the fast
+        // coil circuit follow the jumps.)
+        let u = derivative(&derivative(&d.input, d.rate_hz), d.rate_hz);
+        let uc = interpolation_compensated(&u);
+        let zeros = vec![0.0; u.len()];
+        return Inputs {
+            u,
+            uc,
+            v: zeros.clone(),
+            a: zeros,
+        };
+    }
     let u = d.input.clone();
     let uc = interpolation_compensated(&u);
     let (v, a) = match d.input_kind {
