@@ -37,12 +37,33 @@ Examples:
       --modal --output a_top --to-hz 40
   rigscope identify recordings/shaker-table-3-1.mcap \\
       --rig rigs/thesis-2dof-halbach.toml --window-s 10 --format csv
+  rigscope identify recordings/road-quarter-car.mcap \\
+      --rig rigs/quarter-car-road.toml
+  rigscope identify --batch 'recordings/road-*.mcap' \\
+      --rig rigs/quarter-car-road.toml --out fits.csv
 
 The input is the base motion channel (quantity base_displacement, else base_acceleration,
 integrated inside the model); the outputs are every channel of the same clock the model
 predicts (voltage, current, force, relative_displacement, relative_velocity, top_/bottom_
 displacement and acceleration), each weighted by its own noise level. Defaults fit bl_tm,
 c1_ns_per_m, c2_ns_per_m, k1_n_per_m and k2_n_per_m; --fit takes any numeric rig keys.
+
+A road test has no base motion: then the input is a corner's wheel motion (bottom_acceleration,
+else bottom_displacement) and the fit is that corner's suspension stage (the body-side mass with
+the spring, damper and harvester to the wheel), from the corner's top_acceleration, relative
+displacement/velocity, voltage, current and force channels. Defaults fit bl_tm, c2_ns_per_m and
+k2_n_per_m (add m2_kg with --fit when the corner load is unknown); the tyre is not identifiable
+without the road. A half or full car's channels carry `harvester = N` for their corner: each
+corner is fitted from its own channels (one table per corner; JSON {\"corners\":[...]}), its
+body-side mass the body's static share on it (exact when the pitch inertia is m a b, the corners
+then independent; an approximation otherwise).
+
+--batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
+and --window-s window to --out (.csv or .jsonl): file, content hash, start time, rig, each
+parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits
+--jobs recordings at once (default: the cores), reports a broken file as a row with its error
+and goes on (the exit code is then 1), and resumes: a file already in --out with the same
+content hash is not refitted.
 
 --modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
 force (quantity impact_force, else force, or --input) in, every acceleration channel of its
@@ -139,6 +160,21 @@ pub struct IdentifyArgs {
     /// match (about 190 bytes per sample and output channel).
     #[arg(long, value_name = "N")]
     pub max_fit_samples: Option<usize>,
+    /// FILE is a glob of recordings ('runs/**/*.mcap', quoted): fit each
+    /// (every corner, every --window-s window) into the --out table.
+    #[arg(
+        long,
+        requires = "out",
+        conflicts_with_all = ["modal", "write_rig", "viewer", "from_s", "to_s"]
+    )]
+    pub batch: bool,
+    /// --batch: the table, .csv or .jsonl; rows already there for a file
+    /// with the same content are kept and the file is not refitted.
+    #[arg(long, value_name = "FITS.csv", requires = "batch")]
+    pub out: Option<PathBuf>,
+    /// --batch: recordings fitted at once (default: the cores).
+    #[arg(long, value_name = "N", requires = "batch")]
+    pub jobs: Option<usize>,
 }
 
 /// Samples times output channels one fit takes by default. Measured: the
@@ -195,6 +231,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             .map(|k| dotted_key(&rig, k))
             .collect::<Result<_>>()?;
     }
+    if args.batch {
+        return super::identify_batch::run(args, &rig, &options);
+    }
     warn_rig_differs(&args.file, &rig);
     if let Some(window_s) = args.window_s {
         return super::identify_windows::run(args, &rig, &options, window_s);
@@ -202,10 +241,26 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     if args.format == Format::Csv {
         bail!("--format csv is one row per window: add --window-s");
     }
-    let keep_all = args.viewer != "none";
-    let (groups, blocks, t0) = load_fit(args, &rig, keep_all)?;
+    // A road test's corners may sit in different groups: keep them all.
+    let keep_all = args.viewer != "none" || identify::stage::corners(&rig) > 1;
+    let (groups, blocks, t0) = match load_fit(args, &rig, keep_all) {
+        Err(e) if no_base_motion(&e) => road_load(args, &rig)?,
+        other => other?,
+    };
+    let corners = FitChannels::find_corners(&rig, &groups)
+        .with_context(|| format!("{}", args.file.display()))?;
+    if corners.len() > 1 {
+        let slice = (args.from_s, args.to_s);
+        let data = (groups.as_slice(), blocks.as_slice());
+        return super::identify_corners::run(args, &rig, &options, &corners, data, slice, t0);
+    }
     let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
         .with_context(|| format!("{}", args.file.display()))?;
+    let options = plan.options(&rig, &options, !args.fit.is_empty());
+    if plan.stage.is_some() {
+        eprintln!("{}", plan.describe());
+        check_road_samples(args, &plan, &segments)?;
+    }
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
     plan.name_results(&Model::from_rig(&rig)?.ss, &mut result);
@@ -232,13 +287,42 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     Ok(())
 }
 
+/// Whether `e` is the plan's "no base motion" (a road test, then).
+fn no_base_motion(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<identify::IdentifyError>() == Some(&identify::IdentifyError::NoBaseMotion)
+    })
+}
+
+/// A road test's data (no base motion: `load_fit` looks for it), the
+/// whole file read; [`check_road_samples`] applies `--max-fit-samples`.
+fn road_load(args: &IdentifyArgs, rig: &Rig) -> Result<Loaded> {
+    let (groups, blocks) = load(&args.file, rig)?;
+    Ok((groups, blocks, None))
+}
+
+/// A road test's fit refused past `--max-fit-samples`, as `load_fit`
+/// refuses a base-driven one.
+fn check_road_samples(args: &IdentifyArgs, plan: &FitChannels, segments: &[Dataset]) -> Result<()> {
+    let max = (args.max_fit_samples).unwrap_or(MAX_FIT_VALUES / plan.outputs.len().max(1));
+    let samples: usize = segments.iter().map(|d| d.samples()).sum();
+    if samples > max {
+        bail!(
+            "{}: {samples} samples are more than one fit takes ({max}, --max-fit-samples): fit \
+             windows (--window-s), a slice (--from-s/--to-s), or raise --max-fit-samples",
+            args.file.display()
+        );
+    }
+    Ok(())
+}
+
 /// Above this NRMSE on any channel the fit explains little of it: the
 /// residual's RMS is over half the channel's (under 75 % of its power
 /// explained). A rig that matches its recording fits well below it.
 pub const POOR_FIT_NRMSE: f64 = 0.5;
 
 /// A warning when a converged fit still explains little of the data.
-fn poor_fit_warning(r: &Identification) -> Option<String> {
+pub(super) fn poor_fit_warning(r: &Identification) -> Option<String> {
     let poor: Vec<String> = r
         .fit
         .nrmse
@@ -527,10 +611,21 @@ fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
-    (from_s, to_s): (Option<f64>, Option<f64>),
+    slice: (Option<f64>, Option<f64>),
     t0: Option<i64>,
 ) -> Result<(Vec<Dataset>, FitChannels)> {
-    let plan = FitChannels::find(rig, groups)?;
+    let plan = FitChannels::find_input(rig, groups)?;
+    Ok((plan_segments(&plan, groups, blocks, slice, t0)?, plan))
+}
+
+/// `plan`'s data in `blocks`, sliced and split as [`segments`] does.
+pub(super) fn plan_segments(
+    plan: &FitChannels,
+    groups: &[ChannelGroup],
+    blocks: &[SampleBlock],
+    (from_s, to_s): (Option<f64>, Option<f64>),
+    t0: Option<i64>,
+) -> Result<Vec<Dataset>> {
     let group = &groups[plan.group];
     let n = group.channels.len();
     let wanted = plan.columns();
@@ -557,10 +652,10 @@ fn segments(
     if out.is_empty() {
         bail!("no samples between --from-s and --to-s");
     }
-    Ok((out, plan))
+    Ok(out)
 }
 
-fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {
+pub(super) fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Result<String> {
     let mut s = String::new();
     let samples: usize = segments.iter().map(|d| d.samples()).sum();
     let _ = writeln!(

@@ -17,6 +17,7 @@
 //! Pure: datasets and rigs in, numbers out. This module must not read
 //! files, parse command lines or print; the CLI does that.
 
+pub mod batch;
 mod bench;
 mod fit;
 mod freqfit;
@@ -28,6 +29,7 @@ pub mod nonparam;
 mod params;
 pub mod plan;
 mod result;
+pub mod stage;
 mod start;
 pub(crate) mod synth;
 mod timefit;
@@ -35,6 +37,8 @@ mod uncertainty;
 mod validate;
 pub mod windows;
 
+#[cfg(test)]
+mod stage_tests;
 #[cfg(test)]
 mod tests;
 
@@ -112,6 +116,10 @@ pub struct Options {
     /// Skip the frequency-domain pre-fit (start the time-domain fit from
     /// the non-parametric values or the rig).
     pub time_domain_only: bool,
+    /// Fit the suspension stage of this corner (harvester) alone, driven
+    /// by its measured wheel motion (`stage`), instead of the whole rig
+    /// driven by the base: a road test, where the road is not measured.
+    pub stage: Option<usize>,
 }
 
 impl Default for Options {
@@ -122,6 +130,7 @@ impl Default for Options {
             seed: 0,
             max_iterations: 40,
             time_domain_only: false,
+            stage: None,
         }
     }
 }
@@ -131,7 +140,7 @@ pub enum IdentifyError {
     #[error("no segments to identify from")]
     NoSegments,
     #[error(
-        "no base motion channel (quantity base_displacement or base_acceleration): the input of the fit is missing"
+        "no base motion channel (quantity base_displacement or base_acceleration) and no wheel motion (bottom_acceleration or bottom_displacement): the input of the fit is missing"
     )]
     NoBaseMotion,
     #[error("group {group} has no channel the model predicts (quantities {quantities})")]
@@ -196,8 +205,12 @@ pub enum IdentifyError {
     UnknownKey { key: String, known: String },
     #[error("rig key `{key}` starts at {value}: fitted parameters must be positive")]
     NonPositive { key: String, value: f64 },
-    #[error("the rig has {inputs} base inputs; identification supports one (a quarter car)")]
+    #[error(
+        "the rig has {inputs} base inputs; identification supports one (a quarter car), or each corner's suspension stage from its wheel motion (channels of quantity bottom_acceleration or bottom_displacement with `harvester = N`)"
+    )]
     MultipleInputs { inputs: usize },
+    #[error("no corner (harvester) {harvester}: the rig has {corners}")]
+    NoCorner { harvester: usize, corners: usize },
     #[error("rig rejected parameter values: {0}")]
     Rig(String),
     #[error("the model cannot be built: {0}")]
@@ -227,10 +240,19 @@ pub fn predict(
     fit::predict(rig, segments, fitted)
 }
 
+/// The name fitted key `key` has in results (`bl_tm`, `model.m2_kg`): a
+/// stage's corner keys are named as the quarter car's.
+pub fn parameter_name(key: &str, stage: Option<usize>) -> String {
+    match stage {
+        Some(_) => stage::display_name(key),
+        None => display_name(key),
+    }
+}
+
 /// Check that `keys` are numeric, positive keys of `rig` (what `--fit`
 /// names), before any data arrives.
 pub fn check_keys(rig: &Rig, keys: &[String]) -> Result<(), IdentifyError> {
-    params::ParamSpace::new(rig, keys).map(|_| ())
+    params::ParamSpace::new(rig, keys, None).map(|_| ())
 }
 
 /// Refit from a previous result (e.g. the last window of a live sliding

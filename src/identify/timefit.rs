@@ -13,7 +13,9 @@
 //! initial values are two more linear unknowns of the same least-squares
 //! problem (their free responses do not decay). For a displacement
 //! input, `u'` and `u''` (tyre damper and base acceleration feedthrough)
-//! are fourth-order central differences of the data.
+//! are fourth-order central differences of the data. A suspension stage's
+//! realisation takes the wheel acceleration itself (`stage`); a measured
+//! wheel displacement is differentiated twice (the same differences).
 //!
 //! Owns the residual; the per-sample loops are `kernel`'s, the iteration
 //! `lm`'s.
@@ -42,7 +44,10 @@ impl<'a> TimeProblem<'a> {
         segments: &'a [Prepared],
         weights: Vec<f64>,
     ) -> TimeProblem<'a> {
-        let inputs = segments.iter().map(|p| segment_inputs(&p.source)).collect();
+        let kind = space.input_kind();
+        let inputs = (segments.iter())
+            .map(|p| segment_inputs(&p.source, kind))
+            .collect();
         TimeProblem {
             space,
             channels,
@@ -88,9 +93,11 @@ impl<'a> TimeProblem<'a> {
             .map(|(c, _)| self.channels[*c].output)
             .collect();
         let sel = select_outputs(ss, &rows);
-        let eff = match p.source.input_kind {
-            BaseInput::Displacement => sel,
-            BaseInput::Acceleration => augment(&sel),
+        let eff = match (p.source.input_kind, self.space.input_kind()) {
+            (BaseInput::Acceleration, BaseInput::Displacement) => augment(&sel),
+            // A displacement into an acceleration realisation is
+            // differentiated in `segment_inputs`.
+            _ => sel,
         };
         let disc = Discrete::new(&eff, p.source.rate_hz, Hold::First);
         let weights: Vec<f64> = p.channels.iter().map(|(c, _)| self.weights[*c]).collect();
@@ -173,7 +180,23 @@ fn decay_horizon(phi: &DMatrix<f64>, samples: usize) -> usize {
 }
 
 /// The inputs as the realisation sees them (module docs).
-fn segment_inputs(d: &Dataset) -> Inputs {
+fn segment_inputs(d: &Dataset, kind: BaseInput) -> Inputs {
+    if (d.input_kind, kind) == (BaseInput::Displacement, BaseInput::Acceleration) {
+        // A stage driven by a measured wheel displacement: its realisation
+        // takes the acceleration, the second difference of the data. (A
+        // realisation driven by the piecewise-linear displacement itself
+        // would see the wheel velocity jump at every sample, and the fast
+        // coil circuit follow the jumps.)
+        let u = derivative(&derivative(&d.input, d.rate_hz), d.rate_hz);
+        let uc = interpolation_compensated(&u);
+        let zeros = vec![0.0; u.len()];
+        return Inputs {
+            u,
+            uc,
+            v: zeros.clone(),
+            a: zeros,
+        };
+    }
     let u = d.input.clone();
     let uc = interpolation_compensated(&u);
     let (v, a) = match d.input_kind {
