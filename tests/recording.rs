@@ -560,3 +560,33 @@ fn record_duration_keeps_every_row_of_it() {
     let info = info_json(&out);
     assert_eq!(info["groups"][0]["rows"], 4010, "{}", err(&o));
 }
+
+/// `recover` of a file cut inside its header records keeps no data: it
+/// said "recovered" and exited 0 with a file no command could read.
+#[test]
+fn recover_that_keeps_nothing_fails() {
+    let dir = scratch("nothing");
+    let out = dir.join("run.mcap");
+    let o = rigscope(&[
+        "simulate",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--excitation",
+        "sine:freq_hz=5,amplitude_m=0.001",
+        "--duration-s",
+        "0.2",
+        "--rate-hz",
+        "1000",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", err(&o));
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::write(&cut, &bytes[..2000]).unwrap();
+    let fixed = dir.join("fixed.mcap");
+    let o = rigscope(&["recover", s(&cut), "--out", s(&fixed)]);
+    assert!(!o.status.success());
+    assert!(err(&o).contains("nothing recovered"), "{}", err(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,7 +4,7 @@
 //! words the result, including what to run when the file is not a
 //! recording at all. It must not decode samples itself.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::recording::{self, RecordingError};
 use std::path::{Path, PathBuf};
@@ -122,8 +122,22 @@ pub fn recover(args: &RecoverArgs) -> Result<()> {
             lost.reason
         );
     }
+    if report.channels_rebuilt {
+        println!(
+            "the channel list (metadata rigscope.channels) was damaged or lost: rebuilt \
+             from the channel records"
+        );
+    }
     if let Some(t) = report.last_time_ns {
         println!("last sample kept at t = {:.3} s", t as f64 / 1e9);
+    }
+    if report.messages_kept == 0 && !report.input_complete {
+        bail!(
+            "nothing recovered from {}: no whole message before or after the damage \
+             ({} holds the file's header records only)",
+            args.file.display(),
+            args.out.display()
+        );
     }
     Ok(())
 }
