@@ -6,8 +6,8 @@
 
 use std::collections::BTreeMap;
 use std::io::{self, Seek, SeekFrom, Write};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use mcap::records::{MessageHeader, Metadata};
 
@@ -134,28 +134,62 @@ pub struct WriteStats {
 /// Counts the bytes that reach the underlying writer.
 /// The end position is shared so that `stats()` can read it while the MCAP
 /// writer owns the stream.
+///
+/// It also keeps the first I/O error the stream returned, and hands the
+/// `mcap` writer a copy: the `mcap` crate wraps an error from writing a
+/// message header in `io::Error::other` (through `binrw`), which loses
+/// `raw_os_error()` (ENOSPC). With compressed chunks message headers go to
+/// memory and the error surfaces unwrapped at the chunk's flush; with
+/// uncompressed chunks they go straight to the file. [`take_io_error`]
+/// puts the original back.
 pub(crate) struct Counting<W> {
     inner: W,
     pos: u64,
     end: Arc<AtomicU64>,
+    failure: Arc<Mutex<Option<io::Error>>>,
+}
+
+impl<W> Counting<W> {
+    /// Keeps `e` and returns a copy of it (same kind and OS code).
+    fn keep(&self, e: io::Error) -> io::Error {
+        let copy = match e.raw_os_error() {
+            Some(code) => io::Error::from_raw_os_error(code),
+            None => io::Error::new(e.kind(), e.to_string()),
+        };
+        let mut slot = self.failure.lock().unwrap_or_else(|p| p.into_inner());
+        slot.get_or_insert(e);
+        copy
+    }
 }
 
 impl<W: Write> Write for Counting<W> {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let n = self.inner.write(buf)?;
+        let n = self.inner.write(buf).map_err(|e| self.keep(e))?;
         self.pos += n as u64;
         self.end.fetch_max(self.pos, Ordering::Relaxed);
         Ok(n)
     }
     fn flush(&mut self) -> io::Result<()> {
-        self.inner.flush()
+        self.inner.flush().map_err(|e| self.keep(e))
     }
 }
 
 impl<W: Seek> Seek for Counting<W> {
     fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
-        self.pos = self.inner.seek(to)?;
+        self.pos = self.inner.seek(to).map_err(|e| self.keep(e))?;
         Ok(self.pos)
+    }
+}
+
+/// `e` as a [`RecordingError`], with an I/O error replaced by the original
+/// one the stream returned (see [`Counting`]).
+fn take_io_error(failure: &Mutex<Option<io::Error>>, e: mcap::McapError) -> RecordingError {
+    match e {
+        mcap::McapError::Io(copy) => {
+            let mut slot = failure.lock().unwrap_or_else(|p| p.into_inner());
+            RecordingError::Write(slot.take().unwrap_or(copy))
+        }
+        e => e.into(),
     }
 }
 
@@ -181,6 +215,8 @@ pub struct RecordingWriter<W: Write + Seek> {
     buf: Vec<u8>,
     stats: WriteStats,
     bytes: Arc<AtomicU64>,
+    /// The stream's first I/O error, as it returned it (see [`Counting`]).
+    failure: Arc<Mutex<Option<io::Error>>>,
     /// What `rigscope info` shows, kept as the blocks go by.
     tally: Tally,
 }
@@ -306,28 +342,38 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .chunk_interval_ns
             .max(RecordingOptions::MIN_CHUNK_INTERVAL_NS);
         let bytes = Arc::new(AtomicU64::new(0));
+        let failure = Arc::new(Mutex::new(None));
         let counting = Counting {
             inner: w,
             pos: 0,
             end: Arc::clone(&bytes),
+            failure: Arc::clone(&failure),
         };
-        let mut mcap = write_options(&options, meta).create(counting)?;
+        let fail = |e| take_io_error(&failure, e);
+        let mut mcap = write_options(&options, meta)
+            .create(counting)
+            .map_err(fail)?;
         let descriptor = proto::descriptor_set();
-        let block_schema = mcap.add_schema(
-            proto::SAMPLE_BLOCK_SCHEMA,
-            proto::SCHEMA_ENCODING,
-            &descriptor,
-        )?;
-        let event_schema =
-            mcap.add_schema(proto::EVENT_SCHEMA, proto::SCHEMA_ENCODING, &descriptor)?;
+        let block_schema = mcap
+            .add_schema(
+                proto::SAMPLE_BLOCK_SCHEMA,
+                proto::SCHEMA_ENCODING,
+                &descriptor,
+            )
+            .map_err(fail)?;
+        let event_schema = mcap
+            .add_schema(proto::EVENT_SCHEMA, proto::SCHEMA_ENCODING, &descriptor)
+            .map_err(fail)?;
         let mut channels = Vec::with_capacity(groups.len());
         for (i, g) in groups.iter().enumerate() {
-            let id = mcap.add_channel(
-                block_schema,
-                &group_topic(&g.name),
-                proto::MESSAGE_ENCODING,
-                &channel_metadata(i, g),
-            )?;
+            let id = mcap
+                .add_channel(
+                    block_schema,
+                    &group_topic(&g.name),
+                    proto::MESSAGE_ENCODING,
+                    &channel_metadata(i, g),
+                )
+                .map_err(fail)?;
             channels.push(GroupChannel {
                 id,
                 name: g.name.clone(),
@@ -335,13 +381,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 sequence: 0,
             });
         }
-        let events_channel = mcap.add_channel(
-            event_schema,
-            EVENTS_TOPIC,
-            proto::MESSAGE_ENCODING,
-            &BTreeMap::new(),
-        )?;
-        write_header_records(&mut mcap, groups, meta)?;
+        let events_channel = mcap
+            .add_channel(
+                event_schema,
+                EVENTS_TOPIC,
+                proto::MESSAGE_ENCODING,
+                &BTreeMap::new(),
+            )
+            .map_err(fail)?;
+        write_header_records(&mut mcap, groups, meta).map_err(|e| restore(&failure, e))?;
         Ok(RecordingWriter {
             mcap: Some(mcap),
             chunk_start_ns: vec![None; channels.len()],
@@ -353,6 +401,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             buf: Vec::new(),
             stats: WriteStats::default(),
             bytes,
+            failure,
             tally: Tally::default(),
         })
     }
@@ -422,7 +471,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .mcap
             .as_mut()
             .expect("RecordingWriter used after finish");
-        mcap.write_to_known_channel(&header, &self.buf)?;
+        mcap.write_to_known_channel(&header, &self.buf)
+            .map_err(|e| take_io_error(&self.failure, e))?;
         self.chunk_bytes += self.buf.len() as u64;
         self.tally.block(b);
         self.stats.blocks += 1;
@@ -466,7 +516,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .mcap
             .as_mut()
             .expect("RecordingWriter used after finish");
-        mcap.write_to_known_channel(&header, &self.buf)?;
+        mcap.write_to_known_channel(&header, &self.buf)
+            .map_err(|e| take_io_error(&self.failure, e))?;
         self.chunk_bytes += self.buf.len() as u64;
         self.tally.event(e);
         self.stats.events += 1;
@@ -480,7 +531,10 @@ impl<W: Write + Seek> RecordingWriter<W> {
         if self.chunk_bytes > 0 {
             self.stats.chunks += 1;
         }
-        self.mcap().flush()?;
+        let failure = Arc::clone(&self.failure);
+        self.mcap()
+            .flush()
+            .map_err(|e| take_io_error(&failure, e))?;
         self.chunk_bytes = 0;
         self.chunk_start_ns.iter_mut().for_each(|s| *s = None);
         Ok(())
@@ -493,11 +547,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
         name: &str,
         metadata: BTreeMap<String, String>,
     ) -> Result<(), RecordingError> {
-        self.mcap().write_metadata(&Metadata {
-            name: name.to_string(),
-            metadata,
-        })?;
-        Ok(())
+        let failure = Arc::clone(&self.failure);
+        self.mcap()
+            .write_metadata(&Metadata {
+                name: name.to_string(),
+                metadata,
+            })
+            .map_err(|e| take_io_error(&failure, e))
     }
 
     /// Closes the last chunk, writes the summary (indexes, statistics) and
@@ -512,12 +568,21 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.stats.chunks += 1;
         }
         let mut mcap = self.mcap.take().expect("finish consumes the writer");
-        write_totals(&mut mcap, &self.tally, self.groups.len())?;
-        mcap.finish()?;
+        write_totals(&mut mcap, &self.tally, self.groups.len())
+            .map_err(|e| restore(&self.failure, e))?;
+        mcap.finish().map_err(|e| take_io_error(&self.failure, e))?;
         let mut counting = mcap.into_inner();
         counting.flush().map_err(RecordingError::Write)?;
         let stats = self.stats();
         Ok((counting.inner, stats))
+    }
+}
+
+/// `e`, with a write error replaced by the stream's original one.
+fn restore(failure: &Mutex<Option<io::Error>>, e: RecordingError) -> RecordingError {
+    match e {
+        RecordingError::Write(copy) => take_io_error(failure, mcap::McapError::Io(copy)),
+        e => e,
     }
 }
 
@@ -711,13 +776,27 @@ mod tests {
 
     #[test]
     fn full_disk_is_reported_with_the_os_error() {
+        full_disk_reports_the_os_error(RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            ..Default::default()
+        });
+    }
+
+    /// Uncompressed chunks lost the OS error code.
+    #[test]
+    fn full_disk_is_reported_with_the_os_error_on_uncompressed_chunks() {
+        full_disk_reports_the_os_error(RecordingOptions {
+            chunk_interval_ns: 10_000_000,
+            compression: Compression::None,
+            ..Default::default()
+        });
+        full_disk_reports_the_os_error(RecordingOptions::default().for_file_input());
+    }
+
+    fn full_disk_reports_the_os_error(options: RecordingOptions) {
         let disk = FullDisk {
             inner: Cursor::new(Vec::new()),
             room: 20_000,
-        };
-        let options = RecordingOptions {
-            chunk_interval_ns: 10_000_000,
-            ..Default::default()
         };
         let mut w =
             RecordingWriter::new(disk, &testutil::groups(), &testutil::meta(), options).unwrap();
