@@ -561,6 +561,49 @@ fn record_duration_keeps_every_row_of_it() {
     assert_eq!(info["groups"][0]["rows"], 4010, "{}", err(&o));
 }
 
+/// A recording made with `--set` stores the rig with the overrides written
+/// in (it stored the file as read, so a replay or identification of it
+/// used other parameters), and lists them in a form that survives spaces.
+#[test]
+fn a_recording_stores_the_rig_with_its_set_overrides() {
+    let dir = scratch("set");
+    let out = dir.join("set.mcap");
+    let o = rigscope(&[
+        "simulate",
+        "--rig",
+        "rigs/thesis-2dof-halbach.toml",
+        "--set",
+        "harvester.bl_tm=77.5",
+        "--set",
+        "description=a rig with spaces",
+        "--excitation",
+        "sine:freq_hz=5,amplitude_m=0.001",
+        "--duration-s",
+        "0.2",
+        "--rate-hz",
+        "1000",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", err(&o));
+    let rec = rigscope::recording::read_recording(&std::fs::read(&out).unwrap()).unwrap();
+    let rig = rigscope::rig::Rig::parse(&rec.meta.rig_toml, "stored", &[]).unwrap();
+    assert_eq!(rig.value("harvester.bl_tm"), Some(77.5));
+    assert_eq!(rig.description, "a rig with spaces");
+    let json = info_json(&out);
+    assert_eq!(
+        json["overrides"],
+        serde_json::json!(["harvester.bl_tm=77.5", "description=a rig with spaces"])
+    );
+    let o = rigscope(&["info", s(&out)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("--set description=a rig with spaces"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `recover` of a file cut inside its header records keeps no data: it
 /// said "recovered" and exited 0 with a file no command could read.
 #[test]

@@ -101,20 +101,42 @@ impl<'a> ViewRequest<'a> {
     }
 }
 
-/// What goes into every recording's metadata.
+/// What goes into every recording's metadata. The rig stored is the
+/// effective one: the file with the `--set` overrides written in
+/// (`Rig::effective_toml`), so a replay or an identification of the
+/// recording uses the parameters it was made with. The overrides are also
+/// listed: `extra.overrides` (space-joined, as before) and
+/// `extra.overrides_json` (a JSON array of `key=value` strings, which
+/// survives spaces in values). Should the overrides not write back, the
+/// file as read is stored, `extra.rig_overrides_applied` says `false` with
+/// the reason, and a warning says so.
 pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
     let mut extra = extra;
+    let mut rig_toml = rig.text.clone();
     if !rig.overrides.is_empty() {
-        let sets: Vec<String> = rig
-            .overrides
-            .iter()
-            .map(|o| format!("{}={}", o.key, o.value))
-            .collect();
+        let sets: Vec<String> = rig.overrides.iter().map(|o| o.argument()).collect();
         extra.insert("overrides".into(), sets.join(" "));
+        extra.insert(
+            "overrides_json".into(),
+            serde_json::Value::from(sets).to_string(),
+        );
+        match rig.effective_toml() {
+            Ok(text) => {
+                rig_toml = text;
+                extra.insert("rig_overrides_applied".into(), "true".into());
+            }
+            Err(e) => {
+                eprintln!(
+                    "warning: the recording stores the rig file as read, without the --set \
+                     overrides: {e}"
+                );
+                extra.insert("rig_overrides_applied".into(), format!("false: {e}"));
+            }
+        }
     }
     extra.insert("rig_origin".into(), rig.origin.clone());
     RecordingMeta {
-        rig_toml: rig.text.clone(),
+        rig_toml,
         rig_name: rig.name.clone(),
         rigscope_version: env!("CARGO_PKG_VERSION").to_string(),
         command_line: std::env::args().collect(),

@@ -59,6 +59,9 @@ pub struct RecordingInfo {
     pub rig_name: String,
     pub rigscope_version: String,
     pub command_line: Vec<String>,
+    /// The `--set key=value` overrides the recording was made with (already
+    /// written into its stored rig); empty without any.
+    pub overrides: Vec<String>,
     pub start_time_ns: i64,
     pub bytes: u64,
     pub chunks: u64,
@@ -200,6 +203,7 @@ fn summarise(
         })
         .collect();
     RecordingInfo {
+        overrides: overrides(&meta.extra),
         rig_name: meta.rig_name,
         rigscope_version: meta.rigscope_version,
         command_line: meta.command_line,
@@ -214,6 +218,21 @@ fn summarise(
         dropped_samples: totals.dropped_samples,
         identification,
     }
+}
+
+/// The overrides listed in a recording's metadata: `extra.overrides_json`,
+/// else the older space-joined `extra.overrides` (split at spaces, which
+/// a value with spaces in it does not survive).
+fn overrides(extra: &BTreeMap<String, String>) -> Vec<String> {
+    if let Some(list) = extra
+        .get("overrides_json")
+        .and_then(|j| serde_json::from_str::<Vec<String>>(j).ok())
+    {
+        return list;
+    }
+    extra.get("overrides").map_or_else(Vec::new, |s| {
+        s.split_whitespace().map(str::to_string).collect()
+    })
 }
 
 /// Sample times are Unix-epoch nanoseconds (hardware sources stamp rows
@@ -305,6 +324,10 @@ impl fmt::Display for RecordingInfo {
             self.rigscope_version
         )?;
         writeln!(f, "command:   {}", self.command_line.join(" "))?;
+        for (i, o) in self.overrides.iter().enumerate() {
+            let label = if i == 0 { "set:" } else { "" };
+            writeln!(f, "{label:<10} --set {o}")?;
+        }
         for g in &self.groups {
             write_clock(f, g)?;
         }

@@ -7,6 +7,7 @@
 //! that is `model`'s job.
 
 mod doc;
+mod effective;
 mod parse;
 
 pub use doc::{Origin, Override};

@@ -165,6 +165,19 @@ fn quoted(names: &[&str]) -> String {
     quoted.join(", ")
 }
 
+/// The keys of a table that an override of `key` in it beats: the derived
+/// forms `schema` and `indirect` let a `--set` value win over (`bl_tm` over
+/// the generator constant, `equivalent_mass_kg` over its eq 4.18
+/// components, `loss_damping_ns_per_m` over the efficiencies).
+pub(super) fn beaten_by_override(key: &str) -> Vec<&'static str> {
+    match key {
+        "bl_tm" => vec!["generator_constant_vs_per_rad"],
+        "equivalent_mass_kg" => schema::MASS_COMPONENTS.iter().map(|(k, _)| *k).collect(),
+        "loss_damping_ns_per_m" => schema::EFFICIENCIES.to_vec(),
+        _ => Vec::new(),
+    }
+}
+
 pub(super) fn parse_rig(text: &str, origin: &str, overrides: &[Override]) -> Result<Rig, RigError> {
     let mut doc = Document::read(text, origin)?;
     for set in overrides {
