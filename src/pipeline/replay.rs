@@ -20,10 +20,17 @@ pub struct ReplayOptions {
     pub to_s: Option<f64>,
 }
 
-/// Batches of items handed from the reader thread to the pacing loop.
+/// Batches of items handed from the reader thread to the pacing loop: at
+/// most this many items...
 const BATCH: usize = 256;
+/// ...and at most about this many sample values (256 KiB). Counting items
+/// alone let 8 batches of 256 blocks (20 MB of 13-channel, 100-row blocks)
+/// wait in the queue once the consumer fell behind, so peak memory of a
+/// max-speed replay was 1.8 times higher on an hour-long file than on a
+/// 10-minute one (which ends before the queue fills).
+const BATCH_VALUES: usize = 32 << 10;
 /// Batches in flight: a few chunks' worth.
-const BATCHES_AHEAD: usize = 8;
+const BATCHES_AHEAD: usize = 4;
 
 pub struct ReplaySource<R = std::fs::File> {
     pub name: String,
@@ -66,6 +73,7 @@ fn read_slice<R: Read + Seek>(
     tx: tokio::sync::mpsc::Sender<Result<Vec<(i64, Item)>, RecordingError>>,
 ) {
     let mut batch = Vec::with_capacity(BATCH);
+    let mut values = 0;
     for item in reader.read(window) {
         let kept = match item {
             Err(e) => {
@@ -81,13 +89,19 @@ fn read_slice<R: Read + Seek>(
                 (e.t_ns, Item::Event(e))
             }),
         };
+        if let Some((_, Item::Block(b))) = &kept {
+            values += b.values.len();
+        }
         batch.extend(kept);
-        if batch.len() >= BATCH
+        if (batch.len() >= BATCH || values >= BATCH_VALUES)
             && tx
                 .blocking_send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))))
                 .is_err()
         {
             return;
+        }
+        if batch.is_empty() {
+            values = 0;
         }
     }
     if !batch.is_empty() {
@@ -180,5 +194,43 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
                 }),
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::testutil;
+
+    /// The reader thread's batches hold at most about `BATCH_VALUES`
+    /// values (one block more at most), whatever the block size, and
+    /// every block arrives. With 300-value blocks a batch of 256 blocks
+    /// held 76,800 values.
+    #[test]
+    fn batches_are_bounded_by_values_as_well_as_items() {
+        let blocks = testutil::sim_blocks(60.0, 100, 0);
+        let bytes = testutil::write(&blocks, &[], Default::default());
+        let reader = RecordingReader::open(std::io::Cursor::new(bytes)).unwrap();
+        let (tx, mut rx) = tokio::sync::mpsc::channel(BATCHES_AHEAD);
+        let thread = std::thread::spawn(move || {
+            read_slice(reader, Window::default(), (i64::MIN, i64::MAX), 0, tx)
+        });
+        let (mut got, mut batches) = (0, 0);
+        while let Some(batch) = rx.blocking_recv() {
+            let batch = batch.unwrap();
+            let values: usize = batch
+                .iter()
+                .map(|(_, i)| match i {
+                    Item::Block(b) => b.values.len(),
+                    Item::Event(_) => 0,
+                })
+                .sum();
+            assert!(values < BATCH_VALUES + 300, "{values} values in a batch");
+            got += batch.len();
+            batches += 1;
+        }
+        thread.join().unwrap();
+        assert_eq!(got, blocks.len());
+        assert!(batches > 5, "{batches} batches");
     }
 }

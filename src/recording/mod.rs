@@ -29,7 +29,7 @@ mod sink;
 mod stats;
 mod stream;
 #[cfg(test)]
-mod testutil;
+pub(crate) mod testutil;
 
 pub use bench::{BenchFigures, bench_write, bench_write_with};
 pub use error::RecordingError;
