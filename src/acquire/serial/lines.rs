@@ -408,7 +408,7 @@ impl LineDecoder {
         sink: &mut S,
     ) -> Result<(), LineError> {
         self.stats.bytes += bytes.len() as u64;
-        while let Some(end) = bytes.iter().position(|&b| b == b'\n') {
+        while let Some(end) = memchr::memchr(b'\n', bytes) {
             let (line, rest) = (&bytes[..end], &bytes[end + 1..]);
             bytes = rest;
             let skip = match self.resync {
@@ -682,15 +682,16 @@ impl LineDecoder {
             if i >= layout.fields {
                 return;
             }
+            let f = trim(f);
             if layout.time_field == Some(i) {
-                t_device_ns = parse_time_ns(f.trim(), unit);
+                t_device_ns = parse_time_ns(f, unit);
                 bad_time = t_device_ns.is_none();
             }
             let feeds = &layout.field_channels[i];
             if feeds.is_empty() {
                 return;
             }
-            match f.trim().parse::<f64>() {
+            match f.parse::<f64>() {
                 Ok(raw) => {
                     for &c in feeds {
                         values[c] = raw * channels[c].scale + channels[c].offset;
@@ -751,6 +752,17 @@ pub(super) fn choose_separator(delimiter: Delimiter, text: &str) -> Separator {
     }
 }
 
+/// `text.trim()`, without its char walk for a field that starts and ends
+/// in a printable ASCII byte (every number).
+fn trim(text: &str) -> &str {
+    let printable = |b: &u8| (b'!'..=b'~').contains(b);
+    match text.as_bytes() {
+        [a, .., z] if printable(a) && printable(z) => text,
+        [a] if printable(a) => text,
+        _ => text.trim(),
+    }
+}
+
 /// Calls `f(index, field)` for each field; returns the field count.
 pub(super) fn for_each_field(
     text: &str,
@@ -759,6 +771,19 @@ pub(super) fn for_each_field(
 ) -> usize {
     let mut n = 0;
     match separator {
+        // An ASCII separator byte is a char boundary, so the fields are
+        // str slices; one memchr pass over the line instead of a char
+        // search per field (a sixth of `convert`'s CSV time).
+        Separator::Byte(b) if b.is_ascii() => {
+            let mut start = 0;
+            for end in memchr::memchr_iter(b, text.as_bytes()) {
+                f(n, &text[start..end]);
+                n += 1;
+                start = end + 1;
+            }
+            f(n, &text[start..]);
+            n += 1;
+        }
         Separator::Byte(b) => {
             for field in text.split(char::from(b)) {
                 f(n, field);

@@ -315,3 +315,31 @@ fn time_is_parsed_exactly_from_the_digits() {
         assert_eq!(parse_time_ns(text, unit), want, "{text} {unit:?}");
     }
 }
+
+/// The byte splitter and the quick trim of the hot path give what
+/// `str::split` and `str::trim` give, on the awkward cases: empty fields,
+/// a trailing separator, non-ASCII text, Unicode and ASCII whitespace.
+#[test]
+fn fast_split_and_trim_match_the_str_methods() {
+    let lines = [
+        "",
+        ",",
+        "a,,b,",
+        "1.5, -2 ,\u{a0}3\u{a0},\t4\u{b},x",
+        "é,ü€,\u{2003}7",
+        " 8 ",
+        "9",
+    ];
+    for sep in [b',', b'\t'] {
+        for line in lines {
+            let mut fast = Vec::new();
+            let n = for_each_field(line, Separator::Byte(sep), |_, f| fast.push(f.to_string()));
+            let slow: Vec<&str> = line.split(char::from(sep)).collect();
+            assert_eq!(fast, slow, "{line:?}");
+            assert_eq!(n, slow.len());
+            for f in slow {
+                assert_eq!(trim(f), f.trim(), "{f:?}");
+            }
+        }
+    }
+}
