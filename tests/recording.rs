@@ -568,24 +568,15 @@ fn record_duration_keeps_every_row_of_it() {
 fn a_recording_stores_the_rig_with_its_set_overrides() {
     let dir = scratch("set");
     let out = dir.join("set.mcap");
-    let o = rigscope(&[
-        "simulate",
-        "--rig",
-        "rigs/thesis-2dof-halbach.toml",
-        "--set",
-        "harvester.bl_tm=77.5",
-        "--set",
-        "description=a rig with spaces",
-        "--excitation",
-        "sine:freq_hz=5,amplitude_m=0.001",
-        "--duration-s",
-        "0.2",
-        "--rate-hz",
-        "1000",
-        "--out",
-        s(&out),
-    ]);
-    assert!(o.status.success(), "{}", err(&o));
+    short_simulation(
+        &out,
+        &[
+            "--set",
+            "harvester.bl_tm=77.5",
+            "--set",
+            "description=a rig with spaces",
+        ],
+    );
     let rec = rigscope::recording::read_recording(&std::fs::read(&out).unwrap()).unwrap();
     let rig = rigscope::rig::Rig::parse(&rec.meta.rig_toml, "stored", &[]).unwrap();
     assert_eq!(rig.value("harvester.bl_tm"), Some(77.5));
@@ -604,16 +595,11 @@ fn a_recording_stores_the_rig_with_its_set_overrides() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `recover` of a file cut inside its header records keeps no data: it
-/// said "recovered" and exited 0 with a file no command could read.
-#[test]
-fn recover_that_keeps_nothing_fails() {
-    let dir = scratch("nothing");
-    let out = dir.join("run.mcap");
-    let o = rigscope(&[
-        "simulate",
-        "--rig",
-        "rigs/thesis-2dof-halbach.toml",
+/// 0.2 s of the thesis rig at 1 kHz into `out`, with `extra` arguments.
+fn short_simulation(out: &Path, extra: &[&str]) {
+    let mut args = vec!["simulate", "--rig", "rigs/thesis-2dof-halbach.toml"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&[
         "--excitation",
         "sine:freq_hz=5,amplitude_m=0.001",
         "--duration-s",
@@ -621,9 +607,19 @@ fn recover_that_keeps_nothing_fails() {
         "--rate-hz",
         "1000",
         "--out",
-        s(&out),
+        s(out),
     ]);
+    let o = rigscope(&args);
     assert!(o.status.success(), "{}", err(&o));
+}
+
+/// `recover` of a file cut inside its header records keeps no data: it
+/// said "recovered" and exited 0 with a file no command could read.
+#[test]
+fn recover_that_keeps_nothing_fails() {
+    let dir = scratch("nothing");
+    let out = dir.join("run.mcap");
+    short_simulation(&out, &[]);
     let cut = dir.join("cut.mcap");
     let bytes = std::fs::read(&out).unwrap();
     std::fs::write(&cut, &bytes[..2000]).unwrap();
