@@ -560,3 +560,72 @@ fn record_duration_keeps_every_row_of_it() {
     let info = info_json(&out);
     assert_eq!(info["groups"][0]["rows"], 4010, "{}", err(&o));
 }
+
+/// A recording made with `--set` stores the rig with the overrides written
+/// in (it stored the file as read, so a replay or identification of it
+/// used other parameters), and lists them in a form that survives spaces.
+#[test]
+fn a_recording_stores_the_rig_with_its_set_overrides() {
+    let dir = scratch("set");
+    let out = dir.join("set.mcap");
+    short_simulation(
+        &out,
+        &[
+            "--set",
+            "harvester.bl_tm=77.5",
+            "--set",
+            "description=a rig with spaces",
+        ],
+    );
+    let rec = rigscope::recording::read_recording(&std::fs::read(&out).unwrap()).unwrap();
+    let rig = rigscope::rig::Rig::parse(&rec.meta.rig_toml, "stored", &[]).unwrap();
+    assert_eq!(rig.value("harvester.bl_tm"), Some(77.5));
+    assert_eq!(rig.description, "a rig with spaces");
+    let json = info_json(&out);
+    assert_eq!(
+        json["overrides"],
+        serde_json::json!(["harvester.bl_tm=77.5", "description=a rig with spaces"])
+    );
+    let o = rigscope(&["info", s(&out)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("--set description=a rig with spaces"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// 0.2 s of the thesis rig at 1 kHz into `out`, with `extra` arguments.
+fn short_simulation(out: &Path, extra: &[&str]) {
+    let mut args = vec!["simulate", "--rig", "rigs/thesis-2dof-halbach.toml"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&[
+        "--excitation",
+        "sine:freq_hz=5,amplitude_m=0.001",
+        "--duration-s",
+        "0.2",
+        "--rate-hz",
+        "1000",
+        "--out",
+        s(out),
+    ]);
+    let o = rigscope(&args);
+    assert!(o.status.success(), "{}", err(&o));
+}
+
+/// `recover` of a file cut inside its header records keeps no data: it
+/// said "recovered" and exited 0 with a file no command could read.
+#[test]
+fn recover_that_keeps_nothing_fails() {
+    let dir = scratch("nothing");
+    let out = dir.join("run.mcap");
+    short_simulation(&out, &[]);
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::write(&cut, &bytes[..2000]).unwrap();
+    let fixed = dir.join("fixed.mcap");
+    let o = rigscope(&["recover", s(&cut), "--out", s(&fixed)]);
+    assert!(!o.status.success());
+    assert!(err(&o).contains("nothing recovered"), "{}", err(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
