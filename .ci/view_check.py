@@ -25,6 +25,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -50,6 +51,37 @@ def wait_http(url, timeout_s):
         except OSError:
             time.sleep(0.2)
     raise RuntimeError(f"{url} did not answer within {timeout_s} s")
+
+
+def start_group(cmd):
+    """Start `cmd` in a process group of its own: `rerun` from PyPI is a
+    Python wrapper that runs the real viewer binary as a child, and
+    stopping the wrapper alone left that child serving (and taking CPU)
+    after the check had finished."""
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+
+def stop_group(proc):
+    """Stop `proc` and every process it started."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(10)
+            # The group may outlive its leader: make sure it is gone.
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return
+        except subprocess.TimeoutExpired:
+            pass
+        time.sleep(0.5)
 
 
 def chunk_count(rerun, rrd):
@@ -132,7 +164,7 @@ def range_end_s(value):
 async def drive(args, url, screens):
     debug_port = free_port()
     profile = tempfile.mkdtemp(prefix="rigscope-chromium-")
-    chrome = subprocess.Popen(
+    chrome = start_group(
         [
             args.chromium,
             "--headless",
@@ -148,9 +180,7 @@ async def drive(args, url, screens):
             f"--remote-debugging-port={debug_port}",
             "--window-size=1600,1000",
             "about:blank",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        ]
     )
     try:
         wait_http(f"http://127.0.0.1:{debug_port}/json/version", 30)
@@ -166,10 +196,14 @@ async def drive(args, url, screens):
             shots = 0
             loaded_at = None
             last = None
+            first_at = None
             next_shot = start + 2.0
             while time.monotonic() - start < args.give_up_s:
                 end = range_end_s(await page.js(RANGE_JS))
                 now = time.monotonic()
+                if end is not None and first_at is None:
+                    first_at = now - start
+                    print(f"view_check: {first_at:6.1f} s: viewer up, first data")
                 if end is not None and end != last:
                     print(f"view_check: {now - start:6.1f} s: loaded up to {end:.2f} s")
                     last = end
@@ -184,14 +218,60 @@ async def drive(args, url, screens):
             # Let the last frames draw, then look at the end of the data.
             await asyncio.sleep(3.0)
             await page.screenshot(os.path.join(screens, "loaded.png"))
-            return loaded_at
+            return first_at, loaded_at
     finally:
-        chrome.terminate()
-        try:
-            chrome.wait(10)
-        except subprocess.TimeoutExpired:
-            chrome.kill()
+        stop_group(chrome)
         shutil.rmtree(profile, ignore_errors=True)
+
+
+def loadavg():
+    with open("/proc/loadavg") as f:
+        return "load average " + " ".join(f.read().split()[:3])
+
+
+def write_almost_empty(path, duration_s):
+    """One scalar at 0 and at `duration_s` on `time`: what the viewer
+    needs to show a recording, and nothing more."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("rigscope")
+    rec.save(path)
+    for t in (0.0, duration_s):
+        rec.set_time("time", duration=t)
+        rec.log("signals/x", rr.Scalars([0.0]))
+    rec.flush()
+    rec.disconnect()
+
+
+def open_in_viewer(args, rrd, screens):
+    """Serve `rrd` with `rerun --serve-web`, open it in Chromium:
+    (first data at, whole range loaded at) in s, or None when it could
+    not run."""
+    os.makedirs(screens, exist_ok=True)
+    web_port, grpc_port = free_port(), free_port()
+    server = start_group(
+        [
+            args.rerun,
+            "--serve-web",
+            "--web-viewer-port",
+            str(web_port),
+            "--port",
+            str(grpc_port),
+            rrd,
+        ]
+    )
+    try:
+        wait_http(f"http://127.0.0.1:{web_port}/", 30)
+        url = (
+            f"http://127.0.0.1:{web_port}/?renderer=webgl&url="
+            f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
+        )
+        return asyncio.run(drive(args, url, screens))
+    except RuntimeError as e:
+        print(f"view_check: could not run: {e}")
+        return None
+    finally:
+        stop_group(server)
 
 
 def main():
@@ -212,6 +292,12 @@ def main():
         help="report a missed size-ratio or load-time target without failing "
         "(issue 12 is open on both); the chunk count still fails",
     )
+    p.add_argument(
+        "--baseline",
+        action="store_true",
+        help="first open an almost empty .rrd the same way and report the "
+        "viewer's own start-up, and this file's share over it",
+    )
     args = p.parse_args()
     os.makedirs(args.screens, exist_ok=True)
     failures = []
@@ -229,42 +315,35 @@ def main():
         if ratio > args.max_ratio:
             soft.append(f".rrd {ratio:.2f} times its MCAP, target {args.max_ratio}")
 
-    web_port, grpc_port = free_port(), free_port()
-    server = subprocess.Popen(
-        [
-            args.rerun,
-            "--serve-web",
-            "--web-viewer-port",
-            str(web_port),
-            "--port",
-            str(grpc_port),
-            args.rrd,
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        wait_http(f"http://127.0.0.1:{web_port}/", 30)
-        url = (
-            f"http://127.0.0.1:{web_port}/?renderer=webgl&url="
-            f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
-        )
-        loaded_at = asyncio.run(drive(args, url, args.screens))
-    except RuntimeError as e:
-        print(f"view_check: could not run: {e}")
+    if args.baseline:
+        # The viewer's own start-up, measured the same way just before: an
+        # almost empty .rrd over the same `time` range. What remains of
+        # the load time is this file's (transfer, decode, first draws).
+        with tempfile.TemporaryDirectory(prefix="rigscope-baseline-") as tmp:
+            empty = os.path.join(tmp, "empty.rrd")
+            write_almost_empty(empty, args.duration_s)
+            base = open_in_viewer(args, empty, os.path.join(args.screens, "baseline"))
+        if base is None:
+            return 2
+        print(f"view_check: {loadavg()}: viewer start-up (an almost empty .rrd): {base[1]:.1f} s")
+    timing = open_in_viewer(args, args.rrd, args.screens)
+    if timing is None:
         return 2
-    finally:
-        server.terminate()
-        try:
-            server.wait(10)
-        except subprocess.TimeoutExpired:
-            server.kill()
+    first_at, loaded_at = timing
     if loaded_at is None:
         soft.append(f"not loaded completely within {args.give_up_s} s")
     else:
-        print(f"view_check: whole recording loaded in {loaded_at:.1f} s (target {args.max_load_s} s)")
+        print(
+            f"view_check: {loadavg()}: whole recording loaded in {loaded_at:.1f} s "
+            f"(first data at {first_at:.1f} s; target {args.max_load_s} s)"
+        )
         if loaded_at > args.max_load_s:
             soft.append(f"loaded in {loaded_at:.1f} s, target {args.max_load_s} s")
+        if args.baseline and base[1] is not None:
+            print(
+                f"view_check: this .rrd's own share: {loaded_at - base[1]:.1f} s "
+                f"over the viewer's start-up"
+            )
     if soft and args.soft_targets:
         print("view_check: TARGETS MISSED (reported, not failed): " + "; ".join(soft))
     else:
