@@ -20,6 +20,9 @@ pub const MIN_INPUT_POWER: f64 = 0.01;
 pub const SPECTRUM_SPAN: f64 = 2.0;
 pub const ENERGY_SHARE: f64 = 0.99;
 
+/// The phase axis's value lines, degrees.
+pub const PHASE_TICKS_DEG: [f64; 5] = [-180.0, -90.0, 0.0, 90.0, 180.0];
+
 /// One FRF estimate (defined beside the pipeline's live-view trait).
 pub use crate::pipeline::view::FrfView;
 
@@ -111,13 +114,13 @@ pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str
     );
     let (measured, model) = colors;
     let mut p = Plot::new(0.0, top);
+    p.legend_row(&[("measured H1", measured), ("model", model)]);
     let m = p.panel("", lo, hi, 200.0, plot::fmt_number);
     p.line(m, e.freqs_hz, &model_db, None, model, 1.5);
     p.line(m, e.freqs_hz, &mag_db, Some(&keep), measured, 2.5);
-    p.legend(m, &[("measured H1", measured), ("model", model)]);
     let magnitude = p.finish("");
     let mut p = Plot::new(0.0, top);
-    let ph = p.panel("", -180.0, 180.0, 140.0, plot::fmt_number);
+    let ph = p.panel_with_ticks("", -180.0, 180.0, 140.0, &PHASE_TICKS_DEG, plot::fmt_number);
     let all = vec![true; e.freqs_hz.len()];
     let model_keep = phase_breaks(e.model_phase_deg, &all);
     p.line(
@@ -164,9 +167,9 @@ pub fn spectrum_drawing(
     let inside = freqs_hz.iter().zip(&db).filter(|(f, _)| **f <= top_hz);
     let (lo, hi) = plot::db_range(inside.map(|(_, d)| *d), 100.0);
     let mut p = Plot::new(0.0, top_hz);
+    p.legend_row(&[(&format!("{label}, dB re 1 {unit}"), color)]);
     let panel = p.panel("", lo, hi, 330.0, plot::fmt_number);
     p.line(panel, freqs_hz, &db, None, color, 2.0);
-    p.legend(panel, &[(&format!("{label}, dB re 1 {unit}"), color)]);
     p.finish("frequency, Hz")
 }
 
@@ -242,6 +245,52 @@ mod tests {
         // The dB axis follows the model and the trusted bins (0 dB), not
         // the 111 dB spike.
         assert!(d.labels.iter().all(|l| l.text != "110"));
+    }
+
+    /// The top edge of the first panel frame (a closed 5-point strip).
+    fn first_frame_top(d: &Drawing) -> f32 {
+        d.strips
+            .iter()
+            .filter(|s| s.points.len() == 5 && s.points[0] == s.points[4])
+            .map(|s| s.points[0][1])
+            .fold(f32::MAX, f32::min)
+    }
+
+    #[test]
+    fn legends_sit_above_their_panel_and_the_phase_axis_reads_in_degrees() {
+        // Before: the legend was drawn inside the panel, over the curves,
+        // and the phase axis had one tick, "0".
+        let freqs: Vec<f64> = (0..=80).map(|k| k as f64 * 0.5).collect();
+        let ones = vec![1.0; freqs.len()];
+        let phase: Vec<f64> = freqs.iter().map(|f| -4.0 * f).collect();
+        let e = FrfView {
+            freqs_hz: &freqs,
+            magnitude: &ones,
+            phase_deg: &phase,
+            model_magnitude: &ones,
+            model_phase_deg: &phase,
+            coherence: &vec![0.9; freqs.len()],
+            input_power: &ones,
+        };
+        let parts = frf_drawing(([1, 1, 1], [2, 2, 2]), &e);
+        let magnitude = &parts[0].1;
+        let top = first_frame_top(magnitude);
+        for name in ["measured H1", "model"] {
+            let l = magnitude.labels.iter().find(|l| l.text == name).unwrap();
+            assert!(l.at[1] < top, "{name} at {:?}, panel top {top}", l.at);
+        }
+        let ticks: Vec<&str> = parts[1].1.labels.iter().map(|l| l.text.as_str()).collect();
+        for t in ["-180", "-90", "0", "90", "180"] {
+            assert!(ticks.contains(&t), "{ticks:?}");
+        }
+        let s = spectrum_drawing("a", "m", [3, 3, 3], &freqs, &ones, 40.0);
+        let top = first_frame_top(&s);
+        assert!(
+            s.labels
+                .iter()
+                .filter(|l| l.text.contains("dB re"))
+                .all(|l| l.at[1] < top)
+        );
     }
 
     #[test]

@@ -67,6 +67,21 @@ pub fn residual_color(measured: [u8; 3]) -> [u8; 3] {
     darker(measured, 0.45)
 }
 
+/// How far a parameter's band is drawn from its value: at most the
+/// value's own size (see `ViewerHandle::log_parameter`); the view's
+/// title says so.
+pub const BAND_REACH: f64 = 1.0;
+
+/// A parameter's band `lo..hi` as drawn: within [`BAND_REACH`] times
+/// `|value|` of `value` (a non-finite value leaves it as it is).
+pub fn drawn_band(value: f64, lo: f64, hi: f64) -> (f64, f64) {
+    if !value.is_finite() {
+        return (lo, hi);
+    }
+    let reach = BAND_REACH * value.abs();
+    (lo.max(value - reach), hi.min(value + reach))
+}
+
 /// The quantity family a quantity is plotted with.
 pub fn family(quantity: &str) -> String {
     for f in ["displacement", "velocity", "acceleration"] {
@@ -349,20 +364,39 @@ fn describe(kind: &super::derived::DerivedKind) -> String {
     }
 }
 
-/// The parameter estimates: one tab per fitted parameter (their scales
-/// differ by orders of magnitude); none without a live fit.
-fn parameters(keys: &[String]) -> Option<ContainerLike> {
-    let tabs: Vec<ContainerLike> = keys
+/// The tabs under the plots against frequency: one per fitted parameter
+/// (their scales differ by orders of magnitude), then the events log and
+/// the channel table. As tabs they take no room until asked for: stacked
+/// as panels of their own, an events log with nothing in it and a
+/// channel table too short to show a row took a fifth of the column.
+fn side_tabs(layout: &Layout) -> Vec<ContainerLike> {
+    let mut tabs: Vec<ContainerLike> = layout
+        .params
         .iter()
         .map(|k| {
             let path = param_path(k, "value");
             let parent = path.parent().map_or(path.to_string(), |p| p.to_string());
-            TimeSeriesView::new(format!("{k}: estimate, 95 % band, start"))
-                .with_contents([format!("{parent}/**")])
-                .into()
+            TimeSeriesView::new(format!(
+                "{k}: estimate, 95 % band (drawn within ±{:.0} %), start",
+                BAND_REACH * 100.0
+            ))
+            .with_contents([format!("{parent}/**")])
+            .into()
         })
         .collect();
-    (!tabs.is_empty()).then(|| Tabs::new(tabs).into())
+    if layout.show_events {
+        tabs.push(
+            TextLogView::new("events")
+                .with_contents([EVENTS_PATH, "labels/**"])
+                .into(),
+        );
+    }
+    tabs.push(
+        TextDocumentView::new("channels")
+            .with_contents([ABOUT_PATH])
+            .into(),
+    );
+    tabs
 }
 
 /// The plots against frequency: a spectrum per measured channel, an FRF
@@ -434,24 +468,8 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
         right.push(Tabs::new(tabs).into());
         shares.push(6.5);
     }
-    if let Some(p) = parameters(&layout.params) {
-        right.push(p);
-        shares.push(3.0);
-    }
-    if layout.show_events {
-        right.push(
-            TextLogView::new("events")
-                .with_contents([EVENTS_PATH, "labels/**"])
-                .into(),
-        );
-        shares.push(1.2);
-    }
-    right.push(
-        TextDocumentView::new("channels")
-            .with_contents([ABOUT_PATH])
-            .into(),
-    );
-    shares.push(0.8);
+    right.push(Tabs::new(side_tabs(layout)).into());
+    shares.push(4.0);
     let right = Vertical::new(right).with_row_shares(shares);
     // Many panels stacked would each be too short for its legend: two
     // columns then.
@@ -547,6 +565,26 @@ mod tests {
         assert_ne!(model_color(c), c);
         assert_ne!(residual_color(c), c);
         assert_eq!(lighter([0, 100, 200], 0.5), [128, 178, 228]);
+    }
+
+    #[test]
+    fn bands_are_drawn_within_the_value_and_tight_ones_untouched() {
+        assert_eq!(drawn_band(2.0, -100.0, 50.0), (0.0, 4.0));
+        assert_eq!(drawn_band(-2.0, -100.0, 50.0), (-4.0, 0.0));
+        assert_eq!(drawn_band(2.0, 1.9, 2.1), (1.9, 2.1));
+        let (lo, hi) = drawn_band(f64::NAN, 1.0, 3.0);
+        assert_eq!((lo, hi), (1.0, 3.0));
+    }
+
+    #[test]
+    fn side_panels_are_tabs_after_the_parameters() {
+        let g = groups();
+        let mut l = Layout::new(&g, &[vec![], vec![]]);
+        l.params = vec!["k1_n_per_m".into()];
+        let tabs = side_tabs(&l);
+        assert_eq!(tabs.len(), 3, "k1, events, channels");
+        l.show_events = false;
+        assert_eq!(side_tabs(&l).len(), 2, "k1, channels");
     }
 
     #[test]

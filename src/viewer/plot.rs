@@ -18,6 +18,8 @@ pub const WIDTH: f32 = 1000.0;
 const LEFT_MARGIN: f32 = 110.0;
 /// Gap between panels (room for the next panel's title).
 const GAP: f32 = 40.0;
+/// Height of a legend row (see [`Plot::legend_row`]).
+const LEGEND_BAND: f32 = 60.0;
 const GRID: [u8; 3] = [70, 70, 70];
 const FRAME: [u8; 3] = [150, 150, 150];
 const TEXT: [u8; 3] = [210, 210, 210];
@@ -110,6 +112,24 @@ impl Plot {
         fmt: fn(f64) -> String,
     ) -> usize {
         let hi = if hi > lo { hi } else { lo + 1.0 };
+        // Value labels are drawn at a fixed size: fewer on short panels,
+        // so they do not overlap when the view is small.
+        let ticks = nice_ticks(lo, hi, (height / 45.0).round().clamp(2.0, 5.0) as usize);
+        self.panel_with_ticks(title, lo, hi, height, &ticks, fmt)
+    }
+
+    /// As [`Plot::panel`], with value lines at `ticks` (e.g. the phase's
+    /// -180, -90, 0, 90, 180 degrees).
+    pub fn panel_with_ticks(
+        &mut self,
+        title: &str,
+        lo: f64,
+        hi: f64,
+        height: f32,
+        ticks: &[f64],
+        fmt: fn(f64) -> String,
+    ) -> usize {
+        let hi = if hi > lo { hi } else { lo + 1.0 };
         let top = self.next_top;
         self.next_top += height + GAP;
         self.panels.push(Panel {
@@ -119,10 +139,7 @@ impl Plot {
             hi,
         });
         let i = self.panels.len() - 1;
-        // Value labels are drawn at a fixed size: fewer on short panels,
-        // so they do not overlap when the view is small.
-        let ticks = (height / 45.0).round().clamp(2.0, 5.0) as usize;
-        for v in nice_ticks(lo, hi, ticks) {
+        for &v in ticks.iter().filter(|v| (lo..=hi).contains(*v)) {
             let y = self.y(i, v);
             self.segment([0.0, y], [WIDTH, y], GRID, 0.5);
             self.label([-LEFT_MARGIN / 2.0, y], fmt(v), TEXT);
@@ -191,14 +208,18 @@ impl Plot {
         self.segment([0.0, y], [WIDTH, y], color, 1.0);
     }
 
-    /// The series names of `panel`, in their colours, along its top edge.
-    pub fn legend(&mut self, panel: usize, entries: &[(&str, [u8; 3])]) {
-        let top = self.panels[panel].top;
+    /// A legend row above the next panel: the series names in their
+    /// colours, each over a short line of its colour, in a band of their
+    /// own (drawn inside the panel, the names covered the curves).
+    pub fn legend_row(&mut self, entries: &[(&str, [u8; 3])]) {
+        let top = self.next_top;
+        self.next_top += LEGEND_BAND;
         let n = entries.len().max(1) as f32;
         for (k, (text, color)) in entries.iter().enumerate() {
             let x = WIDTH * (k as f32 + 0.5) / n;
-            let y = top + 18.0;
-            self.segment([x - 60.0, y + 14.0], [x + 60.0, y + 14.0], *color, 2.5);
+            let y = top + LEGEND_BAND * 0.3;
+            let line = top + LEGEND_BAND * 0.75;
+            self.segment([x - 60.0, line], [x + 60.0, line], *color, 2.5);
             self.label([x, y], text.to_string(), *color);
         }
     }
@@ -227,10 +248,18 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
         return Vec::new();
     }
-    let step = nice_step((hi - lo) / target.max(1) as f64);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
+    let mut step = nice_step((hi - lo) / target.max(1) as f64);
+    loop {
+        let first = (lo / step).ceil() as i64;
+        let last = (hi / step).floor() as i64;
+        // A rounded-up step can leave one tick (-180..180 in steps of 200:
+        // only 0, and the axis reads "0" alone): take finer steps then.
+        if last > first || step <= (hi - lo) * 1e-6 {
+            return (first..=last).map(|k| k as f64 * step).collect();
+        }
+        // The next smaller of 1, 2, 5 x 10^n (5 -> 2, 2 -> 1, 1 -> 0.5).
+        step = nice_step(step / 2.5 * 0.999);
+    }
 }
 
 fn nice_step(raw: f64) -> f64 {
@@ -313,6 +342,11 @@ mod tests {
             vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0]
         );
         assert_eq!(nice_ticks(-180.0, 180.0, 4), vec![-100.0, 0.0, 100.0]);
+        // Three wanted, a step of 200 rounded up from 120: one tick. At
+        // least two, so the axis has a scale.
+        assert_eq!(nice_ticks(-180.0, 180.0, 3), vec![-100.0, 0.0, 100.0]);
+        assert_eq!(nice_ticks(0.0, 1.0, 2), vec![0.0, 0.5, 1.0]);
+        assert!(nice_ticks(0.1, 0.9, 1).len() >= 2);
         assert!(nice_ticks(1.0, 1.0, 5).is_empty());
         assert_eq!(nice_ceiling(31.0), 50.0);
         assert_eq!(nice_ceiling(60.0), 100.0);

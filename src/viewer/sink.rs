@@ -359,7 +359,11 @@ impl ViewerHandle {
             }
         }
         // A band that is not known (a parameter the data cannot identify)
-        // is left out rather than drawn at NaN.
+        // is left out rather than drawn at NaN; one wider than the value
+        // itself is drawn to 0 and twice the value, so that the first,
+        // loose fits do not stretch the axis a hundredfold and flatten
+        // every later estimate onto its floor.
+        let (lo, hi) = layout::drawn_band(value, lo, hi);
         for (part, v) in [("value", value), ("lo", lo), ("hi", hi)] {
             if v.is_finite() {
                 self.send(layout::param_path(key, part), vec![t_ns], vec![v]);

@@ -167,6 +167,29 @@ fn rrd_file_reads_back_with_overlays_residuals_and_parameters() {
 }
 
 #[test]
+fn a_loose_first_band_is_drawn_within_the_value_so_later_estimates_stay_readable() {
+    // Before: a first fit's band of 2.8 +- 1000 stretched the parameter's
+    // axis to 1000 and every later estimate lay flat on its floor.
+    let sink = RerunSink::new(&groups(), &ViewerTarget::Memory, &options()).unwrap();
+    let storage = sink.memory().unwrap();
+    let handle = sink.handle();
+    handle.log_parameter("bl_tm", 0, 2.8, -997.2, 1002.8);
+    handle.log_parameter("bl_tm", 1_000_000_000, 2.79, 2.7, 2.9);
+    drop(handle);
+    sink.finish_view().unwrap();
+    let r = Readback::from_msgs(storage.take());
+    assert_eq!(
+        r.series["/params/bl_tm/hi"],
+        vec![(0, 5.6), (1_000_000_000, 2.9)]
+    );
+    assert_eq!(
+        r.series["/params/bl_tm/lo"],
+        vec![(0, 0.0), (1_000_000_000, 2.7)]
+    );
+    assert_eq!(r.series["/params/bl_tm/value"][0], (0, 2.8));
+}
+
+#[test]
 fn decimated_view_keeps_the_extremes_of_every_bucket() {
     let opts = ViewerOptions {
         max_points_per_s: Some(200.0), // 2 kHz -> buckets of 20
