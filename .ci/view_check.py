@@ -11,8 +11,11 @@ The viewer is served by `rerun --serve-web FILE.rrd` (web viewer over
 HTTP, the file over gRPC); Chromium is driven over the DevTools protocol
 (`websockets` from PyPI): the viewer's own WebHandle (caught as the page starts it) tells the time
 range it has loaded. The clock starts when the page is opened, so the
-viewer's own start-up counts. Screenshots go to --screens: up to three
-while loading, one when loaded.
+viewer's own start-up counts; --baseline measures that start-up alone
+(an almost empty .rrd over the same range, opened the same way first)
+and reports this file's share over it. Each figure is printed with the
+load average. Screenshots go to --screens: up to three while loading,
+one when loaded (the baseline's in --screens/baseline).
 
 Exit 0: all targets met; 1: a target missed (says which); 2: the check
 could not run (says why).
