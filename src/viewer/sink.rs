@@ -117,20 +117,21 @@ impl Default for ViewerOptions {
     }
 }
 
-/// See [`ViewerOptions::saved_computed_points_per_s`]: 75 min/max pairs
+/// See [`ViewerOptions::saved_computed_points_per_s`]: 60 min/max pairs
 /// a second draw the envelope of rig dynamics up to a few tens of Hz
-/// (the demo's sweep ends at 30 Hz). Every computed point costs about 22
-/// bytes in the file, as much as a sample: at 200 the model overlays
-/// alone were a tenth of the demo's `.rrd`.
-pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 150.0;
+/// (the demo's sweep ends at 30 Hz: a bucket spans half its period).
+/// Every computed point costs about 18 bytes in the file, as much as a
+/// sample: at 150 the demo's `.rrd` was 3.05 times its MCAP, over the
+/// 3x target.
+pub const SAVED_COMPUTED_POINTS_PER_S: f64 = 120.0;
 
 /// Shares of [`ViewerOptions::saved_computed_points_per_s`] per kind of
 /// computed series: the model overlay at the full rate (it is what one
-/// compares the trace with), residuals and power at a quarter (noise
-/// around zero, a positive envelope), the energy (smooth, rising) at a
-/// twentieth.
+/// compares the trace with), residuals at 0.15 (noise around zero),
+/// power at a quarter (a positive envelope), the energy (smooth, rising)
+/// at a twentieth.
 pub const MODEL_SHARE: f64 = 1.0;
-pub const RESIDUAL_SHARE: f64 = 0.25;
+pub const RESIDUAL_SHARE: f64 = 0.15;
 pub const POWER_SHARE: f64 = 0.25;
 pub const ENERGY_SHARE: f64 = 0.05;
 
