@@ -12,6 +12,7 @@ use rigscope::acquire::wav::WavDecoder;
 use rigscope::pipeline::files::WavSource;
 use rigscope::pipeline::{PipelineReport, Sink, SinkSpec, Source};
 use rigscope::recording::{self, ChannelGroup, ChannelInfo, Event, RecordingError, SampleBlock};
+use rigscope::recording::{AnySink, SinkError};
 use rigscope::rig::{FileFormat, Pacing};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -186,7 +187,7 @@ fn conclude_conversion(
 /// write's own, without a recording's "the partial file is kept, `rigscope
 /// recover` can rebuild it": a conversion is run again instead.
 struct Converted {
-    inner: Box<dyn Sink>,
+    inner: Box<dyn AnySink + Send>,
     failed: bool,
 }
 
@@ -209,30 +210,32 @@ fn unwrap_file(e: RecordingError) -> RecordingError {
 }
 
 impl Converted {
-    fn check(&mut self, r: Result<(), RecordingError>) -> Result<(), RecordingError> {
+    fn check(&mut self, r: Result<(), SinkError>) -> Result<(), SinkError> {
         self.failed |= r.is_err();
-        r.map_err(unwrap_file)
+        r.map_err(|e| e.map(unwrap_file))
     }
 }
 
 impl Sink for Converted {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+    type Error = SinkError;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), SinkError> {
         let r = self.inner.write_block(block);
         self.check(r)
     }
 
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, event: &Event) -> Result<(), SinkError> {
         let r = self.inner.write_event(event);
         self.check(r)
     }
 
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+    fn finish(self: Box<Self>) -> Result<String, SinkError> {
         if self.failed {
-            return Err(RecordingError::Write(std::io::Error::other(
-                "conversion abandoned after a failed write",
+            return Err(SinkError::new(RecordingError::Write(
+                std::io::Error::other("conversion abandoned after a failed write"),
             )));
         }
-        self.inner.finish().map_err(unwrap_file)
+        self.inner.finish().map_err(|e| e.map(unwrap_file))
     }
 }
 

@@ -15,10 +15,11 @@ use rigscope::excitation::ExcitationSpec;
 use rigscope::identify::{DEFAULT_KEYS, display_name};
 use rigscope::model::frf::{self, InputPattern};
 use rigscope::model::{Hold, Model};
-use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec, Source};
-use rigscope::recording::{ChannelGroup, Event, RecordingError, SampleBlock, SampleSink};
+use rigscope::pipeline::{Sink, SinkSpec, Source};
+use rigscope::recording::{ChannelGroup, Event, SampleBlock};
 use rigscope::rig::{Pacing, Rig};
 use std::collections::BTreeMap;
+use std::convert::Infallible;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -306,26 +307,17 @@ impl PowerSummary {
             dt_s: 1.0 / rate_hz,
             ..Default::default()
         }));
-        let sink = Finishing {
-            sink: Tap(shared.clone()),
-            // The demo prints the summary itself.
-            finish: Box::new(|_| Ok(String::new())),
-        };
-        (
-            SinkSpec {
-                name: "summary".into(),
-                policy: SinkPolicy::Lossless,
-                sink: Box::new(sink),
-            },
-            shared,
-        )
+        // The demo prints the summary itself: the tap's is empty.
+        (SinkSpec::lossless("summary", Tap(shared.clone())), shared)
     }
 }
 
 struct Tap(Arc<Mutex<PowerSummary>>);
 
-impl SampleSink for Tap {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+impl Sink for Tap {
+    type Error = Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), Infallible> {
         let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let channels = block.values.len().checked_div(block.rows()).unwrap_or(0);
         if let (Some(first), Some(last)) = (block.t_source_ns.first(), block.t_source_ns.last()) {
@@ -346,7 +338,8 @@ impl SampleSink for Tap {
         }
         Ok(())
     }
-    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, _event: &Event) -> Result<(), Infallible> {
+        // Power and energy come from samples; the recording keeps the events.
         Ok(())
     }
 }

@@ -6,7 +6,7 @@
 
 use super::recordings::{conclude_inputs, run_pipeline_with_status};
 use anyhow::Result;
-use rigscope::pipeline::{Sink, SinkPolicy, SinkSpec, Source, all_groups};
+use rigscope::pipeline::{Sink, SinkSpec, Source, all_groups};
 use rigscope::recording::{ChannelGroup, Event, EventKind, RecordingError, SampleBlock};
 use std::io::Write;
 
@@ -83,7 +83,9 @@ pub fn format_row(group: &ChannelGroup, t_ns: i64, values: &[f64]) -> String {
     line
 }
 
-impl<W: Write + Send + 'static> Sink for DryRunSink<W> {
+impl<W: Write> Sink for DryRunSink<W> {
+    type Error = RecordingError;
+
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         let g = usize::from(block.group);
         let Some(group) = self.groups.get(g).cloned() else {
@@ -135,11 +137,7 @@ pub fn run(
     duration_s: Option<f64>,
 ) -> Result<bool> {
     let groups = all_groups(&sources);
-    let sink = SinkSpec {
-        name: "dry run".into(),
-        policy: SinkPolicy::Lossless,
-        sink: Box::new(DryRunSink::new(std::io::stdout(), &groups)),
-    };
+    let sink = SinkSpec::lossless("dry run", DryRunSink::new(std::io::stdout(), &groups));
     let mut report = run_pipeline_with_status(sources, vec![sink], duration_s, false)?;
     let notes: Vec<super::inputs::InputNote> = specs
         .iter()

@@ -10,14 +10,11 @@ use clap::{Args, ValueEnum};
 use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
 use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
-use rigscope::pipeline::{Finishing, SinkPolicy, SinkSpec};
-use rigscope::recording::{
-    ChannelGroup, Event, Item, RecordingError, SampleBlock, SampleSink, Window,
-};
+use rigscope::pipeline::{MemorySink, SinkSpec};
+use rigscope::recording::{ChannelGroup, Item, SampleBlock, Window};
 use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -354,22 +351,15 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
     let spec = super::sources::file_spec(rig, path, format, None);
     let source = super::sources::build(rig, &spec, &Default::default())?;
     let groups = source.groups();
-    let collected = Arc::new(Mutex::new(Vec::new()));
-    let sink = Finishing {
-        sink: Collect(collected.clone()),
-        finish: Box::new(|_| Ok(String::new())),
-    };
+    let memory = MemorySink::new(u64::MAX);
+    let held = memory.storage();
     let report = run_pipeline(
         vec![source],
-        vec![SinkSpec {
-            name: "decode".into(),
-            policy: SinkPolicy::Lossless,
-            sink: Box::new(sink),
-        }],
+        vec![SinkSpec::lossless("decode", memory)],
         None,
     )?;
     conclude(&report)?;
-    let blocks = std::mem::take(&mut *collected.lock().unwrap_or_else(|e| e.into_inner()));
+    let blocks = held.take().blocks;
     Ok((groups, blocks))
 }
 
@@ -502,21 +492,6 @@ impl SampleLimit {
             self.outputs,
             (12.0 + self.max as f64 * self.outputs as f64 * 193e-6).round()
         )
-    }
-}
-
-struct Collect(Arc<Mutex<Vec<SampleBlock>>>);
-
-impl SampleSink for Collect {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
-        self.0
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push(block.clone());
-        Ok(())
-    }
-    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
-        Ok(())
     }
 }
 

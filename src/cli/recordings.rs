@@ -10,12 +10,10 @@ use rigscope::acquire::Stop;
 use rigscope::pipeline::live_fit::LiveFitShared;
 use rigscope::pipeline::overlay::OverlaySink;
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
-use rigscope::pipeline::{
-    self, Finishing, LiveStats, PipelineReport, SinkPolicy, SinkSpec, Source,
-};
+use rigscope::pipeline::{self, LiveStats, PipelineReport, Sink, SinkSpec, Source};
 use rigscope::recording::{
-    self, ChannelGroup, Event, META_IDENTIFICATION, RecordingError, RecordingMeta,
-    RecordingOptions, SampleBlock, SampleSink, create_recording,
+    self, ChannelGroup, Event, META_IDENTIFICATION, RecordingError, RecordingFile, RecordingMeta,
+    RecordingOptions, SampleBlock, create_recording,
 };
 use rigscope::rig::Rig;
 use rigscope::viewer::{ViewerOptions, ViewerTarget, live_view};
@@ -170,35 +168,62 @@ fn mcap_sink_with_options(
             e => anyhow::Error::new(e),
         })
         .with_context(|| format!("cannot start recording {}", path.display()))?;
-    let sink = Finishing {
-        sink: Spanned::new(file),
-        finish: Box::new(move |spanned| {
-            let Spanned { sink: mut f, span } = spanned;
-            if let Some(fit) = fit {
-                if !fit.wait_done(FINAL_FIT_WAIT) {
-                    eprintln!(
-                        "live identification still running: its last estimate is not in the recording"
-                    );
-                }
-                f.write_metadata(META_IDENTIFICATION, fit.metadata())?;
+    Ok(SinkSpec::lossless(
+        path.display().to_string(),
+        McapSink {
+            file,
+            span: Span::default(),
+            fit,
+        },
+    ))
+}
+
+/// An MCAP recording being written: it keeps the span of its samples for
+/// its summary and, with `fit`, writes the live fit's result into the file
+/// before it finishes.
+struct McapSink {
+    file: RecordingFile,
+    span: Span,
+    fit: Option<Arc<LiveFitShared>>,
+}
+
+impl Sink for McapSink {
+    type Error = RecordingError;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+        self.span.add(block);
+        Sink::write_block(&mut self.file, block)
+    }
+
+    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+        Sink::write_event(&mut self.file, event)
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        let McapSink {
+            mut file,
+            span,
+            fit,
+        } = *self;
+        if let Some(fit) = fit {
+            if !fit.wait_done(FINAL_FIT_WAIT) {
+                eprintln!(
+                    "live identification still running: its last estimate is not in the recording"
+                );
             }
-            let done = f.finish()?;
-            Ok(format!(
-                "wrote recording {}: {} rows ({} of data), {} samples, {} events, {} bytes",
-                done.path.display(),
-                done.stats.rows_written,
-                span.describe(),
-                done.stats.samples_written,
-                done.stats.events,
-                done.stats.bytes
-            ))
-        }),
-    };
-    Ok(SinkSpec {
-        name: path.display().to_string(),
-        policy: SinkPolicy::Lossless,
-        sink: Box::new(sink),
-    })
+            file.write_metadata(META_IDENTIFICATION, fit.metadata())?;
+        }
+        let done = file.finish()?;
+        Ok(format!(
+            "wrote recording {}: {} rows ({} of data), {} samples, {} events, {} bytes",
+            done.path.display(),
+            done.stats.rows_written,
+            span.describe(),
+            done.stats.samples_written,
+            done.stats.events,
+            done.stats.bytes
+        ))
+    }
 }
 
 /// The time span of the samples a sink was given (source time).
@@ -226,78 +251,54 @@ impl Span {
     }
 }
 
-/// A sink that also keeps the time span of what passes through it.
-struct Spanned<S> {
-    sink: S,
-    span: Span,
-}
-
-impl<S> Spanned<S> {
-    fn new(sink: S) -> Spanned<S> {
-        Spanned {
-            sink,
-            span: Span::default(),
-        }
-    }
-}
-
-impl<S: SampleSink> SampleSink for Spanned<S> {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
-        self.span.add(block);
-        self.sink.write_block(block)
-    }
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
-        self.sink.write_event(event)
-    }
-}
-
-/// A sink that only counts (replay with nowhere to go).
+/// A sink that only counts (replay with nowhere to go); its summary says
+/// what `file` played.
 struct Count {
+    file: String,
     rows: u64,
     blocks: u64,
     events: u64,
     span: Span,
 }
 
-impl SampleSink for Count {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+impl Sink for Count {
+    type Error = std::convert::Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), Self::Error> {
         self.rows += block.rows() as u64;
         self.blocks += 1;
         self.span.add(block);
         Ok(())
     }
-    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+
+    fn write_event(&mut self, _event: &Event) -> Result<(), Self::Error> {
         self.events += 1;
         Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, Self::Error> {
+        Ok(format!(
+            "played {}: {} rows ({} of data) in {} blocks, {} events",
+            self.file,
+            self.rows,
+            self.span.describe(),
+            self.blocks,
+            self.events
+        ))
     }
 }
 
 /// Counts what a replay of `file` played; its summary says so (a replay
 /// without `--out` writes nothing).
 pub fn counting_sink(file: &Path) -> SinkSpec {
-    let file = file.display().to_string();
-    let sink = Finishing {
-        sink: Count {
-            rows: 0,
-            blocks: 0,
-            events: 0,
-            span: Span::default(),
-        },
-        finish: Box::new(move |c| {
-            Ok(format!(
-                "played {file}: {} rows ({} of data) in {} blocks, {} events",
-                c.rows,
-                c.span.describe(),
-                c.blocks,
-                c.events
-            ))
-        }),
+    let count = Count {
+        file: file.display().to_string(),
+        rows: 0,
+        blocks: 0,
+        events: 0,
+        span: Span::default(),
     };
-    SinkSpec {
-        name: "count".into(),
-        policy: SinkPolicy::Lossless,
-        sink: Box::new(sink),
-    }
+    SinkSpec::lossless("count", count)
 }
 
 /// How long after `--duration-s` of wall time a source that has not

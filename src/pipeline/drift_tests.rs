@@ -43,7 +43,7 @@ fn recording(blocks: &[SampleBlock]) -> RecordingReader<Cursor<Vec<u8>>> {
     )
     .unwrap();
     for b in blocks {
-        SampleSink::write_block(&mut w, b).unwrap();
+        Sink::write_block(&mut w, b).unwrap();
     }
     RecordingReader::open(Cursor::new(w.finish().unwrap().into_inner())).unwrap()
 }
@@ -70,7 +70,9 @@ struct Collect {
 }
 
 impl Sink for Collect {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+    type Error = std::convert::Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), std::convert::Infallible> {
         if let Some(gate) = self.gate.take() {
             let _ = gate.recv();
         }
@@ -78,11 +80,11 @@ impl Sink for Collect {
         self.into.0.lock().unwrap().0.push(block.clone());
         Ok(())
     }
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, event: &Event) -> Result<(), std::convert::Infallible> {
         self.into.0.lock().unwrap().1.push(event.clone());
         Ok(())
     }
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+    fn finish(self: Box<Self>) -> Result<String, std::convert::Infallible> {
         Ok("collected".into())
     }
 }

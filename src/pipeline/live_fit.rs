@@ -23,9 +23,10 @@ use crate::identify::{
     Dataset, FitChannels, Identification, IdentifyError, LiveFitStats, LiveFitter, LiveOptions,
     LiveWindow, WhenBusy,
 };
-use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
+use crate::recording::{ChannelGroup, Event, SampleBlock};
 use crate::rig::Rig;
 use std::collections::BTreeMap;
+use std::convert::Infallible;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
@@ -329,7 +330,9 @@ fn publish(view: &dyn Canvas, t_ns: i64, window: (f64, f64), r: &Identification,
 }
 
 impl Sink for LiveFitSink {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+    type Error = Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), Infallible> {
         if self.t0_ns.is_none() && usize::from(block.group) == self.window.plan.group {
             self.t0_ns = block.t_source_ns.first().copied();
         }
@@ -353,11 +356,12 @@ impl Sink for LiveFitSink {
         Ok(())
     }
 
-    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, _event: &Event) -> Result<(), Infallible> {
+        // The fit reads samples only; the recording and the view keep the events.
         Ok(())
     }
 
-    fn finish(mut self: Box<Self>) -> Result<String, RecordingError> {
+    fn finish(mut self: Box<Self>) -> Result<String, Infallible> {
         // The newest data gets a last fit (waiting for a free slot).
         if self.window.has_new_data()
             && let (Some(tx), Some(job)) = (&self.jobs, self.job())

@@ -20,11 +20,12 @@ pub mod pace;
 pub mod replay;
 pub mod sim;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 pub mod view;
 
 use crate::acquire::{OutputLedger, Overflow, SourceMessage, SourceOutput, Stop};
-use crate::recording::{ChannelGroup, Event, EventKind, RecordingError, SampleSink};
+use crate::recording::{ChannelGroup, Event, EventKind, SinkError};
+pub use crate::recording::{MemorySink, MemoryStorage, Sink};
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -70,33 +71,6 @@ pub struct SourceReport {
     pub input: crate::acquire::report::InputReport,
 }
 
-/// A consumer of blocks on its own thread.
-pub trait Sink: Send + 'static {
-    fn write_block(&mut self, block: &crate::recording::SampleBlock) -> Result<(), RecordingError>;
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError>;
-    /// Finish (close files); returns a one-line summary.
-    fn finish(self: Box<Self>) -> Result<String, RecordingError>;
-}
-
-impl<S: SampleSink + Send + 'static> Sink for Finishing<S> {
-    fn write_block(&mut self, block: &crate::recording::SampleBlock) -> Result<(), RecordingError> {
-        self.sink.write_block(block)
-    }
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
-        self.sink.write_event(event)
-    }
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
-        (self.finish)(self.sink)
-    }
-}
-
-/// Adapts any [`SampleSink`] with a finishing step.
-pub struct Finishing<S> {
-    pub sink: S,
-    #[allow(clippy::type_complexity)]
-    pub finish: Box<dyn FnOnce(S) -> Result<String, RecordingError> + Send>,
-}
-
 /// Whether a sink may lose data.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SinkPolicy {
@@ -106,11 +80,24 @@ pub enum SinkPolicy {
     Lossy,
 }
 
-/// A sink and how to treat it.
+/// A sink and how to treat it. Any [`Sink`] that can move to its thread
+/// goes in `sink` as it is (`Box::new(sink)`): its errors reach the report
+/// whole, as a [`SinkError`].
 pub struct SinkSpec {
     pub name: String,
     pub policy: SinkPolicy,
-    pub sink: Box<dyn Sink>,
+    pub sink: Box<dyn crate::recording::AnySink + Send>,
+}
+
+impl SinkSpec {
+    /// A sink the run waits for: it never loses data (files, taps).
+    pub fn lossless(name: impl Into<String>, sink: impl Sink + Send + 'static) -> SinkSpec {
+        SinkSpec {
+            name: name.into(),
+            policy: SinkPolicy::Lossless,
+            sink: Box::new(sink),
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -120,7 +107,8 @@ pub enum PipelineError {
     #[error("sink {name}: {source}")]
     Sink {
         name: String,
-        source: RecordingError,
+        #[source]
+        source: SinkError,
     },
     #[error("sink {name} stopped unexpectedly")]
     SinkGone { name: String },
@@ -133,7 +121,7 @@ pub enum PipelineError {
 #[derive(Debug, thiserror::Error)]
 pub enum SinkFailure {
     #[error(transparent)]
-    Sink(#[from] RecordingError),
+    Sink(#[from] SinkError),
     #[error("sink thread panicked")]
     Panicked,
 }
@@ -219,7 +207,7 @@ struct SinkThread {
     name: String,
     policy: SinkPolicy,
     tx: Option<mpsc::Sender<Shared>>,
-    join: std::thread::JoinHandle<Result<String, RecordingError>>,
+    join: std::thread::JoinHandle<Result<String, SinkError>>,
     dropped_rows: u64,
 }
 

@@ -11,9 +11,10 @@ use super::Sink;
 use super::live_fit::LiveFitShared;
 use super::view::{FrfView, SharedCanvas};
 use crate::model::{Discrete, Hold, InputBlock, Model, Simulator};
-use crate::recording::{ChannelGroup, Event, RecordingError, SampleBlock};
+use crate::recording::{ChannelGroup, Event, SampleBlock};
 use crate::rig::Rig;
 use nalgebra::DMatrix;
+use std::convert::Infallible;
 use std::sync::Arc;
 
 /// The quantities a rig usually measures, overlaid (every model output
@@ -296,7 +297,9 @@ fn base_input(u: &[f64], previous: f64, rate: f64) -> InputBlock {
 }
 
 impl Sink for OverlaySink {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+    type Error = Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), Infallible> {
         if block.group != self.plan.group || block.rows() < 2 && self.sim.is_none() {
             return Ok(());
         }
@@ -338,11 +341,12 @@ impl Sink for OverlaySink {
         Ok(())
     }
 
-    fn write_event(&mut self, _event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, _event: &Event) -> Result<(), Infallible> {
+        // Events are drawn by the view itself; the overlay only runs the model.
         Ok(())
     }
 
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+    fn finish(self: Box<Self>) -> Result<String, Infallible> {
         Ok(format!(
             "live view: model overlay of {} channel(s)",
             self.plan.outputs.len()

@@ -9,10 +9,10 @@ use std::time::Duration;
 
 /// A source of `blocks` blocks of `rows` sequence-numbered rows, as fast
 /// as it can.
-struct Counter {
-    blocks: u64,
-    rows: usize,
-    overflow: Overflow,
+pub(crate) struct Counter {
+    pub blocks: u64,
+    pub rows: usize,
+    pub overflow: Overflow,
 }
 
 impl Source for Counter {
@@ -71,16 +71,18 @@ struct Collect {
 }
 
 impl Sink for Collect {
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
+    type Error = std::convert::Infallible;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), std::convert::Infallible> {
         std::thread::sleep(self.delay);
         self.into.lock().unwrap().blocks.push(block.clone());
         Ok(())
     }
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
+    fn write_event(&mut self, event: &Event) -> Result<(), std::convert::Infallible> {
         self.into.lock().unwrap().events.push(event.clone());
         Ok(())
     }
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+    fn finish(self: Box<Self>) -> Result<String, std::convert::Infallible> {
         Ok("collected".into())
     }
 }

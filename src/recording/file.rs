@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use super::error::RecordingError;
 use super::mcap_write::{RecordingMeta, RecordingOptions, RecordingWriter, WriteStats};
 use super::sample::{ChannelGroup, Event, SampleBlock};
-use super::sink::SampleSink;
+use super::sink::Sink;
 
 /// The hidden name a recording is written under until it is finished.
 pub fn partial_path(path: &Path) -> PathBuf {
@@ -173,13 +173,28 @@ impl RecordingFile {
     }
 }
 
-impl SampleSink for RecordingFile {
+impl Sink for RecordingFile {
+    type Error = RecordingError;
+
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         self.writer.write_block(block).map_err(|e| self.wrap(e))
     }
 
     fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
         self.writer.write_event(event).map_err(|e| self.wrap(e))
+    }
+
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        let done = RecordingFile::finish(*self)?;
+        let s = done.stats;
+        Ok(format!(
+            "wrote recording {}: {} rows, {} samples, {} events, {} bytes",
+            done.path.display(),
+            s.rows_written,
+            s.samples_written,
+            s.events,
+            s.bytes
+        ))
     }
 }
 

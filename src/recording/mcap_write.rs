@@ -14,7 +14,7 @@ use mcap::records::{MessageHeader, Metadata};
 use super::error::RecordingError;
 use super::proto;
 use super::sample::{ChannelGroup, Event, SampleBlock};
-use super::sink::SampleSink;
+use super::sink::Sink;
 use super::stats::{META_STATS, Tally};
 
 /// The topic of the events channel.
@@ -564,12 +564,20 @@ fn write_header_records<W: Write + Seek>(
     Ok(())
 }
 
-impl<W: Write + Seek> SampleSink for RecordingWriter<W> {
+impl<W: Write + Seek> Sink for RecordingWriter<W> {
+    type Error = RecordingError;
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         RecordingWriter::write_block(self, block)
     }
     fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
         RecordingWriter::write_event(self, event)
+    }
+    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
+        let (_, s) = self.finish_with_stats()?;
+        Ok(format!(
+            "wrote {} rows, {} samples, {} events, {} bytes",
+            s.rows_written, s.samples_written, s.events, s.bytes
+        ))
     }
 }
 

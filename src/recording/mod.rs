@@ -2,7 +2,7 @@
 //!
 //! This module owns the in-memory shape of logged data ([`SampleBlock`],
 //! [`Event`], [`ChannelGroup`]), the sink boundary that blocks leave through
-//! ([`SampleSink`], with [`MemorySink`] for tests), the MCAP encoding of a
+//! ([`Sink`], with [`MemorySink`] for tests), the MCAP encoding of a
 //! recording (writer; the streaming [`RecordingReader`], which reads a chunk
 //! at a time and seeks by the summary's chunk index; the whole-file
 //! [`read_recording`]; the summary for `rigscope info`, from the summary
@@ -44,6 +44,6 @@ pub use mcap_write::{
 };
 pub use recover::{LostRange, RecoverReport, recover, recover_from};
 pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
-pub use sink::{MemorySink, SampleSink};
+pub use sink::{AnySink, Held, MemorySink, MemoryStorage, Sink, SinkError};
 pub use stats::{GroupTotals, META_STATS, Totals};
 pub use stream::{Item, Items, RecordingReader, Window};

@@ -969,6 +969,8 @@ impl crate::pipeline::view::Canvas for ViewerHandle {
 }
 
 impl Sink for RerunSink {
+    type Error = RecordingError;
+
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
         let g = usize::from(block.group);
         if g >= self.groups.len() {
