@@ -5,7 +5,9 @@
 //! (`excitation`) and the linear electromechanical model with its frequency
 //! and time responses (`model`). It owns no files, sockets or clocks; the
 //! binary in `src/main.rs` and the `cli` module are the edges that read and
-//! write them.
+//! write them, through `pipeline` (sources, one runner, sinks) and
+//! `session` (a run as a command makes one: the source factory, the
+//! runtime, signals and the exit code).
 
 pub mod acquire;
 pub mod analysis;
@@ -16,6 +18,7 @@ pub mod model;
 pub mod pipeline;
 pub mod recording;
 pub mod rig;
+pub mod session;
 pub mod simulation;
 pub mod study;
 pub mod viewer;

@@ -188,5 +188,5 @@ fn build_source(rig: &Rig, spec: &SourceSpec, args: &RecordArgs) -> Result<Box<d
         rate_hz: args.rate_hz,
         length_s: args.duration_s,
     };
-    sources::build(rig, spec, &sim)
+    Ok(sources::build(rig, spec, &sim)?)
 }

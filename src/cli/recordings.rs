@@ -1,30 +1,26 @@
-//! Recording commands and the shared running of the pipeline: MCAP sinks,
-//! Ctrl-C and SIGTERM handling, status, and `replay` (`info` and `recover`
-//! are in `inspect`).
+//! Recording commands' shared arguments (`--chunk-ms`, `--viewer`), their
+//! thin calls into [`rigscope::session`] (which owns the runtime, signals,
+//! status line and the MCAP and counting sinks), the report a run prints,
+//! and `replay` (`info` and `recover` are in `inspect`).
 
 use super::inputs::InputNote;
 use super::live::{IdentifyLiveArgs, LivePlan};
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rigscope::acquire::Stop;
 use rigscope::pipeline::live_fit::LiveFitShared;
 use rigscope::pipeline::overlay::OverlaySink;
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
-use rigscope::pipeline::{self, LiveStats, PipelineReport, Sink, SinkSpec, Source};
-use rigscope::recording::{
-    self, ChannelGroup, Event, META_IDENTIFICATION, RecordingError, RecordingFile, RecordingMeta,
-    RecordingOptions, SampleBlock, create_recording,
-};
+use rigscope::pipeline::{PipelineReport, SinkSpec, Source};
+use rigscope::recording::{self, ChannelGroup, RecordingError, RecordingMeta, RecordingOptions};
 use rigscope::rig::Rig;
+use rigscope::session::{self, Session};
 use rigscope::viewer::{ViewerOptions, ViewerTarget, live_view};
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 
 /// Exit code for "finished, but data was lost" (drops recorded).
-pub const EXIT_DATA_LOST: u8 = 3;
+pub use rigscope::session::EXIT_DATA_LOST;
 
 /// `--chunk-ms`, shared by every command that writes MCAP.
 #[derive(Args, Debug, Clone)]
@@ -121,7 +117,6 @@ pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
     }
 }
 
-/// The MCAP file sink.
 /// The MCAP file sink of a command whose input is a file or the simulator
 /// (`simulate`, `convert`): chunks of at least 1 MiB
 /// (`RecordingOptions::for_file_input`), since a crash loses nothing the
@@ -135,9 +130,6 @@ pub fn mcap_sink(
     let options = args.options()?.for_file_input();
     mcap_sink_with_options(path, args, options, groups, meta, None)
 }
-
-/// How long a finishing recording waits for a live fit's last estimate.
-const FINAL_FIT_WAIT: std::time::Duration = std::time::Duration::from_secs(120);
 
 /// The MCAP file sink; with `fit`, the live identification's result is
 /// written into it (metadata `rigscope.identification`) when it finishes.
@@ -159,7 +151,7 @@ fn mcap_sink_with_options(
     meta: &RecordingMeta,
     fit: Option<Arc<LiveFitShared>>,
 ) -> Result<SinkSpec> {
-    let file = create_recording(path, args.force, groups, meta, options)
+    session::mcap_sink(path, args.force, groups, meta, options, fit)
         .map_err(|e| match e {
             RecordingError::Exists { path } => anyhow::anyhow!(
                 "{} already exists; pass --force to overwrite it",
@@ -167,147 +159,11 @@ fn mcap_sink_with_options(
             ),
             e => anyhow::Error::new(e),
         })
-        .with_context(|| format!("cannot start recording {}", path.display()))?;
-    Ok(SinkSpec::lossless(
-        path.display().to_string(),
-        McapSink {
-            file,
-            span: Span::default(),
-            fit,
-        },
-    ))
+        .with_context(|| format!("cannot start recording {}", path.display()))
 }
 
-/// An MCAP recording being written: it keeps the span of its samples for
-/// its summary and, with `fit`, writes the live fit's result into the file
-/// before it finishes.
-struct McapSink {
-    file: RecordingFile,
-    span: Span,
-    fit: Option<Arc<LiveFitShared>>,
-}
-
-impl Sink for McapSink {
-    type Error = RecordingError;
-
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), RecordingError> {
-        self.span.add(block);
-        Sink::write_block(&mut self.file, block)
-    }
-
-    fn write_event(&mut self, event: &Event) -> Result<(), RecordingError> {
-        Sink::write_event(&mut self.file, event)
-    }
-
-    fn finish(self: Box<Self>) -> Result<String, RecordingError> {
-        let McapSink {
-            mut file,
-            span,
-            fit,
-        } = *self;
-        if let Some(fit) = fit {
-            if !fit.wait_done(FINAL_FIT_WAIT) {
-                eprintln!(
-                    "live identification still running: its last estimate is not in the recording"
-                );
-            }
-            file.write_metadata(META_IDENTIFICATION, fit.metadata())?;
-        }
-        let done = file.finish()?;
-        Ok(format!(
-            "wrote recording {}: {} rows ({} of data), {} samples, {} events, {} bytes",
-            done.path.display(),
-            done.stats.rows_written,
-            span.describe(),
-            done.stats.samples_written,
-            done.stats.events,
-            done.stats.bytes
-        ))
-    }
-}
-
-/// The time span of the samples a sink was given (source time).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Span {
-    first_ns: Option<i64>,
-    last_ns: Option<i64>,
-}
-
-impl Span {
-    fn add(&mut self, block: &SampleBlock) {
-        let (Some(&a), Some(&b)) = (block.t_source_ns.first(), block.t_source_ns.last()) else {
-            return;
-        };
-        self.first_ns = Some(self.first_ns.map_or(a, |f| f.min(a)));
-        self.last_ns = Some(self.last_ns.map_or(b, |l| l.max(b)));
-    }
-
-    /// "12.345 s", from the first sample to the last.
-    fn describe(&self) -> String {
-        match (self.first_ns, self.last_ns) {
-            (Some(a), Some(b)) => format!("{:.3} s", b.saturating_sub(a) as f64 * 1e-9),
-            _ => "no samples".into(),
-        }
-    }
-}
-
-/// A sink that only counts (replay with nowhere to go); its summary says
-/// what `file` played.
-struct Count {
-    file: String,
-    rows: u64,
-    blocks: u64,
-    events: u64,
-    span: Span,
-}
-
-impl Sink for Count {
-    type Error = std::convert::Infallible;
-
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), Self::Error> {
-        self.rows += block.rows() as u64;
-        self.blocks += 1;
-        self.span.add(block);
-        Ok(())
-    }
-
-    fn write_event(&mut self, _event: &Event) -> Result<(), Self::Error> {
-        self.events += 1;
-        Ok(())
-    }
-
-    fn finish(self: Box<Self>) -> Result<String, Self::Error> {
-        Ok(format!(
-            "played {}: {} rows ({} of data) in {} blocks, {} events",
-            self.file,
-            self.rows,
-            self.span.describe(),
-            self.blocks,
-            self.events
-        ))
-    }
-}
-
-/// Counts what a replay of `file` played; its summary says so (a replay
-/// without `--out` writes nothing).
-pub fn counting_sink(file: &Path) -> SinkSpec {
-    let count = Count {
-        file: file.display().to_string(),
-        rows: 0,
-        blocks: 0,
-        events: 0,
-        span: Span::default(),
-    };
-    SinkSpec::lossless("count", count)
-}
-
-/// How long after `--duration-s` of wall time a source that has not
-/// reached the duration in its own time is stopped anyway.
-const DURATION_GRACE: std::time::Duration = std::time::Duration::from_secs(1);
-
-/// Run the pipeline on a fresh runtime with Ctrl-C / SIGTERM handling: the
-/// first signal stops the sources and drains the queues, so every file
-/// is finished; a second one aborts at once. `duration_s` stops it too.
+/// Run the pipeline as a [`Session`]: Ctrl-C / SIGTERM finish every file,
+/// a second one aborts; `duration_s` stops it too.
 pub fn run_pipeline(
     sources: Vec<Box<dyn Source>>,
     sinks: Vec<SinkSpec>,
@@ -324,101 +180,12 @@ pub fn run_pipeline_with_status(
     duration_s: Option<f64>,
     status: bool,
 ) -> Result<PipelineReport> {
-    let groups: Vec<String> = pipeline::all_groups(&sources)
-        .into_iter()
-        .map(|g| g.name)
-        .collect();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the runtime")?;
-    rt.block_on(async move {
-        let (stop_tx, stop) = Stop::new();
-        let trigger = stop_tx.clone();
-        tokio::spawn(async move {
-            wait_for_signal().await;
-            eprintln!("\nstopping: finishing files (press Ctrl-C again to abort at once)");
-            let _ = trigger.send(true);
-            wait_for_signal().await;
-            eprintln!("aborted");
-            std::process::exit(130);
-        });
-        // The duration is source time: each source ends after `d` of its
-        // own samples, all of them kept. The wall clock only ends a source
-        // that sends nothing, a little after.
-        if let Some(d) = duration_s {
-            let trigger = stop_tx.clone();
-            tokio::spawn(async move {
-                tokio::time::sleep(std::time::Duration::from_secs_f64(d) + DURATION_GRACE).await;
-                let _ = trigger.send(true);
-            });
-        }
-        let options = pipeline::RunOptions {
-            duration_ns: duration_s.map(|d| (d * 1e9).round() as i64),
-        };
-        let stats = Arc::new(LiveStats::default());
-        let shown = stats.clone();
-        let mut done = stop.clone();
-        let status_task = (status && std::io::stderr().is_terminal()).then(|| {
-            tokio::spawn(async move {
-                let start = tokio::time::Instant::now();
-                let mut last = vec![0u64; groups.len()];
-                let mut tick = tokio::time::interval(std::time::Duration::from_secs(1));
-                loop {
-                    tokio::select! {
-                        _ = tick.tick() => {}
-                        _ = done.stopped() => break,
-                    }
-                    let rows = shown.rows();
-                    let rates: Vec<String> = groups
-                        .iter()
-                        .enumerate()
-                        .map(|(g, name)| {
-                            let n = rows.get(g).copied().unwrap_or(0);
-                            let rate = n - last.get(g).copied().unwrap_or(0);
-                            if let Some(l) = last.get_mut(g) {
-                                *l = n;
-                            }
-                            format!("{name} {rate} rows/s ({n})")
-                        })
-                        .collect();
-                    eprint!(
-                        "\r{:>6.1} s  {}  drops {}  parse errors {}  reconnects {}   ",
-                        start.elapsed().as_secs_f64(),
-                        rates.join(", "),
-                        shown.dropped_rows.load(Ordering::Relaxed),
-                        shown.parse_errors.load(Ordering::Relaxed),
-                        shown.reconnects.load(Ordering::Relaxed)
-                    );
-                }
-            })
-        });
-        let report =
-            pipeline::run_with(sources, sinks, stop_tx.clone(), stop, stats, options).await?;
-        let _ = stop_tx.send(true);
-        if let Some(t) = status_task {
-            let _ = t.await;
-            eprintln!();
-        }
-        Ok(report)
-    })
-}
-
-async fn wait_for_signal() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        let mut term = signal(SignalKind::terminate()).ok();
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending::<()>().await } } => {}
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-    }
+    let outcome = Session::new(sources)
+        .sinks(sinks)
+        .duration_s(duration_s)
+        .status(status)
+        .run()?;
+    Ok(outcome.report)
 }
 
 /// Print the report; error when a sink failed, or (never silent) when the
@@ -582,7 +349,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         Some(rig) => args.live.plan(rig)?,
         None => None,
     };
-    let mut sinks = vec![counting_sink(&args.file)];
+    let mut sinks = vec![session::counting_sink(&args.file)];
     if let Some(out) = &args.out {
         let mut extra = BTreeMap::new();
         extra.insert("replayed_from".into(), args.file.display().to_string());

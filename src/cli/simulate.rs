@@ -15,8 +15,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rigscope::excitation::ExcitationSpec;
 use rigscope::model::{Hold, Model, StateSpace};
 use rigscope::pipeline::Source;
-use rigscope::pipeline::sim::{SimSource, sim_channels};
-use rigscope::rig::{Pacing, Rig, SourceKind};
+use rigscope::pipeline::sim::SimSource;
+use rigscope::rig::{Pacing, Rig};
 use rigscope::simulation::{self, Column, Run};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -210,27 +210,7 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
 /// The simulated rig as a pipeline source, with the rig's channels (or
 /// every model output when it declares none).
 pub fn sim_source(rig: &Rig, ss: StateSpace, run: Run, pacing: Pacing, start_ns: i64) -> SimSource {
-    let channels = sim_channels(&ss, &rig.channels);
-    let block_rows = ((run.rate_hz / 20.0).round() as usize).clamp(1, 4096);
-    let seed = rig
-        .sources
-        .iter()
-        .find_map(|s| match s.kind {
-            SourceKind::Sim { seed, .. } => Some(seed),
-            _ => None,
-        })
-        .unwrap_or(0);
-    SimSource {
-        name: "sim".into(),
-        ss,
-        run,
-        channels,
-        pacing,
-        seed,
-        start_ns,
-        block_rows,
-        oversample: 1,
-    }
+    SimSource::for_rig(rig, ss, run, pacing, start_ns)
 }
 
 /// What a finished (or stopped) run wrote.

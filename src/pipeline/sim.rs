@@ -88,6 +88,41 @@ pub struct SimSource {
     pub oversample: usize,
 }
 
+impl SimSource {
+    /// The simulated `rig` (its state space `ss`) running `run`, with the
+    /// rig's channels (or every model output when it declares none) and
+    /// the seed of its `sim` source; blocks of 50 ms.
+    pub fn for_rig(
+        rig: &crate::rig::Rig,
+        ss: StateSpace,
+        run: Run,
+        pacing: Pacing,
+        start_ns: i64,
+    ) -> SimSource {
+        let channels = sim_channels(&ss, &rig.channels);
+        let block_rows = ((run.rate_hz / 20.0).round() as usize).clamp(1, 4096);
+        let seed = rig
+            .sources
+            .iter()
+            .find_map(|s| match s.kind {
+                crate::rig::SourceKind::Sim { seed, .. } => Some(seed),
+                _ => None,
+            })
+            .unwrap_or(0);
+        SimSource {
+            name: "sim".into(),
+            ss,
+            run,
+            channels,
+            pacing,
+            seed,
+            start_ns,
+            block_rows,
+            oversample: 1,
+        }
+    }
+}
+
 impl Source for SimSource {
     fn name(&self) -> String {
         self.name.clone()
