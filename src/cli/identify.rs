@@ -10,8 +10,8 @@ use clap::{Args, ValueEnum};
 use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
 use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
-use rigscope::pipeline::{MemorySink, SinkSpec};
-use rigscope::recording::{ChannelGroup, Item, SampleBlock, Window};
+use rigscope::pipeline::{MemorySink, Sink, SinkFailure, SinkSpec, Source};
+use rigscope::recording::{ChannelGroup, Event, Item, SampleBlock, Window};
 use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -330,15 +330,10 @@ fn rig_differences(stored: &Rig, given: &Rig) -> Vec<String> {
     out
 }
 
-/// Groups and blocks of any file rigscope reads.
-pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
+/// The source that decodes `path`, a CSV, WAV or CAN log, by its
+/// extension.
+fn file_source(path: &Path, rig: &Rig) -> Result<Box<dyn Source>> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if ext == "mcap" {
-        let rec = super::recordings::open_recording(path)?
-            .read_all()
-            .with_context(|| format!("reading {}", path.display()))?;
-        return Ok((rec.groups, rec.blocks));
-    }
     let format = match ext {
         "csv" | "txt" => FileFormat::Csv,
         "wav" => FileFormat::Wav,
@@ -349,7 +344,19 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
         ),
     };
     let spec = super::sources::file_spec(rig, path, format, None);
-    let source = super::sources::build(rig, &spec, &Default::default())?;
+    Ok(super::sources::build(rig, &spec, &Default::default())?)
+}
+
+/// Groups and blocks of any file rigscope reads.
+pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<SampleBlock>)> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if ext == "mcap" {
+        let rec = super::recordings::open_recording(path)?
+            .read_all()
+            .with_context(|| format!("reading {}", path.display()))?;
+        return Ok((rec.groups, rec.blocks));
+    }
+    let source = file_source(path, rig)?;
     let groups = source.groups();
     let memory = MemorySink::new(u64::MAX);
     let held = memory.storage();
@@ -375,20 +382,7 @@ type Loaded = (Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>);
 fn load_fit(args: &IdentifyArgs, rig: &Rig, keep_all: bool) -> Result<Loaded> {
     let path = &args.file;
     if path.extension().and_then(|e| e.to_str()) != Some("mcap") {
-        let (groups, blocks) = load(path, rig)?;
-        let plan = FitChannels::find(rig, &groups)?;
-        let (group, mut limit) = (plan.group, SampleLimit::new(args, &plan));
-        let t0 = blocks
-            .iter()
-            .filter(|b| usize::from(b.group) == group)
-            .find_map(|b| b.t_source_ns.first().copied());
-        if let Some(t0) = t0 {
-            limit.start(t0);
-            for b in blocks.iter().filter(|b| usize::from(b.group) == group) {
-                limit.count(b, path, &groups[group].name)?;
-            }
-        }
-        return Ok((groups, blocks, None));
+        return decode_fit(args, rig);
     }
     let mut rec = super::recordings::open_recording(path)?;
     let groups = rec.groups().to_vec();
@@ -414,6 +408,78 @@ fn load_fit(args: &IdentifyArgs, rig: &Rig, keep_all: bool) -> Result<Loaded> {
         }
     }
     Ok((groups, blocks, Some(t0)))
+}
+
+/// The data of one fit from a CSV, WAV or CAN log: decoded by its source
+/// into a sink that counts the fit group's samples as they come, so more
+/// than `--max-fit-samples` stop the decoding there (the runner stops the
+/// source when its one sink refuses), with the same message as for an
+/// `.mcap`. The decoder runs in the pipeline: the sources are producers
+/// that only the runner drives.
+fn decode_fit(args: &IdentifyArgs, rig: &Rig) -> Result<Loaded> {
+    let path = &args.file;
+    let source = file_source(path, rig)?;
+    let groups = source.groups();
+    let plan = FitChannels::find(rig, &groups)?;
+    let take = FitTake {
+        group: plan.group,
+        limit: SampleLimit::new(args, &plan),
+        started: false,
+        path: path.clone(),
+        group_name: groups[plan.group].name.clone(),
+        memory: MemorySink::new(u64::MAX),
+    };
+    let held = take.memory.storage();
+    let report = run_pipeline(vec![source], vec![SinkSpec::lossless("decode", take)], None)?;
+    for (_, result) in &report.sinks {
+        if let Err(SinkFailure::Sink(e)) = result
+            && let Some(TooLong(message)) = e.downcast_ref::<TooLong>()
+        {
+            bail!("{message}");
+        }
+    }
+    conclude(&report)?;
+    Ok((groups, held.take().blocks, None))
+}
+
+/// More samples than one fit takes: the message says what to do instead.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct TooLong(String);
+
+/// Keeps every decoded block, refusing ([`TooLong`]) once the fit group's
+/// samples in the slice pass the limit; the slice counts from that group's
+/// first sample.
+struct FitTake {
+    group: usize,
+    limit: SampleLimit,
+    started: bool,
+    path: PathBuf,
+    group_name: String,
+    /// Bounded by `limit` (the fit group) and the input's own shape.
+    memory: MemorySink,
+}
+
+impl Sink for FitTake {
+    type Error = TooLong;
+
+    fn write_block(&mut self, block: &SampleBlock) -> Result<(), TooLong> {
+        if usize::from(block.group) == self.group {
+            if let (false, Some(&t0)) = (self.started, block.t_source_ns.first()) {
+                self.started = true;
+                self.limit.start(t0);
+            }
+            self.limit.count(block, &self.path, &self.group_name)?;
+        }
+        // An unbounded memory sink cannot refuse.
+        let _ = Sink::write_block(&mut self.memory, block);
+        Ok(())
+    }
+
+    fn write_event(&mut self, _event: &Event) -> Result<(), TooLong> {
+        // The fit reads samples; `conclude` reports the source's counts.
+        Ok(())
+    }
 }
 
 /// Counts the fit group's samples in the slice against `--max-fit-samples`.
@@ -454,7 +520,7 @@ impl SampleLimit {
         window
     }
 
-    fn count(&mut self, b: &SampleBlock, path: &Path, group: &str) -> Result<()> {
+    fn count(&mut self, b: &SampleBlock, path: &Path, group: &str) -> Result<(), TooLong> {
         for &t in &b.t_source_ns {
             if (self.bounds.0..self.bounds.1).contains(&t) {
                 self.seen += 1;
@@ -466,7 +532,7 @@ impl SampleLimit {
             }
         }
         if self.seen > self.max {
-            bail!("{}", self.too_long(path, group));
+            return Err(TooLong(self.too_long(path, group)));
         }
         Ok(())
     }
