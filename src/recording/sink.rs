@@ -36,6 +36,13 @@ pub trait Sink {
     fn finish(self: Box<Self>) -> Result<String, Self::Error> {
         Ok(String::new())
     }
+
+    /// The file that holds what this sink has written if the process
+    /// dies before `finish` (a recording's partial file); none by default,
+    /// for sinks that keep no file.
+    fn partial_file(&self) -> Option<&std::path::Path> {
+        None
+    }
 }
 
 /// A sink's error with its type erased, for a list of sinks of different
@@ -83,6 +90,7 @@ pub trait AnySink {
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), SinkError>;
     fn write_event(&mut self, event: &Event) -> Result<(), SinkError>;
     fn finish(self: Box<Self>) -> Result<String, SinkError>;
+    fn partial_file(&self) -> Option<&std::path::Path>;
 }
 
 impl<S: Sink> AnySink for S {
@@ -96,6 +104,10 @@ impl<S: Sink> AnySink for S {
 
     fn finish(self: Box<Self>) -> Result<String, SinkError> {
         Sink::finish(self).map_err(SinkError::new)
+    }
+
+    fn partial_file(&self) -> Option<&std::path::Path> {
+        Sink::partial_file(self)
     }
 }
 

@@ -16,6 +16,7 @@ pub use sinks::{McapSink, counting_sink, mcap_sink};
 use crate::acquire::Stop;
 use crate::pipeline::{self, LiveStats, PipelineError, PipelineReport, SinkSpec, Source};
 use crate::recording::ChannelGroup;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Exit code of a run that finished, but lost data (drops recorded) or
@@ -103,7 +104,12 @@ impl Session {
     async fn run_async(self) -> Result<PipelineReport, SessionError> {
         let groups: Vec<String> = self.groups().into_iter().map(|g| g.name).collect();
         let (stop_tx, stop) = Stop::new();
-        tokio::spawn(on_signals(stop_tx.clone()));
+        let partials: Vec<PathBuf> = self
+            .sinks
+            .iter()
+            .filter_map(|s| s.sink.partial_file().map(Path::to_path_buf))
+            .collect();
+        tokio::spawn(on_signals(stop_tx.clone(), partials));
         if let Some(d) = self.duration_s {
             let trigger = stop_tx.clone();
             tokio::spawn(async move {
@@ -162,14 +168,30 @@ pub fn exit_code(report: &PipelineReport) -> u8 {
     }
 }
 
-/// The first signal stops the run (files finish); a second one exits.
-async fn on_signals(stop: tokio::sync::watch::Sender<bool>) {
+/// The first signal stops the run (files finish); a second one exits,
+/// naming the `partials` left behind.
+async fn on_signals(stop: tokio::sync::watch::Sender<bool>, partials: Vec<PathBuf>) {
     wait_for_signal().await;
     eprintln!("\nstopping: finishing files (press Ctrl-C again to abort at once)");
     let _ = stop.send(true);
     wait_for_signal().await;
-    eprintln!("aborted");
+    eprintln!("{}", aborted(&partials));
     std::process::exit(EXIT_ABORTED);
+}
+
+/// What a hard exit says: which partial files hold the data so far, and
+/// how to rebuild each.
+fn aborted(partials: &[PathBuf]) -> String {
+    let mut text = String::from("aborted");
+    for p in partials {
+        text.push_str(&format!(
+            "\n{} holds what was recorded so far: `rigscope recover {} --out fixed.mcap` \
+             can rebuild it",
+            p.display(),
+            p.display()
+        ));
+    }
+    text
 }
 
 async fn wait_for_signal() {
@@ -200,6 +222,17 @@ async fn wait_for_signal() {
 mod tests {
     use super::*;
     use crate::pipeline::{MemorySink, SourceReport};
+
+    #[test]
+    fn a_hard_exit_names_each_partial_file_and_the_way_back() {
+        assert_eq!(aborted(&[]), "aborted");
+        let text = aborted(&[PathBuf::from("rec/.run.mcap.partial")]);
+        assert_eq!(
+            text,
+            "aborted\nrec/.run.mcap.partial holds what was recorded so far: \
+             `rigscope recover rec/.run.mcap.partial --out fixed.mcap` can rebuild it"
+        );
+    }
 
     #[test]
     fn exit_codes_follow_the_report() {

@@ -107,6 +107,10 @@ impl Sink for McapSink {
             done.stats.bytes
         ))
     }
+
+    fn partial_file(&self) -> Option<&Path> {
+        Some(self.file.partial_path())
+    }
 }
 
 /// A sink that only counts; its summary says what `file` played.
@@ -161,6 +165,31 @@ pub fn counting_sink(file: &Path) -> SinkSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_recording_names_its_partial_file() {
+        let dir = std::env::temp_dir().join(format!("rigscope-partial-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let groups = [ChannelGroup {
+            name: "g".into(),
+            channels: vec![crate::recording::ChannelInfo::new("x", "count", "1")],
+        }];
+        let spec = mcap_sink(
+            &path,
+            true,
+            &groups,
+            &RecordingMeta::default(),
+            RecordingOptions::default(),
+            None,
+        )
+        .unwrap();
+        let partial = crate::recording::partial_path(&path);
+        assert_eq!(spec.sink.partial_file(), Some(partial.as_path()));
+        assert!(counting_sink(&path).sink.partial_file().is_none());
+        spec.sink.finish().unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn the_counter_says_what_it_played() {
