@@ -4,7 +4,7 @@
 
 use super::live::LivePlan;
 use super::recordings::{
-    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink_with_fit, meta, run_pipeline,
+    McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink_with_fit, meta,
     viewer_and_fit_sinks,
 };
 use super::simulate;
@@ -18,6 +18,7 @@ use rigscope::model::{Hold, Model};
 use rigscope::pipeline::{Sink, SinkSpec, Source};
 use rigscope::recording::{ChannelGroup, Event, SampleBlock};
 use rigscope::rig::{Pacing, Rig};
+use rigscope::session::Session;
 use std::collections::BTreeMap;
 use std::convert::Infallible;
 use std::path::PathBuf;
@@ -207,7 +208,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let view = viewer_and_fit_sinks(&request, &groups, view_rig, rrd.clone(), live.as_ref())?;
     let viewing = !view.is_empty();
     sinks.extend(view);
-    let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
+    // A live status line on stderr (a terminal only): time, rows, drops
+    // and the newest fit.
+    let mut session = Session::new(vec![Box::new(source)])
+        .sinks(sinks)
+        .status(true);
+    if let Some(l) = &live {
+        session = session.status_note(l.status_note());
+    }
+    let report = session.run()?.report;
     conclude(&report)?;
     let s = summary.lock().unwrap_or_else(|e| e.into_inner());
     print_summary(&Model { ss, ..model }, &spec, args, &s);

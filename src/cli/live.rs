@@ -134,6 +134,25 @@ impl LivePlan {
 
     /// The closing summary: the final window's estimates with their
     /// intervals and start values (and the truth, when known).
+    /// The status line's note: the number of fits and the newest values.
+    pub fn status_note(&self) -> rigscope::session::Note {
+        let shared = self.shared.clone();
+        Arc::new(move || {
+            let s = shared.state();
+            let last = s.last.as_ref()?;
+            let values: Vec<String> = last
+                .parameters
+                .iter()
+                // The key's stem (bl, c2, k1, ...) keeps the line short.
+                .map(|(name, p)| {
+                    let stem = name.split('_').next().unwrap_or(name);
+                    format!("{stem} {}", super::frf::sig(p.value))
+                })
+                .collect();
+            Some(format!("fit {}: {}", s.stats.fits, values.join(" ")))
+        })
+    }
+
     pub fn print_summary(&self, truth: Option<&Rig>) {
         let s = self.shared.state();
         let Some(last) = &s.last else {

@@ -10,6 +10,7 @@
 mod sinks;
 pub mod sources;
 mod status;
+pub use status::Note;
 
 pub use sinks::{McapSink, counting_sink, mcap_sink};
 
@@ -45,6 +46,7 @@ pub struct Session {
     sinks: Vec<SinkSpec>,
     duration_s: Option<f64>,
     status: bool,
+    note: Option<Note>,
 }
 
 impl Session {
@@ -55,6 +57,7 @@ impl Session {
             sinks: Vec::new(),
             duration_s: None,
             status: false,
+            note: None,
         }
     }
 
@@ -85,6 +88,13 @@ impl Session {
     /// A live status line on stderr, when stderr is a terminal.
     pub fn status(mut self, status: bool) -> Session {
         self.status = status;
+        self
+    }
+
+    /// Text appended to the status line each second (the demo's last
+    /// fit, for example); `None` from it appends nothing.
+    pub fn status_note(mut self, note: Note) -> Session {
+        self.note = Some(note);
         self
     }
 
@@ -123,7 +133,7 @@ impl Session {
         let stats = Arc::new(LiveStats::default());
         let status = self
             .status
-            .then(|| status::start(groups, stats.clone(), stop.clone()))
+            .then(|| status::start(groups, stats.clone(), self.note.clone(), stop.clone()))
             .flatten();
         let report = pipeline::run_with(
             self.sources,
