@@ -193,3 +193,134 @@ fn a_missing_recording_is_an_error_naming_it() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("recordings/no-such.mcap"));
 }
+
+/// Interpolate a (Hz, magnitude) curve at `freq` (log-log, between the
+/// two grid points around it).
+fn curve_at(curve: &Value, freq: f64) -> f64 {
+    let pts: Vec<(f64, f64)> = curve
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (f(&p[0]), f(&p[1])))
+        .collect();
+    let k = pts.iter().position(|p| p.0 >= freq).expect("grid covers");
+    if k == 0 {
+        return pts[0].1;
+    }
+    let ((f0, m0), (f1, m1)) = (pts[k - 1], pts[k]);
+    let t = (freq.ln() - f0.ln()) / (f1.ln() - f0.ln());
+    (m0.ln() + t * (m1.ln() - m0.ln())).exp()
+}
+
+#[test]
+fn each_recording_of_a_load_series_has_the_model_of_its_own_load() {
+    // Before the fix the FRF figures drew one model (the --rig's 10 ohm)
+    // for all three loads: there was no per-recording model at all.
+    let mut args = vec!["report"];
+    args.extend(LOADS);
+    args.extend(["--rig", RIG, "--format", "json"]);
+    let r = json(&args);
+    let models = &r["recording_model_frf"];
+    let mut at_12 = Vec::new();
+    for file in LOADS {
+        let seg = r["segments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["recording"] == file)
+            .expect("a dwell per recording");
+        let measured = f(&seg["frf"]["v_load"]["magnitude"]);
+        let model = curve_at(&models[file]["v_load"], f(&seg["freq_hz"]));
+        assert!(
+            (model - measured).abs() < 0.02 * measured,
+            "{file}: model {model} V/m, measured {measured} V/m"
+        );
+        at_12.push(model);
+    }
+    // The load voltage grows with the load: three different curves.
+    assert!(at_12[0] < at_12[1] && at_12[1] < at_12[2], "{at_12:?}");
+}
+
+#[test]
+fn html_numbers_carry_their_precision() {
+    // Before the fix the recordings table printed the rate as 250.0000.
+    let dir = std::env::temp_dir().join(format!("rigscope-report-num-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("report.html");
+    let mut args = vec!["report"];
+    args.extend(LOADS);
+    args.extend(["--rig", RIG, "--out", out.to_str().unwrap()]);
+    let o = rigscope(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(&out).unwrap();
+    assert!(html.contains("<td>250</td>"), "no plain 250 Hz rate");
+    assert!(
+        html.contains("<td>10</td>") && html.contains("<td>30</td>"),
+        "loads"
+    );
+    assert!(!html.contains(".0000<"), "zero-padded numbers are left");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn random_segment_gives_h1_and_the_fitted_model_with_its_band() {
+    // The shipped shaker recording: 30 s of 1-40 Hz random base motion of
+    // the Table 3.1 rig (simulated, noise-free model, sensor noise).
+    let r = json(&[
+        "report",
+        "recordings/shaker-table-3-1.mcap",
+        "--rig",
+        "rigs/thesis-2dof-shaker.toml",
+        "--fit",
+        "default",
+        "--format",
+        "json",
+    ]);
+    let segs = r["segments"].as_array().unwrap();
+    let random = segs
+        .iter()
+        .find(|s| s["kind"] == "random")
+        .expect("a random segment");
+    let model = &r["recording_model_frf"]["recordings/shaker-table-3-1.mcap"];
+    for ch in ["a_top", "v_load"] {
+        let c = &random["h1"][ch];
+        let freqs = c["freq_hz"].as_array().unwrap();
+        let mut checked = 0;
+        for (k, fr) in freqs.iter().enumerate() {
+            let (fr, coh) = (f(fr), f(&c["coherence"][k]));
+            let m = &c["magnitude"][k];
+            // Masked exactly where the coherence is low.
+            assert_eq!(m.is_null(), coh < f(&c["min_coherence"]), "{ch} at {fr} Hz");
+            if m.is_null() || !(3.0..35.0).contains(&fr) {
+                continue;
+            }
+            let truth = curve_at(&model[ch], fr);
+            assert!(
+                (f(m) - truth).abs() < 0.1 * truth,
+                "{ch} at {fr} Hz: H1 {} vs model {truth}",
+                f(m)
+            );
+            checked += 1;
+        }
+        assert!(checked > 30, "{ch}: {checked} coherent bins in 3-35 Hz");
+        // The fitted model's 95 % band: around the fitted curve, and of the
+        // order the parameter covariance gives. The rig's own FRF is not
+        // inside it everywhere: identify's k1 on this recording is 4 of its
+        // std from the truth (9187.8 +- 0.044 N/m against 9188), so the
+        // truth is allowed up to 6 band sigmas off, and the band must be
+        // narrower than 1 % (the fit is tight on 30 s of clean data).
+        let band = r["fitted_frf_band"][ch].as_array().unwrap();
+        let fitted = r["fitted_frf"][ch].as_array().unwrap();
+        assert!(band.len() > 50, "{ch}: {} band points", band.len());
+        // All three curves are on one frequency grid.
+        for ((b, m), c) in band.iter().zip(model[ch].as_array().unwrap()).zip(fitted) {
+            let (lo, mid, hi) = (f(&b["lo_95"]), f(&b["magnitude"]), f(&b["hi_95"]));
+            assert!(lo < mid && mid < hi, "{b}");
+            assert_eq!((f(&b["freq_hz"]), mid), (f(&m[0]), f(&c[1])));
+            let sigma = (hi.ln() - lo.ln()) / 2.0 / 1.96;
+            assert!(sigma < 0.005, "{ch}: {b}");
+            let z = (f(&m[1]).ln() - mid.ln()).abs() / sigma;
+            assert!(z < 6.0, "{ch}: the rig's FRF {z} band sigmas off: {b}");
+        }
+    }
+}

@@ -6,6 +6,7 @@
 
 use super::report::{Report, SegmentReport};
 use super::segments::SegmentKind;
+use crate::format::{interval, sig};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 
@@ -19,7 +20,7 @@ const SIZE: (u32, u32) = (560, 340);
 pub fn render(r: &Report) -> String {
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>rigscope report</title>\n<style>");
-    h.push_str("body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}.figs{display:flex;flex-wrap:wrap;gap:12px}.warn{color:#a40}svg{break-inside:avoid}@media print{body{margin:0}}");
+    h.push_str("body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}.figs{display:flex;flex-wrap:wrap;gap:12px}.warn{color:#a40}svg{break-inside:avoid}figure{margin:0;width:560px;break-inside:avoid}figcaption{font-size:13px;max-width:560px;padding:2px 0 0 70px}.key{margin-right:1em;white-space:nowrap}@media print{body{margin:0}}");
     h.push_str("</style></head><body>\n<h1>rigscope test report</h1>\n");
     recordings(&mut h, r);
     quality(&mut h, r);
@@ -41,18 +42,49 @@ pub fn render(r: &Report) -> String {
     h
 }
 
+/// A JSON number, NaN when absent.
+fn json_f64(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
 }
 
+/// A number with the precision it carries: four significant figures
+/// (`format::sig`), without the zeros that only padded it (a rate of 250
+/// Hz reads `250`, not `250.0000`).
 fn num(v: Option<f64>) -> String {
     match v {
-        Some(0.0) => "0".into(),
-        Some(v) if v.abs() >= 1e4 || v.abs() < 1e-3 => format!("{v:.3e}"),
-        Some(v) => format!("{v:.4}"),
+        Some(v) => trim_zeros(&sig(v, 4)),
         None => "-".into(),
+    }
+}
+
+/// A measured value to the digit its one-sigma uncertainty reaches (the
+/// std's second significant figure): `0.62841` with std `0.0012` reads
+/// `0.6284`.
+fn num_within(v: f64, std: f64) -> String {
+    if !(std.is_finite() && std > 0.0 && v.is_finite() && v != 0.0) {
+        return num(Some(v));
+    }
+    let figures = (v.abs().log10().floor() - std.log10().floor()) as i64 + 2;
+    sig(v, figures.clamp(1, 15) as usize)
+}
+
+/// `12.500` -> `12.5`, `250.0` -> `250`, `1.500e5` -> `1.5e5`.
+fn trim_zeros(s: &str) -> String {
+    let (mantissa, exp) = s.split_once('e').map_or((s, None), |(m, e)| (m, Some(e)));
+    let mantissa = if mantissa.contains('.') {
+        mantissa.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        mantissa
+    };
+    match exp {
+        Some(e) => format!("{mantissa}e{e}"),
+        None => mantissa.to_string(),
     }
 }
 
@@ -133,8 +165,16 @@ fn segments(h: &mut String, r: &Report) {
         return;
     }
     let channels: Vec<&String> = dwells[0].frf.keys().collect();
-    h.push_str("<h3>FRF points (channel over base displacement, per metre; std one sigma)</h3>\n<div style=\"overflow-x:auto\"><table><tr><th>frequency, Hz</th>");
-    for c in &channels {
+    h.push_str("<h3>FRF points (channel over base displacement, per metre; std one sigma)</h3>\n");
+    // Three channels a table: wider tables run off a printed page.
+    for group in channels.chunks(3) {
+        frf_table(h, &dwells, group);
+    }
+}
+
+fn frf_table(h: &mut String, dwells: &[&SegmentReport], channels: &[&String]) {
+    h.push_str("<table><tr><th>recording</th><th>frequency, Hz</th>");
+    for c in channels {
         let _ = write!(
             h,
             "<th>{0} |H|</th><th>{0} phase, deg</th><th>std</th><th>THD</th>",
@@ -142,17 +182,22 @@ fn segments(h: &mut String, r: &Report) {
         );
     }
     h.push_str("</tr>\n");
-    for s in &dwells {
-        let _ = write!(h, "<tr><td>{}</td>", num(s.freq_hz));
-        for c in &channels {
+    for s in dwells {
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td>",
+            esc(&s.recording),
+            num(s.freq_hz)
+        );
+        for c in channels {
             match s.frf.get(*c) {
                 Some(p) => {
                     let _ = write!(
                         h,
-                        "<td>{}</td><td>{:.2}</td><td>{}</td><td>{}</td>",
-                        num(Some(p.magnitude)),
-                        p.phase_deg,
-                        num(Some(p.std)),
+                        "<td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
+                        num_within(p.magnitude, p.std),
+                        num_within(p.phase_deg, p.phase_std_deg),
+                        sig(p.std, 2),
                         num(Some(p.thd))
                     );
                 }
@@ -161,7 +206,7 @@ fn segments(h: &mut String, r: &Report) {
         }
         h.push_str("</tr>\n");
     }
-    h.push_str("</table></div>\n");
+    h.push_str("</table>\n");
 }
 
 /// A figure's SVG, or a visible note of why it could not be drawn.
@@ -193,33 +238,214 @@ fn bounds(v: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
     })
 }
 
-fn frf_figures(h: &mut String, r: &Report) {
-    let dwells: Vec<&SegmentReport> = r
+/// One recording's part of an FRF figure: its dwells' points (Hz,
+/// magnitude, std), its broadband H1 runs (coherent bins only) and the
+/// model of its own rig.
+struct RecordingFrf {
+    label: String,
+    points: Vec<(f64, f64, f64)>,
+    h1_runs: Vec<Vec<(f64, f64)>>,
+    model: Vec<[f64; 2]>,
+}
+
+/// The channels with an FRF point or an H1 curve, in name order.
+fn frf_channels(r: &Report) -> Vec<String> {
+    let mut out: Vec<String> = r
         .segments
         .iter()
-        .filter(|s| !s.frf.is_empty() && s.freq_hz.is_some())
+        .flat_map(|s| s.frf.keys().chain(s.h1.keys()))
+        .cloned()
         .collect();
-    let Some(first) = dwells.first() else { return };
-    for ch in first.frf.keys() {
-        let pts: Vec<(f64, f64, f64)> = dwells
-            .iter()
-            .filter_map(|s| {
-                s.frf
-                    .get(ch)
-                    .map(|p| (s.freq_hz.unwrap_or(0.0), p.magnitude, p.std))
-            })
-            .collect();
-        let model = r.model_frf.get(ch).cloned().unwrap_or_default();
-        let fitted = r.fitted_frf.get(ch).cloned().unwrap_or_default();
-        figure(h, |svg| {
-            let fx = pts.iter().map(|p| p.0).chain(model.iter().map(|p| p[0]));
-            let fy = pts
-                .iter()
-                .map(|p| p.1)
-                .chain(model.iter().chain(&fitted).map(|p| p[1]));
+    out.sort();
+    out.dedup();
+    out
+}
+
+fn recording_frfs(r: &Report, ch: &str) -> Vec<RecordingFrf> {
+    let several = r.recordings.len() > 1;
+    r.recordings
+        .iter()
+        .map(|rec| {
+            let segs = || r.segments.iter().filter(|s| s.recording == rec.file);
+            let points = segs()
+                .filter_map(|s| {
+                    let p = s.frf.get(ch)?;
+                    Some((s.freq_hz?, p.magnitude, p.std))
+                })
+                .collect();
+            let mut h1_runs = Vec::new();
+            for c in segs().filter_map(|s| s.h1.get(ch)) {
+                let mut run = Vec::new();
+                for (f, m) in c.freq_hz.iter().zip(&c.magnitude) {
+                    match m {
+                        Some(m) if *m > 0.0 => run.push((*f, *m)),
+                        _ if run.len() > 1 => h1_runs.push(std::mem::take(&mut run)),
+                        _ => run.clear(),
+                    }
+                }
+                if run.len() > 1 {
+                    h1_runs.push(run);
+                }
+            }
+            let model = r
+                .recording_model_frf
+                .get(&rec.file)
+                .unwrap_or(&r.model_frf)
+                .get(ch)
+                .cloned()
+                .unwrap_or_default();
+            let label = match (several, rec.load_resistance_ohm) {
+                (true, Some(load)) => format!("{} ohm", num(Some(load))),
+                (true, None) => rec.file.clone(),
+                (false, _) => String::new(),
+            };
+            RecordingFrf {
+                label,
+                points,
+                h1_runs,
+                model,
+            }
+        })
+        .collect()
+}
+
+fn with_label(what: &str, label: &str) -> String {
+    if label.is_empty() {
+        what.to_string()
+    } else {
+        format!("{what}, {label}")
+    }
+}
+
+/// A legend entry drawn in HTML under a figure (a legend inside the plot
+/// hides the curves): colour, mark and label.
+struct LegendEntry {
+    colour: RGBAColor,
+    mark: &'static str,
+    label: String,
+}
+
+fn css(c: RGBAColor) -> String {
+    format!("rgba({},{},{},{})", c.0, c.1, c.2, c.3)
+}
+
+/// `<figure>` with the SVG drawn by `draw` and its legend.
+fn figure_with_legend(
+    h: &mut String,
+    legend: &[LegendEntry],
+    draw: impl FnOnce(&mut String) -> Result<(), String>,
+) {
+    h.push_str("<figure>");
+    figure(h, draw);
+    h.push_str("<figcaption>");
+    for e in legend {
+        let _ = write!(
+            h,
+            "<span class=\"key\"><span style=\"color:{}\">{}</span> {}</span>",
+            css(e.colour),
+            e.mark,
+            esc(&e.label)
+        );
+    }
+    h.push_str("</figcaption></figure>\n");
+}
+
+/// Log bounds widened to whole decades, so a log axis always carries at
+/// least two labelled ticks (plotters labels few within one decade).
+fn decades((lo, hi): (f64, f64)) -> (f64, f64) {
+    (
+        10f64.powf(lo.log10().floor()),
+        10f64
+            .powf(hi.log10().ceil())
+            .max(10f64.powf(lo.log10().floor() + 1.0)),
+    )
+}
+
+/// A tick label: `num`, with values within a millionth of the axis span
+/// of zero as `0` (not `-0.0` or `1e-17`).
+fn tick(v: f64, span: f64) -> String {
+    if v.abs() <= 1e-6 * span.abs() {
+        "0".into()
+    } else {
+        num(Some(v))
+    }
+}
+
+fn frf_figures(h: &mut String, r: &Report) {
+    for ch in frf_channels(r) {
+        let recs = recording_frfs(r, &ch);
+        let band = r.fitted_frf_band.get(&ch).cloned().unwrap_or_default();
+        let fitted = r.fitted_frf.get(&ch).cloned().unwrap_or_default();
+        let shade = |k: usize| match recs.len() {
+            1 => 1.0,
+            n => 0.35 + 0.65 * k as f64 / (n - 1) as f64,
+        };
+        let mut legend = Vec::new();
+        if !band.is_empty() {
+            legend.push(LegendEntry {
+                colour: FITTED.mix(0.3),
+                mark: "&#9632;",
+                label: "fitted model, 95 % band".into(),
+            });
+        }
+        for (k, rec) in recs.iter().enumerate() {
+            let (model, measured) = (MODEL.mix(shade(k)), MEASURED.mix(shade(k)));
+            if !rec.model.is_empty() {
+                let label = match rec.label.as_str() {
+                    "" => "model (rig file)".to_string(),
+                    l => format!("model, {l}"),
+                };
+                legend.push(LegendEntry {
+                    colour: model,
+                    mark: "&#9472;&#9472;",
+                    label,
+                });
+            }
+            if !rec.h1_runs.is_empty() {
+                let label = with_label(
+                    &format!(
+                        "measured H1 (coherence >= {})",
+                        super::broadband::MIN_COHERENCE
+                    ),
+                    &rec.label,
+                );
+                legend.push(LegendEntry {
+                    colour: measured,
+                    mark: "&#9472;",
+                    label,
+                });
+            }
+            if !rec.points.is_empty() {
+                legend.push(LegendEntry {
+                    colour: measured,
+                    mark: ["&#9679;", "&#9650;", "&#10005;"][k % 3],
+                    label: with_label("measured dwell (+-2 std)", &rec.label),
+                });
+            }
+        }
+        if !fitted.is_empty() {
+            legend.push(LegendEntry {
+                colour: FITTED.mix(1.0),
+                mark: "&#9472;&#9472;",
+                label: "fitted model".into(),
+            });
+        }
+        figure_with_legend(h, &legend, |svg| {
+            let xs = recs.iter().flat_map(|c| {
+                let pts = c.points.iter().map(|p| p.0);
+                let h1 = c.h1_runs.iter().flatten().map(|p| p.0);
+                pts.chain(h1).chain(c.model.iter().map(|p| p[0]))
+            });
+            let ys = recs.iter().flat_map(|c| {
+                let pts = c.points.iter().map(|p| p.1);
+                let h1 = c.h1_runs.iter().flatten().map(|p| p.1);
+                pts.chain(h1).chain(c.model.iter().map(|p| p[1]))
+            });
+            let bys = band.iter().flat_map(|b| [b.lo_95, b.hi_95]);
+            let ys = ys.chain(fitted.iter().map(|p| p[1])).chain(bys);
             let ((x0, x1), (y0, y1)) = (
-                bounds(fx, true).ok_or("no points")?,
-                bounds(fy, true).ok_or("no points")?,
+                bounds(xs, true).ok_or("no points")?,
+                decades(bounds(ys, true).ok_or("no points")?),
             );
             let root = SVGBackend::with_string(svg, SIZE).into_drawing_area();
             root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -236,49 +462,54 @@ fn frf_figures(h: &mut String, r: &Report) {
             c.configure_mesh()
                 .x_desc("frequency, Hz")
                 .y_desc(format!("|{ch}| per m of base"))
+                .x_label_formatter(&|v| tick(*v, x1 - x0))
+                .y_label_formatter(&|v| tick(*v, y1 - y0))
+                .label_style(("sans-serif", 12))
                 .draw()
                 .map_err(|e| e.to_string())?;
-            if !model.is_empty() {
-                c.draw_series(LineSeries::new(
-                    model.iter().map(|p| (p[0], p[1])),
-                    MODEL.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?
-                .label("model (rig file)")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], MODEL.stroke_width(2))
-                });
+            let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+            if !band.is_empty() {
+                let mut poly: Vec<(f64, f64)> = band.iter().map(|b| (b.freq_hz, b.hi_95)).collect();
+                poly.extend(band.iter().rev().map(|b| (b.freq_hz, b.lo_95)));
+                c.draw_series(std::iter::once(Polygon::new(
+                    poly,
+                    FITTED.mix(0.3).filled(),
+                )))
+                .map_err(err)?;
+            }
+            // Models first, the fitted model over them, the measurements on top.
+            for (k, rec) in recs.iter().enumerate() {
+                if !rec.model.is_empty() {
+                    let line = rec.model.iter().map(|p| (p[0], p[1]));
+                    c.draw_series(LineSeries::new(line, MODEL.mix(shade(k)).stroke_width(2)))
+                        .map_err(err)?;
+                }
             }
             if !fitted.is_empty() {
-                c.draw_series(LineSeries::new(
-                    fitted.iter().map(|p| (p[0], p[1])),
-                    FITTED.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?
-                .label("fitted model")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], FITTED.stroke_width(2))
-                });
+                let line = fitted.iter().map(|p| (p[0], p[1]));
+                c.draw_series(LineSeries::new(line, FITTED.stroke_width(2)))
+                    .map_err(err)?;
             }
-            c.draw_series(pts.iter().map(|&(f, m, s)| {
-                PathElement::new(
-                    vec![(f, (m - 2.0 * s).max(m * 0.5)), (f, m + 2.0 * s)],
-                    MEASURED.stroke_width(1),
-                )
-            }))
-            .map_err(|e| e.to_string())?;
-            c.draw_series(
-                pts.iter()
-                    .map(|&(f, m, _)| Circle::new((f, m), 4, MEASURED.filled())),
-            )
-            .map_err(|e| e.to_string())?
-            .label("measured (+-2 std)")
-            .legend(|(x, y)| Circle::new((x + 9, y), 4, MEASURED.filled()));
-            c.configure_series_labels()
-                .border_style(BLACK)
-                .background_style(WHITE.mix(0.85))
-                .draw()
-                .map_err(|e| e.to_string())?;
+            for (k, rec) in recs.iter().enumerate() {
+                let measured = MEASURED.mix(shade(k));
+                for run in &rec.h1_runs {
+                    let line = LineSeries::new(run.iter().copied(), measured.stroke_width(1));
+                    c.draw_series(line).map_err(err)?;
+                }
+                c.draw_series(rec.points.iter().map(|&(f, m, s)| {
+                    let bar = vec![(f, (m - 2.0 * s).max(m * 0.5)), (f, m + 2.0 * s)];
+                    PathElement::new(bar, measured.stroke_width(1))
+                }))
+                .map_err(err)?;
+                let pts = rec.points.iter().map(|&(f, m, _)| (f, m));
+                // Recordings differ by marker: circles, triangles, crosses.
+                match k % 3 {
+                    0 => c.draw_series(pts.map(|p| Circle::new(p, 4, measured.filled()))),
+                    1 => c.draw_series(pts.map(|p| TriangleMarker::new(p, 5, measured.filled()))),
+                    _ => c.draw_series(pts.map(|p| Cross::new(p, 4, measured.stroke_width(2)))),
+                }
+                .map_err(err)?;
+            }
             root.present().map_err(|e| e.to_string())
         });
     }
@@ -305,7 +536,7 @@ fn loop_figures(h: &mut String, r: &Report) {
             root.fill(&WHITE).map_err(|e| e.to_string())?;
             let mut c = ChartBuilder::on(&root)
                 .caption(
-                    format!("Harvester damper loops ({unit}), one per dwell"),
+                    format!("Harvester damper loops ({unit}), later dwells darker"),
                     ("sans-serif", 16),
                 )
                 .margin(8)
@@ -316,6 +547,9 @@ fn loop_figures(h: &mut String, r: &Report) {
             c.configure_mesh()
                 .x_desc(axis)
                 .y_desc("force, N")
+                .x_label_formatter(&|v| tick(*v, x1 - x0))
+                .y_label_formatter(&|v| tick(*v, y1 - y0))
+                .label_style(("sans-serif", 12))
                 .draw()
                 .map_err(|e| e.to_string())?;
             let n = loops.len().max(2) as f64;
@@ -378,7 +612,10 @@ fn harvest_figures(h: &mut String, r: &Report) {
         .filter(|s| s.kind == SegmentKind::Sine)
         .filter_map(|s| Some((s.freq_hz?, s.mean_power_w? * 1e3)))
         .collect();
-    if dwells.len() > 1 {
+    let mut freqs: Vec<f64> = dwells.iter().map(|d| d.0).collect();
+    freqs.sort_by(f64::total_cmp);
+    freqs.dedup_by(|a, b| (*a - *b).abs() <= 0.01 * b.abs());
+    if freqs.len() > 1 {
         scatter(
             h,
             "Mean harvested power per dwell",
@@ -407,6 +644,7 @@ fn scatter(
     figure(h, |svg| {
         let (x0, x1) = bounds(pts.iter().map(|p| p.0), xlog).ok_or("no points")?;
         let (y0, y1) = bounds(pts.iter().map(|p| p.1), ylog).ok_or("no points")?;
+        let (y0, y1) = if ylog { decades((y0, y1)) } else { (y0, y1) };
         let root = SVGBackend::with_string(svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let b = |c: &mut ChartBuilder<_>| {
@@ -424,6 +662,9 @@ fn scatter(
                 c.configure_mesh()
                     .x_desc(x_desc)
                     .y_desc(y_desc)
+                    .x_label_formatter(&|v| tick(*v, x1 - x0))
+                    .y_label_formatter(&|v| tick(*v, y1 - y0))
+                    .label_style(("sans-serif", 12))
                     .draw()
                     .map_err(|e| e.to_string())?;
                 c.draw_series(LineSeries::new(line.iter().copied(), MEASURED.mix(0.5)))
@@ -453,12 +694,12 @@ fn fit(h: &mut String, r: &Report) {
             let ci = &p["ci95"];
             let _ = writeln!(
                 h,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td>[{}, {}]</td></tr>",
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 esc(k),
-                num(p["value"].as_f64()),
-                num(p["std"].as_f64()),
-                num(ci[0].as_f64()),
-                num(ci[1].as_f64())
+                // To the digit the std reaches: 2.7995 +- 0.0003 is not 2.8.
+                num_within(json_f64(&p["value"]), json_f64(&p["std"])),
+                sig(json_f64(&p["std"]), 2),
+                interval(json_f64(&ci[0]), json_f64(&ci[1]), 4)
             );
         }
     }
@@ -540,6 +781,8 @@ fn correlogram(h: &mut String, title: &str, pts: &[(f64, f64)], band: f64) {
         c.configure_mesh()
             .x_desc("lag, samples")
             .y_desc("correlation")
+            .x_label_formatter(&|v| tick(*v, x1 - x0))
+            .y_label_formatter(&|v| tick(*v, 2.0 * top))
             .draw()
             .map_err(|e| e.to_string())?;
         for b in [band, -band] {
@@ -554,4 +797,24 @@ fn correlogram(h: &mut String, title: &str, pts: &[(f64, f64)], band: f64) {
         .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{num, num_within};
+
+    #[test]
+    fn numbers_carry_their_precision() {
+        assert_eq!(num(Some(250.0)), "250");
+        assert_eq!(num(Some(2000.0)), "2000");
+        assert_eq!(num(Some(12.5)), "12.5");
+        assert_eq!(num(Some(0.0123456)), "0.01235");
+        assert_eq!(num(Some(0.0)), "0");
+        assert_eq!(num(Some(1.5e5)), "1.5e5");
+        assert_eq!(num(Some(3.0e-5)), "3e-5");
+        assert_eq!(num(None), "-");
+        assert_eq!(num_within(0.62841, 0.0012), "0.6284");
+        assert_eq!(num_within(1234.5678, 0.5), "1234.57");
+        assert_eq!(num_within(-12.34, f64::NAN), "-12.34");
+    }
 }

@@ -3,7 +3,9 @@
 //! least squares (`harmonic`, `stepped`), damper loops and equivalent
 //! damping (`loops`), harvested power, load curves and efficiency
 //! (`harvest`), fit diagnostics on top of `identify` (`diagnostics`) and
-//! data quality per channel (`quality`).
+//! data quality per channel (`quality`), H1 with coherence of the
+//! broadband segments (`broadband`, on `identify`'s Welch estimator) and
+//! the fitted model's FRF with its 95 % band (`band`).
 //!
 //! `report` assembles them into the numbers of a test report and `html`
 //! lays that out as one self-contained page (a string).
@@ -13,6 +15,8 @@
 //! `report` command does that. Every function refuses a non-finite input
 //! or result with an error naming its cause.
 
+pub mod band;
+pub mod broadband;
 pub mod diagnostics;
 pub mod harmonic;
 pub mod harvest;

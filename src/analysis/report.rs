@@ -6,6 +6,8 @@
 //! here, serialisable as the `--format json` output. Pure: datasets in,
 //! a [`Report`] out; the caller reads recordings and runs `identify`.
 
+use super::band::BandPoint;
+use super::broadband::{H1Curve, h1_over_base};
 use super::diagnostics::{ChannelDiagnostics, diagnose, parameter_warnings};
 use super::harvest::{LoadCurve, LoadPoint, PowerLaw, cumulative_energy_j, efficiency};
 use super::loops::{DamperLoop, damper_loop, differentiate};
@@ -68,6 +70,9 @@ pub struct SegmentReport {
     pub mean_power_w: Option<f64>,
     pub mechanical_power_w: Option<f64>,
     pub efficiency: Option<f64>,
+    /// Sweeps, random and road segments: H1 with coherence of each
+    /// channel over the base displacement (`broadband`).
+    pub h1: BTreeMap<String, H1Curve>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -97,6 +102,12 @@ pub struct Report {
     /// (and, with a fit, of the fitted rig), (Hz, magnitude) pairs.
     pub model_frf: BTreeMap<String, Vec<[f64; 2]>>,
     pub fitted_frf: BTreeMap<String, Vec<[f64; 2]>>,
+    /// The fitted rig's FRF with its 95 % band from the parameter
+    /// covariance (`band`: linearised, finite-difference sensitivities).
+    pub fitted_frf_band: BTreeMap<String, Vec<BandPoint>>,
+    /// Per recording (file as named), the model FRF of the rig with that
+    /// recording's own load (from its stored rig), (Hz, magnitude) pairs.
+    pub recording_model_frf: BTreeMap<String, BTreeMap<String, Vec<[f64; 2]>>>,
     pub quality: BTreeMap<String, ChannelQuality>,
     pub warnings: Vec<String>,
 }
@@ -111,6 +122,8 @@ pub fn build(inputs: &[RecordingInput], fit: Option<FitInput>) -> Result<Report,
         fit: None,
         model_frf: BTreeMap::new(),
         fitted_frf: BTreeMap::new(),
+        fitted_frf_band: BTreeMap::new(),
+        recording_model_frf: BTreeMap::new(),
         quality: BTreeMap::new(),
         warnings: Vec::new(),
     };
@@ -214,7 +227,30 @@ fn segment(
         mean_power_w: None,
         mechanical_power_w: None,
         efficiency: None,
+        h1: BTreeMap::new(),
     };
+    if let Some(band) = broadband_band(s, d.rate_hz) {
+        let (a, b) = (
+            (s.from_s * d.rate_hz).round() as usize,
+            ((s.to_s * d.rate_hz).round() as usize).min(d.input.len()),
+        );
+        let names: Vec<(String, &[f64])> = r
+            .output_names
+            .iter()
+            .zip(&d.outputs)
+            .map(|(n, o)| (n.clone(), &o.values[a..b]))
+            .collect();
+        match h1_over_base(&d.input[a..b], d.input_kind, &names, d.rate_hz, band) {
+            Ok(h1) => rep.h1 = h1,
+            Err(e) => warnings.push(format!(
+                "{}: {} segment at {:.2}-{:.2} s: {e}",
+                r.file,
+                s.kind.name(),
+                s.from_s,
+                s.to_s
+            )),
+        }
+    }
     let (SegmentKind::Sine, Some(f)) = (s.kind, s.freq_hz) else {
         return Ok(rep);
     };
@@ -258,6 +294,18 @@ fn segment(
         }
     }
     Ok(rep)
+}
+
+/// The band H1 is reported on: a sweep's (widened by a fifth each way),
+/// or up to 0.45 of the rate for random and road motion; None for the
+/// other kinds.
+fn broadband_band(s: &Segment, rate_hz: f64) -> Option<(f64, f64)> {
+    let top = 0.45 * rate_hz;
+    match (s.kind, s.sweep_hz) {
+        (SegmentKind::Sweep, Some((a, b))) => Some((a.min(b) / 1.2, (a.max(b) * 1.2).min(top))),
+        (SegmentKind::Sweep | SegmentKind::Random | SegmentKind::Road, _) => Some((0.0, top)),
+        _ => None,
+    }
 }
 
 /// Points drawn per loop.

@@ -11,13 +11,16 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use rigscope::analysis::quality::QualityScan;
 use rigscope::analysis::report::{self, FitInput, RecordingInput};
-use rigscope::analysis::{ChannelQuality, html};
+use rigscope::analysis::{ChannelQuality, band, html};
 use rigscope::identify::{self, Dataset, FitChannels, Options};
 use rigscope::model::{Model, frf};
 use rigscope::recording::{EventKind, Item, SampleBlock, Window};
 use rigscope::rig::Rig;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The rig key of the harvester's load.
+const LOAD_KEY: &str = "harvester.load_resistance_ohm";
 
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -71,6 +74,8 @@ struct Read {
     /// (recorded name, quantity, harvester) of each output.
     channels: Vec<(String, String, usize)>,
     load_ohm: Option<f64>,
+    /// The rig with this recording's own load (`--rig` otherwise).
+    rig: Rig,
     quality: BTreeMap<String, ChannelQuality>,
 }
 
@@ -103,7 +108,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let fitted = if args.fit.is_empty() {
         None
     } else {
-        Some(fit(&rig, &args.fit, &read[0], &args.files[0])?)
+        Some(fit(&args.fit, &read[0], &args.files[0])?)
     };
     let fit_input = fitted.as_ref().map(|(result, predictions)| FitInput {
         result,
@@ -112,8 +117,14 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         output_names: &read[0].output_names,
     });
     let mut report = report::build(&inputs, fit_input).context("analysing the recordings")?;
+    let rigs: Vec<(String, &Rig)> = inputs
+        .iter()
+        .zip(&read)
+        .map(|(i, r)| (i.file.clone(), &r.rig))
+        .collect();
     model_curves(
         &rig,
+        &rigs,
         &mut report,
         &read[0].channels,
         fitted.as_ref().map(|f| &f.0),
@@ -147,38 +158,92 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     Ok(())
 }
 
-/// The model FRF of the rig (and of the fitted rig) over the dwells'
+/// The model FRF of the rig, of each recording's rig (its own load) and
+/// of the fitted rig with its 95 % band, over the dwells' and sweeps'
 /// frequencies, for the figures.
 fn model_curves(
     rig: &Rig,
+    rigs: &[(String, &Rig)],
     report: &mut report::Report,
     channels: &[(String, String, usize)],
     fitted: Option<&identify::Identification>,
 ) -> Result<()> {
-    let freqs = report.segments.iter().filter_map(|s| s.freq_hz);
+    // Dwell frequencies, sweep ends and coherent H1 bins.
+    let freqs: Vec<f64> = report
+        .segments
+        .iter()
+        .flat_map(|s| {
+            let (a, b) = s.sweep_hz.unwrap_or((f64::NAN, f64::NAN));
+            let h1 = s.h1.values().flat_map(|c| {
+                let bins = c.freq_hz.iter().zip(&c.magnitude);
+                bins.filter_map(|(f, m)| m.map(|_| *f))
+            });
+            s.freq_hz.into_iter().chain([a, b]).chain(h1)
+        })
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .collect();
+    let freqs = freqs.into_iter();
     let (lo, hi) = freqs.fold((f64::INFINITY, 0.0f64), |(l, h), f| (l.min(f), h.max(f)));
     if !lo.is_finite() {
         return Ok(());
     }
     let grid = frf::log_grid(lo / 1.5, hi * 1.5, 200);
     report.model_frf = report::model_frf(&Model::from_rig_finite(rig)?.ss, channels, &grid);
+    for (file, r) in rigs {
+        let ss = Model::from_rig_finite(r)
+            .with_context(|| format!("the rig of {file}"))?
+            .ss;
+        report
+            .recording_model_frf
+            .insert(file.clone(), report::model_frf(&ss, channels, &grid));
+    }
     if let Some(f) = fitted {
-        let mut fitted_rig = rig.clone();
-        for (k, v) in f.overrides() {
-            fitted_rig = fitted_rig.with_value(&k, v)?;
+        let base = rigs.first().map_or(rig, |r| r.1);
+        let (keys, values): (Vec<String>, Vec<f64>) = f.overrides().into_iter().unzip();
+        let sd_log: Vec<f64> = f.parameters.iter().map(|(_, p)| p.std / p.value).collect();
+        let fitted = band::Fitted {
+            keys: &keys,
+            values: &values,
+            sd_log: &sd_log,
+            correlation: &f.correlation,
+        };
+        match band::fitted_frf_band(base, &fitted, channels, &grid) {
+            Ok(band) => {
+                report.fitted_frf = band
+                    .iter()
+                    .map(|(ch, pts)| {
+                        let pts = pts.iter().map(|p| [p.freq_hz, p.magnitude]);
+                        (ch.clone(), pts.collect())
+                    })
+                    .collect();
+                report.fitted_frf_band = band;
+            }
+            Err(e) => {
+                // An unidentifiable parameter has no finite std: draw the
+                // fitted model without its band, and say why.
+                let e = anyhow::Error::new(e);
+                report
+                    .warnings
+                    .push(format!("no 95 % band on the fitted FRF: {e:#}"));
+                let mut fitted_rig = base.clone();
+                for (k, v) in keys.iter().zip(&values) {
+                    fitted_rig = fitted_rig.with_value(k, *v)?;
+                }
+                let ss = Model::from_rig_finite(&fitted_rig)?.ss;
+                report.fitted_frf = report::model_frf(&ss, channels, &grid);
+            }
         }
-        report.fitted_frf =
-            report::model_frf(&Model::from_rig_finite(&fitted_rig)?.ss, channels, &grid);
     }
     Ok(())
 }
 
+/// Identify from the first recording, with its own load.
 fn fit(
-    rig: &Rig,
     keys: &[String],
     r: &Read,
     file: &Path,
 ) -> Result<(identify::Identification, Vec<identify::SegmentPrediction>)> {
+    let rig = &r.rig;
     let mut options = Options::default();
     if keys != ["default"] {
         options.keys = keys
@@ -267,6 +332,13 @@ fn read_recording(path: &Path, rig: &Rig) -> Result<Read> {
             .load_resistance_ohm(),
         None => rig.load_resistance_ohm(),
     };
+    // The physics of --rig, the load this recording was made at.
+    let own_rig = match load_ohm {
+        Some(load) if Some(load) != rig.load_resistance_ohm() => rig
+            .with_value(LOAD_KEY, load)
+            .with_context(|| format!("--rig with the load of {} ({load} ohm)", path.display()))?,
+        _ => rig.clone(),
+    };
     Ok(Read {
         datasets,
         input_name: names[0].clone(),
@@ -283,6 +355,7 @@ fn read_recording(path: &Path, rig: &Rig) -> Result<Read> {
             })
             .collect(),
         load_ohm,
+        rig: own_rig,
         quality,
     })
 }
