@@ -20,7 +20,7 @@ const SIZE: (u32, u32) = (560, 340);
 pub fn render(r: &Report) -> String {
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>rigscope report</title>\n<style>");
-    h.push_str("body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}.figs{display:flex;flex-wrap:wrap;gap:12px}.warn{color:#a40}svg{break-inside:avoid}figure{margin:0;width:560px;break-inside:avoid}figcaption{font-size:13px;max-width:560px;padding:2px 0 0 70px}.key{margin-right:1em;white-space:nowrap}@media print{body{margin:0}}");
+    h.push_str("body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}td{white-space:nowrap}th{background:#eee}td:first-child,th:first-child{text-align:left}.figs{display:flex;flex-wrap:wrap;gap:12px}.warn{color:#a40}svg{break-inside:avoid}figure{margin:0;width:560px;break-inside:avoid}figcaption{font-size:13px;max-width:560px;padding:2px 0 0 70px}.key{margin-right:1em;white-space:nowrap}@media print{body{margin:0}}");
     h.push_str("</style></head><body>\n<h1>rigscope test report</h1>\n");
     recordings(&mut h, r);
     quality(&mut h, r);
@@ -341,7 +341,7 @@ fn figure_with_legend(
     for e in legend {
         let _ = write!(
             h,
-            "<span class=\"key\"><span style=\"color:{}\">{}</span> {}</span>",
+            "<span class=\"key\"><span style=\"color:{}\">{}</span> {}</span> ",
             css(e.colour),
             e.mark,
             esc(&e.label)
@@ -493,7 +493,7 @@ fn frf_figures(h: &mut String, r: &Report) {
             for (k, rec) in recs.iter().enumerate() {
                 let measured = MEASURED.mix(shade(k));
                 for run in &rec.h1_runs {
-                    let line = LineSeries::new(run.iter().copied(), measured.stroke_width(1));
+                    let line = LineSeries::new(run.iter().copied(), measured.stroke_width(2));
                     c.draw_series(line).map_err(err)?;
                 }
                 c.draw_series(rec.points.iter().map(|&(f, m, s)| {

@@ -234,12 +234,7 @@ fn segment(
             (s.from_s * d.rate_hz).round() as usize,
             ((s.to_s * d.rate_hz).round() as usize).min(d.input.len()),
         );
-        let names: Vec<(String, &[f64])> = r
-            .output_names
-            .iter()
-            .zip(&d.outputs)
-            .map(|(n, o)| (n.clone(), &o.values[a..b]))
-            .collect();
+        let names = named_slices(r, a, b);
         match h1_over_base(&d.input[a..b], d.input_kind, &names, d.rate_hz, band) {
             Ok(h1) => rep.h1 = h1,
             Err(e) => warnings.push(format!(
@@ -257,12 +252,7 @@ fn segment(
     // The second half of the dwell: past the transient of the step change.
     let a = ((s.from_s + s.to_s) / 2.0 * d.rate_hz).round() as usize;
     let b = ((s.to_s * d.rate_hz).round() as usize).min(d.input.len());
-    let names: Vec<(String, &[f64])> = r
-        .output_names
-        .iter()
-        .zip(&d.outputs)
-        .map(|(n, o)| (n.clone(), &o.values[a..b]))
-        .collect();
+    let names = named_slices(r, a, b);
     let step: StepReduction =
         reduce_step(&d.input[a..b], d.input_kind, &names, d.rate_hz, Some(f))?;
     rep.amplitude_m = Some(step.amplitude_m);
@@ -294,6 +284,15 @@ fn segment(
         }
     }
     Ok(rep)
+}
+
+/// Samples `a..b` of every output, by recorded name.
+fn named_slices<'a>(r: &'a RecordingInput, a: usize, b: usize) -> Vec<(String, &'a [f64])> {
+    r.output_names
+        .iter()
+        .zip(&r.data.outputs)
+        .map(|(n, o)| (n.clone(), &o.values[a..b]))
+        .collect()
 }
 
 /// The band H1 is reported on: a sweep's (widened by a fifth each way),
