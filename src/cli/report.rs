@@ -39,9 +39,13 @@ the transient): FRF points of every channel over the base displacement with thei
 deviation, the harvester's force-displacement loop and c_eq, the mean harvested power across
 the load of the recording's own stored rig, and the efficiency where the shaker force
 (quantity base_force) is recorded. Dwells at one frequency and amplitude across recordings at
-three or more loads give the load curve. --fit identifies the rig from the first recording
-and adds the residual diagnostics (Ljung-Box p, correlograms with 99 % bands). JSON quality and
-segment keys name the channel, prefixed by the file when there are several recordings.")]
+three or more loads give the load curve. Sweeps, random and road segments give H1 with
+coherence over the base displacement (masked below coherence 0.9). Each recording's model FRF
+uses the --rig with that recording's stored load. --fit identifies the rig from the first
+recording (at its own load) and adds the residual diagnostics (Ljung-Box p, correlograms with
+99 % bands) and the fitted model's FRF with its 95 % band from the parameter covariance. JSON
+quality and segment keys name the channel, prefixed by the file when there are several
+recordings.")]
 pub struct ReportArgs {
     /// Recordings (.mcap, or .csv, .wav, .log through the rig's mapping).
     #[arg(required = true)]
