@@ -58,6 +58,14 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         include_str!("../../rigs/full-car-indirect.toml"),
     ),
     (
+        "quarter-car-road",
+        include_str!("../../rigs/quarter-car-road.toml"),
+    ),
+    (
+        "half-car-road",
+        include_str!("../../rigs/half-car-road.toml"),
+    ),
+    (
         "thesis-2dof-bench",
         include_str!("../../rigs/thesis-2dof-bench.toml"),
     ),
@@ -86,7 +94,8 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// thesis-2dof-bench, thesis-2dof-shaker, can-logger).
+    /// quarter-car-road, half-car-road, thesis-2dof-bench,
+    /// thesis-2dof-shaker, thesis-2dof-wav, thesis-2dof-hammer, can-logger).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,
     /// Override one rig key, e.g. `--set harvester.bl_tm=86.8`; repeatable.
