@@ -181,6 +181,44 @@ fn html_report_is_one_self_contained_page() {
 }
 
 #[test]
+fn an_existing_report_is_kept_without_force() {
+    let dir = std::env::temp_dir().join(format!("rigscope-report-force-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("report.html");
+    std::fs::write(&out, "keep me").unwrap();
+    let args = |force: bool| {
+        let mut a = vec![
+            "report",
+            "recordings/stepped-sine.mcap",
+            "--rig",
+            RIG,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if force {
+            a.push("--force");
+        }
+        rigscope(&a)
+    };
+    let o = args(false);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("report.html already exists; pass --force to overwrite it"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me");
+    let o = args(true);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .starts_with("<!DOCTYPE html>")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_missing_recording_is_an_error_naming_it() {
     let o = rigscope(&[
         "report",

@@ -7,6 +7,7 @@
 
 use super::RigArgs;
 use super::identify::dotted_key;
+use super::output::OutputFile;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use rigscope::analysis::quality::QualityScan;
@@ -61,6 +62,9 @@ pub struct ReportArgs {
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = Format::Html)]
     pub format: Format,
+    /// Overwrite the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -84,6 +88,17 @@ struct Read {
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
+    let out = match (&args.out, args.format) {
+        (None, Format::Json) => None,
+        (out, _) => Some(out.clone().unwrap_or_else(|| PathBuf::from("report.html"))),
+    };
+    // Refused before any work, as every other output of rigscope.
+    if let Some(out) = out.as_ref().filter(|o| o.exists() && !args.force) {
+        bail!(
+            "{} already exists; pass --force to overwrite it",
+            out.display()
+        );
+    }
     let rig = args.rig.load()?;
     rig.model_for("report")?;
     Model::from_rig_finite(&rig)?;
@@ -146,11 +161,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         Format::Json => serde_json::to_string_pretty(&report)? + "\n",
         Format::Html => html::render(&report),
     };
-    match (&args.out, args.format) {
-        (None, Format::Json) => print!("{text}"),
-        (out, _) => {
-            let out = out.clone().unwrap_or_else(|| PathBuf::from("report.html"));
-            write_atomically(&out, text.as_bytes())?;
+    match out {
+        None => print!("{text}"),
+        Some(out) => {
+            let mut file = OutputFile::create(&out, args.force)?;
+            file.write_all(text.as_bytes())?;
+            file.finish()?;
             eprintln!(
                 "wrote {} ({} segments, {} bytes)",
                 out.display(),
@@ -396,10 +412,4 @@ impl Columns {
             }
         }
     }
-}
-
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp-report");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
