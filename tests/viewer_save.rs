@@ -1,7 +1,8 @@
 //! A saved live view (`--viewer save=FILE.rrd`) through the binary: a
 //! max-speed replay holds every sample of every channel on the `time`
 //! timeline (read back with rerun's own decoder), in few chunks; an
-//! existing `.rrd` is refused without `--force`.
+//! existing `.rrd` is refused without `--force`; the demo's saved view
+//! draws no live estimate from a window the sweep had not yet excited.
 
 use rigscope::recording::read_recording;
 use std::collections::BTreeMap;
@@ -144,5 +145,50 @@ fn an_existing_rrd_is_refused_without_force() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (series, _) = read_rrd(&rrd);
     assert!(!series.is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The demo's sweep (1-30 Hz over 30 s) passes the first mode (6.2 Hz)
+/// after about 5 s; the fits of its first windows (0-2 s and 0-4 s) are
+/// no estimates (bl_tm came out at 25 and 998, truth 2.8) and were drawn
+/// as such, setting the panel's scale to 2000. Now each `bl_tm` point in
+/// the saved view lies within 50 % of the truth: loose enough that any
+/// honest estimate of a window passes (those drawn are within 0.1 %),
+/// tight enough that a wild one (a factor of 9 or more here) cannot.
+#[test]
+fn the_demo_view_draws_no_live_estimate_from_an_unexcited_window() {
+    let dir = scratch("demo");
+    let rrd = dir.join("demo.rrd");
+    let target = format!("save={}", rrd.display());
+    let out_dir = dir.join("rec");
+    let o = rigscope(&[
+        "demo",
+        "--max-speed",
+        "--viewer",
+        &target,
+        "--out-dir",
+        out_dir.to_str().expect("utf-8 path"),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let (series, _) = read_rrd(&rrd);
+    let bl = &series["/params/bl_tm/value"];
+    assert!(bl.len() >= 10, "{bl:?}");
+    for (t, v) in bl {
+        assert!(
+            (v / 2.8 - 1.0).abs() < 0.5,
+            "bl_tm {v} at {} s",
+            *t as f64 * 1e-9
+        );
+    }
+    // The held-back fits are counted in the summary, not hidden.
+    assert!(
+        stdout.contains("estimates held back as unreliable (not drawn)"),
+        "{stdout}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

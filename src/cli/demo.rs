@@ -86,6 +86,8 @@ pub struct DemoArgs {
     /// Refit every this many seconds of data.
     #[arg(long, value_name = "T", default_value_t = 2.0)]
     pub identify_every_s: f64,
+    #[command(flatten)]
+    pub publish: super::live::PublishArgs,
 }
 
 /// How wrong the demo's live fit starts, per default key.
@@ -97,7 +99,13 @@ fn live_plan(rig: &Rig, args: &DemoArgs) -> Result<Option<LivePlan>> {
         return Ok(None);
     }
     let window = args.identify_window_s.unwrap_or(args.duration_s);
-    let plan = LivePlan::new(rig, &args.fit, window, args.identify_every_s)?;
+    let plan = LivePlan::new(
+        rig,
+        &args.fit,
+        window,
+        args.identify_every_s,
+        args.publish.limits()?,
+    )?;
     let mut start = rig.clone();
     for key in &plan.options.fit.keys {
         let factor = DEFAULT_KEYS

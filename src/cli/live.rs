@@ -4,7 +4,7 @@
 use super::identify::dotted_key;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options, display_name};
+use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options, PublishLimits, display_name};
 use rigscope::pipeline::live_fit::{LiveFitShared, LiveFitSink};
 use rigscope::pipeline::{SinkPolicy, SinkSpec};
 use rigscope::recording::ChannelGroup;
@@ -36,6 +36,51 @@ pub struct IdentifyLiveArgs {
     /// Refit every this many seconds of data.
     #[arg(long, value_name = "T", default_value_t = 2.0, requires = "identify")]
     pub identify_every_s: f64,
+    #[command(flatten)]
+    pub publish: PublishArgs,
+}
+
+/// When a live fit is shown as an estimate. A fit that misses a limit is
+/// held back: counted in the summary, written to the events log with its
+/// reason, and not drawn (`identify::publish`).
+#[derive(Args, Debug, Clone)]
+pub struct PublishArgs {
+    /// Hold back a live fit when less than this percentage of the base
+    /// input's power (as displacement) lies near the rig's modes (lowest /
+    /// 1.5 to highest x 1.5): the window has not excited them yet.
+    #[arg(long, value_name = "PCT", default_value_t = PublishLimits::default().min_band_share * 100.0)]
+    pub identify_min_band_pct: f64,
+    /// Hold back a live fit when a parameter's standard deviation is more
+    /// than this percentage of its value, or it is not identifiable.
+    #[arg(long, value_name = "PCT", default_value_t = PublishLimits::default().max_relative_std * 100.0)]
+    pub identify_max_std_pct: f64,
+    /// Hold back a live fit when a channel's NRMSE is above this (0 is a
+    /// perfect fit, 1 no better than predicting zero).
+    #[arg(long, value_name = "E", default_value_t = PublishLimits::default().max_nrmse)]
+    pub identify_max_nrmse: f64,
+}
+
+impl PublishArgs {
+    pub fn limits(&self) -> Result<PublishLimits> {
+        let pct = |name: &str, v: f64| {
+            if (0.0..=100.0).contains(&v) {
+                Ok(v / 100.0)
+            } else {
+                bail!("--{name} must be a percentage from 0 to 100, got {v}")
+            }
+        };
+        if !(self.identify_max_nrmse > 0.0 && self.identify_max_nrmse.is_finite()) {
+            bail!(
+                "--identify-max-nrmse must be > 0 and finite, got {}",
+                self.identify_max_nrmse
+            );
+        }
+        Ok(PublishLimits {
+            min_band_share: pct("identify-min-band-pct", self.identify_min_band_pct)?,
+            max_relative_std: pct("identify-max-std-pct", self.identify_max_std_pct)?,
+            max_nrmse: self.identify_max_nrmse,
+        })
+    }
 }
 
 impl IdentifyLiveArgs {
@@ -50,6 +95,7 @@ impl IdentifyLiveArgs {
             &self.fit,
             self.identify_window_s,
             self.identify_every_s,
+            self.publish.limits()?,
         )
         .map(Some)
     }
@@ -68,7 +114,13 @@ pub struct LivePlan {
 
 impl LivePlan {
     /// Checks the flags and the keys against `start`.
-    pub fn new(start: &Rig, keys: &[String], window_s: f64, every_s: f64) -> Result<LivePlan> {
+    pub fn new(
+        start: &Rig,
+        keys: &[String],
+        window_s: f64,
+        every_s: f64,
+        publish: PublishLimits,
+    ) -> Result<LivePlan> {
         if !(every_s > 0.0 && every_s.is_finite()) {
             bail!("--identify-every-s must be > 0, got {every_s}");
         }
@@ -95,6 +147,7 @@ impl LivePlan {
                     keys,
                     ..Options::default()
                 },
+                publish,
                 ..LiveOptions::default()
             },
             shared: Arc::new(LiveFitShared::default()),
@@ -149,21 +202,30 @@ impl LivePlan {
                     format!("{stem} {}", super::frf::sig(p.value))
                 })
                 .collect();
-            Some(format!("fit {}: {}", s.stats.fits, values.join(" ")))
+            Some(format!("fit {}: {}", s.stats.shown(), values.join(" ")))
         })
     }
 
     pub fn print_summary(&self, truth: Option<&Rig>) {
         let s = self.shared.state();
+        let held = s.last_held_back.as_ref().map(|((a, b), why)| {
+            format!("the newest fit (window {a:.1}-{b:.1} s) was held back: {why}")
+        });
         let Some(last) = &s.last else {
-            println!(
-                "live identification: no estimate ({} fits failed{})",
-                s.stats.failures,
-                s.errors
-                    .first()
-                    .map(|e| format!("; first error: {e}"))
-                    .unwrap_or_default()
-            );
+            match held {
+                Some(held) => println!(
+                    "live identification: no estimate shown: {}; {held}",
+                    s.stats.describe()
+                ),
+                None => println!(
+                    "live identification: no estimate ({} fits failed{})",
+                    s.stats.failures,
+                    s.errors
+                        .first()
+                        .map(|e| format!("; first error: {e}"))
+                        .unwrap_or_default()
+                ),
+            }
             return;
         };
         let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
@@ -198,6 +260,14 @@ impl LivePlan {
         }
         for (channel, e) in &last.fit.nrmse {
             println!("  nrmse {channel}: {e:.4}");
+        }
+        // A fit held back after the last one shown is said, not hidden.
+        let later = s
+            .last_held_back
+            .as_ref()
+            .is_some_and(|((_, b_held), _)| *b_held > b);
+        if let Some(held) = held.filter(|_| later) {
+            println!("  {held}");
         }
     }
 }

@@ -17,9 +17,15 @@
 //! cannot persist. Segments too short to fit (a few periods of the lowest
 //! mode, between gaps) are left out of a window rather than failing it.
 //! [`WhenBusy`] says whether a window due while a fit runs is skipped (a
-//! live view) or waited for (a saved view). Pure: blocks in, estimates out; the threads that run it
-//! live in `pipeline::live_fit`.
+//! live view) or waited for (a saved view). Each fit is then judged
+//! (`publish`): one the window could not support (input not near the
+//! modes, a parameter left free or loose, a poor fit) is held back,
+//! counted and not shown as an estimate; the excitation check uses the
+//! modes of the last shown estimate, or of the start rig before there is
+//! one. Pure: blocks in, estimates out; the threads that run it live in
+//! `pipeline::live_fit`.
 
+use super::publish::{HeldBack, PublishLimits};
 use super::{Dataset, FitChannels, Identification, IdentifyError, Options, WarmStart};
 use crate::recording::SampleBlock;
 use crate::rig::Rig;
@@ -39,6 +45,8 @@ pub struct LiveOptions {
     /// What happens to a window that comes due (by source time, every
     /// `every_s` of data) while the last fit is still running.
     pub when_busy: WhenBusy,
+    /// What a fit must meet to be shown as an estimate.
+    pub publish: PublishLimits,
 }
 
 /// What to do with a due window while a fit is still running.
@@ -61,6 +69,7 @@ impl Default for LiveOptions {
             max_iterations: 10,
             fit: Options::default(),
             when_busy: WhenBusy::Skip,
+            publish: PublishLimits::default(),
         }
     }
 }
@@ -164,7 +173,8 @@ impl LiveWindow {
 /// Counts of what the live fitter did. Each window fitted counts once as
 /// `full_fits` (from the rig's start values) or `warm_fits` (from the
 /// previous estimate), and once as `fits` (an estimate) or `failures`, so
-/// `full_fits + warm_fits == fits + failures`.
+/// `full_fits + warm_fits == fits + failures`; `held_back` of the `fits`
+/// were not shown (`publish`).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LiveFitStats {
     /// Windows that gave an estimate.
@@ -175,6 +185,8 @@ pub struct LiveFitStats {
     /// (counted in `warm_fits` only).
     pub redone: usize,
     pub failures: usize,
+    /// Estimates held back as unreliable (counted in `fits`).
+    pub held_back: usize,
 }
 
 impl LiveFitStats {
@@ -183,9 +195,15 @@ impl LiveFitStats {
         self.full_fits + self.warm_fits
     }
 
+    /// Estimates shown.
+    pub fn shown(&self) -> usize {
+        self.fits - self.held_back
+    }
+
     /// The counts in words, adding up: "3 windows fitted (1 from the start
     /// values, 2 warm-started from the previous estimate, 1 of them redone
-    /// in full): 3 estimates, 0 failed".
+    /// in full): 3 estimates, 0 failed; 1 estimate held back as unreliable
+    /// (not drawn)".
     pub fn describe(&self) -> String {
         let redone = if self.redone > 0 {
             format!(", {} of them redone in full", self.redone)
@@ -193,12 +211,16 @@ impl LiveFitStats {
             String::new()
         };
         format!(
-            "{} windows fitted ({} from the start values, {} warm-started from the previous estimate{redone}): {} estimates, {} failed",
+            "{} windows fitted ({} from the start values, {} warm-started from the previous estimate{redone}): {} estimates, {} failed; {} held back as unreliable (not drawn)",
             self.tried(),
             self.full_fits,
             self.warm_fits,
             self.fits,
-            self.failures
+            self.failures,
+            match self.held_back {
+                1 => "1 estimate".to_string(),
+                n => format!("{n} estimates"),
+            }
         )
     }
 }
@@ -210,8 +232,21 @@ pub struct LiveFitter {
     /// Shorter segments (between gaps) are left out of a window's fit.
     min_segment_s: f64,
     options: LiveOptions,
+    /// Natural frequencies of the start rig (the excitation check's band
+    /// before there is a shown estimate).
+    start_modes_hz: Vec<f64>,
     last: Option<Identification>,
+    /// The last estimate shown.
+    shown: Option<Identification>,
     pub stats: LiveFitStats,
+}
+
+/// One window's fit and whether it may be shown.
+#[derive(Clone, Debug)]
+pub struct LiveFit {
+    pub result: Identification,
+    /// Why it is not shown as an estimate (none: it is).
+    pub held_back: Option<HeldBack>,
 }
 
 impl LiveFitter {
@@ -219,9 +254,11 @@ impl LiveFitter {
     pub fn new(rig: Rig, options: LiveOptions) -> LiveFitter {
         LiveFitter {
             min_segment_s: min_segment_s(&rig),
+            start_modes_hz: modes_hz(&rig),
             rig,
             options,
             last: None,
+            shown: None,
             stats: LiveFitStats::default(),
         }
     }
@@ -235,8 +272,16 @@ impl LiveFitter {
         self.last.as_ref()
     }
 
-    /// Fit one window's segments (those long enough: see `min_segment`).
-    pub fn fit(&mut self, segments: &[Dataset]) -> Result<Identification, IdentifyError> {
+    /// The last estimate shown (not held back).
+    pub fn shown(&self) -> Option<&Identification> {
+        self.shown.as_ref()
+    }
+
+    /// Fit one window's segments (those long enough: see `min_segment`)
+    /// and judge the result (`publish`). A held-back fit still seeds the
+    /// next warm start: it fits the newest data best, and a poor warm
+    /// refit is redone in full.
+    pub fn fit(&mut self, segments: &[Dataset]) -> Result<LiveFit, IdentifyError> {
         // Counted once here, whatever happens next (`LiveFitStats`).
         if self.settled().is_some() {
             self.stats.warm_fits += 1;
@@ -253,14 +298,26 @@ impl LiveFitter {
         } else {
             self.fit_inner(&long)
         };
-        match &result {
-            Ok(r) => {
-                self.stats.fits += 1;
-                self.last = Some(r.clone());
+        let result = match result {
+            Ok(r) => r,
+            Err(e) => {
+                self.stats.failures += 1;
+                return Err(e);
             }
-            Err(_) => self.stats.failures += 1,
+        };
+        self.stats.fits += 1;
+        let modes = self
+            .shown
+            .as_ref()
+            .map_or(&self.start_modes_hz, |s| &s.modal.natural_frequencies_hz);
+        let held_back = self.options.publish.judge(&result, &long, modes);
+        if held_back.is_some() {
+            self.stats.held_back += 1;
+        } else {
+            self.shown = Some(result.clone());
         }
-        result
+        self.last = Some(result.clone());
+        Ok(LiveFit { result, held_back })
     }
 
     /// The last estimate, when a refit can start from it.
@@ -308,12 +365,25 @@ fn min_segment_s(rig: &Rig) -> f64 {
     lowest.map_or(1.0, |f| (1.5 * super::validate::PERIODS / f).max(1.0))
 }
 
+/// Natural frequencies of the rig's modes (none when it has no model).
+fn modes_hz(rig: &Rig) -> Vec<f64> {
+    crate::model::Model::from_rig(rig)
+        .map(|m| {
+            crate::model::frf::modes(&m.ss)
+                .iter()
+                .map(|m| m.natural_freq_hz)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 fn nrmse_sum(r: &Identification) -> f64 {
     r.fit.nrmse.values().sum()
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::publish::HoldBack;
     use super::super::synth::{self, Recipe};
     use super::super::{BaseInput, DEFAULT_KEYS};
     use super::*;
@@ -402,7 +472,8 @@ mod tests {
         let mut fitter = LiveFitter::new(rig.clone(), options);
         let r = fitter
             .fit(&segments)
-            .expect("the short segment is left out");
+            .expect("the short segment is left out")
+            .result;
         let bl = r.parameter("bl_tm").expect("bl").value;
         assert!((bl / 2.8 - 1.0).abs() < 0.01, "{bl}");
     }
@@ -421,7 +492,7 @@ mod tests {
             w.push(b);
             if w.take_due() {
                 fitted = w.segments();
-                last = Some(fitter.fit(&fitted).expect("fit"));
+                last = Some(fitter.fit(&fitted).expect("fit").result);
             }
         }
         let last = last.expect("fitted");
@@ -464,6 +535,111 @@ mod tests {
         assert_eq!(s.full_fits + s.warm_fits, s.fits + s.failures, "{s:?}");
     }
 
+    /// 10 s of `excitation` on the Table 3.1 rig, voltage and top
+    /// acceleration, 1 % noise.
+    fn window(excitation: &str) -> Dataset {
+        let rig = truth();
+        synth::dataset(
+            &rig,
+            &Recipe {
+                excitation,
+                duration_s: 10.0,
+                skip_s: 0.0,
+                rate_hz: 1000.0,
+                input_kind: BaseInput::Displacement,
+                quantities: &["voltage", "top_acceleration"],
+                noise: 0.01,
+                seed: 5,
+            },
+        )
+    }
+
+    #[test]
+    fn a_fit_of_a_window_without_excitation_near_the_modes_is_held_back() {
+        let truth = truth();
+        let wrong = synth::perturbed(&truth, &DEFAULT_KEYS, &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5]);
+        let mut fitter = LiveFitter::new(wrong, LiveOptions::default());
+        // A 1 Hz sine: the whole rig moves with the table, far below its
+        // modes (about 6 and 14 Hz), and the fit has nothing to go on.
+        let quiet = fitter
+            .fit(&[window("sine:freq_hz=1,amplitude_m=0.002")])
+            .expect("the optimiser answers");
+        let bl = quiet.result.parameter("bl_tm").expect("bl").value;
+        let why = quiet.held_back.expect("held back");
+        // Nothing else gives it away: it converges, every parameter is
+        // identified within the limits and the fit explains the data; only
+        // the excitation limit holds it back (and before there was one, it
+        // was drawn).
+        let without = PublishLimits {
+            min_band_share: 0.0,
+            ..PublishLimits::default()
+        };
+        let quiet_window = window("sine:freq_hz=1,amplitude_m=0.002");
+        let modes = modes_hz(&synth::perturbed(
+            &truth,
+            &DEFAULT_KEYS,
+            &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5],
+        ));
+        assert_eq!(without.judge(&quiet.result, &[quiet_window], &modes), None);
+        assert!((bl / 2.8 - 1.0).abs() > 0.5, "bl_tm {bl}");
+        assert!(
+            why.reasons.iter().any(|r| matches!(
+                r,
+                HoldBack::Unexcited { share, .. } if *share < 0.01
+            )),
+            "{why} (bl_tm {bl})"
+        );
+        assert!(why.to_string().contains("input excitation"), "{why}");
+        assert!(fitter.shown().is_none());
+        assert_eq!((fitter.stats.fits, fitter.stats.held_back), (1, 1));
+        // Broadband shaking over the modes is shown, and lands on the truth.
+        let shaken = fitter
+            .fit(&[window("random:from_hz=1,to_hz=40,rms_m=0.001,seed=5")])
+            .expect("fit");
+        assert_eq!(shaken.held_back, None);
+        let bl = shaken.result.parameter("bl_tm").expect("bl").value;
+        assert!((bl / 2.8 - 1.0).abs() < 0.01, "{bl}");
+        assert_eq!(fitter.shown(), Some(&shaken.result));
+        assert_eq!(fitter.stats.shown(), 1);
+    }
+
+    #[test]
+    fn a_loose_parameter_or_a_poor_fit_is_held_back_in_words() {
+        let mut fitter = LiveFitter::new(truth(), LiveOptions::default());
+        let d = window("random:from_hz=1,to_hz=40,rms_m=0.001,seed=5");
+        let mut r = fitter.fit(std::slice::from_ref(&d)).expect("fit").result;
+        let limits = PublishLimits::default();
+        let modes = modes_hz(&truth());
+        assert_eq!(limits.judge(&r, std::slice::from_ref(&d), &modes), None);
+        let bl = r
+            .parameters
+            .iter_mut()
+            .find(|(k, _)| k == "bl_tm")
+            .expect("bl");
+        bl.1.std = 0.85 * bl.1.value;
+        let channel = r.fit.nrmse.keys().next().cloned().expect("a channel");
+        r.fit.nrmse.insert(channel.clone(), 0.9);
+        let why = limits
+            .judge(&r, std::slice::from_ref(&d), &modes)
+            .expect("held back");
+        assert_eq!(
+            why.to_string(),
+            format!("bl_tm std 85 % of value (limit 20 %); {channel} NRMSE 0.90 (limit 0.5)")
+        );
+        let c1 = r
+            .parameters
+            .iter_mut()
+            .find(|(k, _)| k == "c1_ns_per_m")
+            .expect("c1");
+        c1.1.identifiable = false;
+        let why = limits.judge(&r, &[d], &modes).expect("held back");
+        assert!(
+            why.to_string()
+                .starts_with("c1_ns_per_m not identifiable from this window; bl_tm std 85 %"),
+            "{why}"
+        );
+    }
+
     #[test]
     fn counts_add_up_in_words() {
         let s = LiveFitStats {
@@ -472,10 +648,12 @@ mod tests {
             warm_fits: 2,
             redone: 1,
             failures: 1,
+            held_back: 1,
         };
         assert_eq!(
             s.describe(),
-            "3 windows fitted (1 from the start values, 2 warm-started from the previous estimate, 1 of them redone in full): 2 estimates, 1 failed"
+            "3 windows fitted (1 from the start values, 2 warm-started from the previous estimate, 1 of them redone in full): 2 estimates, 1 failed; 1 estimate held back as unreliable (not drawn)"
         );
+        assert_eq!(s.shown(), 1);
     }
 }

@@ -12,7 +12,9 @@
 //! (`params`); the result is a serialisable [`Identification`]
 //! (`result`); bad records are caught first (`validate`). `windows` fits
 //! a long recording window by window in bounded memory; `modal` is the
-//! impact-hammer analysis policy of `identify --modal`.
+//! impact-hammer analysis policy of `identify --modal`; `live` refits a
+//! sliding window while data comes in, and `publish` says which of its
+//! fits may be shown as estimates.
 //!
 //! Pure: datasets and rigs in, numbers out. This module must not read
 //! files, parse command lines or print; the CLI does that.
@@ -28,6 +30,7 @@ pub mod modal;
 pub mod nonparam;
 mod params;
 pub mod plan;
+pub mod publish;
 mod result;
 pub mod stage;
 mod start;
@@ -43,10 +46,11 @@ mod stage_tests;
 mod tests;
 
 pub use bench::{BenchFigures, bench};
-pub use live::{LiveFitStats, LiveFitter, LiveOptions, LiveWindow, WhenBusy};
+pub use live::{LiveFit, LiveFitStats, LiveFitter, LiveOptions, LiveWindow, WhenBusy};
 pub use nonparam::{FrfEstimate, ModalPeak, modal_from_frf, resolved_modes, welch_h1};
 pub use params::{DEFAULT_KEYS, display_name};
 pub use plan::{FitChannels, FitOutput, OUTPUT_QUANTITIES};
+pub use publish::{HeldBack, HoldBack, PublishLimits};
 pub use result::{
     FitSummary, Identification, ModalSummary, ParameterEstimate, PredictedChannel,
     SegmentPrediction, WarmStart,

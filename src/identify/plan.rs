@@ -246,6 +246,24 @@ impl FitChannels {
         rename(&mut r.fit.noise);
     }
 
+    /// A held-back fit's reasons with the channels named as `name_results`
+    /// names them.
+    pub fn name_held_back(&self, ss: &StateSpace, h: &mut super::HeldBack) {
+        for r in &mut h.reasons {
+            let super::HoldBack::PoorFit { channel, .. } = r else {
+                continue;
+            };
+            let measured = self.outputs.iter().find(|o| {
+                ss.outputs
+                    .iter()
+                    .any(|m| m.name == *channel && m.measures(&o.quantity, o.harvester))
+            });
+            if let Some(o) = measured {
+                *channel = o.name.clone();
+            }
+        }
+    }
+
     /// Segments of the samples with times in `lo..hi`, split at gaps.
     /// `columns[j]` is the series of `self.columns()[j]`, as long as `t`.
     pub fn segments(&self, t: &[i64], columns: &[Vec<f64>], lo: i64, hi: i64) -> Vec<Dataset> {

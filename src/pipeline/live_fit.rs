@@ -14,14 +14,18 @@
 //! due while a fit is still running is skipped (counted), so a slow fit
 //! delays estimates but never slows the recording or grows memory (a saved
 //! view waits instead: `identify::WhenBusy`). At the
-//! end the newest data gets one last fit.
+//! end the newest data gets one last fit. A fit the policy holds back
+//! (`identify::publish`: the window could not support it) is counted,
+//! kept in the history with its reason and written to the events log as
+//! a warning, but not drawn as an estimate nor handed to the overlay or
+//! the summary: an early wild value would set the panel's scale.
 //! Owns the threads and the hand-over; the policy is `identify::live`'s.
 
 use super::Sink;
 use super::view::{Canvas, SharedCanvas};
 use crate::identify::{
-    Dataset, FitChannels, Identification, IdentifyError, LiveFitStats, LiveFitter, LiveOptions,
-    LiveWindow, WhenBusy,
+    Dataset, FitChannels, HeldBack, Identification, IdentifyError, LiveFit, LiveFitStats,
+    LiveFitter, LiveOptions, LiveWindow, WhenBusy,
 };
 use crate::recording::{ChannelGroup, Event, SampleBlock};
 use crate::rig::Rig;
@@ -44,18 +48,23 @@ pub struct WindowEstimate {
     pub parameters: BTreeMap<String, [f64; 3]>,
     pub iterations: usize,
     pub converged: bool,
+    /// Why this fit was not shown as an estimate (`null`: it was).
+    pub held_back: Option<String>,
 }
 
 /// What the fitting thread has published so far.
 #[derive(Clone, Debug, Default)]
 pub struct LiveFitState {
-    /// Bumped on every estimate; the overlay follows it.
+    /// Bumped on every estimate shown; the overlay follows it.
     pub version: u64,
-    /// The newest fitted values as (dotted rig key, value).
+    /// The newest shown values as (dotted rig key, value).
     pub fitted: Vec<(String, f64)>,
+    /// The newest estimate shown (held-back fits are not).
     pub last: Option<Identification>,
-    /// The newest window, s.
+    /// Its window, s.
     pub last_window_s: Option<(f64, f64)>,
+    /// The newest held-back fit's window, s, and why it was held back.
+    pub last_held_back: Option<((f64, f64), String)>,
     pub history: Vec<WindowEstimate>,
     pub stats: LiveFitStats,
     /// Windows handed to the fitting thread.
@@ -239,9 +248,12 @@ fn work(
 ) {
     for job in rx {
         let started = std::time::Instant::now();
-        let result = fitter.fit(&job.segments).map(|mut r| {
-            plan.name_results(&ss, &mut r);
-            r
+        let result = fitter.fit(&job.segments).map(|mut f| {
+            plan.name_results(&ss, &mut f.result);
+            if let Some(h) = &mut f.held_back {
+                plan.name_held_back(&ss, h);
+            }
+            f
         });
         let (t_end, window) = (job.end_ns, job.window_s);
         let ms = started.elapsed().as_secs_f64() * 1e3;
@@ -250,7 +262,20 @@ fn work(
         s.fit_ms_total += ms;
         s.fit_ms_max = s.fit_ms_max.max(ms);
         match result {
-            Ok(r) => {
+            Ok(LiveFit {
+                result: r,
+                held_back: Some(why),
+            }) => {
+                if let Some((v, _)) = &view {
+                    v.log_note(t_end, true, held_back_note(window, &why));
+                }
+                push_history(&mut s, estimate(window, &r, Some(why.to_string())));
+                s.last_held_back = Some((window, why.to_string()));
+            }
+            Ok(LiveFit {
+                result: r,
+                held_back: None,
+            }) => {
                 if let Some((v, marks)) = &view {
                     let marks = marks.lock().unwrap_or_else(|e| e.into_inner()).clone();
                     publish(v.as_ref(), t_end, window, &r, &marks);
@@ -258,10 +283,7 @@ fn work(
                 s.version += 1;
                 s.fitted = r.overrides();
                 s.last_window_s = Some(window);
-                if s.history.len() >= MAX_HISTORY {
-                    s.history.remove(0);
-                }
-                s.history.push(estimate(window, &r));
+                push_history(&mut s, estimate(window, &r, None));
                 s.last = Some(r);
             }
             Err(e) => {
@@ -281,7 +303,23 @@ fn work(
     }
 }
 
-fn estimate(window: (f64, f64), r: &Identification) -> WindowEstimate {
+fn push_history(s: &mut LiveFitState, e: WindowEstimate) {
+    if s.history.len() >= MAX_HISTORY {
+        s.history.remove(0);
+    }
+    s.history.push(e);
+}
+
+/// The events log's line for a fit held back: "fit 0.0-4.0 s held back
+/// (not drawn as an estimate): bl_tm std 85 % of value (limit 20 %)".
+pub fn held_back_note(window: (f64, f64), why: &HeldBack) -> String {
+    format!(
+        "fit {:.1}-{:.1} s held back (not drawn as an estimate): {why}",
+        window.0, window.1
+    )
+}
+
+fn estimate(window: (f64, f64), r: &Identification, held_back: Option<String>) -> WindowEstimate {
     WindowEstimate {
         from_s: window.0,
         to_s: window.1,
@@ -292,6 +330,7 @@ fn estimate(window: (f64, f64), r: &Identification) -> WindowEstimate {
             .collect(),
         iterations: r.fit.iterations,
         converged: r.fit.converged,
+        held_back,
     }
 }
 

@@ -27,8 +27,9 @@ use rerun::blueprint::{
 };
 use rerun::{EntityPath, EntityPathPart};
 
-/// Colours for measured traces (matplotlib's tab10, readable on Rerun's
-/// dark background).
+/// Hues of the measured traces (matplotlib's tab10), each drawn at
+/// [`MEASURED_LUMINANCE`] so it reads on both of Rerun's backgrounds
+/// ([`readable`]).
 pub const PALETTE: [[u8; 3]; 10] = [
     [31, 119, 180],
     [255, 127, 14],
@@ -42,9 +43,75 @@ pub const PALETTE: [[u8; 3]; 10] = [
     [23, 190, 207],
 ];
 /// Where a live fit started: grey.
-pub const START_COLOR: [u8; 3] = [150, 150, 150];
-/// The truth (the demo knows it): white.
-pub const TRUTH_COLOR: [u8; 3] = [245, 245, 245];
+pub const START_COLOR: [u8; 3] = [118, 118, 118];
+/// The truth (the demo knows it): teal, apart from the parameters' hues.
+pub const TRUTH_COLOR: [u8; 3] = [0, 140, 140];
+
+/// The backgrounds a line and its legend entry must stand out from: the
+/// web viewer's light theme (white, as measured on its screenshots) and
+/// the lightest grey of the dark theme's panels (re_ui gray 200,
+/// #1c2123). Against both, a contrast of 3:1 (WCAG's for graphics and
+/// large text) needs a relative luminance from about 0.14 to 0.30.
+pub const BACKGROUNDS: [[u8; 3]; 2] = [[255, 255, 255], [0x1c, 0x21, 0x23]];
+/// Relative luminance of a measured trace, its model (lighter) and its
+/// residual (darker): distinct from each other, and each at 3:1 or more
+/// against both [`BACKGROUNDS`]. (The model was the trace mixed half with
+/// white, which on the light theme left "model" a faint orange.)
+pub const MEASURED_LUMINANCE: f64 = 0.21;
+pub const MODEL_LUMINANCE: f64 = 0.29;
+pub const RESIDUAL_LUMINANCE: f64 = 0.15;
+
+/// WCAG 2 relative luminance of an sRGB colour (0 black, 1 white).
+pub fn luminance(c: [u8; 3]) -> f64 {
+    let lin = |v: u8| {
+        let v = f64::from(v) / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    0.2126 * lin(c[0]) + 0.7152 * lin(c[1]) + 0.0722 * lin(c[2])
+}
+
+/// WCAG 2 contrast ratio of two colours (1 to 21).
+pub fn contrast(a: [u8; 3], b: [u8; 3]) -> f64 {
+    let (la, lb) = (luminance(a), luminance(b));
+    (la.max(lb) + 0.05) / (la.min(lb) + 0.05)
+}
+
+/// `color` mixed with white (to lighten) or black (to darken) until its
+/// relative luminance is `target`: the same hue at another lightness.
+pub fn at_luminance(color: [u8; 3], target: f64) -> [u8; 3] {
+    let lighten = luminance(color) < target;
+    let mix = |amount: f64| {
+        if lighten {
+            lighter(color, amount)
+        } else {
+            darker(color, amount)
+        }
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        let too_far = if lighten {
+            luminance(mix(mid)) > target
+        } else {
+            luminance(mix(mid)) < target
+        };
+        if too_far {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    mix(lo)
+}
+
+/// A palette hue as a measured trace (or a parameter's estimate) draws it.
+pub fn readable(color: [u8; 3]) -> [u8; 3] {
+    at_luminance(color, MEASURED_LUMINANCE)
+}
 
 /// `color` mixed with white by `amount` (0: itself, 1: white).
 pub fn lighter(color: [u8; 3], amount: f64) -> [u8; 3] {
@@ -59,12 +126,12 @@ pub fn darker(color: [u8; 3], amount: f64) -> [u8; 3] {
 /// A channel's model overlay: its own hue, lighter (each channel keeps
 /// its colour family: measured, model, residual).
 pub fn model_color(measured: [u8; 3]) -> [u8; 3] {
-    lighter(measured, 0.55)
+    at_luminance(measured, MODEL_LUMINANCE)
 }
 
-/// A channel's residual: its own hue, darker and quieter.
+/// A channel's residual: its own hue, darker.
 pub fn residual_color(measured: [u8; 3]) -> [u8; 3] {
-    darker(measured, 0.45)
+    at_luminance(measured, RESIDUAL_LUMINANCE)
 }
 
 /// How far a parameter's band is drawn from its value: at most the
@@ -194,7 +261,7 @@ impl Layout {
         let mut color = 0usize;
         let mut next_color = || {
             color += 1;
-            PALETTE[(color - 1) % PALETTE.len()]
+            readable(PALETTE[(color - 1) % PALETTE.len()])
         };
         let signals = groups
             .iter()
@@ -565,6 +632,35 @@ mod tests {
         assert_ne!(model_color(c), c);
         assert_ne!(residual_color(c), c);
         assert_eq!(lighter([0, 100, 200], 0.5), [128, 178, 228]);
+    }
+
+    #[test]
+    fn every_trace_colour_reads_on_both_backgrounds_and_the_three_stay_apart() {
+        // WCAG's own examples: black on white is 21:1, a colour on itself 1:1.
+        assert!((contrast([0, 0, 0], [255, 255, 255]) - 21.0).abs() < 1e-9);
+        assert_eq!(contrast([9, 99, 199], [9, 99, 199]), 1.0);
+        for hue in PALETTE {
+            let measured = readable(hue);
+            let trio = [
+                ("measured", measured),
+                ("model", model_color(measured)),
+                ("residual", residual_color(measured)),
+            ];
+            for (what, c) in trio {
+                for bg in BACKGROUNDS {
+                    let r = contrast(c, bg);
+                    assert!(r >= 3.0, "{hue:?} {what} {c:?} on {bg:?}: {r:.2}");
+                }
+            }
+            // Lighter model, darker residual: told apart by lightness.
+            assert!(contrast(trio[1].1, measured) >= 1.25, "{hue:?}");
+            assert!(contrast(measured, trio[2].1) >= 1.25, "{hue:?}");
+        }
+        for c in [START_COLOR, TRUTH_COLOR] {
+            for bg in BACKGROUNDS {
+                assert!(contrast(c, bg) >= 3.0, "{c:?} on {bg:?}");
+            }
+        }
     }
 
     #[test]

@@ -342,8 +342,8 @@ impl ViewerHandle {
             .insert(key.to_string());
         if first {
             let n = self.styled_params.lock().map(|s| s.len()).unwrap_or(1);
-            let color = layout::PALETTE[(n - 1) % layout::PALETTE.len()];
-            let band = layout::lighter(color, 0.55);
+            let color = layout::readable(layout::PALETTE[(n - 1) % layout::PALETTE.len()]);
+            let band = layout::model_color(color);
             for (part, name, color, width) in [
                 ("value", key.to_string(), color, 2.5),
                 ("lo", format!("{key} 95 % lo"), band, 1.0),
