@@ -262,3 +262,193 @@ fn a_batch_skips_a_broken_file_fails_and_resumes_by_content() {
     );
     assert!(!o.status.success());
 }
+
+/// A CSV line split as the batch writes it (fields quoted where needed).
+fn csv_fields(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(ch) = chars.next() {
+        match (ch, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(ch),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// A Parquet table read with the parquet crate: its columns with their
+/// Arrow types, and each row's values as the CSV would print them (None
+/// for a null).
+#[cfg(feature = "parquet")]
+fn parquet_table(path: &Path) -> (Vec<(String, String)>, Vec<Vec<Option<String>>>) {
+    use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let file = std::fs::File::open(path).unwrap();
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let schema: Vec<(String, String)> = builder
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| (f.name().clone(), f.data_type().to_string()))
+        .collect();
+    let mut rows = Vec::new();
+    for batch in builder.build().unwrap() {
+        let batch = batch.unwrap();
+        for k in 0..batch.num_rows() {
+            let row = batch.columns().iter().map(|a| {
+                let any = a.as_any();
+                (!a.is_null(k)).then(|| {
+                    if let Some(a) = any.downcast_ref::<StringArray>() {
+                        a.value(k).to_string()
+                    } else if let Some(a) = any.downcast_ref::<Float64Array>() {
+                        // As serde_json prints an f64 (the CSV's numbers).
+                        serde_json::json!(a.value(k)).to_string()
+                    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
+                        a.value(k).to_string()
+                    } else {
+                        let a = any.downcast_ref::<BooleanArray>().expect("a known type");
+                        a.value(k).to_string()
+                    }
+                })
+            });
+            rows.push(row.collect());
+        }
+    }
+    (schema, rows)
+}
+
+#[cfg(feature = "parquet")]
+#[test]
+fn a_parquet_batch_holds_the_csv_s_rows_typed_and_resumes_from_itself() {
+    let dir = scratch("parquet");
+    std::fs::create_dir_all(dir.join("runs")).unwrap();
+    for seed in [5, 6] {
+        simulate(
+            "rigs/quarter-car-road.toml",
+            seed,
+            8.0,
+            &dir.join(format!("runs/car-{seed}.mcap")),
+        );
+    }
+    let good = std::fs::read(dir.join("runs/car-5.mcap")).unwrap();
+    std::fs::write(dir.join("runs/cut, short.mcap"), &good[..good.len() / 3]).unwrap();
+    let rig = repo("rigs/quarter-car-road.toml");
+    let batch = |out: &str| {
+        let args = ["identify", "--batch", "runs/*.mcap", "--rig"];
+        let rest = ["--out", out, "--jobs", "1"];
+        let mut all: Vec<&str> = args.to_vec();
+        all.push(rig.to_str().unwrap());
+        all.extend(rest);
+        run(&all, &dir)
+    };
+    for out in ["fits.csv", "fits.parquet"] {
+        let o = batch(out);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    }
+    let csv = std::fs::read_to_string(dir.join("fits.csv")).unwrap();
+    let mut lines = csv.lines().map(csv_fields);
+    let header = lines.next().unwrap();
+    let csv_rows: Vec<Vec<String>> = lines.collect();
+    let (schema, rows) = parquet_table(&dir.join("fits.parquet"));
+    let names: Vec<&String> = schema.iter().map(|(n, _)| n).collect();
+    assert_eq!(names, header.iter().collect::<Vec<_>>());
+    let type_of = |c: &str| schema.iter().find(|(n, _)| n == c).unwrap().1.as_str();
+    assert_eq!(type_of("file"), "Utf8");
+    assert_eq!(type_of("samples"), "Int64");
+    assert_eq!(type_of("harvester"), "Int64");
+    assert_eq!(type_of("bl_tm_ci95_high"), "Float64");
+    assert_eq!(type_of("converged"), "Boolean");
+    assert_eq!(rows.len(), 3);
+    // Value for value (both in file order with --jobs 1): the CSV's empty
+    // field is a null, or an empty string in a text column.
+    for (p, c) in rows.iter().zip(&csv_rows) {
+        for ((v, f), (name, _)) in p.iter().zip(c).zip(&schema) {
+            let shown = v.clone().unwrap_or_default();
+            assert_eq!(&shown, f, "column {name} of {c:?}");
+        }
+    }
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let broken = rows
+        .iter()
+        .find(|r| r[0].as_deref() == Some("runs/cut, short.mcap"));
+    assert!(broken.unwrap()[col("error")].is_some(), "{rows:?}");
+    assert!(rows.iter().filter(|r| r[col("error")].is_none()).count() == 2);
+    // Resumed from the Parquet table: nothing refitted, still failing.
+    let o = batch("fits.parquet");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("0 fitted (0 rows), 3 already in fits.parquet"),
+        "{err}"
+    );
+    assert_eq!(parquet_table(&dir.join("fits.parquet")).1, rows);
+    // A stopped batch leaves its rows in the journal: the next run keeps
+    // them, refits nothing, and writes them into the table.
+    std::fs::remove_file(dir.join("fits.parquet")).unwrap();
+    std::fs::write(dir.join(".fits.parquet.partial.csv"), &csv).unwrap();
+    let o = batch("fits.parquet");
+    let err = text(&o.stderr);
+    assert!(err.contains("3 row(s) of a stopped batch, kept"), "{err}");
+    assert!(
+        err.contains("0 fitted (0 rows), 3 already in fits.parquet"),
+        "{err}"
+    );
+    assert_eq!(parquet_table(&dir.join("fits.parquet")).1, rows);
+    assert!(!dir.join(".fits.parquet.partial.csv").exists());
+    // A file that is not Parquet is refused, and left alone.
+    std::fs::write(dir.join("other.parquet"), "not parquet").unwrap();
+    let o = batch("other.parquet");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("other.parquet"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("other.parquet")).unwrap(),
+        "not parquet"
+    );
+}
+
+#[test]
+fn a_single_file_identify_json_carries_the_batch_row_of_that_file() {
+    let dir = scratch("batch-row");
+    std::fs::create_dir_all(dir.join("runs")).unwrap();
+    simulate(
+        "rigs/quarter-car-road.toml",
+        8,
+        8.0,
+        &dir.join("runs/a.mcap"),
+    );
+    let rig = repo("rigs/quarter-car-road.toml");
+    let rig = rig.to_str().unwrap();
+    let args = [
+        "identify",
+        "--batch",
+        "runs/*.mcap",
+        "--rig",
+        rig,
+        "--out",
+        "f.jsonl",
+    ];
+    let o = run(&args, &dir);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let line = std::fs::read_to_string(dir.join("f.jsonl")).unwrap();
+    let batch_row: serde_json::Value = serde_json::from_str(line.trim()).unwrap();
+    let (v, _) = identify_json(&dir, "runs/a.mcap", "rigs/quarter-car-road.toml", &[]);
+    let table = &v["batch_table"];
+    let rows = table["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 1, "{table}");
+    assert_eq!(rows[0], batch_row);
+    let columns = table["columns"].as_array().unwrap();
+    assert_eq!(columns.len(), batch_row.as_object().unwrap().len());
+    assert_eq!(
+        columns[0],
+        serde_json::json!({"name": "file", "type": "string"})
+    );
+    let samples = columns.iter().find(|c| c["name"] == "samples").unwrap();
+    assert_eq!(samples["type"], "long");
+}

@@ -56,11 +56,14 @@ body-side mass the body's static share on it (exact when the pitch inertia is m 
 then independent; an approximation otherwise).
 
 --batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
-and --window-s window to --out (.csv or .jsonl): file, content hash, start time, rig, each
-parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits
+and --window-s window to --out (.csv, .jsonl or .parquet): file, content hash, start time, rig,
+each parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits
 --jobs recordings at once (default: the cores), reports a broken file as a row with its error
 and goes on (the exit code is then 1), and resumes: a file already in --out with the same
-content hash is not refitted.
+content hash is not refitted. A .parquet table is written when the batch ends (its rows wait in
+a hidden .NAME.partial.csv beside it, which a stopped batch leaves and the next run resumes
+from). With --format json a single-file identify adds `batch_table`: the rows and typed columns
+--batch writes for that file (examples/spark_identify.py maps it over a fleet with PySpark).
 
 --modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
 force (quantity impact_force, else force, or --input) in, every acceleration channel of its
@@ -165,7 +168,7 @@ pub struct IdentifyArgs {
         conflicts_with_all = ["modal", "write_rig", "viewer", "from_s", "to_s"]
     )]
     pub batch: bool,
-    /// --batch: the table, .csv or .jsonl; rows already there for a file
+    /// --batch: the table, .csv, .jsonl or .parquet; rows already there for a file
     /// with the same content are kept and the file is not refitted.
     #[arg(long, value_name = "FITS.csv", requires = "batch")]
     pub out: Option<PathBuf>,
@@ -265,7 +268,13 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         eprintln!("{warning}");
     }
     match args.format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&result)?),
+        Format::Json => {
+            let mut v = serde_json::to_value(&result)?;
+            let fits = [(&plan, &result, segments.as_slice())];
+            let data = (groups.as_slice(), blocks.as_slice());
+            v["batch_table"] = super::identify_batch::file_table(args, &rig, &fits, data)?;
+            println!("{}", serde_json::to_string_pretty(&v)?)
+        }
         Format::Table | Format::Csv => print!("{}", table(&rig, &result, &segments)?),
     }
     if let Some(out) = &args.write_rig {

@@ -6,16 +6,17 @@
 //! file walks, reads, runs the workers and writes.
 
 use super::identify::{IdentifyArgs, MAX_FIT_VALUES, load, plan_segments};
+use super::identify_batch_table::Table;
 use anyhow::{Context, Result, bail};
-use rigscope::identify::batch::{self, ContentHash, Glob, Row, RowKey, TableFormat};
+use rigscope::identify::batch::{self, ColumnType, ContentHash, Glob, Row, RowKey, TableFormat};
 use rigscope::identify::{
-    self, DEFAULT_KEYS, FitChannels, Identification, Options, TemperatureChannel, parameter_name,
+    self, DEFAULT_KEYS, Dataset, FitChannels, Identification, Options, TemperatureChannel,
+    parameter_name,
 };
 use rigscope::model::Model;
 use rigscope::recording::{ChannelGroup, SampleBlock, recording_info, utc};
 use rigscope::rig::Rig;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// One fitted (or failed) row, owned, as a worker hands it back.
@@ -53,7 +54,7 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     let out = args
         .out
         .as_ref()
-        .context("--batch needs --out fits.csv or fits.jsonl")?;
+        .context("--batch needs --out fits.csv, fits.jsonl or fits.parquet")?;
     let format = table_format(out)?;
     let pattern = args.file.to_string_lossy().to_string();
     let glob = Glob::parse(&pattern)?;
@@ -66,14 +67,7 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     }
     let params = parameter_columns(options, !args.fit.is_empty());
     let columns = batch::columns(&params);
-    let existing = match std::fs::read_to_string(out) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", out.display())),
-    };
-    let origin = out.display().to_string();
-    let done = batch::done(&existing, format, &columns, &origin)?;
-    let mut writer = TableWriter::open(out, format, existing.trim().is_empty(), &columns)?;
+    let (mut table, done) = Table::open(out, format, &columns)?;
     let job = Job {
         rig,
         options,
@@ -86,9 +80,9 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let tally = run_workers(&job, &files, jobs.max(1), |outcome| {
-        writer.write(outcome, &params)
+        table.write(&outcome_rows(outcome), &params)
     })?;
-    writer.finish()?;
+    table.finish(&columns)?;
     eprintln!(
         "{} recording(s): {} fitted ({} rows), {} already in {}, {} failed",
         files.len(),
@@ -110,15 +104,84 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     Ok(())
 }
 
+/// One fit of a single-file `identify`: its plan, result and data.
+pub(super) type FileFit<'a> = (&'a FitChannels, &'a Identification, &'a [Dataset]);
+
+/// The rows `identify --batch` writes for this one file and its fits, as
+/// `identify --format json` reports them under `batch_table`: `columns`
+/// (each `{name, type}`: string, long, double or boolean, the Parquet
+/// table's) and `rows` (objects over them). `examples/spark_identify.py`
+/// builds the batch table from these.
+pub(super) fn file_table(
+    args: &IdentifyArgs,
+    rig: &Rig,
+    fits: &[FileFit],
+    (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+) -> Result<serde_json::Value> {
+    let mut options = Options::default();
+    options.keys = args
+        .fit
+        .iter()
+        .map(|k| super::identify::dotted_key(rig, k))
+        .collect::<Result<_>>()?;
+    let params = parameter_columns(&options, !args.fit.is_empty());
+    let name = args.file.to_string_lossy().to_string();
+    let bytes = std::fs::read(&args.file).with_context(|| format!("reading {name}"))?;
+    let mut hash = ContentHash::default();
+    hash.update(&bytes);
+    let start_time = match recording_info(&bytes) {
+        Ok(info) if name.ends_with(".mcap") => utc(info.start_time_ns),
+        _ => String::new(),
+    };
+    let names = Model::from_rig(rig)?.ss.corner_names;
+    let slice = (args.from_s, args.to_s);
+    let mut rows = Vec::new();
+    for (plan, result, segments) in fits {
+        let samples: usize = segments.iter().map(|d| d.samples()).sum();
+        let rate_hz = segments.first().map_or(f64::NAN, |d| d.rate_hz);
+        let key = RowKey {
+            file: name.clone(),
+            content_hash: hash.finish(bytes.len() as u64),
+            rig: rig.name.clone(),
+            start_time: start_time.clone(),
+            corner: names
+                .get(plan.stage.unwrap_or(0))
+                .copied()
+                .unwrap_or("")
+                .to_string(),
+            harvester: plan.stage,
+            from_s: slice.0.unwrap_or(0.0),
+            to_s: slice.1.unwrap_or(samples as f64 / rate_hz),
+            samples,
+        };
+        let row = Row {
+            key,
+            fit: Ok(result),
+            quantities: plan
+                .outputs
+                .iter()
+                .map(|o| (o.name.clone(), o.quantity.clone()))
+                .collect(),
+            temperature_mean: temperature_mean(groups, blocks, plan.group, slice),
+        };
+        rows.push(serde_json::Value::Object(row.to_json(&params)));
+    }
+    let columns: Vec<serde_json::Value> = batch::columns(&params)
+        .into_iter()
+        .map(|c| serde_json::json!({"name": c, "type": ColumnType::of(&c).name()}))
+        .collect();
+    Ok(serde_json::json!({ "columns": columns, "rows": rows }))
+}
+
 fn table_format(out: &Path) -> Result<TableFormat> {
     match out.extension().and_then(|e| e.to_str()) {
         Some("csv") => Ok(TableFormat::Csv),
         Some("jsonl") => Ok(TableFormat::Jsonl),
-        Some("parquet") => bail!(
-            "--out {}: this build writes .csv and .jsonl (Parquet is not built in)",
+        Some("parquet") => Ok(TableFormat::Parquet),
+        _ => bail!(
+            "--out {}: give a .csv, .jsonl or .parquet file",
             out.display()
         ),
-        _ => bail!("--out {}: give a .csv or .jsonl file", out.display()),
     }
 }
 
@@ -413,70 +476,19 @@ fn temperature_mean(
     (n > 0).then(|| sum / n as f64)
 }
 
-/// Appends rows to the table, flushing each so a stopped batch resumes.
-struct TableWriter {
-    file: std::io::BufWriter<std::fs::File>,
-    format: TableFormat,
-    path: PathBuf,
-}
-
-impl TableWriter {
-    fn open(
-        path: &Path,
-        format: TableFormat,
-        fresh: bool,
-        columns: &[String],
-    ) -> Result<TableWriter> {
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .with_context(|| format!("opening {}", path.display()))?;
-        let mut w = TableWriter {
-            file: std::io::BufWriter::new(file),
-            format,
-            path: path.to_path_buf(),
-        };
-        if fresh && format == TableFormat::Csv {
-            w.line(&columns.join(","))?;
-        }
-        Ok(w)
-    }
-
-    fn line(&mut self, line: &str) -> Result<()> {
-        writeln!(self.file, "{line}")
-            .and_then(|()| self.file.flush())
-            .with_context(|| format!("writing {}", self.path.display()))
-    }
-
-    fn write(&mut self, outcome: &Outcome, params: &[String]) -> Result<()> {
-        let rows: Vec<&RowData> = match outcome {
-            Outcome::Skipped { .. } => return Ok(()),
-            Outcome::Broken(r) => vec![r.as_ref()],
-            Outcome::Fitted(rows) => rows.iter().collect(),
-        };
-        for r in rows {
-            let row = Row {
-                key: r.key.clone(),
-                fit: r.fit.as_ref().map_err(Clone::clone),
-                quantities: r.quantities.clone(),
-                temperature_mean: r.temperature_mean,
-            };
-            let line = match self.format {
-                TableFormat::Csv => row.to_csv(params),
-                TableFormat::Jsonl => serde_json::to_string(&row.to_json(params))?,
-            };
-            self.line(&line)?;
-        }
-        Ok(())
-    }
-
-    fn finish(mut self) -> Result<()> {
-        self.file
-            .flush()
-            .with_context(|| format!("writing {}", self.path.display()))?;
-        let file = self.file.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()
-            .with_context(|| format!("writing {}", self.path.display()))
-    }
+/// The rows of an outcome, as the table writes them.
+fn outcome_rows(outcome: &Outcome) -> Vec<Row<'_>> {
+    let rows: Vec<&RowData> = match outcome {
+        Outcome::Skipped { .. } => Vec::new(),
+        Outcome::Broken(r) => vec![r.as_ref()],
+        Outcome::Fitted(rows) => rows.iter().collect(),
+    };
+    rows.into_iter()
+        .map(|r| Row {
+            key: r.key.clone(),
+            fit: r.fit.as_ref().map_err(Clone::clone),
+            quantities: r.quantities.clone(),
+            temperature_mean: r.temperature_mean,
+        })
+        .collect()
 }

@@ -103,7 +103,16 @@ pub(super) fn run(
         }
     }
     match args.format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&corners_json(&fits)?)?),
+        Format::Json => {
+            let mut v = corners_json(&fits)?;
+            let fits: Vec<_> = corners
+                .iter()
+                .zip(&fits)
+                .map(|(plan, f)| (plan, &f.result, f.segments.as_slice()))
+                .collect();
+            v["batch_table"] = super::identify_batch::file_table(args, rig, &fits, data)?;
+            println!("{}", serde_json::to_string_pretty(&v)?)
+        }
         Format::Table | Format::Csv => {
             for f in &fits {
                 println!(

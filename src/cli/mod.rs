@@ -9,6 +9,7 @@ pub mod dry_run;
 pub mod frf;
 pub mod identify;
 pub mod identify_batch;
+mod identify_batch_table;
 pub mod identify_corners;
 pub mod identify_view;
 pub mod identify_windows;

@@ -5,6 +5,9 @@
 //! walks directories, reads files, runs the fits on its threads and writes
 //! the rows; this module must not touch files, threads or clocks.
 
+#[cfg(feature = "parquet")]
+pub mod parquet;
+
 use super::{Identification, OUTPUT_QUANTITIES};
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
@@ -22,6 +25,8 @@ pub enum BatchError {
         found: String,
         expected: String,
     },
+    #[error("{origin}: {reason}")]
+    Parquet { origin: String, reason: String },
     #[error("{origin} line {line}: {reason}")]
     Row {
         origin: String,
@@ -306,11 +311,166 @@ fn csv_split(line: &str) -> Vec<String> {
     out
 }
 
+/// The type of a column in a typed table (Parquet, Spark): the CSV's
+/// text columns are strings, its counts integers, `converged` a bool,
+/// every other column (times, parameters, NRMSE, temperature) an f64.
+/// Every column may be null.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ColumnType {
+    Text,
+    Integer,
+    Float,
+    Flag,
+}
+
+impl ColumnType {
+    /// The type of the column `name` of [`columns`].
+    pub fn of(name: &str) -> ColumnType {
+        match name {
+            "file" | "content_hash" | "rig" | "start_time" | "corner" | "error" => ColumnType::Text,
+            "harvester" | "samples" => ColumnType::Integer,
+            "converged" => ColumnType::Flag,
+            _ => ColumnType::Float,
+        }
+    }
+
+    /// The name the PySpark example and the cross-check use for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ColumnType::Text => "string",
+            ColumnType::Integer => "long",
+            ColumnType::Float => "double",
+            ColumnType::Flag => "boolean",
+        }
+    }
+}
+
+/// One value of a typed row.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cell {
+    Null,
+    Text(String),
+    Integer(i64),
+    Float(f64),
+    Flag(bool),
+}
+
+impl Row<'_> {
+    /// The row as typed cells over [`columns`], the same values as
+    /// [`Row::to_json`] (and so as the CSV).
+    pub fn to_cells(&self, parameters: &[String]) -> Vec<Cell> {
+        let m = self.to_json(parameters);
+        columns(parameters)
+            .iter()
+            .map(|c| match (m.get(c), ColumnType::of(c)) {
+                (None | Some(Value::Null), _) => Cell::Null,
+                (Some(Value::String(s)), _) => Cell::Text(s.clone()),
+                (Some(Value::Bool(b)), _) => Cell::Flag(*b),
+                (Some(Value::Number(n)), ColumnType::Integer) => {
+                    n.as_i64().map_or(Cell::Null, Cell::Integer)
+                }
+                (Some(Value::Number(n)), _) => n.as_f64().map_or(Cell::Null, Cell::Float),
+                (Some(v), _) => Cell::Text(v.to_string()),
+            })
+            .collect()
+    }
+}
+
+/// The typed rows of a CSV table that [`Row::to_csv`] wrote under the
+/// header `columns` (checked first, as [`done`] does): empty fields are
+/// nulls, except in the text columns a row always fills, where they are
+/// empty strings (the CSV cannot tell the two apart; rows write `""` for a
+/// quarter car's corner and a start time a file does not have). Numbers parse back exactly:
+/// the CSV prints the shortest text that round-trips.
+pub fn csv_cells(
+    text: &str,
+    columns: &[String],
+    origin: &str,
+) -> Result<Vec<Vec<Cell>>, BatchError> {
+    done(text, TableFormat::Csv, columns, origin)?;
+    let types: Vec<ColumnType> = columns.iter().map(|c| ColumnType::of(c)).collect();
+    let mut out = Vec::new();
+    let lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    for (i, line) in lines.skip(1) {
+        let fields = csv_split(line);
+        if fields.len() != columns.len() {
+            return Err(BatchError::Row {
+                origin: origin.to_string(),
+                line: i + 1,
+                reason: format!("{} fields, the header has {}", fields.len(), columns.len()),
+            });
+        }
+        let row = fields
+            .iter()
+            .zip(&types)
+            .zip(columns)
+            .map(|((f, t), c)| {
+                parse_cell(f, *t, c).ok_or_else(|| BatchError::Row {
+                    origin: origin.to_string(),
+                    line: i + 1,
+                    reason: format!("column {c}: `{f}` is not a {}", t.name()),
+                })
+            })
+            .collect::<Result<Vec<Cell>, BatchError>>()?;
+        out.push(row);
+    }
+    Ok(out)
+}
+
+fn parse_cell(field: &str, t: ColumnType, column: &str) -> Option<Cell> {
+    // `error` is the one text column a row leaves null (when it fitted).
+    if field.is_empty() && (t != ColumnType::Text || column == "error") {
+        return Some(Cell::Null);
+    }
+    match t {
+        ColumnType::Text => Some(Cell::Text(field.to_string())),
+        ColumnType::Integer => field.parse().ok().map(Cell::Integer),
+        ColumnType::Float => field
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .map(Cell::Float),
+        ColumnType::Flag => field.parse().ok().map(Cell::Flag),
+    }
+}
+
+/// What [`done`] takes from typed rows (a Parquet table's): the (file,
+/// content hash) pairs, each with whether one of its rows is an error.
+pub fn done_cells(
+    rows: &[Vec<Cell>],
+    columns: &[String],
+    origin: &str,
+) -> Result<BTreeMap<(String, String), bool>, BatchError> {
+    let at = |name: &str| columns.iter().position(|c| c == name);
+    let (file, hash, error) = (at("file"), at("content_hash"), at("error"));
+    let mut out: BTreeMap<(String, String), bool> = BTreeMap::new();
+    for (i, row) in rows.iter().enumerate() {
+        let text = |k: Option<usize>| match k.and_then(|k| row.get(k)) {
+            Some(Cell::Text(s)) if !s.is_empty() => Some(s.clone()),
+            _ => None,
+        };
+        let (Some(f), Some(h)) = (text(file), text(hash)) else {
+            return Err(BatchError::Row {
+                origin: origin.to_string(),
+                line: i + 1,
+                reason: "no file or content_hash".into(),
+            });
+        };
+        *out.entry((f, h)).or_default() |= text(error).is_some();
+    }
+    Ok(out)
+}
+
 /// The format of a batch table, from its extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TableFormat {
     Csv,
     Jsonl,
+    /// Apache Parquet (`identify::batch::parquet`), typed by [`ColumnType`].
+    Parquet,
 }
 
 /// The (file, content hash) pairs an existing table holds (any row of
@@ -358,6 +518,11 @@ pub fn done(
                     .and_then(|i| f.get(i))
                     .is_some_and(|e| !e.is_empty());
                 (f.first().cloned(), f.get(1).cloned(), failed)
+            }
+            TableFormat::Parquet => {
+                return Err(row_error(
+                    "a Parquet table is not text: read it with batch::parquet".into(),
+                ));
             }
             TableFormat::Jsonl => {
                 let v: Value = serde_json::from_str(line).map_err(|e| row_error(e.to_string()))?;
@@ -432,6 +597,35 @@ mod tests {
             quantities: Vec::new(),
             temperature_mean: None,
         }
+    }
+
+    #[test]
+    fn a_csv_table_reads_back_as_the_rows_typed_cells() {
+        let params = vec!["bl_tm".to_string()];
+        let cols = columns(&params);
+        let rows = [failed_row("runs/a, \"b\".mcap"), failed_row("c.mcap")];
+        let mut csv = cols.join(",");
+        for r in &rows {
+            csv += &format!("\n{}", r.to_csv(&params));
+        }
+        let back = csv_cells(&csv, &cols, "fits.csv").unwrap();
+        let cells: Vec<Vec<Cell>> = rows.iter().map(|r| r.to_cells(&params)).collect();
+        assert_eq!(back, cells);
+        let at = |c: &str| cols.iter().position(|k| k == c).unwrap();
+        // Typed as the Parquet table is: the key's strings (a quarter
+        // car's "" corner), counts, the failed row's nulls and its error.
+        assert_eq!(cells[0][at("corner")], Cell::Text("front".into()));
+        assert_eq!(cells[0][at("start_time")], Cell::Text(String::new()));
+        assert_eq!(cells[0][at("harvester")], Cell::Integer(0));
+        assert_eq!(cells[0][at("to_s")], Cell::Float(1.5));
+        assert_eq!(cells[0][at("bl_tm")], Cell::Null);
+        assert_eq!(cells[0][at("converged")], Cell::Null);
+        assert!(matches!(&cells[0][at("error")], Cell::Text(e) if e.contains("truncated")));
+        let bad = csv.replacen(",0,", ",zero,", 1);
+        let err = csv_cells(&bad, &cols, "fits.csv").unwrap_err();
+        assert!(matches!(err, BatchError::Row { line: 2, .. }), "{err}");
+        let done = done_cells(&cells, &cols, "fits.parquet").unwrap();
+        assert_eq!(done.values().collect::<Vec<_>>(), vec![&true, &true]);
     }
 
     #[test]
