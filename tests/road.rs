@@ -263,30 +263,15 @@ fn a_batch_skips_a_broken_file_fails_and_resumes_by_content() {
     assert!(!o.status.success());
 }
 
-/// A CSV line split as the batch writes it (fields quoted where needed).
-fn csv_fields(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
-    let mut chars = line.chars().peekable();
-    while let Some(ch) = chars.next() {
-        match (ch, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(ch),
-        }
-    }
-    out.push(cur);
-    out
-}
-
 /// A Parquet table read with the parquet crate: its columns with their
 /// Arrow types, and each row's values as the CSV would print them (None
 /// for a null).
+/// A table's (column, Arrow type) pairs and its rows' printed values.
 #[cfg(feature = "parquet")]
-fn parquet_table(path: &Path) -> (Vec<(String, String)>, Vec<Vec<Option<String>>>) {
+type Printed = (Vec<(String, String)>, Vec<Vec<Option<String>>>);
+
+#[cfg(feature = "parquet")]
+fn parquet_table(path: &Path) -> Printed {
     use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let file = std::fs::File::open(path).unwrap();
@@ -352,7 +337,7 @@ fn a_parquet_batch_holds_the_csv_s_rows_typed_and_resumes_from_itself() {
         assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
     }
     let csv = std::fs::read_to_string(dir.join("fits.csv")).unwrap();
-    let mut lines = csv.lines().map(csv_fields);
+    let mut lines = csv.lines().map(rigscope::identify::batch::csv_split);
     let header = lines.next().unwrap();
     let csv_rows: Vec<Vec<String>> = lines.collect();
     let (schema, rows) = parquet_table(&dir.join("fits.parquet"));

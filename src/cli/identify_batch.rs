@@ -118,12 +118,14 @@ pub(super) fn file_table(
     fits: &[FileFit],
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
 ) -> Result<serde_json::Value> {
-    let mut options = Options::default();
-    options.keys = args
-        .fit
-        .iter()
-        .map(|k| super::identify::dotted_key(rig, k))
-        .collect::<Result<_>>()?;
+    let options = Options {
+        keys: args
+            .fit
+            .iter()
+            .map(|k| super::identify::dotted_key(rig, k))
+            .collect::<Result<_>>()?,
+        ..Options::default()
+    };
     let params = parameter_columns(&options, !args.fit.is_empty());
     let name = args.file.to_string_lossy().to_string();
     let bytes = std::fs::read(&args.file).with_context(|| format!("reading {name}"))?;

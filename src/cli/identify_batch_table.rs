@@ -75,7 +75,8 @@ fn read_text(path: &Path) -> Result<String> {
 
 /// The hidden CSV beside a Parquet table that holds its rows until the
 /// batch finishes.
-pub(super) fn journal_path(out: &Path) -> PathBuf {
+#[cfg(feature = "parquet")]
+fn journal_path(out: &Path) -> PathBuf {
     let name = out.file_name().map_or_else(
         || "fits.parquet".into(),
         |n| n.to_string_lossy().into_owned(),
@@ -83,6 +84,7 @@ pub(super) fn journal_path(out: &Path) -> PathBuf {
     out.with_file_name(format!(".{name}.partial.csv"))
 }
 
+#[cfg(feature = "parquet")]
 fn merge(into: &mut Done, more: Done) {
     for (k, failed) in more {
         *into.entry(k).or_default() |= failed;

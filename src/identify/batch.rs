@@ -293,7 +293,7 @@ fn csv_field(s: &str) -> String {
 }
 
 /// Split one CSV line into fields (quotes as [`csv_field`] writes them).
-fn csv_split(line: &str) -> Vec<String> {
+pub fn csv_split(line: &str) -> Vec<String> {
     let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
     let mut chars = line.chars().peekable();
     while let Some(ch) = chars.next() {

@@ -89,55 +89,64 @@ impl<W: Write + Send> TableWriter<W> {
     fn array(&self, rows: &[Vec<Cell>], i: usize) -> Result<ArrayRef, BatchError> {
         let name = &self.columns[i];
         let t = ColumnType::of(name);
-        let wrong = |k: usize, cell: &Cell| BatchError::Row {
-            origin: self.origin.clone(),
-            line: k + 1,
-            reason: format!("column {name}: {cell:?} is not a {}", t.name()),
-        };
-        let cells = rows.iter().map(|r| r.get(i).unwrap_or(&Cell::Null));
+        let cells = || rows.iter().map(|r| r.get(i).unwrap_or(&Cell::Null));
         let array: ArrayRef = match t {
-            ColumnType::Text => Arc::new(
-                cells
-                    .enumerate()
-                    .map(|(k, c)| match c {
-                        Cell::Null => Ok(None),
-                        Cell::Text(s) => Ok(Some(s.as_str())),
-                        other => Err(wrong(k, other)),
-                    })
-                    .collect::<Result<StringArray, _>>()?,
-            ),
-            ColumnType::Integer => Arc::new(
-                cells
-                    .enumerate()
-                    .map(|(k, c)| match c {
-                        Cell::Null => Ok(None),
-                        Cell::Integer(v) => Ok(Some(*v)),
-                        other => Err(wrong(k, other)),
-                    })
-                    .collect::<Result<Int64Array, _>>()?,
-            ),
-            ColumnType::Float => Arc::new(
-                cells
-                    .enumerate()
-                    .map(|(k, c)| match c {
-                        Cell::Null => Ok(None),
-                        Cell::Float(v) => Ok(Some(*v)),
-                        other => Err(wrong(k, other)),
-                    })
-                    .collect::<Result<Float64Array, _>>()?,
-            ),
-            ColumnType::Flag => Arc::new(
-                cells
-                    .enumerate()
-                    .map(|(k, c)| match c {
-                        Cell::Null => Ok(None),
-                        Cell::Flag(v) => Ok(Some(*v)),
-                        other => Err(wrong(k, other)),
-                    })
-                    .collect::<Result<BooleanArray, _>>()?,
-            ),
+            ColumnType::Text => Arc::new(self.typed::<&str, StringArray>(cells(), i, |c| {
+                if let Cell::Text(s) = c {
+                    Some(s.as_str())
+                } else {
+                    None
+                }
+            })?),
+            ColumnType::Integer => Arc::new(self.typed::<i64, Int64Array>(cells(), i, |c| {
+                if let Cell::Integer(v) = c {
+                    Some(*v)
+                } else {
+                    None
+                }
+            })?),
+            ColumnType::Float => Arc::new(self.typed::<f64, Float64Array>(cells(), i, |c| {
+                if let Cell::Float(v) = c {
+                    Some(*v)
+                } else {
+                    None
+                }
+            })?),
+            ColumnType::Flag => Arc::new(self.typed::<bool, BooleanArray>(cells(), i, |c| {
+                if let Cell::Flag(v) = c {
+                    Some(*v)
+                } else {
+                    None
+                }
+            })?),
         };
         Ok(array)
+    }
+
+    /// Column `i`'s cells through `pick` (None for a cell of another
+    /// type, an error naming the row and column), nulls kept.
+    fn typed<'c, T, A: FromIterator<Option<T>>>(
+        &self,
+        cells: impl Iterator<Item = &'c Cell>,
+        i: usize,
+        pick: impl Fn(&'c Cell) -> Option<T>,
+    ) -> Result<A, BatchError> {
+        let name = &self.columns[i];
+        cells
+            .enumerate()
+            .map(|(k, c)| match (c, pick(c)) {
+                (Cell::Null, _) => Ok(None),
+                (_, Some(v)) => Ok(Some(v)),
+                (other, None) => Err(BatchError::Row {
+                    origin: self.origin.clone(),
+                    line: k + 1,
+                    reason: format!(
+                        "column {name}: {other:?} is not a {}",
+                        ColumnType::of(name).name()
+                    ),
+                }),
+            })
+            .collect()
     }
 
     /// Write the footer and hand back the output.
@@ -230,7 +239,7 @@ mod tests {
                     (ColumnType::Text, _) => Cell::Text(format!("{c} \"{k}\", é")),
                     (ColumnType::Integer, _) => Cell::Integer(-(k as i64) * 7 + i as i64),
                     (ColumnType::Float, _) => Cell::Float(0.1 * k as f64 + 1e-300 * i as f64),
-                    (ColumnType::Flag, _) => Cell::Flag(k % 2 == 0),
+                    (ColumnType::Flag, _) => Cell::Flag(k.is_multiple_of(2)),
                 })
                 .collect()
         };
