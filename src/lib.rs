@@ -12,6 +12,7 @@
 pub mod acquire;
 pub mod analysis;
 pub mod excitation;
+pub mod font;
 pub mod format;
 pub mod identify;
 pub mod model;

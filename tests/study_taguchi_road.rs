@@ -435,8 +435,10 @@ fn road_from_fit_brackets_the_nominal_rig() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// PNG is drawn now (tests/study_plot.rs); JPEG, like every ending but
+/// .svg and .png, is still refused before the study runs.
 #[test]
-fn png_figures_are_refused_before_the_study_runs() {
+fn jpeg_figures_are_refused_before_the_study_runs() {
     let out = Command::new(env!("CARGO_BIN_EXE_rigscope"))
         .args([
             "study",
@@ -444,12 +446,16 @@ fn png_figures_are_refused_before_the_study_runs() {
             "--rig",
             "half-car-indirect",
             "--plot",
-            "road.png",
+            "road.jpg",
         ])
         .output()
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("road.png") && err.contains("SVG"), "{err}");
+    assert!(
+        err.contains("road.jpg") && err.contains(".svg or .png"),
+        "{err}"
+    );
     assert!(out.stdout.is_empty());
+    assert!(!std::path::Path::new("road.jpg").exists());
 }

@@ -177,10 +177,14 @@ fn frf_table(h: &mut String, dwells: &[&SegmentReport], channels: &[&String]) {
     h.push_str("</table>\n");
 }
 
-/// A figure's SVG, or a visible note of why it could not be drawn.
+/// A figure's SVG, or a visible note of why it could not be drawn. The
+/// font is registered first: plotters lays out every label with it.
 fn figure(h: &mut String, draw: impl FnOnce(&mut String) -> Result<(), String>) {
     let mut svg = String::new();
-    match draw(&mut svg) {
+    let drawn = crate::font::register()
+        .map_err(|e| e.to_string())
+        .and_then(|()| draw(&mut svg));
+    match drawn {
         Ok(()) => h.push_str(&svg),
         Err(e) => {
             let _ = write!(h, "<p class=\"warn\">figure not drawn: {}</p>", esc(&e));

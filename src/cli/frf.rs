@@ -29,20 +29,36 @@ Every value is a peak amplitude for the given base amplitude.")]
 pub struct FrfArgs {
     #[command(flatten)]
     pub rig: RigArgs,
-    /// Peak base (road or shaker) displacement, m.
-    #[arg(long, value_name = "A")]
-    pub amplitude_m: f64,
-    /// Lowest frequency, Hz.
-    #[arg(long, default_value_t = 0.5, value_name = "F0")]
-    pub from_hz: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, default_value_t = 30.0, value_name = "F1")]
-    pub to_hz: f64,
+    #[command(flatten)]
+    pub band: SineBandArgs,
     /// Frequencies in the sweep (CSV and JSON; log spaced).
     #[arg(long, default_value_t = 300, value_name = "N")]
     pub points: usize,
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
+    #[command(flatten)]
+    pub input: WheelArgs,
+}
+
+/// The base sine and the band it is taken over: `frf` and every study
+/// but `road` take these.
+#[derive(Args, Debug, Clone)]
+pub struct SineBandArgs {
+    /// Peak base (road or shaker) displacement, m.
+    #[arg(long, value_name = "A")]
+    pub amplitude_m: f64,
+    /// Lowest frequency of the band, Hz.
+    #[arg(long, default_value_t = 0.5, value_name = "F0")]
+    pub from_hz: f64,
+    /// Highest frequency of the band, Hz.
+    #[arg(long, default_value_t = 30.0, value_name = "F1")]
+    pub to_hz: f64,
+}
+
+/// Which wheels a vehicle's road reaches, and when: `frf` and the
+/// frequency-domain studies take these.
+#[derive(Args, Debug, Clone)]
+pub struct WheelArgs {
     /// Vehicles: speed for the front-to-rear road delay.
     #[arg(long, default_value_t = 20.0, value_name = "KMH")]
     pub speed_kmh: f64,
@@ -50,6 +66,13 @@ pub struct FrfArgs {
     /// instead of all wheels on one road.
     #[arg(long, value_name = "WHEEL")]
     pub wheel: Option<String>,
+}
+
+impl WheelArgs {
+    /// The input pattern these flags ask for on `ss`.
+    pub fn pattern(&self, ss: &StateSpace) -> Result<InputPattern> {
+        pattern(ss, self.wheel.as_deref(), self.speed_kmh)
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -84,17 +107,24 @@ pub fn run(args: &FrfArgs) -> Result<()> {
     rig.model_for("frf")?;
     let model = Model::from_rig_finite(&rig)?;
     let ss = &model.ss;
-    let pattern = pattern(ss, args.wheel.as_deref(), args.speed_kmh)?;
+    let pattern = args.input.pattern(ss)?;
     check_finite(&rig, args)?;
-    let res = frf::resonances(ss, &pattern, 0, args.amplitude_m, args.from_hz, args.to_hz);
+    let res = frf::resonances(
+        ss,
+        &pattern,
+        0,
+        args.band.amplitude_m,
+        args.band.from_hz,
+        args.band.to_hz,
+    );
     let cols = simulation::columns(ss);
     let text = match args.format {
         Format::Table => table(&rig.name, &model, &pattern, args, &res, &cols),
         Format::Csv | Format::Json => {
-            let freqs = frf::log_grid(args.from_hz, args.to_hz, args.points);
+            let freqs = frf::log_grid(args.band.from_hz, args.band.to_hz, args.points);
             let rows: Vec<Vec<f64>> = freqs
                 .iter()
-                .map(|&f| row(ss, &pattern, &cols, f, args.amplitude_m))
+                .map(|&f| row(ss, &pattern, &cols, f, args.band.amplitude_m))
                 .collect();
             if args.format == Format::Csv {
                 csv(&cols, &freqs, &rows)
@@ -111,7 +141,7 @@ pub fn run(args: &FrfArgs) -> Result<()> {
 /// output shows, naming the column, the frequency and the rig value
 /// behind it: a table of NaN is not an answer.
 fn check_finite(rig: &rigscope::rig::Rig, args: &FrfArgs) -> Result<()> {
-    let mut grid = frf::log_grid(args.from_hz, args.to_hz, args.points);
+    let mut grid = frf::log_grid(args.band.from_hz, args.band.to_hz, args.points);
     grid.extend(table_freqs(args));
     let Some(what) = first_non_finite(rig, args, &grid) else {
         return Ok(());
@@ -131,10 +161,10 @@ fn first_non_finite(rig: &rigscope::rig::Rig, args: &FrfArgs, grid: &[f64]) -> O
         return Some("the model".to_string());
     };
     let ss = &model.ss;
-    let pattern = pattern(ss, args.wheel.as_deref(), args.speed_kmh).ok()?;
+    let pattern = args.input.pattern(ss).ok()?;
     let cols = simulation::columns(ss);
     grid.iter().find_map(|&f| {
-        let r = row(ss, &pattern, &cols, f, args.amplitude_m);
+        let r = row(ss, &pattern, &cols, f, args.band.amplitude_m);
         let i = r.iter().position(|v| !v.is_finite())?;
         Some(format!("{} at {f} Hz", cols[i].name))
     })
@@ -143,22 +173,29 @@ fn first_non_finite(rig: &rigscope::rig::Rig, args: &FrfArgs, grid: &[f64]) -> O
 /// The frequencies of the table's coarse sweep (about 1 Hz apart, at most
 /// 41 rows).
 fn table_freqs(args: &FrfArgs) -> Vec<f64> {
-    let steps = ((args.to_hz - args.from_hz) / 1.0).round().clamp(1.0, 40.0) as usize;
+    let steps = ((args.band.to_hz - args.band.from_hz) / 1.0)
+        .round()
+        .clamp(1.0, 40.0) as usize;
     (0..=steps)
-        .map(|k| args.from_hz + (args.to_hz - args.from_hz) * k as f64 / steps as f64)
+        .map(|k| {
+            args.band.from_hz + (args.band.to_hz - args.band.from_hz) * k as f64 / steps as f64
+        })
         .map(|f| if f == 0.0 { 1e-3 } else { f })
         .collect()
 }
 
 fn check_band(args: &FrfArgs) -> Result<()> {
-    if !(args.amplitude_m > 0.0 && args.amplitude_m.is_finite()) {
-        bail!("--amplitude-m must be > 0, got {}", args.amplitude_m);
+    if !(args.band.amplitude_m > 0.0 && args.band.amplitude_m.is_finite()) {
+        bail!("--amplitude-m must be > 0, got {}", args.band.amplitude_m);
     }
-    if !(args.from_hz >= 0.0 && args.to_hz > args.from_hz && args.to_hz.is_finite()) {
+    if !(args.band.from_hz >= 0.0
+        && args.band.to_hz > args.band.from_hz
+        && args.band.to_hz.is_finite())
+    {
         bail!(
             "need 0 <= --from-hz < --to-hz, got {} and {}",
-            args.from_hz,
-            args.to_hz
+            args.band.from_hz,
+            args.band.to_hz
         );
     }
     if args.points < 2 {
@@ -231,7 +268,7 @@ fn table(
     let _ = writeln!(
         s,
         "{name}: response to a {:.4} m base sine, {}-{} Hz",
-        args.amplitude_m, args.from_hz, args.to_hz
+        args.band.amplitude_m, args.band.from_hz, args.band.to_hz
     );
     let _ = writeln!(s, "\nresonances of the harvested power (first harvester):");
     let _ = writeln!(
@@ -278,7 +315,7 @@ fn table(
     }
     let _ = writeln!(s);
     for f in table_freqs(args) {
-        let r = row(ss, pattern, cols, f, args.amplitude_m);
+        let r = row(ss, pattern, cols, f, args.band.amplitude_m);
         let _ = write!(s, "{f:>8.2}");
         for (i, _) in &picked {
             let _ = write!(s, "  {:>14}", sig(r[*i]));

@@ -5,13 +5,14 @@
 //! where `--plot` says.
 
 use super::RigArgs;
-use super::frf::{Format, pattern, sig};
+use super::frf::{Format, SineBandArgs, WheelArgs, sig};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use rigscope::model::Model;
 use rigscope::study::metrics::{self, NAMES};
 use rigscope::study::params::{self, Base};
-use rigscope::study::{At, Band, Param, Point, PowerOf, Runner, optimize, plot, sweep};
+use rigscope::study::plot::{self, Figure as _};
+use rigscope::study::{At, Band, Param, Point, PowerOf, Runner, optimize, sweep};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -54,15 +55,8 @@ pub enum PowerArg {
 pub struct CommonArgs {
     #[command(flatten)]
     pub rig: RigArgs,
-    /// Peak base (road or shaker) displacement, m.
-    #[arg(long, value_name = "A")]
-    pub amplitude_m: f64,
-    /// Lowest frequency of the band, Hz.
-    #[arg(long, default_value_t = 0.5, value_name = "F0")]
-    pub from_hz: f64,
-    /// Highest frequency of the band, Hz.
-    #[arg(long, default_value_t = 30.0, value_name = "F1")]
-    pub to_hz: f64,
+    #[command(flatten)]
+    pub band: SineBandArgs,
     /// Frequencies of each power curve (log spaced), before the peak is refined.
     #[arg(long, default_value_t = 300, value_name = "N")]
     pub freq_points: usize,
@@ -73,12 +67,8 @@ pub struct CommonArgs {
     /// default: the highest peak.
     #[arg(long, value_name = "K")]
     pub resonance: Option<usize>,
-    /// Vehicles: speed for the front-to-rear road delay.
-    #[arg(long, default_value_t = 20.0, value_name = "KMH")]
-    pub speed_kmh: f64,
-    /// Vehicles: excite this wheel alone (front, rear, fl, fr, rl, rr).
-    #[arg(long, value_name = "WHEEL")]
-    pub wheel: Option<String>,
+    #[command(flatten)]
+    pub input: WheelArgs,
     /// The rig's coil wire length l0, m (Table 3.1: 110.2): needed by the
     /// derived parameters field_t and coil_length_m (B0 = Bl / l0).
     #[arg(long, value_name = "L0")]
@@ -95,14 +85,36 @@ pub struct CommonArgs {
     /// taguchi, as the thesis's Tables 5.3-5.6).
     #[arg(long, value_enum, value_name = "WHOSE")]
     pub power: Option<PowerArg>,
+    #[command(flatten)]
+    pub out: OutputArgs,
+}
+
+/// What a study writes, its figure, and the threads it runs on: every
+/// study takes these.
+#[derive(Args, Debug, Clone)]
+pub struct OutputArgs {
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
-    /// Draw the figure into this SVG file (.png is refused: SVG only).
-    #[arg(long, value_name = "FILE.svg")]
+    /// Draw the study's figure into this file: FILE.svg or FILE.png (the
+    /// format by the file name's ending).
+    #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
     /// Worker threads (default: every core).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+}
+
+impl OutputArgs {
+    /// The worker threads: `--threads`, or every core.
+    fn threads(&self) -> usize {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        self.threads.unwrap_or(cores).max(1)
+    }
+
+    /// The figure's format from `--plot`, checked before the study runs.
+    fn plot_format(&self) -> Result<Option<plot::Format>> {
+        self.plot.as_deref().map(plot_format).transpose()
+    }
 }
 
 #[derive(Args, Debug)]
@@ -112,7 +124,7 @@ Examples:
       --coil-length-m 110.2 --param field_t --from 0.0254 --to 1.2954 \\
       --points 51 --resonance 1 --plot b.svg
   rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 \\
-      --param windings --from 1 --to 10 --points 10
+      --param windings --from 1 --to 10 --points 10 --plot windings.png
   rigscope study sweep --rig thesis-2dof-halbach --amplitude-m 0.002 \\
       --coil-length-m 110.2 --param field_t --from 0.1 --to 1.3 --points 100 \\
       --param2 coil_length_m --from2 50 --to2 400 --points2 100
@@ -260,32 +272,29 @@ impl Runner for Threads {
 }
 
 fn runner(common: &CommonArgs, what: &'static str) -> Threads {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     Threads {
-        threads: common.threads.unwrap_or(cores).max(1),
+        threads: common.out.threads(),
         what,
     }
 }
 
 /// The base rig, the band and the fixed `--scale` values.
 fn setup(common: &CommonArgs) -> Result<(Base, Band, Point)> {
-    if let Some(path) = &common.plot {
-        check_plot_path(path)?;
-    }
+    common.out.plot_format()?;
     let rig = common.rig.load()?;
     rig.model_for("a study")?;
     let model = Model::from_rig(&rig)?;
-    let pattern = pattern(&model.ss, common.wheel.as_deref(), common.speed_kmh)?;
+    let pattern = common.input.pattern(&model.ss)?;
     let at = match (common.freq_hz, common.resonance) {
         (Some(f), _) => At::Freq(f),
         (None, Some(k)) => At::Resonance(k),
         (None, None) => At::Highest,
     };
     let band = Band {
-        from_hz: common.from_hz,
-        to_hz: common.to_hz,
+        from_hz: common.band.from_hz,
+        to_hz: common.band.to_hz,
         points: common.freq_points,
-        amplitude_m: common.amplitude_m,
+        amplitude_m: common.band.amplitude_m,
         at,
         pattern,
         power: match common.power {
@@ -319,27 +328,29 @@ fn laws(params: &[&Param]) -> Vec<&'static str> {
     out
 }
 
-/// Refuse a raster `--plot` before the study runs: plotters' bitmap
-/// backend draws text only through system font libraries (its `ttf`
-/// feature: font-kit, FreeType, Fontconfig) or a font file embedded in the
-/// binary (`ab_glyph`), and rigscope takes neither; the figures are SVG.
-fn check_plot_path(path: &std::path::Path) -> Result<()> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("png" | "jpg" | "jpeg" | "bmp" | "gif") => bail!(
-            "--plot {}: only SVG figures are drawn (plotters' bitmap backend needs system              font libraries to draw text); write FILE.svg and convert it, e.g.              `chromium --headless --screenshot=fig.png fig.svg`",
-            path.display()
+/// The figure format a `--plot` file name asks for by its ending; any
+/// other ending is refused before the study runs, naming what is drawn.
+fn plot_format(path: &std::path::Path) -> Result<plot::Format> {
+    let ext = path.extension().and_then(|e| e.to_str());
+    match ext.and_then(plot::Format::from_extension) {
+        Some(format) => Ok(format),
+        None => bail!(
+            "--plot {}: figures are drawn as {} (by the file name's ending); {} is not one of them",
+            path.display(),
+            plot::Format::ACCEPTED,
+            ext.map_or("a name without an ending".to_string(), |e| format!(".{e}"))
         ),
-        _ => Ok(()),
     }
 }
 
-fn write_plot(path: &std::path::Path, svg: &str) -> Result<()> {
-    check_plot_path(path)?;
-    std::fs::write(path, svg).with_context(|| format!("writing the figure {}", path.display()))?;
+/// Write the figure `draw` makes in the format `--plot` asks for.
+fn write_plot(
+    path: &std::path::Path,
+    draw: impl FnOnce(plot::Format) -> Result<Vec<u8>>,
+) -> Result<()> {
+    let bytes = draw(plot_format(path)?)?;
+    std::fs::write(path, bytes)
+        .with_context(|| format!("writing the figure {}", path.display()))?;
     eprintln!("figure written to {}", path.display());
     Ok(())
 }
@@ -378,15 +389,15 @@ fn run_sweep(args: &SweepArgs) -> Result<()> {
         .chain(spec.fixed.iter().map(|(p, _)| p))
         .collect();
     let laws = laws(&used);
-    let text = match c.format {
+    let text = match c.out.format {
         Format::Json => serde_json::to_string_pretty(&result.to_json(&laws))? + "\n",
         Format::Csv => sweep_csv(&result),
         Format::Table => sweep_table(&base.rig.name, &result, &laws, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.plot {
+    if let Some(path) = &c.out.plot {
         let line = args.line.as_deref().map(level_line).transpose()?;
-        write_plot(path, &sweep_plot(&result, metric, line)?)?;
+        write_plot(path, |format| sweep_plot(&result, metric, line, format))?;
     }
     Ok(())
 }
@@ -510,21 +521,27 @@ fn describe_at(at: At) -> String {
     }
 }
 
-fn sweep_plot(s: &sweep::Sweep, metric: &str, line: Option<(&str, f64)>) -> Result<String> {
+fn sweep_plot(
+    s: &sweep::Sweep,
+    metric: &str,
+    line: Option<(&str, f64)>,
+    format: plot::Format,
+) -> Result<Vec<u8>> {
     let z = s.column(metric);
     let title = format!("{metric} over {}", s.params.join(" and "));
-    let svg = match s.axes.as_slice() {
-        [x] => plot::lines(
-            &plot::Labels {
+    let bytes = match s.axes.as_slice() {
+        [x] => plot::Lines {
+            labels: &plot::Labels {
                 title: &title,
                 x: &s.params[0],
                 y: metric,
             },
             x,
-            &[(metric.to_string(), z)],
-            false,
-            false,
-        )?,
+            curves: &[(metric.to_string(), z)],
+            log_x: false,
+            log_y: false,
+        }
+        .render(format)?,
         [x, y] => {
             let grid: Vec<Vec<f64>> = z.chunks(y.len()).map(<[f64]>::to_vec).collect();
             let best = (s.values[s.best][0], s.values[s.best][1]);
@@ -534,25 +551,27 @@ fn sweep_plot(s: &sweep::Sweep, metric: &str, line: Option<(&str, f64)>) -> Resu
             {
                 eprintln!("(--line {name}: the grid does not cross it; no line drawn)");
             }
-            plot::map(
-                &plot::Labels {
+            let curve = level
+                .as_ref()
+                .filter(|(_, pts)| !pts.is_empty())
+                .map(|(n, pts)| (n.as_str(), pts.as_slice()));
+            plot::Map {
+                labels: &plot::Labels {
                     title: &title,
                     x: &s.params[0],
                     y: &s.params[1],
                 },
                 x,
                 y,
-                &grid,
+                z: &grid,
                 best,
-                level
-                    .as_ref()
-                    .filter(|(_, pts)| !pts.is_empty())
-                    .map(|(n, pts)| (n.as_str(), pts.as_slice())),
-            )?
+                curve,
+            }
+            .render(format)?
         }
         _ => bail!("a sweep has one or two parameters"),
     };
-    Ok(svg)
+    Ok(bytes)
 }
 
 fn run_optimize(args: &OptimizeArgs) -> Result<()> {
@@ -604,7 +623,7 @@ fn run_optimize(args: &OptimizeArgs) -> Result<()> {
         "evaluations": opt.evaluations,
         "laws": laws,
     });
-    let text = match c.format {
+    let text = match c.out.format {
         Format::Json => serde_json::to_string_pretty(&json)? + "\n",
         Format::Csv => {
             let mut s = String::from(
@@ -628,7 +647,7 @@ fn run_optimize(args: &OptimizeArgs) -> Result<()> {
         Format::Table => optimize_table(&base.rig.name, &opt, &spec, &laws),
     };
     print!("{text}");
-    if c.plot.is_some() {
+    if c.out.plot.is_some() {
         eprintln!("(optimize draws no figure: sweep the same parameters with --plot)");
     }
     Ok(())

@@ -1,13 +1,18 @@
-//! SVG figures of the studies, drawn with `plotters` into a string (the
-//! edge writes the file): a metric against one parameter, a metric over
-//! two (a colour map, the best point marked), percentile bands of a
-//! curve against frequency, and a Taguchi study's main effects. This module owns the drawing; it must not
-//! compute metrics or touch files.
+//! The figures of the studies, drawn with `plotters` into bytes (the edge
+//! writes the file): a metric against one parameter, a metric over two (a
+//! colour map, the best point marked), percentile bands of a curve against
+//! frequency, and a Taguchi study's main effects. Each figure is drawn by
+//! one piece of code, generic over the backend: SVG (text as `<text>`) or
+//! PNG (plotters' bitmap backend, text rasterised from the font embedded
+//! by [`crate::font`], encoded by the `png` crate). This module owns the
+//! drawing; it must not compute metrics or touch files.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::error::Error;
 
-type Svg<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+/// The whole figure, or a panel of it, on backend `DB`.
+pub type Area<DB> = DrawingArea<DB, Shift>;
 
 /// A figure that could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -15,16 +20,106 @@ pub enum PlotError {
     #[error("drawing the figure")]
     Draw {
         #[source]
-        source: DrawingAreaErrorKind<std::io::Error>,
+        source: Box<dyn Error + Send + Sync>,
     },
     #[error("nothing finite to plot for {what}")]
     Empty { what: String },
+    #[error(transparent)]
+    Font(#[from] crate::font::FontError),
+    #[error("encoding the PNG ({width} x {height} pixels)")]
+    Png {
+        width: u32,
+        height: u32,
+        #[source]
+        source: png::EncodingError,
+    },
 }
 
-impl From<DrawingAreaErrorKind<std::io::Error>> for PlotError {
-    fn from(source: DrawingAreaErrorKind<std::io::Error>) -> Self {
-        PlotError::Draw { source }
+impl<E: Error + Send + Sync + 'static> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(source: DrawingAreaErrorKind<E>) -> Self {
+        PlotError::Draw {
+            source: Box::new(source),
+        }
     }
+}
+
+/// What a figure is drawn as.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Png,
+}
+
+impl Format {
+    /// The file name endings a figure can be written to, for messages.
+    pub const ACCEPTED: &'static str = ".svg or .png";
+
+    /// The format a file name ending asks for (`svg`, `png`, any case).
+    pub fn from_extension(ext: &str) -> Option<Format> {
+        match ext.to_ascii_lowercase().as_str() {
+            "svg" => Some(Format::Svg),
+            "png" => Some(Format::Png),
+            _ => None,
+        }
+    }
+}
+
+/// One figure, drawn by one piece of code on any backend.
+pub trait Figure {
+    /// Width and height, pixels.
+    fn size(&self) -> (u32, u32) {
+        SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static;
+
+    /// The figure as `format`: the bytes of an SVG document or a PNG file.
+    fn render(&self, format: Format) -> Result<Vec<u8>, PlotError>
+    where
+        Self: Sized,
+    {
+        crate::font::register()?;
+        let size = self.size();
+        match format {
+            Format::Svg => {
+                let mut out = String::new();
+                {
+                    let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+                    self.draw(&root)?;
+                    root.present()?;
+                }
+                Ok(out.into_bytes())
+            }
+            Format::Png => {
+                let (width, height) = size;
+                let mut rgb = vec![0u8; width as usize * height as usize * 3];
+                {
+                    let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                    self.draw(&root)?;
+                    root.present()?;
+                }
+                encode_png(&rgb, width, height).map_err(|source| PlotError::Png {
+                    width,
+                    height,
+                    source,
+                })
+            }
+        }
+    }
+}
+
+/// 8-bit RGB rows into a PNG file's bytes.
+fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(out)
 }
 
 const SIZE: (u32, u32) = (900, 560);
@@ -59,16 +154,26 @@ fn positive_range(values: impl Iterator<Item = f64>, what: &str) -> Result<(f64,
 
 /// Curves `y(x)` on one chart, each with a legend name; `log_x` and
 /// `log_y` pick log axes (non-positive values are left out there).
-pub fn lines(
-    labels: &Labels,
-    x: &[f64],
-    curves: &[(String, Vec<f64>)],
-    log_x: bool,
-    log_y: bool,
-) -> Result<String, PlotError> {
-    let mut out = String::new();
+pub struct Lines<'a> {
+    pub labels: &'a Labels<'a>,
+    pub x: &'a [f64],
+    pub curves: &'a [(String, Vec<f64>)],
+    pub log_x: bool,
+    pub log_y: bool,
+}
+
+impl Figure for Lines<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
     {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        let Lines {
+            labels,
+            x,
+            curves,
+            log_x,
+            log_y,
+        } = *self;
         root.fill(&WHITE)?;
         let all_y = || curves.iter().flat_map(|(_, y)| y.iter().copied());
         let (x0, x1) = if log_x {
@@ -83,11 +188,11 @@ pub fn lines(
             (a.min(0.0), b * 1.05)
         };
         match (log_x, log_y) {
-            (false, false) => draw_lines(&root, labels, x, curves, x0..x1, y0..y1)?,
-            (true, false) => draw_lines(&root, labels, x, curves, (x0..x1).log_scale(), y0..y1)?,
-            (false, true) => draw_lines(&root, labels, x, curves, x0..x1, (y0..y1).log_scale())?,
+            (false, false) => draw_lines(root, labels, x, curves, x0..x1, y0..y1)?,
+            (true, false) => draw_lines(root, labels, x, curves, (x0..x1).log_scale(), y0..y1)?,
+            (false, true) => draw_lines(root, labels, x, curves, x0..x1, (y0..y1).log_scale())?,
             (true, true) => draw_lines(
-                &root,
+                root,
                 labels,
                 x,
                 curves,
@@ -95,9 +200,8 @@ pub fn lines(
                 (y0..y1).log_scale(),
             )?,
         }
-        root.present()?;
+        Ok(())
     }
-    Ok(out)
 }
 
 fn palette(i: usize) -> RGBColor {
@@ -114,8 +218,8 @@ fn palette(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
 
-fn draw_lines<X, Y>(
-    root: &Svg,
+fn draw_lines<DB, X, Y>(
+    root: &Area<DB>,
     labels: &Labels,
     x: &[f64],
     curves: &[(String, Vec<f64>)],
@@ -123,6 +227,8 @@ fn draw_lines<X, Y>(
     yr: Y,
 ) -> Result<(), PlotError>
 where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
     X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
     Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
     X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
@@ -182,17 +288,28 @@ fn ramp(t: f64) -> RGBColor {
 
 /// A colour map of `z[i][j]` over `x[i]`, `y[j]`, the best cell marked,
 /// and an optional curve drawn over it (e.g. a constraint, Fig 3.17).
-pub fn map(
-    labels: &Labels,
-    x: &[f64],
-    y: &[f64],
-    z: &[Vec<f64>],
-    best: (f64, f64),
-    curve: Option<(&str, &[(f64, f64)])>,
-) -> Result<String, PlotError> {
-    let mut out = String::new();
+pub struct Map<'a> {
+    pub labels: &'a Labels<'a>,
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub z: &'a [Vec<f64>],
+    pub best: (f64, f64),
+    pub curve: Option<(&'a str, &'a [(f64, f64)])>,
+}
+
+impl Figure for Map<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
     {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        let Map {
+            labels,
+            x,
+            y,
+            z,
+            best,
+            curve,
+        } = *self;
         root.fill(&WHITE)?;
         let (main, bar) = root.split_horizontally(SIZE.0 - 110);
         let (x0, x1) = range(x.iter().copied(), labels.x)?;
@@ -242,13 +359,14 @@ pub fn map(
                 .draw()?;
         }
         chart.draw_series(std::iter::once(Cross::new(best, 8, WHITE.stroke_width(3))))?;
-        colour_bar(&bar, z0, z1)?;
-        root.present()?;
+        colour_bar(&bar, z0, z1)
     }
-    Ok(out)
 }
 
-fn colour_bar(area: &Svg, z0: f64, z1: f64) -> Result<(), PlotError> {
+fn colour_bar<DB: DrawingBackend>(area: &Area<DB>, z0: f64, z1: f64) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
     let mut chart = ChartBuilder::on(area)
         .margin_top(45)
         .margin_bottom(60)
@@ -273,23 +391,34 @@ fn colour_bar(area: &Svg, z0: f64, z1: f64) -> Result<(), PlotError> {
 
 /// Percentile bands of a curve against frequency: the 5-95 % band
 /// shaded, the median drawn, on a log power axis.
-pub fn bands(
-    labels: &Labels,
-    freqs: &[f64],
-    p5: &[f64],
-    p50: &[f64],
-    p95: &[f64],
-    nominal: Option<&[f64]>,
-) -> Result<String, PlotError> {
-    let mut out = String::new();
+pub struct Bands<'a> {
+    pub labels: &'a Labels<'a>,
+    pub freqs: &'a [f64],
+    pub p5: &'a [f64],
+    pub p50: &'a [f64],
+    pub p95: &'a [f64],
+    pub nominal: Option<&'a [f64]>,
+}
+
+impl Figure for Bands<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
     {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        let Bands {
+            labels,
+            freqs,
+            p5,
+            p50,
+            p95,
+            nominal,
+        } = *self;
         root.fill(&WHITE)?;
         let (x0, x1) = range(freqs.iter().copied(), labels.x)?;
         let (y0, y1) = positive_range(p5.iter().chain(p95).copied(), labels.y)?;
         // A margin above and below the band, so it does not touch the frame.
         let (y0, y1) = (y0 / 1.5, y1 * 1.5);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(labels.title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(45)
@@ -338,39 +467,47 @@ pub fn bands(
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()?;
-        root.present()?;
+        Ok(())
     }
-    Ok(out)
 }
 
 /// The main-effects chart of a Taguchi study: one panel per target
 /// metric, each factor's level averages joined left (level 1) to right,
 /// the grand mean as a grey line (thesis Fig 5.7).
-pub fn main_effects(
-    title: &str,
-    factors: &[String],
-    effects: &[crate::study::taguchi::Effects],
-) -> Result<String, PlotError> {
-    let mut out = String::new();
-    {
-        let panels = effects.len().max(1);
-        let size = (SIZE.0, 60 + 300 * panels as u32);
-        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
-        root.fill(&WHITE)?;
-        let root = root.titled(title, ("sans-serif", 20))?;
-        for (area, e) in root.split_evenly((panels, 1)).iter().zip(effects) {
-            effects_panel(area, factors, e)?;
-        }
-        root.present()?;
-    }
-    Ok(out)
+pub struct MainEffects<'a> {
+    pub title: &'a str,
+    pub factors: &'a [String],
+    pub effects: &'a [crate::study::taguchi::Effects],
 }
 
-fn effects_panel(
-    area: &Svg,
+impl Figure for MainEffects<'_> {
+    fn size(&self) -> (u32, u32) {
+        let panels = self.effects.len().max(1);
+        (SIZE.0, 60 + 300 * panels as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &Area<DB>) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let panels = self.effects.len().max(1);
+        root.fill(&WHITE)?;
+        let root = root.titled(self.title, ("sans-serif", 20))?;
+        for (area, e) in root.split_evenly((panels, 1)).iter().zip(self.effects) {
+            effects_panel(area, self.factors, e)?;
+        }
+        Ok(())
+    }
+}
+
+fn effects_panel<DB: DrawingBackend>(
+    area: &Area<DB>,
     factors: &[String],
     e: &crate::study::taguchi::Effects,
-) -> Result<(), PlotError> {
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
     let n = factors.len();
     let (y0, y1) = range(e.averages.iter().flatten().copied(), e.metric)?;
     let pad = 0.12 * (y1 - y0);
@@ -425,38 +562,61 @@ fn effects_panel(
 mod tests {
     use super::*;
 
+    const X: [f64; 3] = [1.0, 2.0, 3.0];
+
+    /// One curve over `X` titled `title`, as `format`.
+    fn curve(title: &str, y: Vec<f64>, format: Format) -> Result<Vec<u8>, PlotError> {
+        let labels = Labels {
+            title,
+            x: "bl_tm",
+            y: "peak_power_w",
+        };
+        let curves = [("a".to_string(), y)];
+        let figure = Lines {
+            labels: &labels,
+            x: &X,
+            curves: &curves,
+            log_x: false,
+            log_y: false,
+        };
+        figure.render(format)
+    }
+
     #[test]
     fn line_plot_is_svg_with_its_labels() {
-        let x = [1.0, 2.0, 3.0];
-        let svg = lines(
-            &Labels {
-                title: "t",
-                x: "bl_tm",
-                y: "peak_power_w",
-            },
-            &x,
-            &[("a".into(), vec![1.0, 4.0, 2.0])],
-            false,
-            false,
-        )
-        .unwrap();
+        let svg = String::from_utf8(curve("t", vec![1.0, 4.0, 2.0], Format::Svg).unwrap()).unwrap();
         assert!(svg.starts_with("<svg"), "{}", &svg[..50]);
         assert!(svg.contains("peak_power_w") && svg.contains("<polyline"));
     }
 
+    /// The PNG decodes (with the `png` crate's decoder) to the figure's
+    /// size, and the same figure with another title differs: text is
+    /// drawn, not left out.
+    #[test]
+    fn line_plot_png_decodes_and_draws_its_text() {
+        let bytes = curve("t", vec![1.0, 4.0, 2.0], Format::Png).unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(&bytes));
+        let mut reader = decoder.read_info().unwrap();
+        let mut rgb = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut rgb).unwrap();
+        assert_eq!((info.width, info.height), SIZE);
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        let renamed = curve("another title", vec![1.0, 4.0, 2.0], Format::Png).unwrap();
+        assert_ne!(bytes, renamed, "the title drew nothing");
+    }
+
+    #[test]
+    fn formats_by_extension() {
+        assert_eq!(Format::from_extension("PNG"), Some(Format::Png));
+        assert_eq!(Format::from_extension("svg"), Some(Format::Svg));
+        assert_eq!(Format::from_extension("jpg"), None);
+    }
+
     #[test]
     fn nothing_finite_is_an_error() {
-        let r = lines(
-            &Labels {
-                title: "t",
-                x: "x",
-                y: "y",
-            },
-            &[1.0],
-            &[("a".into(), vec![f64::NAN])],
-            false,
-            false,
-        );
-        assert!(matches!(r, Err(PlotError::Empty { .. })));
+        for format in [Format::Svg, Format::Png] {
+            let r = curve("t", vec![f64::NAN; 3], format);
+            assert!(matches!(r, Err(PlotError::Empty { .. })), "{format:?}");
+        }
     }
 }

@@ -7,7 +7,8 @@ use super::{CommonArgs, describe_at, runner, setup, write_plot};
 use crate::cli::frf::{Format, sig};
 use anyhow::{Context, Result};
 use clap::Args;
-use rigscope::study::{montecarlo, plot};
+use rigscope::study::montecarlo;
+use rigscope::study::plot::{self, Figure as _};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -70,7 +71,7 @@ pub fn run(args: &MonteCarloArgs) -> Result<()> {
         band,
     };
     let mc = montecarlo::run(&base, &spec, &runner(c, "montecarlo"))?;
-    let text = match c.format {
+    let text = match c.out.format {
         Format::Json => serde_json::to_string_pretty(&mc.to_json())? + "\n",
         Format::Csv => {
             let mut s =
@@ -87,26 +88,27 @@ pub fn run(args: &MonteCarloArgs) -> Result<()> {
         Format::Table => montecarlo_table(&base.rig.name, &mc, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.plot {
+    if let Some(path) = &c.out.plot {
         let title = format!(
             "{}: power ratio, {} samples varying {}",
             base.rig.name,
             mc.samples,
             mc.params.join(", ")
         );
-        let svg = plot::bands(
-            &plot::Labels {
-                title: &title,
-                x: "freq_hz",
-                y: "power_ratio_w_per_m2",
-            },
-            &mc.freqs,
-            &mc.p5,
-            &mc.p50,
-            &mc.p95,
-            Some(&mc.nominal),
-        )?;
-        write_plot(path, &svg)?;
+        let labels = plot::Labels {
+            title: &title,
+            x: "freq_hz",
+            y: "power_ratio_w_per_m2",
+        };
+        let figure = plot::Bands {
+            labels: &labels,
+            freqs: &mc.freqs,
+            p5: &mc.p5,
+            p50: &mc.p50,
+            p95: &mc.p95,
+            nominal: Some(&mc.nominal),
+        };
+        write_plot(path, |format| Ok(figure.render(format)?))?;
     }
     Ok(())
 }

@@ -3,15 +3,16 @@
 //! per km, comfort, tyre load and travel per class as a table, CSV or
 //! JSON; `--from-fit` adds the fit's prediction interval.
 
-use super::{Threads, write_plot};
+use super::{OutputArgs, Threads, write_plot};
 use crate::cli::RigArgs;
 use crate::cli::frf::{Format, sig};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::model::Model;
+use rigscope::study::montecarlo;
 use rigscope::study::params::Base;
+use rigscope::study::plot::{self, Figure as _};
 use rigscope::study::road::{self, Class, Drive, FitInterval, Spread};
-use rigscope::study::{montecarlo, plot};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -20,7 +21,7 @@ use std::path::PathBuf;
 #[command(after_help = "\
 Examples:
   rigscope study road --rig half-car-indirect --class A,C,E --speed-kmh 20 \\
-      --duration-s 100 --seeds 10
+      --duration-s 100 --seeds 10 --plot road.png
   rigscope study road --rig quarter-car-indirect --class C --speed-kmh 60 \\
       --duration-s 30 --seeds 4 --format json
 
@@ -34,7 +35,8 @@ tyre (base) force. Travel: RMS and largest strut displacement. Expected:
 the same means over every road of the class, from the frequency response
 and the road PSD. --from-fit draws rigs from the fit's covariance (as
 study montecarlo --from-fit does) and gives the 95 % interval of the
-expected total power.")]
+expected total power. --plot draws the mean total power per class, the
+seeds' smallest and largest, and the expectation.")]
 pub struct RoadArgs {
     #[command(flatten)]
     pub rig: RigArgs,
@@ -68,20 +70,14 @@ pub struct RoadArgs {
     pub fit_samples: usize,
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub fit_seed: u64,
-    #[arg(long, value_enum, default_value_t = Format::Table)]
-    pub format: Format,
-    /// Draw mean total power per class (seeds' range, expectation) here.
-    #[arg(long, value_name = "FILE.svg")]
-    pub plot: Option<PathBuf>,
-    /// Worker threads (default: every core).
-    #[arg(long, value_name = "N")]
-    pub threads: Option<usize>,
+    // --plot draws the mean total power per class, the seeds' range and
+    // the expectation (the help's closing paragraph says so).
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 pub fn run(args: &RoadArgs) -> Result<()> {
-    if let Some(path) = &args.plot {
-        super::check_plot_path(path)?;
-    }
+    args.out.plot_format()?;
     let rig = args.rig.load()?;
     rig.model_for("study road")?;
     let model = Model::from_rig_finite(&rig)?;
@@ -102,8 +98,7 @@ pub fn run(args: &RoadArgs) -> Result<()> {
     if !(args.speed_kmh > 0.0 && args.speed_kmh.is_finite()) {
         bail!("--speed-kmh must be > 0, got {}", args.speed_kmh);
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = args.threads.unwrap_or(cores).max(1);
+    let threads = args.out.threads();
     let classes = road::run(
         &model,
         &spec,
@@ -132,7 +127,7 @@ pub fn run(args: &RoadArgs) -> Result<()> {
         None => Vec::new(),
     };
     let names = corners(&model);
-    let text = match args.format {
+    let text = match args.out.format {
         Format::Json => {
             serde_json::to_string_pretty(&to_json(&spec, &names, &classes, &fit))? + "\n"
         }
@@ -140,8 +135,8 @@ pub fn run(args: &RoadArgs) -> Result<()> {
         Format::Table => table(&rig.name, &spec, &names, &classes, &fit),
     };
     print!("{text}");
-    if let Some(path) = &args.plot {
-        write_plot(path, &figure(&rig.name, &spec, &classes)?)?;
+    if let Some(path) = &args.out.plot {
+        write_plot(path, |format| figure(&rig.name, &spec, &classes, format))?;
     }
     Ok(())
 }
@@ -391,7 +386,12 @@ fn table(
     s
 }
 
-fn figure(rig: &str, spec: &road::Spec, classes: &[Class]) -> Result<String> {
+fn figure(
+    rig: &str,
+    spec: &road::Spec,
+    classes: &[Class],
+    format: plot::Format,
+) -> Result<Vec<u8>> {
     let x: Vec<f64> = classes
         .iter()
         .map(|c| (c.class.as_bytes()[0] - b'A') as f64)
@@ -424,5 +424,12 @@ fn figure(rig: &str, spec: &road::Spec, classes: &[Class]) -> Result<String> {
         x: "ISO 8608 class (A = 0, B = 1, ...)",
         y: "mean total power, W",
     };
-    Ok(plot::lines(&labels, &x, &curves, false, true)?)
+    let figure = plot::Lines {
+        labels: &labels,
+        x: &x,
+        curves: &curves,
+        log_x: false,
+        log_y: true,
+    };
+    Ok(figure.render(format)?)
 }

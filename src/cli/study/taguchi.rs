@@ -7,9 +7,10 @@ use super::{CommonArgs, describe_at, runner, setup, write_plot};
 use crate::cli::frf::{Format, sig};
 use anyhow::Result;
 use clap::Args;
+use rigscope::study::PowerOf;
 use rigscope::study::metrics::{self, NAMES};
+use rigscope::study::plot::{self, Figure as _};
 use rigscope::study::taguchi::{self, Design, Factor, Taguchi};
-use rigscope::study::{PowerOf, plot};
 use std::fmt::Write as _;
 
 #[derive(Args, Debug)]
@@ -76,20 +77,25 @@ pub fn run(args: &TaguchiArgs) -> Result<()> {
         targets,
     };
     let t = taguchi::run(&base, &spec, &runner(c, "taguchi"))?;
-    let text = match c.format {
+    let text = match c.out.format {
         Format::Json => serde_json::to_string_pretty(&t.to_json())? + "\n",
         Format::Csv => csv(&t),
         Format::Table => table(&base.rig.name, &t, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.plot {
+    if let Some(path) = &c.out.plot {
         let names: Vec<String> = t.factors.iter().map(|f| f.name.clone()).collect();
         let title = format!(
             "{}: main effects, Taguchi {}",
             base.rig.name,
             t.design.name()
         );
-        write_plot(path, &plot::main_effects(&title, &names, &t.effects)?)?;
+        let figure = plot::MainEffects {
+            title: &title,
+            factors: &names,
+            effects: &t.effects,
+        };
+        write_plot(path, |format| Ok(figure.render(format)?))?;
     }
     Ok(())
 }
