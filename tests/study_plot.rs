@@ -284,3 +284,39 @@ fn other_figure_formats_are_refused_naming_svg_and_png() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An existing figure is kept unless `--force`, as every other output,
+/// and refused before the study runs.
+#[test]
+fn an_existing_figure_is_kept_without_force() {
+    let dir = scratch("force");
+    let path = dir.join("b.svg");
+    std::fs::write(&path, "keep me").unwrap();
+    let mut args = vec!["study", "sweep"];
+    args.extend_from_slice(&HALBACH);
+    args.extend_from_slice(&[
+        "--param",
+        "windings",
+        "--from",
+        "1",
+        "--to",
+        "2",
+        "--points",
+        "3",
+        "--plot",
+        path.to_str().unwrap(),
+    ]);
+    let out = run(&args);
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty(), "the study ran before the refusal");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("b.svg already exists; pass --force to overwrite it"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), "keep me");
+    args.push("--force");
+    run_ok(&args);
+    assert!(std::fs::read_to_string(&path).unwrap().contains("<svg"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

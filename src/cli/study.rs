@@ -6,6 +6,7 @@
 
 use super::RigArgs;
 use super::frf::{Format, SineBandArgs, WheelArgs, sig};
+use super::output::OutputFile;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use rigscope::model::Model;
@@ -102,6 +103,9 @@ pub struct OutputArgs {
     /// Worker threads (default: every core).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// Overwrite the --plot file if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl OutputArgs {
@@ -112,7 +116,14 @@ impl OutputArgs {
     }
 
     /// The figure's format from `--plot`, checked before the study runs.
+    /// An existing file is refused here too, unless `--force`.
     fn plot_format(&self) -> Result<Option<plot::Format>> {
+        if let Some(path) = self.plot.as_ref().filter(|p| p.exists() && !self.force) {
+            bail!(
+                "--plot {} already exists; pass --force to overwrite it",
+                path.display()
+            );
+        }
         self.plot.as_deref().map(plot_format).transpose()
     }
 }
@@ -344,13 +355,14 @@ fn plot_format(path: &std::path::Path) -> Result<plot::Format> {
 }
 
 /// Write the figure `draw` makes in the format `--plot` asks for.
-fn write_plot(
-    path: &std::path::Path,
-    draw: impl FnOnce(plot::Format) -> Result<Vec<u8>>,
-) -> Result<()> {
+fn write_plot(out: &OutputArgs, draw: impl FnOnce(plot::Format) -> Result<Vec<u8>>) -> Result<()> {
+    let Some(path) = out.plot.as_deref() else {
+        return Ok(());
+    };
     let bytes = draw(plot_format(path)?)?;
-    std::fs::write(path, bytes)
-        .with_context(|| format!("writing the figure {}", path.display()))?;
+    let mut file = OutputFile::create(path, out.force)?;
+    file.write_all(&bytes)?;
+    file.finish()?;
     eprintln!("figure written to {}", path.display());
     Ok(())
 }
@@ -395,9 +407,9 @@ fn run_sweep(args: &SweepArgs) -> Result<()> {
         Format::Table => sweep_table(&base.rig.name, &result, &laws, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.out.plot {
+    if c.out.plot.is_some() {
         let line = args.line.as_deref().map(level_line).transpose()?;
-        write_plot(path, |format| sweep_plot(&result, metric, line, format))?;
+        write_plot(&c.out, |format| sweep_plot(&result, metric, line, format))?;
     }
     Ok(())
 }

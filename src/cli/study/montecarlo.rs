@@ -88,7 +88,7 @@ pub fn run(args: &MonteCarloArgs) -> Result<()> {
         Format::Table => montecarlo_table(&base.rig.name, &mc, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.out.plot {
+    if c.out.plot.is_some() {
         let title = format!(
             "{}: power ratio, {} samples varying {}",
             base.rig.name,
@@ -108,7 +108,7 @@ pub fn run(args: &MonteCarloArgs) -> Result<()> {
             p95: &mc.p95,
             nominal: Some(&mc.nominal),
         };
-        write_plot(path, |format| Ok(figure.render(format)?))?;
+        write_plot(&c.out, |format| Ok(figure.render(format)?))?;
     }
     Ok(())
 }

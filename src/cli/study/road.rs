@@ -135,8 +135,10 @@ pub fn run(args: &RoadArgs) -> Result<()> {
         Format::Table => table(&rig.name, &spec, &names, &classes, &fit),
     };
     print!("{text}");
-    if let Some(path) = &args.out.plot {
-        write_plot(path, |format| figure(&rig.name, &spec, &classes, format))?;
+    if args.out.plot.is_some() {
+        write_plot(&args.out, |format| {
+            figure(&rig.name, &spec, &classes, format)
+        })?;
     }
     Ok(())
 }

@@ -83,7 +83,7 @@ pub fn run(args: &TaguchiArgs) -> Result<()> {
         Format::Table => table(&base.rig.name, &t, &spec),
     };
     print!("{text}");
-    if let Some(path) = &c.out.plot {
+    if c.out.plot.is_some() {
         let names: Vec<String> = t.factors.iter().map(|f| f.name.clone()).collect();
         let title = format!(
             "{}: main effects, Taguchi {}",
@@ -95,7 +95,7 @@ pub fn run(args: &TaguchiArgs) -> Result<()> {
             factors: &names,
             effects: &t.effects,
         };
-        write_plot(path, |format| Ok(figure.render(format)?))?;
+        write_plot(&c.out, |format| Ok(figure.render(format)?))?;
     }
     Ok(())
 }
