@@ -9,8 +9,11 @@ Prints one markdown row per compression: samples, wall seconds of the
 write loop (file open to finish) and million samples per wall second, then
 the same for CPU seconds (the fair figure on a shared machine).
 
-    bench_writers.py IN.mcap OUT_DIR
+    bench_writers.py IN.mcap OUT_DIR [RUNS]
+
+Each row is the median of RUNS (default 1) writes, by CPU time.
 """
+import os
 import struct
 import sys
 import time
@@ -100,12 +103,15 @@ def write(path, topic, schema, blocks, compression):
 
 def main():
     src, out_dir = sys.argv[1], sys.argv[2]
+    runs = int(sys.argv[3]) if len(sys.argv) > 3 else 1
     topic, schema, blocks = read_blocks(src)
     samples = sum(len(b[4]) for b in blocks)
+    out = f"{out_dir}/bench-writers-py.mcap"
     for name, c in [("zstd (default)", CompressionType.ZSTD), ("lz4", CompressionType.LZ4)]:
-        wall, cpu = write(f"{out_dir}/bench-writers-py.mcap", topic, schema, blocks, c)
+        times = sorted(write(out, topic, schema, blocks, c)[::-1] for _ in range(runs))
+        cpu, wall = times[len(times) // 2]
         print(f"| python mcap writer, {name} | {samples} | {wall:.3f} | {samples / wall / 1e6:.1f}"
-              f" | {cpu:.3f} | {samples / cpu / 1e6:.1f} |")
+              f" | {cpu:.3f} | {samples / cpu / 1e6:.1f} | {os.path.getsize(out)} |")
 
 
 if __name__ == "__main__":

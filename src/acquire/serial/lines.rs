@@ -11,6 +11,7 @@
 //! error; only a layout that cannot work (a field past the end of the line,
 //! a header name that is not there) is, at the first line that shows it.
 
+use super::number::parse_f64;
 use crate::acquire::report::{InputReport, RejectedItem, excerpt};
 use crate::rig::{Channel, Delimiter, FieldRef, Origin, TimeUnit};
 use std::io::Read;
@@ -506,8 +507,7 @@ impl LineDecoder {
                 return;
             }
             let bad_time = layout.time_field == Some(i) && parse_time_ns(f.trim(), unit).is_none();
-            let bad_value =
-                !layout.field_channels[i].is_empty() && f.trim().parse::<f64>().is_err();
+            let bad_value = !layout.field_channels[i].is_empty() && parse_f64(f.trim()).is_none();
             clean &= !(bad_time || bad_value);
         });
         clean && count == layout.fields
@@ -691,13 +691,13 @@ impl LineDecoder {
             if feeds.is_empty() {
                 return;
             }
-            match f.parse::<f64>() {
-                Ok(raw) => {
+            match parse_f64(f) {
+                Some(raw) => {
                     for &c in feeds {
                         values[c] = raw * channels[c].scale + channels[c].offset;
                     }
                 }
-                Err(_) => bad.extend_from_slice(feeds),
+                None => bad.extend_from_slice(feeds),
             }
         });
         if count != layout.fields {

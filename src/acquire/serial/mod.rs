@@ -1,7 +1,8 @@
 //! Serial-port acquisition: delimited text lines from a device (or a CSV
 //! file) into timestamped sample blocks.
 //!
-//! `lines` is the pure decoder (bytes in, rows out); `clock` estimates the
+//! `lines` is the pure decoder (bytes in, rows out), `number` its field
+//! parser; `clock` estimates the
 //! device-to-host clock offset; `source` is the thin edge that reads a port
 //! on its own thread, reconnects after an unplug and sends blocks and events
 //! through [`SourceOutput`](crate::acquire::SourceOutput). Nothing here
@@ -11,6 +12,7 @@ pub mod bench;
 pub mod clock;
 pub mod fields;
 pub mod lines;
+pub mod number;
 pub mod source;
 
 pub use clock::ClockOffset;
