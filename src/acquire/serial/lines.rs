@@ -836,7 +836,7 @@ pub fn parse_time_ns(text: &str, unit: TimeUnit) -> Option<i64> {
     }
     let exponent = match b.get(i) {
         None => 0,
-        Some(_) => parse_exponent(&b[i + 1..])?,
+        Some(_) => super::number::exponent(&b[i + 1..], 3)?,
     };
     let unit_exponent = match unit {
         TimeUnit::S => 9,
@@ -854,21 +854,6 @@ pub fn parse_time_ns(text: &str, unit: TimeUnit) -> Option<i64> {
         (mantissa + divisor / 2) / divisor
     };
     i64::try_from(if negative { -magnitude } else { magnitude }).ok()
-}
-
-fn parse_exponent(b: &[u8]) -> Option<i32> {
-    let (negative, digits) = match b.first()? {
-        b'-' => (true, &b[1..]),
-        b'+' => (false, &b[1..]),
-        _ => (false, b),
-    };
-    if digits.is_empty() || digits.len() > 3 || !digits.iter().all(u8::is_ascii_digit) {
-        return None;
-    }
-    let e = digits
-        .iter()
-        .fold(0i32, |e, &d| e * 10 + i32::from(d - b'0'));
-    Some(if negative { -e } else { e })
 }
 
 #[cfg(test)]

@@ -69,7 +69,7 @@ fn fast_path(b: &[u8]) -> Option<f64> {
     }
     let exponent = match b.get(i) {
         None => 0,
-        Some(b'e' | b'E') => exponent(&b[i + 1..])?,
+        Some(b'e' | b'E') => exponent(&b[i + 1..], 4)?,
         Some(_) => return None,
     };
     let q = exponent - i32::try_from(fraction_digits).ok()?;
@@ -139,15 +139,15 @@ fn eight_digits(v: u64) -> u64 {
     (v1.wrapping_add(v2) >> 32) as u32 as u64
 }
 
-/// The digits after `e`: an optional sign and 1 to 4 digits (longer ones
-/// are left to `str::parse`).
-fn exponent(b: &[u8]) -> Option<i32> {
+/// The digits after `e`: an optional sign and 1 to `max_digits` digits
+/// (here 4: longer ones are left to `str::parse`; timestamps allow 3).
+pub(super) fn exponent(b: &[u8], max_digits: usize) -> Option<i32> {
     let (negative, digits) = match b.first()? {
         b'-' => (true, &b[1..]),
         b'+' => (false, &b[1..]),
         _ => (false, b),
     };
-    if digits.is_empty() || digits.len() > 4 || !digits.iter().all(u8::is_ascii_digit) {
+    if digits.is_empty() || digits.len() > max_digits || !digits.iter().all(u8::is_ascii_digit) {
         return None;
     }
     let e = digits
