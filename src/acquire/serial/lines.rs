@@ -11,6 +11,7 @@
 //! error; only a layout that cannot work (a field past the end of the line,
 //! a header name that is not there) is, at the first line that shows it.
 
+use super::number::parse_f64;
 use crate::acquire::report::{InputReport, RejectedItem, excerpt};
 use crate::rig::{Channel, Delimiter, FieldRef, Origin, TimeUnit};
 use std::io::Read;
@@ -506,8 +507,7 @@ impl LineDecoder {
                 return;
             }
             let bad_time = layout.time_field == Some(i) && parse_time_ns(f.trim(), unit).is_none();
-            let bad_value =
-                !layout.field_channels[i].is_empty() && f.trim().parse::<f64>().is_err();
+            let bad_value = !layout.field_channels[i].is_empty() && parse_f64(f.trim()).is_none();
             clean &= !(bad_time || bad_value);
         });
         clean && count == layout.fields
@@ -691,13 +691,13 @@ impl LineDecoder {
             if feeds.is_empty() {
                 return;
             }
-            match f.parse::<f64>() {
-                Ok(raw) => {
+            match parse_f64(f) {
+                Some(raw) => {
                     for &c in feeds {
                         values[c] = raw * channels[c].scale + channels[c].offset;
                     }
                 }
-                Err(_) => bad.extend_from_slice(feeds),
+                None => bad.extend_from_slice(feeds),
             }
         });
         if count != layout.fields {
@@ -836,7 +836,7 @@ pub fn parse_time_ns(text: &str, unit: TimeUnit) -> Option<i64> {
     }
     let exponent = match b.get(i) {
         None => 0,
-        Some(_) => parse_exponent(&b[i + 1..])?,
+        Some(_) => super::number::exponent(&b[i + 1..], 3)?,
     };
     let unit_exponent = match unit {
         TimeUnit::S => 9,
@@ -854,21 +854,6 @@ pub fn parse_time_ns(text: &str, unit: TimeUnit) -> Option<i64> {
         (mantissa + divisor / 2) / divisor
     };
     i64::try_from(if negative { -magnitude } else { magnitude }).ok()
-}
-
-fn parse_exponent(b: &[u8]) -> Option<i32> {
-    let (negative, digits) = match b.first()? {
-        b'-' => (true, &b[1..]),
-        b'+' => (false, &b[1..]),
-        _ => (false, b),
-    };
-    if digits.is_empty() || digits.len() > 3 || !digits.iter().all(u8::is_ascii_digit) {
-        return None;
-    }
-    let e = digits
-        .iter()
-        .fold(0i32, |e, &d| e * 10 + i32::from(d - b'0'));
-    Some(if negative { -e } else { e })
 }
 
 #[cfg(test)]
