@@ -2,7 +2,6 @@
 //! with a progress bar: WAV (and CSV, candump logs as their decoders land)
 //! into MCAP; MCAP into CSV for the tools users already have.
 
-use super::inputs::InputNote;
 use super::output::OutputFile;
 use super::recordings::{McapArgs, conclude_inputs, mcap_sink, meta, run_pipeline};
 use super::simulate::progress;
@@ -14,6 +13,7 @@ use rigscope::pipeline::{PipelineReport, Sink, SinkSpec, Source};
 use rigscope::recording::{self, ChannelGroup, ChannelInfo, Event, RecordingError, SampleBlock};
 use rigscope::recording::{AnySink, SinkError};
 use rigscope::rig::{FileFormat, Pacing};
+use rigscope::session::InputNote;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -2,10 +2,9 @@
 //! 2-DOF thesis rig on a swept sine, records it to MCAP under `recordings/`, and
 //! ends with a summary of what the sweep showed.
 
-use super::live::LivePlan;
+use super::live::{LivePlan, new_plan};
 use super::recordings::{
     McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink_with_fit, meta,
-    viewer_and_fit_sinks,
 };
 use super::simulate;
 use super::{builtin_rig, load_rig};
@@ -97,7 +96,7 @@ fn live_plan(rig: &Rig, args: &DemoArgs) -> Result<Option<LivePlan>> {
         return Ok(None);
     }
     let window = args.identify_window_s.unwrap_or(args.duration_s);
-    let plan = LivePlan::new(rig, &args.fit, window, args.identify_every_s)?;
+    let plan = new_plan(rig, &args.fit, window, args.identify_every_s)?;
     let mut start = rig.clone();
     for key in &plan.options.fit.keys {
         let factor = DEFAULT_KEYS
@@ -203,9 +202,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     // The view's model overlay shows what the fit believes: the wrong
     // start first, then each estimate.
     let view_rig = live.as_ref().map_or(&rig, |l| &l.start);
-    let request =
-        ViewRequest::new(&args.viewer, "rigscope demo", args.force).decimate(&args.decimate)?;
-    let view = viewer_and_fit_sinks(&request, &groups, view_rig, rrd.clone(), live.as_ref())?;
+    let request = ViewRequest::new(&args.viewer, "rigscope demo", args.force)
+        .decimate(args.decimate.viewer_decimate)?;
+    let view =
+        rigscope::session::view_sinks(&request, &groups, view_rig, rrd.clone(), live.as_ref())?;
     let viewing = !view.is_empty();
     sinks.extend(view);
     // A live status line on stderr (a terminal only): time, rows, drops
@@ -221,7 +221,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let s = summary.lock().unwrap_or_else(|e| e.into_inner());
     print_summary(&Model { ss, ..model }, &spec, args, &s);
     if let Some(l) = &live {
-        l.print_summary(Some(&rig));
+        super::live::print_summary(l, Some(&rig));
     }
     println!(
         "recording: {} (see `rigscope info {}`)",

@@ -139,9 +139,9 @@ pub fn run(
     let groups = all_groups(&sources);
     let sink = SinkSpec::lossless("dry run", DryRunSink::new(std::io::stdout(), &groups));
     let mut report = run_pipeline_with_status(sources, vec![sink], duration_s, false)?;
-    let notes: Vec<super::inputs::InputNote> = specs
+    let notes: Vec<rigscope::session::InputNote> = specs
         .iter()
-        .filter_map(super::inputs::InputNote::of_spec)
+        .filter_map(rigscope::session::InputNote::of_spec)
         .collect();
     conclude_inputs(&mut report, &notes)
 }

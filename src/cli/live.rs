@@ -1,15 +1,14 @@
 //! `--identify` on `record`, `replay` and `demo`: the flags, the live fit
-//! sink they add, and the closing summary of the final estimate.
+//! they ask for (a [`LivePlan`], which the session runs), and the closing
+//! summary of the final estimate.
 
 use super::identify::dotted_key;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options, display_name};
-use rigscope::pipeline::live_fit::{LiveFitShared, LiveFitSink};
-use rigscope::pipeline::{SinkPolicy, SinkSpec};
-use rigscope::recording::ChannelGroup;
+use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options};
+use rigscope::pipeline::live_fit::LiveFitShared;
 use rigscope::rig::Rig;
-use rigscope::viewer::ViewerHandle;
+pub use rigscope::session::LivePlan;
 use std::sync::Arc;
 
 #[derive(Args, Debug, Clone)]
@@ -45,7 +44,7 @@ impl IdentifyLiveArgs {
             return Ok(None);
         }
         rig.model_for("--identify (the live fit)")?;
-        LivePlan::new(
+        new_plan(
             rig,
             &self.fit,
             self.identify_window_s,
@@ -55,149 +54,88 @@ impl IdentifyLiveArgs {
     }
 }
 
-/// A live fit to run: where it starts and how.
-pub struct LivePlan {
-    /// The starting values (the rig file's, or the demo's wrong ones).
-    pub start: Rig,
-    pub options: LiveOptions,
-    pub shared: Arc<LiveFitShared>,
-    /// The true values by parameter name, when known (the demo): drawn
-    /// beside the estimates.
-    pub truth: Option<Vec<(String, f64)>>,
+/// A live fit starting from `start`, with the flags checked and the keys
+/// resolved against it.
+pub fn new_plan(start: &Rig, keys: &[String], window_s: f64, every_s: f64) -> Result<LivePlan> {
+    if !(every_s > 0.0 && every_s.is_finite()) {
+        bail!("--identify-every-s must be > 0, got {every_s}");
+    }
+    if !(window_s >= every_s && window_s.is_finite()) {
+        bail!(
+            "--identify-window-s must be at least --identify-every-s ({every_s}), got {window_s}"
+        );
+    }
+    let keys: Vec<String> = if keys.is_empty() {
+        DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
+    } else {
+        keys.iter()
+            .map(|k| dotted_key(start, k))
+            .collect::<Result<_>>()?
+    };
+    rigscope::identify::check_keys(start, &keys)
+        .with_context(|| format!("--fit with {}", start.origin))?;
+    Ok(LivePlan {
+        start: start.clone(),
+        options: LiveOptions {
+            window_s,
+            every_s,
+            fit: Options {
+                keys,
+                ..Options::default()
+            },
+            ..LiveOptions::default()
+        },
+        shared: Arc::new(LiveFitShared::default()),
+        truth: None,
+    })
 }
 
-impl LivePlan {
-    /// Checks the flags and the keys against `start`.
-    pub fn new(start: &Rig, keys: &[String], window_s: f64, every_s: f64) -> Result<LivePlan> {
-        if !(every_s > 0.0 && every_s.is_finite()) {
-            bail!("--identify-every-s must be > 0, got {every_s}");
-        }
-        if !(window_s >= every_s && window_s.is_finite()) {
-            bail!(
-                "--identify-window-s must be at least --identify-every-s ({every_s}), got {window_s}"
-            );
-        }
-        let keys: Vec<String> = if keys.is_empty() {
-            DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
-        } else {
-            keys.iter()
-                .map(|k| dotted_key(start, k))
-                .collect::<Result<_>>()?
-        };
-        rigscope::identify::check_keys(start, &keys)
-            .with_context(|| format!("--fit with {}", start.origin))?;
-        Ok(LivePlan {
-            start: start.clone(),
-            options: LiveOptions {
-                window_s,
-                every_s,
-                fit: Options {
-                    keys,
-                    ..Options::default()
-                },
-                ..LiveOptions::default()
-            },
-            shared: Arc::new(LiveFitShared::default()),
-            truth: None,
-        })
-    }
-
-    /// Parameter names as results and the view show them.
-    pub fn names(&self) -> Vec<String> {
-        self.options
-            .fit
-            .keys
-            .iter()
-            .map(|k| display_name(k))
-            .collect()
-    }
-
-    /// The sink that fits, sending estimates to `view` when there is one.
-    pub fn sink(&self, groups: &[ChannelGroup], view: Option<ViewerHandle>) -> Result<SinkSpec> {
-        let view = view.map(|v| std::sync::Arc::new(v) as rigscope::pipeline::view::SharedCanvas);
-        let sink = LiveFitSink::new(
-            &self.start,
-            groups,
-            self.options.clone(),
-            view,
-            self.shared.clone(),
-        )
-        .context("--identify")?
-        .with_truth(self.truth.clone().unwrap_or_default());
-        Ok(SinkSpec {
-            name: "live identification".into(),
-            // Taking a block never waits for a fit (see `live_fit`).
-            policy: SinkPolicy::Lossless,
-            sink: Box::new(sink),
-        })
-    }
-
-    /// The closing summary: the final window's estimates with their
-    /// intervals and start values (and the truth, when known).
-    /// The status line's note: the number of fits and the newest values.
-    pub fn status_note(&self) -> rigscope::session::Note {
-        let shared = self.shared.clone();
-        Arc::new(move || {
-            let s = shared.state();
-            let last = s.last.as_ref()?;
-            let values: Vec<String> = last
-                .parameters
-                .iter()
-                // The key's stem (bl, c2, k1, ...) keeps the line short.
-                .map(|(name, p)| {
-                    let stem = name.split('_').next().unwrap_or(name);
-                    format!("{stem} {}", super::frf::sig(p.value))
-                })
-                .collect();
-            Some(format!("fit {}: {}", s.stats.fits, values.join(" ")))
-        })
-    }
-
-    pub fn print_summary(&self, truth: Option<&Rig>) {
-        let s = self.shared.state();
-        let Some(last) = &s.last else {
-            println!(
-                "live identification: no estimate ({} fits failed{})",
-                s.stats.failures,
-                s.errors
-                    .first()
-                    .map(|e| format!("; first error: {e}"))
-                    .unwrap_or_default()
-            );
-            return;
-        };
-        let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
+/// The closing summary: the final window's estimates with their
+/// intervals and start values (and the truth, when known).
+pub fn print_summary(plan: &LivePlan, truth: Option<&Rig>) {
+    let s = plan.shared.state();
+    let Some(last) = &s.last else {
         println!(
-            "live identification: {}; final window {a:.1}-{b:.1} s:",
-            s.stats.describe()
+            "live identification: no estimate ({} fits failed{})",
+            s.stats.failures,
+            s.errors
+                .first()
+                .map(|e| format!("; first error: {e}"))
+                .unwrap_or_default()
         );
-        let header_truth = if truth.is_some() {
-            "   truth   error"
+        return;
+    };
+    let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
+    println!(
+        "live identification: {}; final window {a:.1}-{b:.1} s:",
+        s.stats.describe()
+    );
+    let header_truth = if truth.is_some() {
+        "   truth   error"
+    } else {
+        ""
+    };
+    println!(
+        "  {:<16} {:>12} {:>29} {:>12}{header_truth}",
+        "parameter", "value", "95 % interval", "started at"
+    );
+    for ((name, p), key) in last.parameters.iter().zip(&plan.options.fit.keys) {
+        let sig = super::frf::sig;
+        let ci = if p.identifiable {
+            rigscope::format::interval(p.ci95[0], p.ci95[1], 4)
         } else {
-            ""
+            "not identifiable".into()
         };
+        let vs_truth = truth.and_then(|t| t.value(key)).map_or(String::new(), |t| {
+            format!(" {:>9} {:>+6.2} %", sig(t), (p.value / t - 1.0) * 100.0)
+        });
         println!(
-            "  {:<16} {:>12} {:>29} {:>12}{header_truth}",
-            "parameter", "value", "95 % interval", "started at"
+            "  {name:<16} {:>12} {ci:>29} {:>12}{vs_truth}",
+            sig(p.value),
+            sig(p.initial)
         );
-        for ((name, p), key) in last.parameters.iter().zip(&self.options.fit.keys) {
-            let sig = super::frf::sig;
-            let ci = if p.identifiable {
-                rigscope::format::interval(p.ci95[0], p.ci95[1], 4)
-            } else {
-                "not identifiable".into()
-            };
-            let vs_truth = truth.and_then(|t| t.value(key)).map_or(String::new(), |t| {
-                format!(" {:>9} {:>+6.2} %", sig(t), (p.value / t - 1.0) * 100.0)
-            });
-            println!(
-                "  {name:<16} {:>12} {ci:>29} {:>12}{vs_truth}",
-                sig(p.value),
-                sig(p.initial)
-            );
-        }
-        for (channel, e) in &last.fit.nrmse {
-            println!("  nrmse {channel}: {e:.4}");
-        }
+    }
+    for (channel, e) in &last.fit.nrmse {
+        println!("  nrmse {channel}: {e:.4}");
     }
 }

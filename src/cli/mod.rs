@@ -12,7 +12,6 @@ pub mod identify_batch;
 pub mod identify_corners;
 pub mod identify_view;
 pub mod identify_windows;
-pub mod inputs;
 pub mod inspect;
 pub mod live;
 pub mod modal;

@@ -6,23 +6,42 @@
 
 use super::frf::sig;
 use super::identify::{Format, IdentifyArgs, load};
+use super::recordings::open_recording;
 use anyhow::{Context, Result};
 use rigscope::identify::modal::{self, ModalAnalysis, ModalRequest};
 use rigscope::identify::nonparam::{FrfEstimate, ModalPeak};
-use rigscope::recording::ChannelInfo;
+use rigscope::recording::{ChannelInfo, Slice};
 use std::fmt::Write as _;
 use std::path::Path;
 
 pub(super) fn run(args: &IdentifyArgs) -> Result<()> {
     let rig = args.rig.load()?;
-    let (groups, blocks) = load(&args.file, &rig)?;
-    let request = ModalRequest {
+    let mut request = ModalRequest {
         input: args.input.clone(),
         outputs: args.output.clone(),
         from_s: args.from_s,
         to_s: args.to_s,
+        t0_ns: None,
         from_hz: args.from_hz,
         to_hz: args.to_hz,
+    };
+    let (groups, blocks) = if args.file.extension().and_then(|e| e.to_str()) == Some("mcap") {
+        // Only the hammer's group, only the chunks of the slice.
+        let rec = open_recording(&args.file)?;
+        let groups = rec.groups().to_vec();
+        let g = modal::input_group(&groups, &request)
+            .with_context(|| format!("{}", args.file.display()))?;
+        let slice = Slice {
+            from_s: args.from_s,
+            to_s: args.to_s,
+        };
+        let read = rec
+            .read_group_slice(g as u16, slice)
+            .with_context(|| format!("reading {}", args.file.display()))?;
+        request.t0_ns = read.t0_ns;
+        (groups, read.blocks)
+    } else {
+        load(&args.file, &rig)?
     };
     let a = modal::analyse(&groups, &blocks, &request)
         .with_context(|| format!("{}", args.file.display()))?;

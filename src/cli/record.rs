@@ -2,17 +2,15 @@
 //! Ctrl-C or `--duration-s`, with a live status line.
 
 use super::RigArgs;
-use super::inputs::InputNote;
-use super::live::IdentifyLiveArgs;
 use super::recordings::{
-    McapArgs, ViewRequest, ViewerDecimateArgs, conclude_inputs, mcap_sink_with_fit, meta,
-    run_pipeline_with_status, viewer_and_fit_sinks,
+    ViewFitArgs, conclude_inputs, mcap_sink_with_fit, meta, run_pipeline_with_status,
 };
 use super::sources::{self, SimOptions};
 use anyhow::{Result, bail};
 use clap::Args;
 use rigscope::pipeline::{Source, all_groups};
 use rigscope::rig::{Pacing, Rig, SourceKind, SourceSpec};
+use rigscope::session::InputNote;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -70,15 +68,8 @@ pub struct RecordArgs {
     /// Sample rate of the simulated source (default: the rig's, else 1000).
     #[arg(long, value_name = "FS")]
     pub rate_hz: Option<f64>,
-    /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
-    #[arg(long, value_name = "TARGET", default_value = "none")]
-    pub viewer: String,
     #[command(flatten)]
-    pub decimate: ViewerDecimateArgs,
-    #[command(flatten)]
-    pub mcap: McapArgs,
-    #[command(flatten)]
-    pub live: IdentifyLiveArgs,
+    pub view: ViewFitArgs,
 }
 
 pub fn run(args: &RecordArgs) -> Result<bool> {
@@ -98,18 +89,17 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
     let kinds: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
     extra.insert("sources".into(), kinds.join(","));
     let groups = all_groups(&sources);
-    let live = args.live.plan(&rig)?;
+    let live = args.view.live.plan(&rig)?;
     let mut sinks = vec![mcap_sink_with_fit(
         out,
-        &args.mcap,
+        &args.view.mcap,
         &groups,
         &meta(&rig, extra),
         live.as_ref().map(|l| l.shared.clone()),
     )?];
     let title = format!("rigscope record {}", out.display());
-    let request =
-        ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
-    sinks.extend(viewer_and_fit_sinks(
+    let request = args.view.request(title)?;
+    sinks.extend(rigscope::session::view_sinks(
         &request,
         &groups,
         &rig,
@@ -136,7 +126,7 @@ pub fn run(args: &RecordArgs) -> Result<bool> {
         result => result?,
     };
     if let Some(l) = &live {
-        l.print_summary(None);
+        super::live::print_summary(l, None);
     }
     Ok(lost)
 }

@@ -1,20 +1,20 @@
 //! Recording commands' shared arguments (`--chunk-ms`, `--viewer`), their
 //! thin calls into [`rigscope::session`] (which owns the runtime, signals,
-//! status line and the MCAP and counting sinks), the report a run prints,
-//! and `replay` (`info` and `recover` are in `inspect`).
+//! status line, the MCAP, counting and view sinks and the run's
+//! conclusion), the printing of that conclusion, and `replay` (`info` and
+//! `recover` are in `inspect`).
 
-use super::inputs::InputNote;
-use super::live::{IdentifyLiveArgs, LivePlan};
+use super::live::{IdentifyLiveArgs, print_summary};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::pipeline::live_fit::LiveFitShared;
-use rigscope::pipeline::overlay::OverlaySink;
 use rigscope::pipeline::replay::{ReplayOptions, ReplaySource};
 use rigscope::pipeline::{PipelineReport, SinkSpec, Source};
 use rigscope::recording::{self, ChannelGroup, RecordingError, RecordingMeta, RecordingOptions};
 use rigscope::rig::Rig;
+use rigscope::session::InputNote;
 use rigscope::session::{self, Session};
-use rigscope::viewer::{ViewerOptions, ViewerTarget, live_view};
+pub use rigscope::session::{ViewRequest, resolve_viewer, viewer_options};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -51,6 +51,29 @@ impl McapArgs {
     }
 }
 
+/// The live view, the MCAP options and the live fit: the flags `record`
+/// and `replay` share.
+#[derive(Args, Debug)]
+pub struct ViewFitArgs {
+    /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
+    #[arg(long, value_name = "TARGET", default_value = "none")]
+    pub viewer: String,
+    #[command(flatten)]
+    pub decimate: ViewerDecimateArgs,
+    #[command(flatten)]
+    pub mcap: McapArgs,
+    #[command(flatten)]
+    pub live: IdentifyLiveArgs,
+}
+
+impl ViewFitArgs {
+    /// The view these flags ask for, called `title`.
+    pub fn request(&self, title: String) -> Result<ViewRequest<'_>> {
+        Ok(ViewRequest::new(&self.viewer, title, self.mcap.force)
+            .decimate(self.decimate.viewer_decimate)?)
+    }
+}
+
 /// `--viewer-decimate`, shared by every command with a live view.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ViewerDecimateArgs {
@@ -63,81 +86,7 @@ pub struct ViewerDecimateArgs {
     pub viewer_decimate: Option<f64>,
 }
 
-/// How a command asks for its live view.
-pub struct ViewRequest<'a> {
-    /// `--viewer` (`None`: no view).
-    pub target: Option<&'a str>,
-    /// What the view is called, e.g. "rigscope demo".
-    pub title: String,
-    /// `--force`: an existing `.rrd` is overwritten.
-    pub force: bool,
-    pub decimate: Option<f64>,
-}
-
-impl<'a> ViewRequest<'a> {
-    pub fn new(target: &'a str, title: impl Into<String>, force: bool) -> ViewRequest<'a> {
-        ViewRequest {
-            target: Some(target),
-            title: title.into(),
-            force,
-            decimate: None,
-        }
-    }
-
-    pub fn decimate(mut self, args: &ViewerDecimateArgs) -> Result<ViewRequest<'a>> {
-        if let Some(n) = args.viewer_decimate
-            && !(n >= 2.0 && n.is_finite())
-        {
-            bail!("--viewer-decimate must be at least 2 points per second, got {n}");
-        }
-        self.decimate = args.viewer_decimate;
-        Ok(self)
-    }
-}
-
-/// What goes into every recording's metadata. The rig stored is the
-/// effective one: the file with the `--set` overrides written in
-/// (`Rig::effective_toml`), so a replay or an identification of the
-/// recording uses the parameters it was made with. The overrides are also
-/// listed: `extra.overrides` (space-joined, as before) and
-/// `extra.overrides_json` (a JSON array of `key=value` strings, which
-/// survives spaces in values). Should the overrides not write back, the
-/// file as read is stored, `extra.rig_overrides_applied` says `false` with
-/// the reason, and a warning says so.
-pub fn meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
-    let mut extra = extra;
-    let mut rig_toml = rig.text.clone();
-    if !rig.overrides.is_empty() {
-        let sets: Vec<String> = rig.overrides.iter().map(|o| o.argument()).collect();
-        extra.insert("overrides".into(), sets.join(" "));
-        extra.insert(
-            "overrides_json".into(),
-            serde_json::Value::from(sets).to_string(),
-        );
-        match rig.effective_toml() {
-            Ok(text) => {
-                rig_toml = text;
-                extra.insert("rig_overrides_applied".into(), "true".into());
-            }
-            Err(e) => {
-                eprintln!(
-                    "warning: the recording stores the rig file as read, without the --set \
-                     overrides: {e}"
-                );
-                extra.insert("rig_overrides_applied".into(), format!("false: {e}"));
-            }
-        }
-    }
-    extra.insert("rig_origin".into(), rig.origin.clone());
-    RecordingMeta {
-        rig_toml,
-        rig_name: rig.name.clone(),
-        rigscope_version: env!("CARGO_PKG_VERSION").to_string(),
-        command_line: std::env::args().collect(),
-        start_time_ns: rigscope::pipeline::sim::now_ns(),
-        extra,
-    }
-}
+pub use rigscope::session::recording_meta as meta;
 
 /// The MCAP file sink of a command whose input is a file or the simulator
 /// (`simulate`, `convert`): chunks of at least 1 MiB
@@ -214,57 +163,23 @@ pub fn run_pipeline_with_status(
 /// run decoded no samples or a source rejected most of its input; `Ok(true)`
 /// when data was lost.
 pub fn conclude(report: &PipelineReport) -> Result<bool> {
-    conclude_noted(report, &[])
+    print_conclusion(session::conclude(report, &[]))
 }
 
 /// As [`conclude`], with what the command knows of its file sources (which
 /// file, how its format was chosen) for the messages.
 pub fn conclude_inputs(report: &mut PipelineReport, notes: &[InputNote]) -> Result<bool> {
-    super::inputs::annotate(report, notes);
-    conclude_noted(report, notes)
+    print_conclusion(session::conclude_inputs(report, notes))
 }
 
-fn conclude_noted(report: &PipelineReport, notes: &[InputNote]) -> Result<bool> {
-    for s in &report.sources {
-        let dropped = if s.dropped_rows > 0 {
-            format!(", DROPPED {} rows", s.dropped_rows)
-        } else {
-            String::new()
-        };
-        eprintln!(
-            "source {}: {} rows in {} blocks{dropped}{}",
-            s.name, s.rows, s.blocks, s.detail
-        );
+fn print_conclusion(c: session::Conclusion) -> Result<bool> {
+    for line in &c.lines {
+        eprintln!("{line}");
     }
-    for e in &report.source_errors {
-        eprintln!("source error: {}", super::inputs::name_file(e, notes));
+    match c.failure {
+        Some(why) => bail!("{why}"),
+        None => Ok(c.lost),
     }
-    for s in &report.sources {
-        if let Some(summary) = super::inputs::rejected_summary(s) {
-            eprintln!("{summary}");
-        }
-    }
-    for (name, n) in &report.lossy_drops {
-        if *n > 0 {
-            eprintln!("{name}: fell behind, {n} rows not shown (recorded as events)");
-        }
-    }
-    let mut failed = Vec::new();
-    for (name, r) in &report.sinks {
-        match r {
-            // Each sink says what it did ("wrote recording X: ...",
-            // "played X: ...", "live view ..."); one that only feeds the
-            // command (a tap for its own summary) says nothing.
-            Ok(summary) if summary.is_empty() => {}
-            Ok(summary) => eprintln!("{summary}"),
-            Err(e) => failed.push(format!("{name}: {e}")),
-        }
-    }
-    if !failed.is_empty() {
-        bail!("{}", failed.join("; "));
-    }
-    super::inputs::check(report, notes).map_err(anyhow::Error::msg)?;
-    Ok(report.lost_rows() > 0 || !report.source_errors.is_empty())
 }
 
 #[derive(Args, Debug)]
@@ -294,9 +209,6 @@ pub struct ReplayArgs {
     /// Re-record what is played into this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// Live view: spawn | connect | connect=URL | save=FILE.rrd | none.
-    #[arg(long, value_name = "TARGET", default_value = "none")]
-    pub viewer: String,
     /// Rig for the view's model overlay and the live fit's starting values
     /// (default: the rig stored in the recording).
     #[arg(long, value_name = "FILE")]
@@ -305,11 +217,7 @@ pub struct ReplayArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[command(flatten)]
-    pub decimate: ViewerDecimateArgs,
-    #[command(flatten)]
-    pub mcap: McapArgs,
-    #[command(flatten)]
-    pub live: IdentifyLiveArgs,
+    pub view: ViewFitArgs,
 }
 
 /// The rig a replay's view and live fit use: `--rig`, else the recording's
@@ -322,7 +230,7 @@ fn replay_rig(args: &ReplayArgs, rig_toml: &str) -> Result<Option<Rig>> {
     let overrides = super::parse_overrides(&args.set)?;
     match Rig::parse(rig_toml, &origin, &overrides) {
         Ok(rig) => Ok(Some(rig)),
-        Err(e) if args.live.identify || !args.set.is_empty() => {
+        Err(e) if args.view.live.identify || !args.set.is_empty() => {
             Err(anyhow::Error::new(e)
                 .context("the recording's rig cannot be used; pass --rig FILE"))
         }
@@ -368,7 +276,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
     let groups = source.groups();
     let view_rig = replay_rig(args, &rig_toml)?;
     let live = match &view_rig {
-        Some(rig) => args.live.plan(rig)?,
+        Some(rig) => args.view.live.plan(rig)?,
         None => None,
     };
     let mut sinks = vec![session::counting_sink(&args.file)];
@@ -389,16 +297,20 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
         // The re-recorded file gets the live fit's result.
         let fit = live.as_ref().map(|l| l.shared.clone());
         // A replay's input is a file: chunks fill to 1 MiB, as `mcap_sink`'s.
-        let options = args.mcap.options()?.for_file_input();
+        let options = args.view.mcap.options()?.for_file_input();
         sinks.push(mcap_sink_with_options(
-            out, &args.mcap, options, &groups, &m, fit,
+            out,
+            &args.view.mcap,
+            options,
+            &groups,
+            &m,
+            fit,
         )?);
     }
     if let Some(rig) = &view_rig {
         let title = format!("rigscope replay {}", args.file.display());
-        let request =
-            ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
-        sinks.extend(viewer_and_fit_sinks(
+        let request = args.view.request(title)?;
+        sinks.extend(session::view_sinks(
             &request,
             &groups,
             rig,
@@ -409,129 +321,7 @@ pub fn replay(args: &ReplayArgs) -> Result<bool> {
     let report = run_pipeline(vec![Box::new(source)], sinks, None)?;
     let lost = conclude(&report)?;
     if let Some(l) = &live {
-        l.print_summary(None);
+        print_summary(l, None);
     }
     Ok(lost)
-}
-
-/// `--viewer` parsed (`none`: `None`). A viewer needs a display: without
-/// one (a CI runner, ssh without X), `spawn` saves to `fallback_rrd`
-/// instead, as it does without a viewer, and says so.
-pub fn resolve_viewer(text: &str, fallback_rrd: &Path) -> Result<Option<ViewerTarget>> {
-    let Some(target) =
-        ViewerTarget::parse(text).map_err(|e| anyhow::anyhow!("--viewer {text}: {e}"))?
-    else {
-        return Ok(None);
-    };
-    let headless = cfg!(target_os = "linux")
-        && std::env::var_os("DISPLAY").is_none()
-        && std::env::var_os("WAYLAND_DISPLAY").is_none();
-    if target == ViewerTarget::Spawn && headless {
-        eprintln!(
-            "no display to open a viewer on: saving the live view to {} (open it with `rerun {}`)",
-            fallback_rrd.display(),
-            fallback_rrd.display()
-        );
-        return Ok(Some(ViewerTarget::Save(fallback_rrd.to_path_buf())));
-    }
-    Ok(Some(target))
-}
-
-/// The view's options for `rig`: power across the rig's load for every
-/// voltage channel, a panel per parameter in `params`, an FRF tab per
-/// channel the model overlay estimates one for; named, decimated and
-/// allowed to overwrite as `request` says.
-pub fn viewer_options(
-    groups: &[ChannelGroup],
-    rig: &Rig,
-    fallback_rrd: PathBuf,
-    params: Vec<String>,
-    request: &ViewRequest,
-) -> ViewerOptions {
-    let defaults = ViewerOptions::default();
-    let mut options = ViewerOptions {
-        title: request.title.clone(),
-        force: request.force,
-        fallback_rrd,
-        batch_s: 0.25,
-        params,
-        frf_channels: rigscope::pipeline::overlay::frf_channels(rig, groups),
-        max_points_per_s: request.decimate.or(defaults.max_points_per_s),
-        saved_max_points_per_s: request.decimate,
-        ..defaults
-    };
-    // A rig without a model has no load: no power is derived.
-    let Some(load_ohm) = rig.load_resistance_ohm() else {
-        return options;
-    };
-    for g in groups {
-        for c in &g.channels {
-            if c.quantity == "voltage" {
-                options.loads_ohm.insert(c.name.clone(), load_ohm);
-            }
-        }
-    }
-    options
-}
-
-/// The Rerun live view, from `--viewer` (`none` or absent: no view).
-/// Power is derived for voltage channels across the rig's load.
-/// With a view, the rig's model overlay runs beside it (`model/`,
-/// `residual/`) when a base displacement is recorded.
-pub fn viewer_sink(
-    request: &ViewRequest,
-    groups: &[ChannelGroup],
-    rig: &Rig,
-    fallback_rrd: PathBuf,
-) -> Result<Vec<SinkSpec>> {
-    viewer_and_fit_sinks(request, groups, rig, fallback_rrd, None)
-}
-
-/// The live view (as [`viewer_sink`]) and, with `live`, the live fit: its
-/// estimates go to the view and the overlay runs them. A saved view and
-/// its overlay are lossless sinks (every sample reaches the file); a
-/// viewer's are lossy.
-pub fn viewer_and_fit_sinks(
-    request: &ViewRequest,
-    groups: &[ChannelGroup],
-    rig: &Rig,
-    fallback_rrd: PathBuf,
-    live: Option<&LivePlan>,
-) -> Result<Vec<SinkSpec>> {
-    let text = request.target.unwrap_or("none");
-    let Some(target) = resolve_viewer(text, &fallback_rrd)? else {
-        // No view: the live fit (if any) still runs, for the summary and
-        // the recording.
-        return live.map(|l| l.sink(groups, None)).into_iter().collect();
-    };
-    if rig.model.is_none() {
-        eprintln!(
-            "info: rig {} has no [model] table: the view shows the traces, without a model \
-             overlay, model FRF lines or derived power",
-            rig.origin
-        );
-    }
-    let params = live.map(|l| l.names()).unwrap_or_default();
-    let options = viewer_options(groups, rig, fallback_rrd, params, request);
-    let view = live_view(groups, &target, &options).with_context(|| format!("--viewer {text}"))?;
-    if let Some(notice) = &view.notice {
-        eprintln!("{notice}");
-    }
-    let overlay_policy = view.spec.policy;
-    let mut sinks = vec![view.spec];
-    if let Some(l) = live {
-        sinks.push(l.sink(groups, Some(view.handle.clone()))?);
-    }
-    if let Some(overlay) = OverlaySink::new(rig, groups, std::sync::Arc::new(view.handle)) {
-        let overlay = match live {
-            Some(l) => overlay.follow(l.shared.clone()),
-            None => overlay,
-        };
-        sinks.push(SinkSpec {
-            name: "model overlay".into(),
-            policy: overlay_policy,
-            sink: Box::new(overlay),
-        });
-    }
-    Ok(sinks)
 }

@@ -7,7 +7,6 @@ use super::frf::pattern;
 use super::output::OutputFile;
 use super::recordings::{
     McapArgs, ViewRequest, ViewerDecimateArgs, conclude, mcap_sink, meta, run_pipeline_with_status,
-    viewer_sink,
 };
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -188,13 +187,11 @@ pub fn run(args: &SimulateArgs) -> Result<bool> {
             let groups = source.groups();
             let mut sinks = vec![sink];
             let title = format!("rigscope simulate {}", args.out.display());
-            let request =
-                ViewRequest::new(&args.viewer, title, args.mcap.force).decimate(&args.decimate)?;
-            sinks.extend(viewer_sink(
-                &request,
-                &groups,
-                &rig,
-                args.out.with_extension("rrd"),
+            let request = ViewRequest::new(&args.viewer, title, args.mcap.force)
+                .decimate(args.decimate.viewer_decimate)?;
+            let rrd = args.out.with_extension("rrd");
+            sinks.extend(rigscope::session::view_sinks(
+                &request, &groups, &rig, rrd, None,
             )?);
             // The status line shows progress; Ctrl-C finishes the file.
             let report = run_pipeline_with_status(vec![Box::new(source)], sinks, None, true)?;

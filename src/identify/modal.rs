@@ -37,6 +37,10 @@ pub struct ModalRequest {
     /// Slice, seconds from the group's first sample.
     pub from_s: Option<f64>,
     pub to_s: Option<f64>,
+    /// The group's first sample, when the blocks given are already only
+    /// those of the slice (a recording read by its chunk index); `None`:
+    /// the first sample of the blocks given.
+    pub t0_ns: Option<i64>,
     /// Band searched for resonances.
     pub from_hz: Option<f64>,
     pub to_hz: Option<f64>,
@@ -201,7 +205,7 @@ pub fn analyse(
     let (g, input) = input_channel(groups, request.input.as_deref())?;
     let group = &groups[g];
     let (mut outputs, explicit) = output_channels(groups, g, input, &request.outputs)?;
-    let data = gather(group, blocks, g, request.from_s, request.to_s)?;
+    let data = gather(group, blocks, g, request)?;
     let mut warnings = Vec::new();
     check_signal(&data.cols[input], &group.channels[input], "input")?;
     if explicit {
@@ -398,6 +402,12 @@ fn sig(x: f64) -> String {
     crate::format::sig(x, 4)
 }
 
+/// The group of the hammer channel `request` names (or finds by its
+/// quantity): the one group an analysis reads.
+pub fn input_group(groups: &[ChannelGroup], request: &ModalRequest) -> Result<usize, ModalError> {
+    input_channel(groups, request.input.as_deref()).map(|(g, _)| g)
+}
+
 /// The hammer channel: `name`, else the first channel of an
 /// [`INPUT_QUANTITIES`] quantity. (group, column).
 fn input_channel(
@@ -511,9 +521,9 @@ fn gather(
     group: &ChannelGroup,
     blocks: &[SampleBlock],
     g: usize,
-    from_s: Option<f64>,
-    to_s: Option<f64>,
+    request: &ModalRequest,
 ) -> Result<Columns, ModalError> {
+    let (from_s, to_s) = (request.from_s, request.to_s);
     let n = group.channels.len().max(1);
     let mut t: Vec<i64> = Vec::new();
     let mut rows: Vec<&[f64]> = Vec::new();
@@ -522,15 +532,17 @@ fn gather(
         rows.extend(b.values.chunks_exact(n));
     }
     let total = t.len();
-    let t0 = t.first().copied().unwrap_or(0);
+    let t0 = request.t0_ns.or(t.first().copied()).unwrap_or(0);
     let lo = from_s.map_or(i64::MIN, |s| t0 + (s * 1e9) as i64);
     let hi = to_s.map_or(i64::MAX, |s| t0 + (s * 1e9) as i64);
     let keep: Vec<usize> = (0..total).filter(|&k| (lo..hi).contains(&t[k])).collect();
     if keep.len() < MIN_SAMPLES {
+        // Blocks read for a slice are already cut down to it.
+        let pre_sliced = request.t0_ns.is_some() && (from_s.is_some() || to_s.is_some());
         return Err(ModalError::TooShort {
             group: group.name.clone(),
             samples: keep.len(),
-            sliced: keep.len() < total,
+            sliced: keep.len() < total || pre_sliced,
         });
     }
     let ts: Vec<i64> = keep.iter().map(|&k| t[k]).collect();

@@ -190,3 +190,28 @@ fn short_gapped_or_out_of_band_data_are_refused() {
         other => panic!("{other:?}"),
     }
 }
+
+/// A recording read by its chunk index holds only the blocks of the
+/// slice: with the group's first sample given, the analysis is the one of
+/// the whole record. Without it the slice would count from the first
+/// block read (10 s late here), and analyse another span.
+#[test]
+fn blocks_read_for_a_slice_analyse_as_the_whole_record() {
+    let (g, all) = (groups(), oscillator(&hits()));
+    let whole = ModalRequest {
+        from_s: Some(10.0),
+        to_s: Some(25.0),
+        ..ModalRequest::default()
+    };
+    let want = analyse(&g, &all, &whole).expect("analysis");
+    // What the slice read keeps: the 1 s blocks that overlap [10 s, 25 s).
+    let read: Vec<SampleBlock> = all[10..25].to_vec();
+    let sliced = ModalRequest {
+        t0_ns: Some(0),
+        ..whole.clone()
+    };
+    let got = analyse(&g, &read, &sliced).expect("analysis");
+    assert_eq!(got.report, want.report);
+    let late = analyse(&g, &read, &whole).map(|a| a.report).ok();
+    assert_ne!(late, Some(want.report));
+}

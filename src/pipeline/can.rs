@@ -1,9 +1,9 @@
 //! CAN frames (a candump log or a live socket) as a pipeline source,
 //! decoded by the rig's DBC or inline signals.
 
-use super::{BoxFuture, PipelineError, Source, SourceReport};
+use super::{Feed, PipelineError, Source, SourceReport, SourceRun};
+use crate::acquire::Overflow;
 use crate::acquire::can::{CanDecoder, CanRunConfig, FrameSource, run_can_source};
-use crate::acquire::{Overflow, SourceOutput, Stop};
 use crate::recording::ChannelGroup;
 
 pub struct CanSource<S: FrameSource + Send + 'static> {
@@ -28,12 +28,7 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
         self.overflow
     }
 
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let CanSource {
                 name,
@@ -43,16 +38,13 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
                 ..
             } = *self;
             let cfg = CanRunConfig {
-                first_group: group_base,
+                first_group: feed.group_base,
                 realtime,
                 ..CanRunConfig::default()
             };
-            let stats = run_can_source(frames, &mut decoder, &mut out, stop, &cfg)
+            let stats = run_can_source(frames, &mut decoder, &mut feed.out, feed.stop, &cfg)
                 .await
-                .map_err(|e| PipelineError::Source {
-                    name: name.clone(),
-                    message: e.to_string(),
-                })?;
+                .map_err(|e| PipelineError::source(&name, e))?;
             let mut detail = format!(
                 "; {} frames, {} decoded, {} unknown-id frames, {} error frames, {} bus-off, {} bad lines, {} reconnects",
                 stats.frames,
@@ -88,6 +80,7 @@ impl<S: FrameSource + Send + 'static> Source for CanSource<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::acquire::Stop;
     use crate::acquire::can::decode::tests::{FIXTURE_DBC, all_fixture_channels};
     use crate::acquire::can::{CandumpFile, NextFrame, SourceError};
     use crate::pipeline::{PipelineReport, run};

@@ -6,7 +6,7 @@
 
 use super::replay::{ReplayOptions, ReplaySource};
 use super::*;
-use crate::acquire::{Overflow, SourceOutput, Stop};
+use crate::acquire::{Overflow, Stop};
 use crate::recording::{
     ChannelInfo, RecordingMeta, RecordingOptions, RecordingReader, RecordingWriter, SampleBlock,
 };
@@ -173,23 +173,15 @@ impl Source for Unfinished {
     fn overflow(&self) -> Overflow {
         Overflow::DropAndCount
     }
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        _stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             for k in 0..self.blocks {
                 let mut b = block(k * 10, k as i64 * 10_000_000, 10);
-                b.group = group_base;
+                b.group = feed.group_base;
                 // No yield: the queue fills and the last blocks drop.
-                let _ = out.block(b).await;
+                let _ = feed.out.block(b).await;
             }
-            Ok(SourceReport {
-                name: "unfinished".into(),
-                ..Default::default()
-            })
+            Ok(SourceReport::named("unfinished"))
         })
     }
 }

@@ -2,11 +2,10 @@
 //! live data, paced at real time or as fast as possible. The readers come
 //! from the edge (the CLI opens the paths).
 
-use super::pace::Pace;
 use super::sim::now_ns;
-use super::{BoxFuture, PipelineError, Source, SourceReport};
+use super::{Feed, PipelineError, Source, SourceReport, SourceRun};
+use crate::acquire::Overflow;
 use crate::acquire::wav::WavDecoder;
-use crate::acquire::{Overflow, SourceOutput, Stop};
 use crate::recording::ChannelGroup;
 use crate::rig::Pacing;
 use std::io::Read;
@@ -29,55 +28,38 @@ impl<R: Read + Send + 'static> Source for WavSource<R> {
         vec![self.decoder.group().clone()]
     }
 
-    fn overflow(&self) -> Overflow {
-        Overflow::Wait
-    }
-
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        mut stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let mut this = *self;
             let rate = this.decoder.rate_hz();
             let rows = ((rate / 20.0).round() as usize).clamp(1, 8192);
-            let mut pace = Pace::new(1.0);
-            pace.origin(0);
-            let mut report = SourceReport {
-                name: this.name.clone(),
-                ..Default::default()
-            };
-            loop {
-                if stop.is_stopped() {
-                    break;
-                }
+            if this.pacing == Pacing::Realtime {
+                feed.pace(1.0).origin(0);
+            }
+            let mut report = SourceReport::named(&this.name);
+            'read: while !feed.is_stopped() {
                 let block = this
                     .decoder
-                    .next_block(group_base, rows, this.t0_ns, now_ns())
-                    .map_err(|e| PipelineError::Source {
-                        name: this.name.clone(),
-                        message: e.to_string(),
-                    })?;
+                    .next_block(feed.group_base, rows, this.t0_ns, now_ns())
+                    .map_err(|e| PipelineError::source(&this.name, e))?;
                 for event in this.decoder.take_events() {
-                    if out.event(event).await.is_err() {
-                        return Ok(report);
+                    if !feed.event(event).await {
+                        break 'read;
                     }
                 }
                 let Some(block) = block else { break };
+                // Due when its last frame is: the source time of its end.
                 let end_ns = ((block.first_seq + block.rows() as u64) as f64 / rate * 1e9) as i64;
-                if this.pacing == Pacing::Realtime && !pace.until(end_ns, &mut stop).await {
+                if !feed.due(end_ns).await {
                     break;
                 }
                 report.rows += block.rows() as u64;
-                report.input = this.decoder.input().clone();
-                if out.block(block).await.is_err() {
+                if !feed.block(block, None).await {
                     break;
                 }
             }
             for event in this.decoder.take_events() {
-                let _ = out.event(event).await;
+                let _ = feed.event(event).await;
             }
             report.input = this.decoder.input().clone();
             report.input.format = "wav".into();
@@ -132,22 +114,11 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
         vec![self.group.clone()]
     }
 
-    fn overflow(&self) -> Overflow {
-        Overflow::Wait
-    }
-
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        mut stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let mut this = *self;
-            let fail = |e: &dyn std::fmt::Display| PipelineError::Source {
-                name: this.name.clone(),
-                message: e.to_string(),
-            };
+            let group_base = feed.group_base;
+            let fail = |e: &dyn std::fmt::Display| PipelineError::source(&this.name, e);
             let mut sink = Blocks {
                 group: group_base,
                 rows: 1000,
@@ -157,18 +128,15 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                 open: None,
             };
             let mut buf = vec![0u8; 64 * 1024];
-            let mut report = SourceReport {
-                name: this.name.clone(),
-                ..Default::default()
-            };
-            let mut pace = Pace::new(1.0);
+            let mut report = SourceReport::named(&this.name);
+            if this.pacing == Pacing::Realtime {
+                // From the first row's time: each block is due at its last.
+                feed.pace(1.0);
+            }
             let stream = this.decoder.stream().to_string();
             // Rejected lines written as events so far (their counts).
             let mut reported = 0u64;
-            'read: loop {
-                if stop.is_stopped() {
-                    break;
-                }
+            'read: while !feed.is_stopped() {
                 let n = this.reader.read(&mut buf).map_err(|e| fail(&e))?;
                 if n == 0 {
                     this.decoder
@@ -186,23 +154,14 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                     }
                     reported += 1;
                     let event = parse_error(sink.last_t_ns, group_base, 1, &stream, &item);
-                    if out.event(event).await.is_err() {
-                        return Ok(report);
+                    if !feed.event(event).await {
+                        break 'read;
                     }
                 }
                 for block in std::mem::take(&mut sink.done) {
-                    if this.pacing == Pacing::Realtime
-                        && let Some(&last) = block.t_source_ns.last()
-                        && !pace
-                            .origin(block.t_source_ns[0])
-                            .until(last, &mut stop)
-                            .await
-                    {
+                    let due_ns = block.t_source_ns.last().copied();
+                    if !feed.block(block, due_ns).await {
                         break 'read;
-                    }
-                    report.rows += block.rows() as u64;
-                    if out.block(block).await.is_err() {
-                        return Ok(report);
                     }
                 }
                 if n == 0 {
@@ -223,7 +182,7 @@ impl<R: Read + Send + 'static> Source for CsvSource<R> {
                         crate::acquire::serial::MAX_PENDING_REJECTS
                     ),
                 };
-                let _ = out.event(event).await;
+                let _ = feed.event(event).await;
             }
             report.input.format = "csv".into();
             report.input.read = s.lines_ok + s.error_lines();
@@ -287,26 +246,18 @@ impl Source for SerialSource {
         Overflow::DropAndCount
     }
 
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let name = self.spec.name.clone();
             let stats = crate::acquire::serial::run_serial_source(
                 &self.spec,
                 &self.channels,
-                group_base,
-                &mut out,
-                stop,
+                feed.group_base,
+                &mut feed.out,
+                feed.stop,
             )
             .await
-            .map_err(|e| PipelineError::Source {
-                name: name.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| PipelineError::source(&name, e))?;
             let l = &stats.lines;
             // Rows, blocks and drops are the output's (the runner's
             // ledger): the decoded rows include dropped ones.

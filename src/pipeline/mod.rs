@@ -13,6 +13,7 @@
 pub mod can;
 #[cfg(test)]
 mod drift_tests;
+pub mod feed;
 pub mod files;
 pub mod live_fit;
 pub mod overlay;
@@ -38,6 +39,9 @@ pub const SOURCE_QUEUE: usize = 64;
 pub const SINK_QUEUE: usize = 64;
 
 pub type BoxFuture<T> = Pin<Box<dyn Future<Output = T> + Send>>;
+/// A source's run: what it did, or why it could not go on.
+pub type SourceRun = BoxFuture<Result<SourceReport, PipelineError>>;
+pub use feed::Feed;
 
 /// A producer of sample blocks (a device, a file, the simulated rig).
 pub trait Source: Send + 'static {
@@ -46,15 +50,13 @@ pub trait Source: Send + 'static {
     /// The channel groups it fills; the pipeline numbers them from
     /// `group_base` in `run`.
     fn groups(&self) -> Vec<ChannelGroup>;
-    /// How it behaves when the pipeline is full.
-    fn overflow(&self) -> Overflow;
-    /// Produce until the data ends or `stop` fires.
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        out: SourceOutput,
-        stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>>;
+    /// How it behaves when the pipeline is full: by default it waits for
+    /// room (files, `pacing = "max"`); live devices drop and count.
+    fn overflow(&self) -> Overflow {
+        Overflow::Wait
+    }
+    /// Produce into `feed` until the data ends or its stop fires.
+    fn run(self: Box<Self>, feed: Feed) -> SourceRun;
 }
 
 /// What a source did.
@@ -249,6 +251,17 @@ pub struct RunOptions {
     pub duration_ns: Option<i64>,
 }
 
+/// How a run is stopped and watched.
+pub struct Control {
+    /// Fires the stop (a failing lossless sink does, to end the run).
+    pub stop_tx: tokio::sync::watch::Sender<bool>,
+    /// What every source watches (Ctrl-C, the end of `--duration-s`).
+    pub stop: Stop,
+    /// The counters status lines read while the run goes on.
+    pub stats: Arc<LiveStats>,
+    pub options: RunOptions,
+}
+
 /// Run sources into sinks until every source ends or `stop` fires; then
 /// drain the queues and finish every sink. Must be called inside a tokio
 /// runtime.
@@ -259,7 +272,14 @@ pub async fn run(
     stop: Stop,
     stats: Arc<LiveStats>,
 ) -> Result<PipelineReport, PipelineError> {
-    run_with(sources, sinks, stop_tx, stop, stats, RunOptions::default()).await
+    let options = RunOptions::default();
+    let control = Control {
+        stop_tx,
+        stop,
+        stats,
+        options,
+    };
+    run_with(sources, sinks, control).await
 }
 
 /// A source running on its own thread, and what its output leaves.
@@ -293,20 +313,23 @@ fn start_source(
         let _ = own_tx.send(true);
     });
     let handle = tokio::runtime::Handle::current();
-    let join =
-        tokio::task::spawn_blocking(move || handle.block_on(source.run(group_base, out, own_stop)));
+    let feed = Feed::new(group_base, out, own_stop);
+    let join = tokio::task::spawn_blocking(move || handle.block_on(source.run(feed)));
     SourceTask { name, join, ledger }
 }
 
-/// Run as [`run`], with `options`.
+/// Run as [`run`], stopped and watched by `control`.
 pub async fn run_with(
     sources: Vec<Box<dyn Source>>,
     sinks: Vec<SinkSpec>,
-    stop_tx: tokio::sync::watch::Sender<bool>,
-    stop: Stop,
-    stats: Arc<LiveStats>,
-    options: RunOptions,
+    control: Control,
 ) -> Result<PipelineReport, PipelineError> {
+    let Control {
+        stop_tx,
+        stop,
+        stats,
+        options,
+    } = control;
     let (tx, mut rx) = mpsc::channel::<SourceMessage>(SOURCE_QUEUE);
     let mut base: usize = 0;
     let mut tasks = Vec::new();

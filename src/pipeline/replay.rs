@@ -4,9 +4,7 @@
 //! thread a few chunks ahead of the pacing loop, so memory does not grow
 //! with the recording; a slice starts at its chunk, found by the index.
 
-use super::pace::Pace;
-use super::{BoxFuture, PipelineError, Source, SourceReport};
-use crate::acquire::{Overflow, SourceOutput, Stop};
+use super::{Feed, PipelineError, Source, SourceReport, SourceRun};
 use crate::recording::{ChannelGroup, Item, RecordingError, RecordingReader, SampleBlock, Window};
 use std::io::{Read, Seek};
 
@@ -118,42 +116,29 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
         self.reader.groups().to_vec()
     }
 
-    fn overflow(&self) -> Overflow {
-        Overflow::Wait
-    }
-
-    fn run(
-        mut self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        mut stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(mut self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let name = self.name.clone();
-            let failed = |e: RecordingError| PipelineError::Source {
-                name: name.clone(),
-                message: e.to_string(),
-            };
-            let t0 = self.first_ns().map_err(failed)?.unwrap_or(0);
+            let t0 = self
+                .first_ns()
+                .map_err(|e| PipelineError::source(&name, e))?
+                .unwrap_or(0);
             let from_ns = self.options.from_s.map(|s| t0 + (s * 1e9) as i64);
             let to_ns = self.options.to_s.map(|s| t0 + (s * 1e9) as i64);
             let (lo, hi) = (from_ns.unwrap_or(i64::MIN), to_ns.unwrap_or(i64::MAX));
-            let speed = self.options.speed;
+            if let Some(speed) = self.options.speed {
+                feed.pace(speed).origin(lo.max(t0));
+            }
             let reader = self.reader;
             let (tx, mut rx) = tokio::sync::mpsc::channel(BATCHES_AHEAD);
             let window = Window { from_ns, to_ns };
+            let group_base = feed.group_base;
             let thread = std::thread::Builder::new()
                 .name(format!("replay {name}"))
                 .spawn(move || read_slice(reader, window, (lo, hi), group_base, tx))
-                .map_err(|e| PipelineError::Source {
-                    name: name.clone(),
-                    message: format!("cannot start the reader thread: {e}"),
+                .map_err(|e| {
+                    PipelineError::source(&name, format!("cannot start the reader thread: {e}"))
                 })?;
-            let mut pace = speed.map(|speed| {
-                let mut pace = Pace::new(speed);
-                pace.origin(lo.max(t0));
-                pace
-            });
             let mut error = None;
             'play: while let Some(batch) = rx.recv().await {
                 let batch = match batch {
@@ -164,19 +149,14 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
                     }
                 };
                 for (t, item) in batch {
-                    if stop.is_stopped() {
-                        break 'play;
-                    }
-                    if let Some(pace) = &mut pace
-                        && !pace.until(t, &mut stop).await
-                    {
+                    if feed.is_stopped() || !feed.due(t).await {
                         break 'play;
                     }
                     let sent = match item {
-                        Item::Block(b) => out.block(b).await,
-                        Item::Event(e) => out.event(e).await,
+                        Item::Block(b) => feed.block(b, None).await,
+                        Item::Event(e) => feed.event(e).await,
                     };
-                    if sent.is_err() {
+                    if !sent {
                         break 'play;
                     }
                 }
@@ -184,14 +164,8 @@ impl<R: Read + Seek + Send + 'static> Source for ReplaySource<R> {
             drop(rx);
             let _ = thread.join();
             match error {
-                Some(e) => Err(PipelineError::Source {
-                    name,
-                    message: e.to_string(),
-                }),
-                None => Ok(SourceReport {
-                    name,
-                    ..Default::default()
-                }),
+                Some(e) => Err(PipelineError::source(&name, e)),
+                None => Ok(SourceReport::named(name)),
             }
         })
     }

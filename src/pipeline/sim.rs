@@ -3,9 +3,8 @@
 //! channels a real rig of that file would (or, when the file declares no
 //! channels, every model output).
 
-use super::pace::Pace;
-use super::{BoxFuture, PipelineError, Source, SourceReport};
-use crate::acquire::{Overflow, SourceOutput, Stop};
+use super::{Feed, Source, SourceReport, SourceRun};
+use crate::acquire::Overflow;
 use crate::model::StateSpace;
 use crate::recording::{ChannelGroup, ChannelInfo, SampleBlock};
 use crate::rig::{Channel, Pacing};
@@ -144,20 +143,16 @@ impl Source for SimSource {
         }
     }
 
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        mut stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let this = *self;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(this.seed);
             let cols: Vec<Column> = simulation::columns(&this.ss);
             let mut stepper = this.run.stepper(&this.ss);
             let dt_ns = 1e9 / this.run.rate_hz;
-            let mut pace = Pace::new(1.0);
-            pace.origin(0);
+            if this.pacing == Pacing::Realtime {
+                feed.pace(1.0).origin(0);
+            }
             let index: Vec<Option<usize>> = this
                 .channels
                 .iter()
@@ -172,10 +167,10 @@ impl Source for SimSource {
             let os = this.oversample.max(1);
             let step = this.block_rows.max(1).div_ceil(os) * os;
             while let Some((first, y)) = stepper.next_block(step) {
-                if stop.is_stopped() {
+                if feed.is_stopped() {
                     break;
                 }
-                let mut block = SampleBlock::new(group_base, (first / os) as u64, now_ns());
+                let mut block = SampleBlock::new(feed.group_base, (first / os) as u64, now_ns());
                 for k in (0..y.ncols()).filter(|k| (first + k) % os == 0) {
                     simulation::column_values(&this.ss, &cols, y.column(k).as_slice(), &mut values);
                     for ((r, c), i) in row.iter_mut().zip(&this.channels).zip(&index) {
@@ -186,19 +181,16 @@ impl Source for SimSource {
                 }
                 // Due when its last sample is: the source time of its end.
                 let end_ns = ((first + y.ncols()) as f64 * dt_ns).round() as i64;
-                if this.pacing == Pacing::Realtime && !pace.until(end_ns, &mut stop).await {
+                if !feed.due(end_ns).await {
                     break;
                 }
                 block.t_host_ns = now_ns();
-                if out.block(block).await.is_err() {
+                if !feed.block(block, None).await {
                     break;
                 }
             }
             // Rows, blocks and drops come from the output (the runner).
-            Ok(SourceReport {
-                name: this.name,
-                ..Default::default()
-            })
+            Ok(SourceReport::named(this.name))
         })
     }
 }

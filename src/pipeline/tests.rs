@@ -2,7 +2,7 @@
 //! simulated source.
 
 use super::*;
-use crate::acquire::{Overflow, SourceOutput, Stop};
+use crate::acquire::{Overflow, Stop};
 use crate::recording::{ChannelInfo, SampleBlock};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -28,32 +28,26 @@ impl Source for Counter {
     fn overflow(&self) -> Overflow {
         self.overflow
     }
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        _stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             let mut seq = 0u64;
             for _ in 0..self.blocks {
-                let mut b = SampleBlock::new(group_base, seq, 0);
+                let mut b = SampleBlock::new(feed.group_base, seq, 0);
                 for _ in 0..self.rows {
                     b.push_row(seq as i64, &[seq as f64]);
                     seq += 1;
                 }
-                out.block(b).await.map_err(|e| PipelineError::Source {
-                    name: "counter".into(),
-                    message: e.to_string(),
-                })?;
+                feed.out
+                    .block(b)
+                    .await
+                    .map_err(|e| PipelineError::source("counter", e))?;
                 // Let the router run now and then, as a paced source would.
                 tokio::task::yield_now().await;
             }
-            out.finish().await.ok();
+            feed.out.finish().await.ok();
             Ok(SourceReport {
-                name: "counter".into(),
-                dropped_rows: out.dropped_rows,
-                ..Default::default()
+                dropped_rows: feed.out.dropped_rows,
+                ..SourceReport::named("counter")
             })
         })
     }

@@ -26,6 +26,7 @@ mod resync;
 mod sample;
 mod scan;
 mod sink;
+mod slice;
 mod stats;
 mod stream;
 #[cfg(test)]
@@ -45,5 +46,6 @@ pub use mcap_write::{
 pub use recover::{LostRange, RecoverReport, recover, recover_from};
 pub use sample::{ChannelGroup, ChannelInfo, Event, EventKind, SampleBlock};
 pub use sink::{AnySink, Held, MemorySink, MemoryStorage, Sink, SinkError};
+pub use slice::{GroupSlice, Slice};
 pub use stats::{GroupTotals, META_STATS, Totals};
 pub use stream::{Item, Items, RecordingReader, Window};

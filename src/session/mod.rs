@@ -7,12 +7,18 @@
 //! file formats or hold physics (those are `acquire`, `recording` and
 //! `model`'s), nor print the run's report (the command does, its way).
 
+mod conclude;
+pub mod inputs;
 mod sinks;
 pub mod sources;
 mod status;
+mod view;
+pub use conclude::{Conclusion, conclude, conclude_inputs};
+pub use inputs::InputNote;
 pub use status::Note;
+pub use view::{LivePlan, ViewRequest, resolve_viewer, view_sinks, viewer_options};
 
-pub use sinks::{McapSink, counting_sink, mcap_sink};
+pub use sinks::{McapSink, counting_sink, mcap_sink, recording_meta};
 
 use crate::acquire::Stop;
 use crate::pipeline::{self, LiveStats, PipelineError, PipelineReport, SinkSpec, Source};
@@ -38,6 +44,16 @@ pub enum SessionError {
     Runtime(#[source] std::io::Error),
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
+    #[error("--viewer {text}")]
+    Viewer {
+        text: String,
+        #[source]
+        source: crate::viewer::ViewerError,
+    },
+    #[error("--viewer-decimate must be at least 2 points per second, got {0}")]
+    Decimate(f64),
+    #[error("--identify")]
+    LiveFit(#[source] crate::identify::IdentifyError),
 }
 
 /// Sources and sinks to run, and how the run ends besides its sources.
@@ -135,15 +151,13 @@ impl Session {
             .status
             .then(|| status::start(groups, stats.clone(), self.note.clone(), stop.clone()))
             .flatten();
-        let report = pipeline::run_with(
-            self.sources,
-            self.sinks,
-            stop_tx.clone(),
+        let control = pipeline::Control {
+            stop_tx: stop_tx.clone(),
             stop,
             stats,
             options,
-        )
-        .await?;
+        };
+        let report = pipeline::run_with(self.sources, self.sinks, control).await?;
         let _ = stop_tx.send(true);
         if let Some(t) = status {
             let _ = t.await;

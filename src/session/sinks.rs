@@ -1,7 +1,7 @@
 //! The sinks a session adds that are not a view or a fit: the MCAP
-//! recording (with the span of its data and, after a live fit, the fit's
-//! result in its metadata) and the counter a replay with nowhere to go
-//! plays into. Each says in its summary what it did. It owns their
+//! recording (its metadata from the rig, the span of its data and, after
+//! a live fit, the fit's result in its metadata) and the counter a replay
+//! with nowhere to go plays into. Each says in its summary what it did. It owns their
 //! wiring; the MCAP encoding is `recording`'s.
 
 use crate::pipeline::live_fit::LiveFitShared;
@@ -10,6 +10,8 @@ use crate::recording::{
     ChannelGroup, Event, META_IDENTIFICATION, RecordingError, RecordingFile, RecordingMeta,
     RecordingOptions, SampleBlock, create_recording,
 };
+use crate::rig::Rig;
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -38,6 +40,50 @@ impl Span {
             (Some(a), Some(b)) => format!("{:.3} s", b.saturating_sub(a) as f64 * 1e-9),
             _ => "no samples".into(),
         }
+    }
+}
+
+/// What goes into every recording's metadata. The rig stored is the
+/// effective one: the file with the `--set` overrides written in
+/// (`Rig::effective_toml`), so a replay or an identification of the
+/// recording uses the parameters it was made with. The overrides are also
+/// listed: `extra.overrides` (space-joined, as before) and
+/// `extra.overrides_json` (a JSON array of `key=value` strings, which
+/// survives spaces in values). Should the overrides not write back, the
+/// file as read is stored, `extra.rig_overrides_applied` says `false` with
+/// the reason, and a warning says so.
+pub fn recording_meta(rig: &Rig, extra: BTreeMap<String, String>) -> RecordingMeta {
+    let mut extra = extra;
+    let mut rig_toml = rig.text.clone();
+    if !rig.overrides.is_empty() {
+        let sets: Vec<String> = rig.overrides.iter().map(|o| o.argument()).collect();
+        extra.insert("overrides".into(), sets.join(" "));
+        extra.insert(
+            "overrides_json".into(),
+            serde_json::Value::from(sets).to_string(),
+        );
+        match rig.effective_toml() {
+            Ok(text) => {
+                rig_toml = text;
+                extra.insert("rig_overrides_applied".into(), "true".into());
+            }
+            Err(e) => {
+                eprintln!(
+                    "warning: the recording stores the rig file as read, without the --set \
+                     overrides: {e}"
+                );
+                extra.insert("rig_overrides_applied".into(), format!("false: {e}"));
+            }
+        }
+    }
+    extra.insert("rig_origin".into(), rig.origin.clone());
+    RecordingMeta {
+        rig_toml,
+        rig_name: rig.name.clone(),
+        rigscope_version: env!("CARGO_PKG_VERSION").to_string(),
+        command_line: std::env::args().collect(),
+        start_time_ns: crate::pipeline::sim::now_ns(),
+        extra,
     }
 }
 

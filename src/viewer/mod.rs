@@ -29,7 +29,9 @@ mod worker;
 
 pub use bench::bench_sink;
 pub use decimate::{Decimation, decimate_min_max};
-pub use sink::{Finished, FlushOutcome, RerunSink, ViewStats, ViewerHandle, ViewerOptions};
+pub use sink::{
+    Finished, FlushOutcome, RerunSink, RerunSinkError, ViewStats, ViewerHandle, ViewerOptions,
+};
 
 use crate::pipeline::{SinkPolicy, SinkSpec};
 use crate::recording::ChannelGroup;

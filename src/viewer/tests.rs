@@ -354,8 +354,8 @@ fn write_demo_rrd() {
 /// lossless sink; everything the source sent reaches the `.rrd`.
 #[test]
 fn saved_view_runs_as_a_lossless_pipeline_sink() {
-    use crate::acquire::{Overflow, SourceOutput, Stop};
-    use crate::pipeline::{self, BoxFuture, PipelineError, Source, SourceReport};
+    use crate::acquire::Stop;
+    use crate::pipeline::{self, Feed, Source, SourceReport, SourceRun};
     struct Blocks(Vec<SampleBlock>);
     impl Source for Blocks {
         fn name(&self) -> String {
@@ -364,23 +364,11 @@ fn saved_view_runs_as_a_lossless_pipeline_sink() {
         fn groups(&self) -> Vec<ChannelGroup> {
             groups()
         }
-        fn overflow(&self) -> Overflow {
-            Overflow::Wait
-        }
-        fn run(
-            self: Box<Self>,
-            _base: u16,
-            mut out: SourceOutput,
-            _stop: Stop,
-        ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+        fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
             Box::pin(async move {
                 for b in self.0 {
-                    out.block(b).await.map_err(|e| PipelineError::Source {
-                        name: "daq".into(),
-                        message: e.to_string(),
-                    })?;
+                    assert!(feed.block(b, None).await, "the pipeline took the block");
                 }
-                out.finish().await.ok();
                 Ok(SourceReport::default())
             })
         }
@@ -713,4 +701,37 @@ fn a_saved_view_gets_every_fit_however_fast_the_source() {
     let values = r.series.get("/params/bl_tm/value").map_or(0, Vec::len);
     assert_eq!(values, s.stats.fits, "every fit in the saved view");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The view's errors are its own (`RerunSinkError`), not a recording's,
+/// and reach the pipeline's report whole: a block of a group the view
+/// does not have says it is the view's, and the report's `SinkError`
+/// gives back the view's error. Before, the view returned
+/// `RecordingError::UnknownGroup` ("the recording has 1 group(s)").
+#[test]
+fn the_views_errors_are_its_own_and_stay_whole() {
+    let mut sink = RerunSink::new(&groups(), &ViewerTarget::Memory, &options()).unwrap();
+    let mut b = blocks(0.1).remove(0);
+    b.group = 3;
+    let e = sink.write_block(&b).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RerunSinkError::UnknownGroup {
+                group: 3,
+                groups: 1
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "sample block for group 3, but the view has 1 group(s)"
+    );
+    let erased = crate::recording::SinkError::new(e);
+    assert!(matches!(
+        erased.downcast_ref::<RerunSinkError>(),
+        Some(RerunSinkError::UnknownGroup { .. })
+    ));
+    Box::new(sink).finish().unwrap();
 }

@@ -9,9 +9,9 @@
 //! readers. The command adds what only it knows (which file, how the
 //! format was chosen) as [`InputNote`]s. It must not read files.
 
-use rigscope::acquire::report::InputReport;
-use rigscope::pipeline::{PipelineReport, SourceReport};
-use rigscope::rig::{FileFormat, SourceKind, SourceSpec};
+use crate::acquire::report::InputReport;
+use crate::pipeline::{PipelineReport, SourceReport};
+use crate::rig::{FileFormat, SourceKind, SourceSpec};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
