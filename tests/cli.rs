@@ -747,6 +747,34 @@ fn identify_modal_reads_natural_frequencies_and_loss_factors_of_an_impact_test()
     );
 }
 
+/// `identify --modal` of an `.mcap` reads only the hammer's group and the
+/// chunks of the `--from-s`/`--to-s` slice (not the whole file): the
+/// analysis is the one of the same slice of the CSV it was converted from.
+#[test]
+fn identify_modal_of_an_mcap_slice_matches_the_csv_slice() {
+    let dir = scratch("modal-slice");
+    let (text, _) = impact_test_csv();
+    let csv = dir.join("hammer.csv");
+    std::fs::write(&csv, text).unwrap();
+    let rig = dir.join("hammer.toml");
+    let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap() + HAMMER_CHANNELS;
+    std::fs::write(&rig, body).unwrap();
+    let mcap = dir.join("hammer.mcap");
+    let o = rigscope(&["convert", s(&csv), "--rig", s(&rig), "--out", s(&mcap)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let modal = |file: &Path| {
+        let o = rigscope(&[
+            "identify", s(file), "--rig", s(&rig), "--modal", "--from-s", "9.5", "--to-s", "41",
+            "--format", "json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap()
+    };
+    let (from_csv, from_mcap) = (modal(&csv), modal(&mcap));
+    assert!(from_mcap["averages"].as_u64().unwrap() >= 2, "{from_mcap}");
+    assert_eq!(from_mcap, from_csv);
+}
+
 #[test]
 fn identify_modal_errors_name_the_channel_and_the_file() {
     let dir = scratch("modal-errors");

@@ -157,6 +157,18 @@ fn replay_stops_at_once_across_a_gap() {
     assert_eq!(report.sources[0].rows, 10);
 }
 
+/// Rows the sink got, and rows the Drop events it got say were lost.
+fn kept_and_dropped(got: &Collected) -> (u64, u64) {
+    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
+    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
+    let dropped: u64 = events
+        .iter()
+        .filter(|e| e.kind == EventKind::Drop)
+        .map(|e| e.count)
+        .sum();
+    (kept, dropped)
+}
+
 /// A source that overflows its output and returns without `finish`, as
 /// the WAV, CSV and replay loops did.
 struct Unfinished {
@@ -199,13 +211,7 @@ fn the_runner_finishes_every_source_output() {
             .await
             .unwrap()
     });
-    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
-    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
-    let dropped: u64 = events
-        .iter()
-        .filter(|e| e.kind == EventKind::Drop)
-        .map(|e| e.count)
-        .sum();
+    let (kept, dropped) = kept_and_dropped(&got);
     assert_eq!(kept + dropped, 4000, "every row is kept or a Drop event");
     assert!(dropped > 0, "the test needs drops: {kept} rows kept");
     let r = &report.sources[0];
@@ -290,13 +296,7 @@ fn serial_drops_are_not_counted_as_delivered() {
         stop_tx.send(true).unwrap();
         run.await.unwrap().unwrap()
     });
-    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
-    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
-    let dropped: u64 = events
-        .iter()
-        .filter(|e| e.kind == EventKind::Drop)
-        .map(|e| e.count)
-        .sum();
+    let (kept, dropped) = kept_and_dropped(&got);
     let r = &report.sources[0];
     assert!(r.dropped_rows > 0, "the test needs drops: {r:?}");
     assert_eq!(r.dropped_rows, dropped, "{r:?}");

@@ -319,12 +319,9 @@ fn simulated_source_has_the_rig_channels_with_their_noise_and_resolution() {
     assert!(clean.iter().skip(3).step_by(4).any(|v| v.abs() > 1e-4));
 }
 
-#[test]
-fn model_overlay_predicts_the_measured_channels() {
-    use crate::viewer::readback::Readback;
-    use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
-    // The thesis rig without channels: the simulated source records every
-    // model output, base displacement included.
+/// The thesis rig without channels: the simulated source records every
+/// model output, base displacement included.
+fn thesis_sim() -> (crate::rig::Rig, Vec<ChannelGroup>, Vec<SampleBlock>) {
     let rig = crate::rig::Rig::parse(
         include_str!("../../rigs/thesis-2dof-halbach.toml"),
         "thesis",
@@ -332,21 +329,37 @@ fn model_overlay_predicts_the_measured_channels() {
     )
     .unwrap();
     let (groups, blocks) = simulate_channels(&rig);
+    (rig, groups, blocks)
+}
+
+/// `blocks` through `rig`'s model overlay into a memory view thinned to
+/// `max_points_per_s`; what the view holds.
+fn overlay_view(
+    (rig, groups, blocks): &(crate::rig::Rig, Vec<ChannelGroup>, Vec<SampleBlock>),
+    max_points_per_s: Option<f64>,
+) -> crate::viewer::readback::Readback {
+    use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
+    let groups = groups.as_slice();
     let options = ViewerOptions {
-        max_points_per_s: None,
+        max_points_per_s,
         spectrum_window_s: 0.0,
         ..ViewerOptions::default()
     };
-    let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
+    let view = RerunSink::new(groups, &ViewerTarget::Memory, &options).unwrap();
     let storage = view.memory().unwrap();
-    let mut overlay = overlay::OverlaySink::new(&rig, &groups, Arc::new(view.handle()))
+    let mut overlay = overlay::OverlaySink::new(rig, groups, Arc::new(view.handle()))
         .expect("a base displacement is recorded");
-    for b in &blocks {
+    for b in blocks {
         overlay.write_block(b).unwrap();
     }
     Box::new(overlay).finish().unwrap();
     view.finish_view().unwrap();
-    let r = Readback::from_msgs(storage.take());
+    crate::viewer::readback::Readback::from_msgs(storage.take())
+}
+
+#[test]
+fn model_overlay_predicts_the_measured_channels() {
+    let r = overlay_view(&thesis_sim(), None);
     let model = &r.series["/model/voltage_v"];
     let residual = &r.series["/residual/voltage_v"];
     // The view is lossy: what its queue cannot take is dropped and
@@ -370,29 +383,9 @@ fn model_overlay_predicts_the_measured_channels() {
 
 #[test]
 fn live_frf_estimate_matches_the_model_frf() {
-    use crate::viewer::readback::Readback;
-    use crate::viewer::{RerunSink, ViewerOptions, ViewerTarget};
-    let rig = crate::rig::Rig::parse(
-        include_str!("../../rigs/thesis-2dof-halbach.toml"),
-        "thesis",
-        &[],
-    )
-    .unwrap();
-    let (groups, blocks) = simulate_channels(&rig);
-    let options = ViewerOptions {
-        max_points_per_s: Some(100.0),
-        spectrum_window_s: 0.0,
-        ..ViewerOptions::default()
-    };
-    let view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).unwrap();
-    let storage = view.memory().unwrap();
-    let mut overlay = overlay::OverlaySink::new(&rig, &groups, Arc::new(view.handle())).unwrap();
-    for b in &blocks {
-        overlay.write_block(b).unwrap();
-    }
-    Box::new(overlay).finish().unwrap();
-    view.finish_view().unwrap();
-    let r = Readback::from_msgs(storage.take());
+    let sim = thesis_sim();
+    let r = overlay_view(&sim, Some(100.0));
+    let (rig, groups, blocks) = &sim;
     assert!(
         r.spectra
             .get("/frf/voltage_v/magnitude")
@@ -418,7 +411,7 @@ fn live_frf_estimate_matches_the_model_frf() {
     };
     let (u, v) = (col("base_displacement_m"), col("voltage_v"));
     let est = crate::identify::welch_h1(&u, &v, 2000.0, 4096);
-    let model = crate::model::Model::from_rig(&rig).unwrap();
+    let model = crate::model::Model::from_rig(rig).unwrap();
     let row = model.ss.voltage_index(0);
     let mut checked = 0;
     for (i, f) in est.freq_hz.iter().enumerate() {

@@ -1,11 +1,14 @@
 //! A run of the pipeline as a command makes one: sources, the sinks added
-//! to them (MCAP files, the live view, a live fit, a counter), the tokio
-//! runtime they run on, Ctrl-C and SIGTERM, the wall-clock end of
-//! `--duration-s`, the live status line, and the exit code of the result.
-//! It is the edge between a command's arguments and the pipeline: it owns
-//! threads, signals and the terminal, and must not decode devices, know
-//! file formats or hold physics (those are `acquire`, `recording` and
-//! `model`'s), nor print the run's report (the command does, its way).
+//! to them (MCAP files with the rig in their metadata, the live view with
+//! its model overlay and live fit, a counter), the tokio runtime they run
+//! on, Ctrl-C and SIGTERM, the wall-clock end of `--duration-s`, the live
+//! status line, the run's conclusion (its lines, whether it failed or lost
+//! data, never silent about input that decoded nothing) and the exit code
+//! of the result. It is the edge between a command's arguments and the
+//! pipeline: it owns threads, signals and the terminal, and must not
+//! decode devices, know file formats or hold physics (those are
+//! `acquire`, `recording` and `model`'s), nor print the run's report (the
+//! command prints the conclusion's lines, its way).
 
 mod conclude;
 pub mod inputs;
