@@ -679,12 +679,8 @@ const HAMMER_CHANNELS: &str = "\n[source]\nkind = \"file\"\npath = \"hammer.csv\
 #[test]
 fn identify_modal_reads_natural_frequencies_and_loss_factors_of_an_impact_test() {
     let dir = scratch("modal");
-    let (text, modes) = impact_test_csv();
-    let csv = dir.join("hammer.csv");
-    std::fs::write(&csv, text).unwrap();
-    let rig = dir.join("hammer.toml");
-    let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap() + HAMMER_CHANNELS;
-    std::fs::write(&rig, body).unwrap();
+    let (csv, rig) = hammer_files(&dir);
+    let (_, modes) = impact_test_csv();
     // The truth: 6.14 Hz with loss factor 0.057 and 14.6 Hz with 0.036.
     assert_eq!(modes.len(), 2);
     assert!((modes[0].0 - 6.14).abs() < 0.01 && (modes[1].0 - 14.62).abs() < 0.01);
@@ -747,25 +743,40 @@ fn identify_modal_reads_natural_frequencies_and_loss_factors_of_an_impact_test()
     );
 }
 
-/// `identify --modal` of an `.mcap` reads only the hammer's group and the
-/// chunks of the `--from-s`/`--to-s` slice (not the whole file): the
-/// analysis is the one of the same slice of the CSV it was converted from.
-#[test]
-fn identify_modal_of_an_mcap_slice_matches_the_csv_slice() {
-    let dir = scratch("modal-slice");
+/// The impact test (`impact_test_csv`) and its rig, written into `dir`.
+fn hammer_files(dir: &Path) -> (PathBuf, PathBuf) {
     let (text, _) = impact_test_csv();
     let csv = dir.join("hammer.csv");
     std::fs::write(&csv, text).unwrap();
     let rig = dir.join("hammer.toml");
     let body = std::fs::read_to_string("rigs/thesis-2dof-halbach.toml").unwrap() + HAMMER_CHANNELS;
     std::fs::write(&rig, body).unwrap();
+    (csv, rig)
+}
+
+/// `identify --modal` of an `.mcap` reads only the hammer's group and the
+/// chunks of the `--from-s`/`--to-s` slice (not the whole file): the
+/// analysis is the one of the same slice of the CSV it was converted from.
+#[test]
+fn identify_modal_of_an_mcap_slice_matches_the_csv_slice() {
+    let dir = scratch("modal-slice");
+    let (csv, rig) = hammer_files(&dir);
     let mcap = dir.join("hammer.mcap");
     let o = rigscope(&["convert", s(&csv), "--rig", s(&rig), "--out", s(&mcap)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let modal = |file: &Path| {
         let o = rigscope(&[
-            "identify", s(file), "--rig", s(&rig), "--modal", "--from-s", "9.5", "--to-s", "41",
-            "--format", "json",
+            "identify",
+            s(file),
+            "--rig",
+            s(&rig),
+            "--modal",
+            "--from-s",
+            "9.5",
+            "--to-s",
+            "41",
+            "--format",
+            "json",
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap()
