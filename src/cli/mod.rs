@@ -13,7 +13,6 @@ mod identify_batch_table;
 pub mod identify_corners;
 pub mod identify_view;
 pub mod identify_windows;
-pub mod inputs;
 pub mod inspect;
 pub mod live;
 pub mod modal;

@@ -6,7 +6,7 @@
 
 use super::replay::{ReplayOptions, ReplaySource};
 use super::*;
-use crate::acquire::{Overflow, SourceOutput, Stop};
+use crate::acquire::{Overflow, Stop};
 use crate::recording::{
     ChannelInfo, RecordingMeta, RecordingOptions, RecordingReader, RecordingWriter, SampleBlock,
 };
@@ -157,6 +157,18 @@ fn replay_stops_at_once_across_a_gap() {
     assert_eq!(report.sources[0].rows, 10);
 }
 
+/// Rows the sink got, and rows the Drop events it got say were lost.
+fn kept_and_dropped(got: &Collected) -> (u64, u64) {
+    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
+    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
+    let dropped: u64 = events
+        .iter()
+        .filter(|e| e.kind == EventKind::Drop)
+        .map(|e| e.count)
+        .sum();
+    (kept, dropped)
+}
+
 /// A source that overflows its output and returns without `finish`, as
 /// the WAV, CSV and replay loops did.
 struct Unfinished {
@@ -173,23 +185,15 @@ impl Source for Unfinished {
     fn overflow(&self) -> Overflow {
         Overflow::DropAndCount
     }
-    fn run(
-        self: Box<Self>,
-        group_base: u16,
-        mut out: SourceOutput,
-        _stop: Stop,
-    ) -> BoxFuture<Result<SourceReport, PipelineError>> {
+    fn run(self: Box<Self>, mut feed: Feed) -> SourceRun {
         Box::pin(async move {
             for k in 0..self.blocks {
                 let mut b = block(k * 10, k as i64 * 10_000_000, 10);
-                b.group = group_base;
+                b.group = feed.group_base;
                 // No yield: the queue fills and the last blocks drop.
-                let _ = out.block(b).await;
+                let _ = feed.out.block(b).await;
             }
-            Ok(SourceReport {
-                name: "unfinished".into(),
-                ..Default::default()
-            })
+            Ok(SourceReport::named("unfinished"))
         })
     }
 }
@@ -207,13 +211,7 @@ fn the_runner_finishes_every_source_output() {
             .await
             .unwrap()
     });
-    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
-    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
-    let dropped: u64 = events
-        .iter()
-        .filter(|e| e.kind == EventKind::Drop)
-        .map(|e| e.count)
-        .sum();
+    let (kept, dropped) = kept_and_dropped(&got);
     assert_eq!(kept + dropped, 4000, "every row is kept or a Drop event");
     assert!(dropped > 0, "the test needs drops: {kept} rows kept");
     let r = &report.sources[0];
@@ -298,13 +296,7 @@ fn serial_drops_are_not_counted_as_delivered() {
         stop_tx.send(true).unwrap();
         run.await.unwrap().unwrap()
     });
-    let (blocks, events) = std::mem::take(&mut *got.0.lock().unwrap());
-    let kept: u64 = blocks.iter().map(|b| b.rows() as u64).sum();
-    let dropped: u64 = events
-        .iter()
-        .filter(|e| e.kind == EventKind::Drop)
-        .map(|e| e.count)
-        .sum();
+    let (kept, dropped) = kept_and_dropped(&got);
     let r = &report.sources[0];
     assert!(r.dropped_rows > 0, "the test needs drops: {r:?}");
     assert_eq!(r.dropped_rows, dropped, "{r:?}");

@@ -1,18 +1,27 @@
 //! A run of the pipeline as a command makes one: sources, the sinks added
-//! to them (MCAP files, the live view, a live fit, a counter), the tokio
-//! runtime they run on, Ctrl-C and SIGTERM, the wall-clock end of
-//! `--duration-s`, the live status line, and the exit code of the result.
-//! It is the edge between a command's arguments and the pipeline: it owns
-//! threads, signals and the terminal, and must not decode devices, know
-//! file formats or hold physics (those are `acquire`, `recording` and
-//! `model`'s), nor print the run's report (the command does, its way).
+//! to them (MCAP files with the rig in their metadata, the live view with
+//! its model overlay and live fit, a counter), the tokio runtime they run
+//! on, Ctrl-C and SIGTERM, the wall-clock end of `--duration-s`, the live
+//! status line, the run's conclusion (its lines, whether it failed or lost
+//! data, never silent about input that decoded nothing) and the exit code
+//! of the result. It is the edge between a command's arguments and the
+//! pipeline: it owns threads, signals and the terminal, and must not
+//! decode devices, know file formats or hold physics (those are
+//! `acquire`, `recording` and `model`'s), nor print the run's report (the
+//! command prints the conclusion's lines, its way).
 
+mod conclude;
+pub mod inputs;
 mod sinks;
 pub mod sources;
 mod status;
+mod view;
+pub use conclude::{Conclusion, conclude, conclude_inputs};
+pub use inputs::InputNote;
 pub use status::Note;
+pub use view::{LivePlan, ViewRequest, resolve_viewer, view_sinks, viewer_options};
 
-pub use sinks::{McapSink, counting_sink, mcap_sink};
+pub use sinks::{McapSink, counting_sink, mcap_sink, recording_meta};
 
 use crate::acquire::Stop;
 use crate::pipeline::{self, LiveStats, PipelineError, PipelineReport, SinkSpec, Source};
@@ -38,6 +47,16 @@ pub enum SessionError {
     Runtime(#[source] std::io::Error),
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
+    #[error("--viewer {text}")]
+    Viewer {
+        text: String,
+        #[source]
+        source: crate::viewer::ViewerError,
+    },
+    #[error("--viewer-decimate must be at least 2 points per second, got {0}")]
+    Decimate(f64),
+    #[error("--identify")]
+    LiveFit(#[source] crate::identify::IdentifyError),
 }
 
 /// Sources and sinks to run, and how the run ends besides its sources.
@@ -135,15 +154,13 @@ impl Session {
             .status
             .then(|| status::start(groups, stats.clone(), self.note.clone(), stop.clone()))
             .flatten();
-        let report = pipeline::run_with(
-            self.sources,
-            self.sinks,
-            stop_tx.clone(),
+        let control = pipeline::Control {
+            stop_tx: stop_tx.clone(),
             stop,
             stats,
             options,
-        )
-        .await?;
+        };
+        let report = pipeline::run_with(self.sources, self.sinks, control).await?;
         let _ = stop_tx.send(true);
         if let Some(t) = status {
             let _ = t.await;
