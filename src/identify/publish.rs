@@ -144,7 +144,7 @@ impl PublishLimits {
         let mut reasons = Vec::new();
         if let Some(band_hz) = mode_band(modes_hz) {
             let share = band_share(segments, band_hz);
-            if !(share >= self.min_band_share) {
+            if share.is_nan() || share < self.min_band_share {
                 reasons.push(HoldBack::Unexcited {
                     share,
                     limit: self.min_band_share,
@@ -168,7 +168,7 @@ impl PublishLimits {
         if !free.is_empty() {
             reasons.push(HoldBack::Unidentifiable { parameters: free });
         }
-        if let Some((k, rsd)) = worst.filter(|w| !(w.1 <= self.max_relative_std)) {
+        if let Some((k, rsd)) = worst.filter(|w| w.1.is_nan() || w.1 > self.max_relative_std) {
             reasons.push(HoldBack::Uncertain {
                 parameter: k.clone(),
                 relative_std: rsd,
@@ -179,7 +179,7 @@ impl PublishLimits {
             .fit
             .nrmse
             .iter()
-            .filter(|(_, e)| !(**e <= self.max_nrmse))
+            .filter(|(_, e)| e.is_nan() || **e > self.max_nrmse)
             .max_by(|a, b| a.1.total_cmp(b.1));
         if let Some((channel, e)) = poor {
             reasons.push(HoldBack::PoorFit {
