@@ -23,15 +23,12 @@ import base64
 import json
 import os
 import shutil
-import socket
-import subprocess
 import sys
-import tempfile
 
 import websockets
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from view_check import Page, free_port, wait_http  # noqa: E402
+from view_check import Page, start_chromium, stop_group  # noqa: E402
 
 # Per figure: its caption, its size and how many data marks it holds.
 # plotters' SVG backend draws axes, mesh and labels in black and grey; the
@@ -143,20 +140,9 @@ async def check_one(page, log, html, png):
 
 
 async def drive(args):
-    debug_port = free_port()
-    profile = tempfile.mkdtemp(prefix="rigscope-chromium-")
-    chrome = subprocess.Popen(
-        [args.chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         f"--user-data-dir={profile}", f"--remote-debugging-port={debug_port}",
-         f"--window-size={args.width},1000", "about:blank"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
+    chrome, profile, page_ws = start_chromium(args.chromium, args.width)
     failed = 0
     try:
-        wait_http(f"http://127.0.0.1:{debug_port}/json/version", 30)
-        targets = json.loads(wait_http(f"http://127.0.0.1:{debug_port}/json/list", 10))
-        page_ws = next(t for t in targets if t["type"] == "page")["webSocketDebuggerUrl"]
         async with websockets.connect(page_ws, max_size=256 << 20) as ws:
             log = EventLog(ws)
             page = Page(log)
@@ -170,11 +156,7 @@ async def drive(args):
                     print(f"report_render: {html}: {p}", file=sys.stderr)
                 failed += bool(problems)
     finally:
-        chrome.terminate()
-        try:
-            chrome.wait(10)
-        except subprocess.TimeoutExpired:
-            chrome.kill()
+        stop_group(chrome)
         shutil.rmtree(profile, ignore_errors=True)
     return failed
 

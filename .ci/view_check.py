@@ -87,6 +87,41 @@ def stop_group(proc):
         time.sleep(0.5)
 
 
+def start_chromium(binary, width, extra_flags=()):
+    """Headless Chromium in a process group of its own (see `start_group`)
+    with a fresh profile, open on about:blank: returns the process, the
+    profile directory (the caller removes both, `stop_group` and rmtree)
+    and the page's DevTools websocket URL."""
+    debug_port = free_port()
+    profile = tempfile.mkdtemp(prefix="rigscope-chromium-")
+    chrome = start_group(
+        [
+            binary,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            *extra_flags,
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={profile}",
+            f"--remote-debugging-port={debug_port}",
+            f"--window-size={width},1000",
+            "about:blank",
+        ]
+    )
+    try:
+        wait_http(f"http://127.0.0.1:{debug_port}/json/version", 30)
+        targets = json.loads(wait_http(f"http://127.0.0.1:{debug_port}/json/list", 10))
+        page_ws = next(t for t in targets if t["type"] == "page")["webSocketDebuggerUrl"]
+    except BaseException:
+        stop_group(chrome)
+        shutil.rmtree(profile, ignore_errors=True)
+        raise
+    return chrome, profile, page_ws
+
+
 def chunk_count(rerun, rrd):
     out = subprocess.run(
         [rerun, "rrd", "stats", rrd], capture_output=True, text=True, check=True
@@ -165,30 +200,10 @@ def range_end_s(value):
 
 
 async def drive(args, url, screens):
-    debug_port = free_port()
-    profile = tempfile.mkdtemp(prefix="rigscope-chromium-")
-    chrome = start_group(
-        [
-            args.chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--enable-unsafe-swiftshader",
-            f"--user-data-dir={profile}",
-            f"--remote-debugging-port={debug_port}",
-            "--window-size=1600,1000",
-            "about:blank",
-        ]
+    chrome, profile, page_ws = start_chromium(
+        args.chromium, 1600, ["--disable-quic", "--enable-unsafe-swiftshader"]
     )
     try:
-        wait_http(f"http://127.0.0.1:{debug_port}/json/version", 30)
-        targets = json.loads(wait_http(f"http://127.0.0.1:{debug_port}/json/list", 10))
-        page_ws = next(t for t in targets if t["type"] == "page")["webSocketDebuggerUrl"]
         async with websockets.connect(page_ws, max_size=64 << 20) as ws:
             page = Page(ws)
             await page.call("Page.enable")
