@@ -574,20 +574,7 @@ mod tests {
             ..Default::default()
         };
         let mut bytes = testutil::write(&testutil::sim_blocks(0.2, 10, 0), &[], options);
-        let mut pos = 8;
-        let mut chunks = 0;
-        loop {
-            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
-            if bytes[pos] == mcap::records::op::CHUNK {
-                chunks += 1;
-                if chunks == 3 {
-                    bytes.truncate(pos + 9 + len / 2);
-                    bytes[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
-                    break;
-                }
-            }
-            pos += 9 + len;
-        }
+        testutil::cut_inside_chunk_being_written(&mut bytes, 3);
         let info = recording_info(&bytes).unwrap();
         assert!(!info.complete);
         let reason = info.incomplete_reason.unwrap();

@@ -123,20 +123,7 @@ fn chunk_ends(bytes: &[u8]) -> Vec<usize> {
 #[test]
 fn an_unwritten_chunk_length_is_reported_as_such() {
     let mut bytes = testutil::write(&testutil::sim_blocks(0.2, 10, 0), &[], ten_ms());
-    let mut pos = 8;
-    let mut chunks = 0;
-    loop {
-        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
-        if bytes[pos] == op::CHUNK {
-            chunks += 1;
-            if chunks == 3 {
-                bytes.truncate(pos + 9 + len / 2);
-                bytes[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
-                break;
-            }
-        }
-        pos += 9 + len;
-    }
+    testutil::cut_inside_chunk_being_written(&mut bytes, 3);
     let (report, _) = recovered(&bytes);
     assert_eq!(report.chunks_kept, 2);
     let said: Vec<String> = report

@@ -101,3 +101,23 @@ impl XorShift {
         self.next_u64() % n.max(1)
     }
 }
+
+/// Cut `bytes` (a written recording) halfway through its `n`-th chunk
+/// and put the writer's placeholder length (all ones) in that chunk's
+/// header, as a file still being written looks on disk.
+pub fn cut_inside_chunk_being_written(bytes: &mut Vec<u8>, n: usize) {
+    let mut pos = 8;
+    let mut chunks = 0;
+    loop {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if bytes[pos] == mcap::records::op::CHUNK {
+            chunks += 1;
+            if chunks == n {
+                bytes.truncate(pos + 9 + len / 2);
+                bytes[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+                return;
+            }
+        }
+        pos += 9 + len;
+    }
+}
