@@ -218,8 +218,8 @@ pub fn power_spectrum(x: &[f64], rate_hz: f64) -> Result<(Vec<f64>, f64), Analys
     let plan = fft.plan_fft_forward(n);
     let mut input: Vec<f64> = x
         .iter()
-        .enumerate()
-        .map(|(i, v)| (v - m) * (0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos()))
+        .zip(crate::identify::nonparam::hann(n))
+        .map(|(v, w)| (v - m) * w)
         .collect();
     let mut out = plan.make_output_vec();
     plan.process(&mut input, &mut out)

@@ -86,9 +86,7 @@ pub fn welch_h1_many(
     let n = input.len();
     let seg = segment.min(n).max(2);
     let bins = seg / 2 + 1;
-    let window: Vec<f64> = (0..seg)
-        .map(|k| 0.5 - 0.5 * (2.0 * PI * k as f64 / seg as f64).cos())
-        .collect();
+    let window = hann(seg);
     let fft = RealFftPlanner::<f64>::new().plan_fft_forward(seg);
     let mut buf = fft.make_input_vec();
     let mut x_spec = fft.make_output_vec();
@@ -511,6 +509,15 @@ pub fn impact_h1(
         record,
         band_hz,
     })
+}
+
+/// Hann window `w_k = 0.5 - 0.5 cos(2 pi k / n)`, periodic form (the one
+/// whose shifted copies sum to a constant): the window of every spectral
+/// estimate here, the live view's included.
+pub fn hann(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| 0.5 - 0.5 * (2.0 * PI * k as f64 / n as f64).cos())
+        .collect()
 }
 
 #[cfg(test)]

@@ -220,8 +220,8 @@ pub fn band_share(segments: &[Dataset], band_hz: (f64, f64)) -> f64 {
         let mut buf: Vec<f64> = d
             .input
             .iter()
-            .enumerate()
-            .map(|(k, x)| (x - mean) * (0.5 - 0.5 * (2.0 * PI * k as f64 / n as f64).cos()))
+            .zip(super::nonparam::hann(n))
+            .map(|(x, w)| (x - mean) * w)
             .collect();
         let mut spectrum = fft.make_output_vec();
         if fft.process(&mut buf, &mut spectrum).is_err() {

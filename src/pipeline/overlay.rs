@@ -206,7 +206,7 @@ impl OverlaySink {
 fn input_power(x: &[f64], segment: usize) -> Vec<f64> {
     let seg = segment.min(x.len()).max(2);
     let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(seg);
-    let window = crate::viewer::spectrum::hann(seg);
+    let window = crate::identify::nonparam::hann(seg);
     let (mut buf, mut spec) = (fft.make_input_vec(), fft.make_output_vec());
     let mut power = vec![0.0; seg / 2 + 1];
     let mut start = 0;

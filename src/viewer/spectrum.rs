@@ -40,13 +40,7 @@ impl AmplitudeSpectrum {
     }
 }
 
-/// Hann window `w_k = 0.5 (1 - cos(2 pi k / n))`, periodic form (the one
-/// whose shifted copies sum to a constant).
-pub fn hann(n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|k| 0.5 * (1.0 - (2.0 * std::f64::consts::PI * k as f64 / n as f64).cos()))
-        .collect()
-}
+pub use crate::identify::nonparam::hann;
 
 /// The single-sided amplitude spectrum of `x` sampled at `fs_hz`, with a
 /// Hann window (see the module docs for the scaling). The mean is removed
