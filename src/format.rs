@@ -34,6 +34,17 @@ pub fn interval(lo: f64, hi: f64, figures: usize) -> String {
     format!("[{}, {}]", sig(lo, f), sig(hi, f))
 }
 
+/// A CSV field as written: quoted (RFC 4180) when it holds a comma, a
+/// quote or a line break, as multiplexed group names (`MUX=0,3-5`),
+/// labels and error texts may.
+pub fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into()
+    } else {
+        text.into()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::{interval, sig};

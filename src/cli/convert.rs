@@ -297,16 +297,7 @@ fn cell(ch: &ChannelInfo, v: f64, labels: bool) -> String {
     }
 }
 
-/// A CSV field as written: quoted (RFC 4180) when it holds a comma, a
-/// quote or a line break, as multiplexed group names (`MUX=0,3-5`) and
-/// labels may.
-fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\"")).into()
-    } else {
-        text.into()
-    }
-}
+use rigscope::format::csv_field;
 
 fn write_long(
     groups: &[ChannelGroup],

@@ -276,7 +276,7 @@ impl Row<'_> {
             .iter()
             .map(|c| match m.get(c) {
                 None | Some(Value::Null) => String::new(),
-                Some(Value::String(s)) => csv_field(s),
+                Some(Value::String(s)) => csv_field(s).into_owned(),
                 Some(v) => v.to_string(),
             })
             .collect::<Vec<_>>()
@@ -284,13 +284,7 @@ impl Row<'_> {
     }
 }
 
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+use crate::format::csv_field;
 
 /// Split one CSV line into fields (quotes as [`csv_field`] writes them).
 pub fn csv_split(line: &str) -> Vec<String> {

@@ -469,17 +469,12 @@ pub fn csv_row(w: &WindowFit, parameters: &[String], temperature: bool) -> Strin
     }
     f.push(w.warm_start.to_string());
     let error = w.result.as_ref().err().map(|e| e.to_string());
-    f.push(error.map(|e| quote(&e)).unwrap_or_default());
+    f.push(
+        error
+            .map(|e| crate::format::csv_field(&e).into_owned())
+            .unwrap_or_default(),
+    );
     f.join(",")
-}
-
-/// A CSV field, quoted when it holds a comma or a quote.
-fn quote(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
 }
 
 #[cfg(test)]
