@@ -10,8 +10,8 @@ use clap::{Args, ValueEnum};
 use rigscope::identify::{self, Dataset, FitChannels, Identification, Options};
 use rigscope::model::Model;
 use rigscope::model::frf::{self, InputPattern};
-use rigscope::pipeline::{MemorySink, Sink, SinkFailure, SinkSpec, Source};
-use rigscope::recording::{ChannelGroup, Event, Item, SampleBlock, Window};
+use rigscope::pipeline::{MemorySink, SinkSpec, Source};
+use rigscope::recording::{ChannelGroup, SampleBlock};
 use rigscope::rig::{FileFormat, Rig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -241,25 +241,24 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     if args.format == Format::Csv {
         bail!("--format csv is one row per window: add --window-s");
     }
-    // A road test's corners may sit in different groups: keep them all.
-    let keep_all = args.viewer != "none" || identify::stage::corners(&rig) > 1;
-    let (groups, blocks, t0) = match load_fit(args, &rig, keep_all) {
-        Err(e) if no_base_motion(&e) => road_load(args, &rig)?,
-        other => other?,
-    };
+    let wanted = super::identify_load::Wanted::of(args);
+    let super::identify_load::FitData {
+        groups,
+        blocks,
+        starts,
+    } = super::identify_load::read(&args.file, &rig, &wanted)?;
     let corners = FitChannels::find_corners(&rig, &groups)
         .with_context(|| format!("{}", args.file.display()))?;
     if corners.len() > 1 {
         let slice = (args.from_s, args.to_s);
         let data = (groups.as_slice(), blocks.as_slice());
-        return super::identify_corners::run(args, &rig, &options, &corners, data, slice, t0);
+        return super::identify_corners::run(args, &rig, &options, &corners, data, slice, &starts);
     }
-    let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), t0)
+    let (segments, plan) = segments(&rig, &groups, &blocks, (args.from_s, args.to_s), &starts)
         .with_context(|| format!("{}", args.file.display()))?;
     let options = plan.options(&rig, &options, !args.fit.is_empty());
     if plan.stage.is_some() {
         eprintln!("{}", plan.describe());
-        check_road_samples(args, &plan, &segments)?;
     }
     let mut result = identify::identify(&rig, &segments, &options)
         .with_context(|| format!("identifying {} from {}", rig.name, args.file.display()))?;
@@ -290,35 +289,6 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         plan: &plan,
     };
     super::identify_view::show(&args.viewer, &args.file, args.force, &shown)?;
-    Ok(())
-}
-
-/// Whether `e` is the plan's "no base motion" (a road test, then).
-fn no_base_motion(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<identify::IdentifyError>() == Some(&identify::IdentifyError::NoBaseMotion)
-    })
-}
-
-/// A road test's data (no base motion: `load_fit` looks for it), the
-/// whole file read; [`check_road_samples`] applies `--max-fit-samples`.
-fn road_load(args: &IdentifyArgs, rig: &Rig) -> Result<Loaded> {
-    let (groups, blocks) = load(&args.file, rig)?;
-    Ok((groups, blocks, None))
-}
-
-/// A road test's fit refused past `--max-fit-samples`, as `load_fit`
-/// refuses a base-driven one.
-fn check_road_samples(args: &IdentifyArgs, plan: &FitChannels, segments: &[Dataset]) -> Result<()> {
-    let max = (args.max_fit_samples).unwrap_or(MAX_FIT_VALUES / plan.outputs.len().max(1));
-    let samples: usize = segments.iter().map(|d| d.samples()).sum();
-    if samples > max {
-        bail!(
-            "{}: {samples} samples are more than one fit takes ({max}, --max-fit-samples): fit \
-             windows (--window-s), a slice (--from-s/--to-s), or raise --max-fit-samples",
-            args.file.display()
-        );
-    }
     Ok(())
 }
 
@@ -425,7 +395,7 @@ fn rig_differences(stored: &Rig, given: &Rig) -> Vec<String> {
 
 /// The source that decodes `path`, a CSV, WAV or CAN log, by its
 /// extension.
-fn file_source(path: &Path, rig: &Rig) -> Result<Box<dyn Source>> {
+pub(super) fn file_source(path: &Path, rig: &Rig) -> Result<Box<dyn Source>> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     let format = match ext {
         "csv" | "txt" => FileFormat::Csv,
@@ -463,208 +433,18 @@ pub(super) fn load(path: &Path, rig: &Rig) -> Result<(Vec<ChannelGroup>, Vec<Sam
     Ok((groups, blocks))
 }
 
-/// Groups, blocks and the time a slice counts from.
-type Loaded = (Vec<ChannelGroup>, Vec<SampleBlock>, Option<i64>);
-
-/// The data of one fit: the groups, the fit group's blocks that can hold
-/// the `--from-s`/`--to-s` slice (every group's with `keep_all`, for the
-/// view) and, for an `.mcap`, the group's first sample time the slice
-/// counts from. An `.mcap` is streamed (the reader seeks to the slice by
-/// the chunk index); more than `--max-fit-samples` samples in the slice are
-/// refused as soon as they are seen.
-fn load_fit(args: &IdentifyArgs, rig: &Rig, keep_all: bool) -> Result<Loaded> {
-    let path = &args.file;
-    if path.extension().and_then(|e| e.to_str()) != Some("mcap") {
-        return decode_fit(args, rig);
-    }
-    let mut rec = super::recordings::open_recording(path)?;
-    let groups = rec.groups().to_vec();
-    let plan = FitChannels::find(rig, &groups)?;
-    let (group, mut limit) = (plan.group, SampleLimit::new(args, &plan));
-    let reading = || format!("reading {}", path.display());
-    let Some(t0) = rec
-        .first_sample_ns(Some(group as u16))
-        .with_context(reading)?
-    else {
-        return Ok((groups, Vec::new(), None));
-    };
-    let window = limit.start(t0);
-    let mut blocks = Vec::new();
-    for item in rec.read(window) {
-        if let Item::Block(b) = item.with_context(reading)? {
-            if usize::from(b.group) == group {
-                limit.count(&b, path, &groups[group].name)?;
-            } else if !keep_all {
-                continue;
-            }
-            blocks.push(b);
-        }
-    }
-    Ok((groups, blocks, Some(t0)))
-}
-
-/// The data of one fit from a CSV, WAV or CAN log: decoded by its source
-/// into a sink that counts the fit group's samples as they come, so more
-/// than `--max-fit-samples` stop the decoding there (the runner stops the
-/// source when its one sink refuses), with the same message as for an
-/// `.mcap`. The decoder runs in the pipeline: the sources are producers
-/// that only the runner drives.
-fn decode_fit(args: &IdentifyArgs, rig: &Rig) -> Result<Loaded> {
-    let path = &args.file;
-    let source = file_source(path, rig)?;
-    let groups = source.groups();
-    let plan = FitChannels::find(rig, &groups)?;
-    let take = FitTake {
-        group: plan.group,
-        limit: SampleLimit::new(args, &plan),
-        started: false,
-        path: path.clone(),
-        group_name: groups[plan.group].name.clone(),
-        memory: MemorySink::new(u64::MAX),
-    };
-    let held = take.memory.storage();
-    let report = run_pipeline(vec![source], vec![SinkSpec::lossless("decode", take)], None)?;
-    for (_, result) in &report.sinks {
-        if let Err(SinkFailure::Sink(e)) = result
-            && let Some(TooLong(message)) = e.downcast_ref::<TooLong>()
-        {
-            bail!("{message}");
-        }
-    }
-    conclude(&report)?;
-    Ok((groups, held.take().blocks, None))
-}
-
-/// More samples than one fit takes: the message says what to do instead.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct TooLong(String);
-
-/// Keeps every decoded block, refusing ([`TooLong`]) once the fit group's
-/// samples in the slice pass the limit; the slice counts from that group's
-/// first sample.
-struct FitTake {
-    group: usize,
-    limit: SampleLimit,
-    started: bool,
-    path: PathBuf,
-    group_name: String,
-    /// Bounded by `limit` (the fit group) and the input's own shape.
-    memory: MemorySink,
-}
-
-impl Sink for FitTake {
-    type Error = TooLong;
-
-    fn write_block(&mut self, block: &SampleBlock) -> Result<(), TooLong> {
-        if usize::from(block.group) == self.group {
-            if let (false, Some(&t0)) = (self.started, block.t_source_ns.first()) {
-                self.started = true;
-                self.limit.start(t0);
-            }
-            self.limit.count(block, &self.path, &self.group_name)?;
-        }
-        // An unbounded memory sink cannot refuse.
-        let _ = Sink::write_block(&mut self.memory, block);
-        Ok(())
-    }
-
-    fn write_event(&mut self, _event: &Event) -> Result<(), TooLong> {
-        // The fit reads samples; `conclude` reports the source's counts.
-        Ok(())
-    }
-}
-
-/// Counts the fit group's samples in the slice against `--max-fit-samples`.
-struct SampleLimit {
-    max: usize,
-    outputs: usize,
-    slice: (Option<f64>, Option<f64>),
-    bounds: (i64, i64),
-    seen: usize,
-    /// Two sample times, for the rate in the message.
-    first: Option<(i64, Option<i64>)>,
-}
-
-impl SampleLimit {
-    fn new(args: &IdentifyArgs, plan: &FitChannels) -> SampleLimit {
-        let outputs = plan.outputs.len().max(1);
-        SampleLimit {
-            max: args.max_fit_samples.unwrap_or(MAX_FIT_VALUES / outputs),
-            outputs,
-            slice: (args.from_s, args.to_s),
-            bounds: (i64::MIN, i64::MAX),
-            seen: 0,
-            first: None,
-        }
-    }
-
-    /// Times count from `t0`: the slice's window.
-    fn start(&mut self, t0: i64) -> Window {
-        let at = |s: f64| t0 + (s * 1e9) as i64;
-        let window = Window {
-            from_ns: self.slice.0.map(at),
-            to_ns: self.slice.1.map(at),
-        };
-        self.bounds = (
-            window.from_ns.unwrap_or(i64::MIN),
-            window.to_ns.unwrap_or(i64::MAX),
-        );
-        window
-    }
-
-    fn count(&mut self, b: &SampleBlock, path: &Path, group: &str) -> Result<(), TooLong> {
-        for &t in &b.t_source_ns {
-            if (self.bounds.0..self.bounds.1).contains(&t) {
-                self.seen += 1;
-                self.first = match self.first {
-                    None => Some((t, None)),
-                    Some((a, None)) => Some((a, Some(t))),
-                    kept => kept,
-                };
-            }
-        }
-        if self.seen > self.max {
-            return Err(TooLong(self.too_long(path, group)));
-        }
-        Ok(())
-    }
-
-    fn too_long(&self, path: &Path, group: &str) -> String {
-        let rate_hz = match self.first {
-            Some((a, Some(b))) if b > a => 1e9 / (b - a) as f64,
-            _ => f64::NAN,
-        };
-        let what = match self.slice {
-            (None, None) => "the recording",
-            _ => "the slice --from-s/--to-s",
-        };
-        format!(
-            "{}: {what} holds more than {} samples of group {group} ({} s at {} Hz), the most \
-             one fit takes with {} output channels (--max-fit-samples; the fit needs about {} \
-             MB for them): fit it window by window with --window-s 60, or pick a slice with \
-             --from-s/--to-s (or raise --max-fit-samples with the memory to match)",
-            path.display(),
-            self.max,
-            sig(self.max as f64 / rate_hz),
-            sig(rate_hz),
-            self.outputs,
-            (12.0 + self.max as f64 * self.outputs as f64 * 193e-6).round()
-        )
-    }
-}
-
 /// The identification data: the group with the base input, its model
-/// outputs, sliced in time (seconds from `t0`, default the first block's
-/// first sample) and split at gaps.
+/// outputs, sliced in time (seconds from the group's entry of `starts`,
+/// default the first block's first sample) and split at gaps.
 fn segments(
     rig: &Rig,
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
     slice: (Option<f64>, Option<f64>),
-    t0: Option<i64>,
+    starts: &[Option<i64>],
 ) -> Result<(Vec<Dataset>, FitChannels)> {
     let plan = FitChannels::find_input(rig, groups)?;
+    let t0 = starts.get(plan.group).copied().flatten();
     Ok((plan_segments(&plan, groups, blocks, slice, t0)?, plan))
 }
 

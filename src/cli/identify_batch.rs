@@ -5,8 +5,9 @@
 //! The policy (glob, hash, columns, resume) is `identify::batch`; this
 //! file walks, reads, runs the workers and writes.
 
-use super::identify::{IdentifyArgs, MAX_FIT_VALUES, load, plan_segments};
+use super::identify::{IdentifyArgs, MAX_FIT_VALUES, plan_segments};
 use super::identify_batch_table::Table;
+use super::identify_load::{FitData, Wanted};
 use anyhow::{Context, Result, bail};
 use rigscope::identify::batch::{self, ColumnType, ContentHash, Glob, Row, RowKey, TableFormat};
 use rigscope::identify::{
@@ -359,7 +360,14 @@ fn fit_file(job: &Job, path: &Path) -> Outcome {
 
 /// Every corner's (or the whole rig's) rows of one readable file.
 fn fit_recording(job: &Job, path: &Path, key: &RowKey) -> Result<Vec<RowData>> {
-    let (groups, blocks) = load(path, job.rig)?;
+    // Only the fitted groups (and the temperature's), whole: each row's
+    // fit refuses more samples than it takes (`fit_slice`).
+    let wanted = Wanted {
+        slice: Default::default(),
+        limit: None,
+        every_group: false,
+    };
+    let FitData { groups, blocks, .. } = super::identify_load::read(path, job.rig, &wanted)?;
     let mut plans = FitChannels::find_corners(job.rig, &groups)?;
     if plans.is_empty() {
         plans.push(FitChannels::find(job.rig, &groups)?);

@@ -21,7 +21,8 @@ pub struct CornerFit {
     pub result: Identification,
 }
 
-/// Fit every corner of `corners` from `data`.
+/// Fit every corner of `corners` from `data`, each corner's slice from
+/// its group's entry of `starts` (`None`: its first block's first sample).
 pub fn fit_corners(
     rig: &Rig,
     options: &Options,
@@ -29,13 +30,15 @@ pub fn fit_corners(
     corners: &[FitChannels],
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
     slice: (Option<f64>, Option<f64>),
-    t0: Option<i64>,
+    starts: &[Option<i64>],
 ) -> Result<Vec<CornerFit>> {
     let ss = Model::from_rig(rig)?.ss;
     let mut out = Vec::new();
     for plan in corners {
         let h = plan.stage.unwrap_or(0);
         let corner = ss.corner_names.get(h).copied().unwrap_or("").to_string();
+        // Each corner's slice counts from its own group's first sample.
+        let t0 = starts.get(plan.group).copied().flatten();
         let segments = plan_segments(plan, groups, blocks, slice, t0)
             .with_context(|| format!("corner {corner} (harvester {h})"))?;
         let opts = plan.options(rig, options, keys_given);
@@ -76,7 +79,7 @@ pub(super) fn run(
     corners: &[FitChannels],
     data: (&[ChannelGroup], &[SampleBlock]),
     slice: (Option<f64>, Option<f64>),
-    t0: Option<i64>,
+    starts: &[Option<i64>],
 ) -> Result<()> {
     if args.write_rig.is_some() {
         bail!(
@@ -95,7 +98,7 @@ pub(super) fn run(
         eprintln!("{}", plan.describe());
     }
     let keys_given = !args.fit.is_empty();
-    let fits = fit_corners(rig, options, keys_given, corners, data, slice, t0)
+    let fits = fit_corners(rig, options, keys_given, corners, data, slice, starts)
         .with_context(|| format!("{}", args.file.display()))?;
     for f in &fits {
         if let Some(w) = poor_fit_warning(&f.result) {
