@@ -103,36 +103,35 @@ fn assert_bl_near(fit: &serde_json::Value, truth: f64) {
     );
 }
 
-#[test]
-fn a_sliced_quarter_car_road_fit_reads_only_the_chunks_of_its_slice() {
-    let dir = scratch("quarter");
+/// `identify --from-s 0 --to-s 10 --format json` of 120 s of `rig`, every
+/// chunk after the slice damaged: its JSON.
+fn sliced_fit(name: &str, rig: &str) -> serde_json::Value {
+    let dir = scratch(name);
     let file = dir.join("run.mcap");
-    let rig = "rigs/quarter-car-road.toml";
     simulate_damaged(rig, &file);
-    // Before, the road path read the whole file (`read_all`) and failed
-    // here on the first damaged chunk.
     let o = identify(&file, rig, &["--from-s", "0", "--to-s", "10"]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_bl_near(&v, 6.5);
     let _ = std::fs::remove_dir_all(&dir);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
 }
 
+/// Before, the road path read the whole file (`read_all`) and failed on
+/// the first damaged chunk.
+#[test]
+fn a_sliced_quarter_car_road_fit_reads_only_the_chunks_of_its_slice() {
+    let v = sliced_fit("quarter", "rigs/quarter-car-road.toml");
+    assert_bl_near(&v, 6.5);
+}
+
+/// Each corner's slice from its group's first sample, read by slice.
 #[test]
 fn a_sliced_half_car_road_fit_reads_only_the_chunks_of_its_slice() {
-    let dir = scratch("half");
-    let file = dir.join("half.mcap");
-    let rig = "rigs/half-car-road.toml";
-    simulate_damaged(rig, &file);
-    let o = identify(&file, rig, &["--from-s", "0", "--to-s", "10"]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = sliced_fit("half", "rigs/half-car-road.toml");
     let corners = v["corners"].as_array().expect("corners");
     assert_eq!(corners.len(), 2, "{v}");
     for c in corners {
         assert_bl_near(c, 20.0);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
