@@ -175,7 +175,14 @@ impl<W: Write> Write for Counting<W> {
 }
 
 impl<W: Seek> Seek for Counting<W> {
+    /// `stream_position()` (a seek by 0) is answered from the count: the
+    /// `mcap` writer asks for it about eight times a chunk, and a
+    /// `BufWriter` answers each by flushing its buffer and an `lseek`
+    /// (`record`: 6 writes and 12 seeks a chunk, before).
     fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
+        if to == SeekFrom::Current(0) {
+            return Ok(self.pos);
+        }
         self.pos = self.inner.seek(to).map_err(|e| self.keep(e))?;
         Ok(self.pos)
     }
@@ -343,9 +350,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .max(RecordingOptions::MIN_CHUNK_INTERVAL_NS);
         let bytes = Arc::new(AtomicU64::new(0));
         let failure = Arc::new(Mutex::new(None));
+        let mut w = w;
+        // Where the stream starts: the count follows it from there.
+        let pos = w.stream_position().map_err(RecordingError::Write)?;
         let counting = Counting {
             inner: w,
-            pos: 0,
+            pos,
             end: Arc::clone(&bytes),
             failure: Arc::clone(&failure),
         };
@@ -850,3 +860,7 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+#[path = "mcap_write_seeks.rs"]
+mod seeks;
