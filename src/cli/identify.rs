@@ -53,7 +53,9 @@ k2_n_per_m (add m2_kg with --fit when the corner load is unknown); the tyre is n
 without the road. A half or full car's channels carry `harvester = N` for their corner: each
 corner is fitted from its own channels (one table per corner; JSON {\"corners\":[...]}), its
 body-side mass the body's static share on it (exact when the pitch inertia is m a b, the corners
-then independent; an approximation otherwise).
+then independent; an approximation otherwise). On a four-poster, with every wheel's
+base_displacement recorded (`harvester = N`), the whole car is fitted jointly instead: bl_tm and
+c2/k2 per axle (model.front., model.rear.), and the body's heave, pitch and roll modes.
 
 --batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
 and --window-s window to --out (.csv, .jsonl or .parquet): file, content hash, start time, rig,
@@ -247,6 +249,13 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         Err(e) if no_base_motion(&e) => road_load(args, &rig)?,
         other => other?,
     };
+    if let Some(plan) = FitChannels::find_joint(&rig, &groups)
+        .map_err(anyhow::Error::msg)
+        .with_context(|| format!("{}", args.file.display()))?
+    {
+        let data = (groups.as_slice(), blocks.as_slice());
+        return super::identify_joint::run(args, &rig, &options, &plan, data, t0);
+    }
     let corners = FitChannels::find_corners(&rig, &groups)
         .with_context(|| format!("{}", args.file.display()))?;
     if corners.len() > 1 {
@@ -795,7 +804,7 @@ pub(super) fn table(rig: &Rig, r: &Identification, segments: &[Dataset]) -> Resu
 
 /// The rig file with each fitted key's value replaced and its interval in
 /// a comment, formatting and comments kept.
-fn write_rig(rig: &Rig, r: &Identification, out: &Path, force: bool) -> Result<()> {
+pub(super) fn write_rig(rig: &Rig, r: &Identification, out: &Path, force: bool) -> Result<()> {
     let mut doc: toml_edit::DocumentMut = rig
         .text
         .parse()

@@ -53,9 +53,8 @@ fn check(
     let space = ParamSpace::new(rig, keys, stage)?;
     let model = space.model(&space.initial())?;
     if model.ss.inputs() != 1 {
-        return Err(IdentifyError::MultipleInputs {
-            inputs: model.ss.inputs(),
-        });
+        // A four-poster: every wheel's base displacement, fitted jointly.
+        super::joint::check_inputs(segments, model.ss.inputs())?;
     }
     let lowest = frf::modes(&model.ss)
         .first()
@@ -83,7 +82,12 @@ pub fn identify(
 ) -> Result<Identification, IdentifyError> {
     let mut c = check(rig, segments, &options.keys, options.stage)?;
     let frfs = channel_frfs(&c.channels, &c.prepared, c.space.input_kind());
-    let theta0 = if options.time_domain_only {
+    let theta0 = if c.space.inputs() > 1 {
+        // A joint fit: the H1 of one input is not the model's response
+        // to it alone, so no frequency-domain start; the rig's values.
+        let v = c.space.initial();
+        DVector::from_iterator(v.len(), v.iter().map(|x| x.ln()))
+    } else if options.time_domain_only {
         start_theta(&c, &frfs, &mut Vec::new())
     } else {
         let mut notes = Vec::new();
@@ -366,7 +370,10 @@ fn finish(
         })
         .sum();
     let dof = out.residual.len().saturating_sub(values.len() + unknowns);
-    let u = uncertainty::analyse(&out.jacobian, out.cost, dof, &names);
+    let layout: Vec<(usize, usize)> = (c.prepared.iter())
+        .map(|p| (p.channels.len(), p.source.samples()))
+        .collect();
+    let u = uncertainty::analyse_hac(&out.jacobian, &out.residual, &layout, dof, &names);
     let initial = c.space.initial();
     let parameters = names
         .iter()

@@ -29,7 +29,8 @@ pub struct Inputs {
     pub a: Vec<f64>,
 }
 
-/// A discretised realisation in fixed-size arrays (one base input).
+/// A discretised realisation in fixed-size arrays, for one of its base
+/// inputs ([`Small::for_input`]).
 pub struct Small<const N: usize> {
     phi: [[f64; N]; N],
     bd: [f64; N],
@@ -45,6 +46,13 @@ impl<const N: usize> Small<N> {
     /// `d` is the continuous-time `D` (the feedthrough sees the sample
     /// itself, not the compensated one).
     pub fn new(disc: &Discrete, d: &DMatrix<f64>) -> Small<N> {
+        Small::for_input(disc, d, 0)
+    }
+
+    /// As [`Small::new`] for the model's input `input` alone (the columns
+    /// of `Bd`, `G1` and the feedthroughs of that input): a realisation
+    /// with several inputs is their superposition.
+    pub fn for_input(disc: &Discrete, d: &DMatrix<f64>, input: usize) -> Small<N> {
         // States beyond the realisation's are padding: zero rows and
         // columns, so they stay at rest.
         let get = |m: &DMatrix<f64>, i: usize, j: usize| {
@@ -57,18 +65,18 @@ impl<const N: usize> Small<N> {
         let p = disc.c.nrows();
         Small {
             phi: std::array::from_fn(|i| std::array::from_fn(|j| get(&disc.phi, i, j))),
-            bd: std::array::from_fn(|i| get(&disc.bd, i, 0)),
-            g1: std::array::from_fn(|i| get(&disc.g1, i, 0)),
+            bd: std::array::from_fn(|i| get(&disc.bd, i, input)),
+            g1: std::array::from_fn(|i| get(&disc.g1, i, input)),
             c: (0..p)
                 .map(|r| std::array::from_fn(|j| get(&disc.c, r, j)))
                 .collect(),
             feed: (0..p)
                 .map(|r| {
                     [
-                        get(&disc.d, r, 0),
-                        get(d, r, 0),
-                        get(&disc.d1, r, 0),
-                        get(&disc.d2, r, 0),
+                        get(&disc.d, r, input),
+                        get(d, r, input),
+                        get(&disc.d1, r, input),
+                        get(&disc.d2, r, input),
                     ]
                 })
                 .collect(),

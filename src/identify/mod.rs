@@ -23,6 +23,8 @@ pub mod batch;
 mod bench;
 mod fit;
 mod freqfit;
+mod hac;
+pub mod joint;
 mod kernel;
 pub mod live;
 mod lm;
@@ -40,6 +42,10 @@ mod uncertainty;
 mod validate;
 pub mod windows;
 
+#[cfg(test)]
+mod coverage_tests;
+#[cfg(test)]
+mod joint_tests;
 #[cfg(test)]
 mod stage_tests;
 #[cfg(test)]
@@ -210,7 +216,7 @@ pub enum IdentifyError {
     #[error("rig key `{key}` starts at {value}: fitted parameters must be positive")]
     NonPositive { key: String, value: f64 },
     #[error(
-        "the rig has {inputs} base inputs; identification supports one (a quarter car), or each corner's suspension stage from its wheel motion (channels of quantity bottom_acceleration or bottom_displacement with `harvester = N`)"
+        "the rig has {inputs} base inputs; identification supports one (a quarter car), every wheel's base displacement fitted jointly (a four-poster: channels of quantity base_displacement with `harvester = N` for each wheel), or each corner's suspension stage from its wheel motion (channels of quantity bottom_acceleration or bottom_displacement with `harvester = N`)"
     )]
     MultipleInputs { inputs: usize },
     #[error("no corner (harvester) {harvester}: the rig has {corners}")]

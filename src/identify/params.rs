@@ -46,6 +46,8 @@ pub struct ParamSpace {
     direct: Vec<bool>,
     /// The corner whose suspension stage is the model, if not the rig.
     stage: Option<usize>,
+    /// Base inputs of the realisation (more than one: a joint fit).
+    inputs: usize,
 }
 
 impl ParamSpace {
@@ -76,10 +78,9 @@ impl ParamSpace {
             keys: keys.to_vec(),
             direct: vec![false; keys.len()],
             stage,
+            inputs: 1,
         };
-        if let Some(h) = stage {
-            stage::stage_model(rig, h)?;
-        }
+        space.inputs = space.model(&space.initial())?.ss.inputs();
         for j in 0..keys.len() {
             space.direct[j] = space.shortcut_agrees(j);
         }
@@ -110,6 +111,12 @@ impl ParamSpace {
             Some(_) => stage::STAGE_INPUT,
             None => BaseInput::Displacement,
         }
+    }
+
+    /// Base inputs of the realisation: 1, or one per wheel of a half or
+    /// full car (a joint fit, `joint`).
+    pub fn inputs(&self) -> usize {
+        self.inputs
     }
 
     /// States of the realisation (the initial-state unknowns of a segment

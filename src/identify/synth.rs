@@ -162,3 +162,59 @@ pub fn perturbed(rig: &Rig, keys: &[&str], factors: &[f64]) -> Rig {
     }
     out
 }
+
+/// A four-poster record of `rig` (a half or full car): each wheel driven
+/// by its own band-limited random displacement (`random:from_hz=..,
+/// to_hz=..,rms_m=..` with seed `recipe.seed * 16 + wheel`, so the wheels
+/// are independent), simulated one wheel at a time with the others at
+/// rest and summed (the model is linear), then `recipe.noise` times each
+/// output's RMS added as Gaussian noise. Wheel 0's base is the `input`,
+/// the others' ride in `outputs` as `base_displacement` of their harvester
+/// (`joint`), clean as `dataset`'s input is. `random` is the SPEC without
+/// its seed.
+#[cfg(test)]
+pub fn four_poster(rig: &Rig, recipe: &Recipe, random: &str, outputs: &[(&str, usize)]) -> Dataset {
+    let wheels = super::joint::wheels(rig);
+    let bases: Vec<(&str, usize)> = (0..wheels).map(|h| ("base_displacement", h)).collect();
+    let all: Vec<(&str, usize)> = bases.iter().chain(outputs).copied().collect();
+    let mut sum: Option<Dataset> = None;
+    for h in 0..wheels {
+        let excitation = format!("{random},seed={}", recipe.seed * 16 + h as u64);
+        let clean = Recipe {
+            excitation: &excitation,
+            noise: 0.0,
+            ..recipe.clone()
+        };
+        let channels = Channels {
+            input: ("base_displacement", 0),
+            outputs: &all,
+            pattern: InputPattern::Single(h),
+            input_noise: 0.0,
+        };
+        let d = record(rig, &clean, &channels);
+        match sum.as_mut() {
+            None => sum = Some(d),
+            Some(s) => {
+                for (a, b) in s.outputs.iter_mut().zip(&d.outputs) {
+                    a.values
+                        .iter_mut()
+                        .zip(&b.values)
+                        .for_each(|(x, y)| *x += y);
+                }
+            }
+        }
+    }
+    let mut d = sum.expect("a vehicle has wheels");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(recipe.seed);
+    let mut channels = d.outputs.split_off(wheels);
+    for c in &mut channels {
+        let rms = (c.values.iter().map(|v| v * v).sum::<f64>() / c.values.len() as f64).sqrt();
+        for v in &mut c.values {
+            *v += recipe.noise * rms * gauss(&mut rng);
+        }
+    }
+    let mut bases = d.outputs;
+    d.input = bases.remove(0).values;
+    d.outputs = bases.into_iter().chain(channels).collect();
+    d
+}

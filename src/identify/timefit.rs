@@ -17,6 +17,10 @@
 //! realisation takes the wheel acceleration itself (`stage`); a measured
 //! wheel displacement is differentiated twice (the same differences).
 //!
+//! A realisation with several base inputs (a four-poster's joint fit,
+//! `joint`) takes one displacement per wheel: its forced response is the
+//! sum of each input's, the free response and the initial state shared.
+//!
 //! Owns the residual; the per-sample loops are `kernel`'s, the iteration
 //! `lm`'s.
 
@@ -33,8 +37,9 @@ pub struct TimeProblem<'a> {
     pub segments: &'a [Prepared],
     /// Per channel: 1 / noise level.
     pub weights: Vec<f64>,
-    /// Per segment: its inputs, compensated and differentiated once.
-    inputs: Vec<Inputs>,
+    /// Per segment, per model input: its inputs, compensated and
+    /// differentiated once (several for a joint fit, `joint`).
+    inputs: Vec<Vec<Inputs>>,
 }
 
 impl<'a> TimeProblem<'a> {
@@ -45,8 +50,14 @@ impl<'a> TimeProblem<'a> {
         weights: Vec<f64>,
     ) -> TimeProblem<'a> {
         let kind = space.input_kind();
+        let count = space.inputs();
         let inputs = (segments.iter())
-            .map(|p| segment_inputs(&p.source, kind))
+            .map(|p| {
+                super::joint::input_series(&p.source, count)
+                    .into_iter()
+                    .map(|u| segment_inputs(&p.source, u, kind))
+                    .collect()
+            })
             .collect();
         TimeProblem {
             space,
@@ -84,7 +95,7 @@ impl<'a> TimeProblem<'a> {
         &self,
         ss: &StateSpace,
         p: &Prepared,
-        inp: &Inputs,
+        inp: &[Inputs],
         out: &mut [f64],
     ) -> Option<()> {
         let rows: Vec<usize> = p
@@ -110,7 +121,8 @@ impl<'a> TimeProblem<'a> {
             weights: &weights,
         };
         // Exact sizes for the shipped layouts; larger ones padded. A
-        // quarter car has far fewer than 16 states.
+        // quarter car has far fewer than 16 states; a full car with coil
+        // inductance has 18 (7 coordinates, their velocities, 4 currents).
         macro_rules! fixed {
             ($($n:literal)*; $($m:literal => $pad:literal)*) => {
                 match disc.states() {
@@ -120,7 +132,7 @@ impl<'a> TimeProblem<'a> {
                 }
             };
         }
-        fixed!(1 2 3 4 5 6 7 8 9 10; 11 => 12 12 => 12 13 => 16 14 => 16 15 => 16 16 => 16)
+        fixed!(1 2 3 4 5 6 7 8 9 10; 11 => 12 12 => 12 13 => 16 14 => 16 15 => 16 16 => 16 17 => 18 18 => 18)
     }
 }
 
@@ -129,22 +141,34 @@ struct SegmentFit<'s> {
     disc: &'s Discrete,
     /// Continuous-time feedthrough of the realisation.
     d: &'s DMatrix<f64>,
-    inputs: &'s Inputs,
+    /// One per model input (the forced response is their superposition).
+    inputs: &'s [Inputs],
     measured: &'s [&'s [f64]],
     weights: &'s [f64],
 }
 
 impl SegmentFit<'_> {
     fn run<const N: usize>(&self, out: &mut [f64]) -> Option<()> {
+        let len = self.inputs[0].u.len();
+        if self.inputs.iter().any(|i| i.u.len() != len) {
+            return None;
+        }
         let small = Small::<N>::new(self.disc, self.d);
         let mut forced = vec![0.0; out.len()];
-        small.forced(self.inputs, &mut forced);
+        small.forced(&self.inputs[0], &mut forced);
+        if self.inputs.len() > 1 {
+            let mut more = vec![0.0; out.len()];
+            for (j, inp) in self.inputs.iter().enumerate().skip(1) {
+                Small::<N>::for_input(self.disc, self.d, j).forced(inp, &mut more);
+                forced.iter_mut().zip(&more).for_each(|(f, m)| *f += m);
+            }
+        }
         let fit = Fit {
             measured: self.measured,
             weights: self.weights,
             forced: &forced,
         };
-        let samples = self.inputs.u.len();
+        let samples = self.inputs[0].u.len();
         let horizon = decay_horizon(&self.disc.phi, samples);
         let h = small.horner(&fit, horizon);
         let n = self.disc.states();
@@ -179,15 +203,16 @@ fn decay_horizon(phi: &DMatrix<f64>, samples: usize) -> usize {
     samples
 }
 
-/// The inputs as the realisation sees them (module docs).
-fn segment_inputs(d: &Dataset, kind: BaseInput) -> Inputs {
+/// The inputs as the realisation sees them (module docs): `input` is one
+/// of `d`'s base motions (`d.input`, or another wheel's in a joint fit).
+fn segment_inputs(d: &Dataset, input: &[f64], kind: BaseInput) -> Inputs {
     if (d.input_kind, kind) == (BaseInput::Displacement, BaseInput::Acceleration) {
         // A stage driven by a measured wheel displacement: its realisation
         // takes the acceleration, the second difference of the data. (A
         // realisation driven by the piecewise-linear displacement itself
         // would see the wheel velocity jump at every sample, and the fast
         // coil circuit follow the jumps.)
-        let u = derivative(&derivative(&d.input, d.rate_hz), d.rate_hz);
+        let u = derivative(&derivative(input, d.rate_hz), d.rate_hz);
         let uc = interpolation_compensated(&u);
         let zeros = vec![0.0; u.len()];
         return Inputs {
@@ -197,7 +222,7 @@ fn segment_inputs(d: &Dataset, kind: BaseInput) -> Inputs {
             a: zeros,
         };
     }
-    let u = d.input.clone();
+    let u = input.to_vec();
     let uc = interpolation_compensated(&u);
     let (v, a) = match d.input_kind {
         BaseInput::Displacement => {

@@ -1,7 +1,13 @@
 //! Standard errors, intervals, correlations and identifiability from the
 //! Jacobian at the optimum.
 //!
-//! In the log-parameters `theta`, the covariance is `s^2 (J^T J)^-1` with
+//! In the log-parameters `theta`, the covariance is the sandwich
+//! `(J^T J)^-1 Omega (J^T J)^-1` with `Omega` the Newey-West covariance
+//! of the score (`hac`), valid when the residuals are coloured (a fit
+//! driven by a noisy measured input: the wheel accelerometer of a road
+//! stage, whose classical intervals covered the truth in 3 of 20 road
+//! records for `c2`); with white residuals it is the classical
+//! `s^2 (J^T J)^-1` (`analyse`, kept), with
 //! `s^2 = cost / (residuals - parameters - initial-state unknowns)` (the
 //! residuals are already divided by each channel's noise level, so `s^2`
 //! near 1 says the noise estimate and the model are consistent). A
@@ -18,7 +24,7 @@
 //! interval, and a warning naming the direction. Owns this analysis; it
 //! must not fit.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 pub const Z95: f64 = 1.959964;
 
@@ -55,7 +61,36 @@ pub struct Uncertainty {
     pub s2: f64,
 }
 
+/// The classical covariance `s^2 (J^T J)^-1`: right when the residuals
+/// are white (the fit uses [`analyse_hac`]; kept for its tests).
+#[cfg(test)]
 pub fn analyse(jac: &DMatrix<f64>, cost: f64, dof: usize, names: &[String]) -> Uncertainty {
+    analyse_with(jac, cost, dof, names, None)
+}
+
+/// The sandwich covariance `(J^T J)^-1 Omega (J^T J)^-1` with `Omega` the
+/// Newey-West score covariance (`hac`), valid for coloured residuals
+/// (module docs of `hac`). `segments` is the residual's layout.
+pub fn analyse_hac(
+    jac: &DMatrix<f64>,
+    residual: &DVector<f64>,
+    segments: &[(usize, usize)],
+    dof: usize,
+    names: &[String],
+) -> Uncertainty {
+    let meat = super::hac::score_covariance(jac, residual, segments);
+    // The small-sample factor of s^2: residuals / degrees of freedom.
+    let meat = meat * (residual.len() as f64 / dof.max(1) as f64);
+    analyse_with(jac, residual.norm_squared(), dof, names, Some(&meat))
+}
+
+fn analyse_with(
+    jac: &DMatrix<f64>,
+    cost: f64,
+    dof: usize,
+    names: &[String],
+    meat: Option<&DMatrix<f64>>,
+) -> Uncertainty {
     let p = jac.ncols();
     let s2 = cost / dof.max(1) as f64;
     let jtj = jac.tr_mul(jac);
@@ -68,7 +103,7 @@ pub fn analyse(jac: &DMatrix<f64>, cost: f64, dof: usize, names: &[String]) -> U
         let lambda = eig.eigenvalues[i];
         let v = eig.eigenvectors.column(i);
         if lambda > 1e-10 * top {
-            cov += v * v.transpose() * (s2 / lambda);
+            cov += v * v.transpose() * (1.0 / lambda);
             continue;
         }
         let involved: Vec<usize> = (0..p).filter(|&j| v[j].abs() >= 0.3).collect();
@@ -85,6 +120,11 @@ pub fn analyse(jac: &DMatrix<f64>, cost: f64, dof: usize, names: &[String]) -> U
             lambda / top
         ));
     }
+    // cov is the pseudo-inverse of J^T J over the identifiable directions.
+    let cov = match meat {
+        Some(m) => &cov * m * &cov,
+        None => cov * s2,
+    };
     let mut sd_log: Vec<f64> = (0..p).map(|j| cov[(j, j)].max(0.0).sqrt()).collect();
     let weakest = weakest_direction(&eig, names);
     for j in 0..p {

@@ -51,6 +51,11 @@ pub fn prepare(
         check_segment(s, d, lowest_hz)?;
         let mut used = Vec::new();
         for m in &d.outputs {
+            if ss.inputs() > 1 && super::joint::is_input(&m.quantity) {
+                // Another wheel's base motion: an input of a joint fit.
+                check_values(s, d, &m.quantity, &m.values)?;
+                continue;
+            }
             let label = format!("{}[{}]", m.quantity, m.harvester);
             let Some(output) = ss
                 .outputs
