@@ -580,7 +580,17 @@ mod tests {
             &DEFAULT_KEYS,
             &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5],
         ));
-        assert_eq!(without.judge(&quiet.result, &[quiet_window], &modes), None);
+        // Since the intervals allow for coloured residuals (`hac`), the
+        // wrong model's deterministic residual also leaves bl_tm, c2 and
+        // k2 unidentified: no reason but those two.
+        let other = without.judge(&quiet.result, &[quiet_window], &modes);
+        assert!(
+            other.as_ref().is_none_or(|h| h
+                .reasons
+                .iter()
+                .all(|r| matches!(r, HoldBack::Unidentifiable { .. }))),
+            "{other:?}"
+        );
         assert!((bl / 2.8 - 1.0).abs() > 0.5, "bl_tm {bl}");
         assert!(
             why.reasons.iter().any(|r| matches!(
