@@ -67,6 +67,10 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         include_str!("../../rigs/half-car-road.toml"),
     ),
     (
+        "full-car-four-poster",
+        include_str!("../../rigs/full-car-four-poster.toml"),
+    ),
+    (
         "thesis-2dof-bench",
         include_str!("../../rigs/thesis-2dof-bench.toml"),
     ),
@@ -95,7 +99,8 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// quarter-car-road, half-car-road, thesis-2dof-bench,
+    /// quarter-car-road, half-car-road, full-car-four-poster,
+    /// thesis-2dof-bench,
     /// thesis-2dof-shaker, thesis-2dof-wav, thesis-2dof-hammer, can-logger).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,
