@@ -12,7 +12,7 @@ use super::frf::sig;
 use super::identify::{IdentifyArgs, MAX_FIT_VALUES, file_source};
 use super::recordings::{conclude, open_recording, run_pipeline};
 use anyhow::{Context, Result, bail};
-use rigscope::identify::{FitChannels, IdentifyError, TemperatureChannel};
+use rigscope::identify::{FitChannels, TemperatureChannel};
 use rigscope::pipeline::{MemorySink, Sink, SinkFailure, SinkSpec};
 use rigscope::recording::{ChannelGroup, Event, Item, SampleBlock, Slice, Window};
 use rigscope::rig::Rig;
@@ -56,7 +56,10 @@ pub(super) struct FitData {
 /// The plans of a file's fit: one per corner with wheel motion (a road
 /// test), else the one base-driven fit (or the error that names what is
 /// missing).
-pub(super) fn plans(rig: &Rig, groups: &[ChannelGroup]) -> Result<Vec<FitChannels>, IdentifyError> {
+pub(super) fn plans(rig: &Rig, groups: &[ChannelGroup]) -> Result<Vec<FitChannels>> {
+    if let Some(joint) = FitChannels::find_joint(rig, groups).map_err(anyhow::Error::msg)? {
+        return Ok(vec![joint]);
+    }
     let corners = FitChannels::find_corners(rig, groups)?;
     if !corners.is_empty() {
         return Ok(corners);
@@ -80,7 +83,7 @@ struct Keep {
 }
 
 impl Keep {
-    fn new(rig: &Rig, groups: &[ChannelGroup], wanted: &Wanted) -> Result<Keep, IdentifyError> {
+    fn new(rig: &Rig, groups: &[ChannelGroup], wanted: &Wanted) -> Result<Keep> {
         let plans = plans(rig, groups)?;
         let mut kept = vec![wanted.every_group; groups.len()];
         let mut limits: Vec<Option<SampleLimit>> = (0..groups.len()).map(|_| None).collect();
