@@ -6,7 +6,7 @@ use super::identify::dotted_key;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rigscope::identify::{DEFAULT_KEYS, LiveOptions, Options, PublishLimits};
-use rigscope::pipeline::live_fit::LiveFitShared;
+use rigscope::pipeline::live_fit::{LiveFitShared, LiveFitState};
 use rigscope::rig::Rig;
 pub use rigscope::session::LivePlan;
 use std::sync::Arc;
@@ -117,6 +117,7 @@ pub fn new_plan(
             "--identify-window-s must be at least --identify-every-s ({every_s}), got {window_s}"
         );
     }
+    let keys_given = !keys.is_empty();
     let keys: Vec<String> = if keys.is_empty() {
         DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
     } else {
@@ -124,8 +125,13 @@ pub fn new_plan(
             .map(|k| dotted_key(start, k))
             .collect::<Result<_>>()?
     };
-    rigscope::identify::check_keys(start, &keys)
-        .with_context(|| format!("--fit with {}", start.origin))?;
+    // Keys named with --fit are checked now; the defaults when the sink
+    // starts, which on a road test replaces them with each corner's
+    // stage keys (a half car has no `model.c1_ns_per_m`).
+    if keys_given {
+        rigscope::identify::check_keys(start, &keys)
+            .with_context(|| format!("--fit with {}", start.origin))?;
+    }
     Ok(LivePlan {
         start: start.clone(),
         options: LiveOptions {
@@ -144,20 +150,31 @@ pub fn new_plan(
 }
 
 /// The closing summary: the final window's estimates with their
-/// intervals and start values (and the truth, when known).
+/// intervals and start values (and the truth, when known); on a road
+/// test, each corner's.
 pub fn print_summary(plan: &LivePlan, truth: Option<&Rig>) {
-    let s = plan.shared.state();
+    let corners = plan.shared.corners();
+    if corners.is_empty() {
+        return print_state(&plan.shared.state(), "", truth);
+    }
+    for (name, c) in &corners {
+        print_state(&c.state(), &format!(" of corner {name}"), truth);
+    }
+}
+
+/// One fit's summary (`corner`: " of corner front", or empty).
+fn print_state(s: &LiveFitState, corner: &str, truth: Option<&Rig>) {
     let held = s.last_held_back.as_ref().map(|((a, b), why)| {
         format!("the newest fit (window {a:.1}-{b:.1} s) was held back: {why}")
     });
     let Some(last) = &s.last else {
         match held {
             Some(held) => println!(
-                "live identification: no estimate shown: {}; {held}",
+                "live identification{corner}: no estimate shown: {}; {held}",
                 s.stats.describe()
             ),
             None => println!(
-                "live identification: no estimate ({} fits failed{})",
+                "live identification{corner}: no estimate ({} fits failed{})",
                 s.stats.failures,
                 s.errors
                     .first()
@@ -169,7 +186,7 @@ pub fn print_summary(plan: &LivePlan, truth: Option<&Rig>) {
     };
     let (a, b) = s.last_window_s.unwrap_or((0.0, 0.0));
     println!(
-        "live identification: {}; final window {a:.1}-{b:.1} s:",
+        "live identification{corner}: {}; final window {a:.1}-{b:.1} s:",
         s.stats.describe()
     );
     let header_truth = if truth.is_some() {
@@ -181,7 +198,7 @@ pub fn print_summary(plan: &LivePlan, truth: Option<&Rig>) {
         "  {:<16} {:>12} {:>29} {:>12}{header_truth}",
         "parameter", "value", "95 % interval", "started at"
     );
-    for ((name, p), key) in last.parameters.iter().zip(&plan.options.fit.keys) {
+    for ((name, p), key) in last.parameters.iter().zip(&last.warm.keys) {
         let sig = super::frf::sig;
         let ci = if p.identifiable {
             rigscope::format::interval(p.ci95[0], p.ci95[1], 4)

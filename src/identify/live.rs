@@ -252,9 +252,13 @@ pub struct LiveFit {
 impl LiveFitter {
     /// `rig` holds the starting values (the rig file's, however wrong).
     pub fn new(rig: Rig, options: LiveOptions) -> LiveFitter {
+        let model = match options.fit.stage {
+            Some(h) => super::stage::stage_model(&rig, h).ok(),
+            None => crate::model::Model::from_rig(&rig).ok(),
+        };
         LiveFitter {
-            min_segment_s: min_segment_s(&rig),
-            start_modes_hz: modes_hz(&rig),
+            min_segment_s: min_segment_s(model.as_ref()),
+            start_modes_hz: model.as_ref().map(modes_hz).unwrap_or_default(),
             rig,
             options,
             last: None,
@@ -350,31 +354,23 @@ impl LiveFitter {
     }
 }
 
-/// 1 s, or three periods of the rig's lowest mode if longer (what
-/// `validate` asks of every segment), with a margin for the start values'
-/// error.
-fn min_segment_s(rig: &Rig) -> f64 {
-    let lowest = crate::model::Model::from_rig(rig)
-        .ok()
-        .and_then(|m| {
-            crate::model::frf::modes(&m.ss)
-                .first()
-                .map(|m| m.natural_freq_hz)
-        })
+/// 1 s, or three periods of the fitted model's lowest mode if longer
+/// (what `validate` asks of every segment), with a margin for the start
+/// values' error. The model is the whole rig's, or a stage's (its modes
+/// are not the whole car's).
+fn min_segment_s(model: Option<&crate::model::Model>) -> f64 {
+    let lowest = model
+        .and_then(|m| modes_hz(m).first().copied())
         .filter(|f| *f > 0.0);
     lowest.map_or(1.0, |f| (1.5 * super::validate::PERIODS / f).max(1.0))
 }
 
-/// Natural frequencies of the rig's modes (none when it has no model).
-fn modes_hz(rig: &Rig) -> Vec<f64> {
-    crate::model::Model::from_rig(rig)
-        .map(|m| {
-            crate::model::frf::modes(&m.ss)
-                .iter()
-                .map(|m| m.natural_freq_hz)
-                .collect()
-        })
-        .unwrap_or_default()
+/// Natural frequencies of the model's modes.
+fn modes_hz(model: &crate::model::Model) -> Vec<f64> {
+    crate::model::frf::modes(&model.ss)
+        .iter()
+        .map(|m| m.natural_freq_hz)
+        .collect()
 }
 
 fn nrmse_sum(r: &Identification) -> f64 {
@@ -575,11 +571,14 @@ mod tests {
             ..PublishLimits::default()
         };
         let quiet_window = window("sine:freq_hz=1,amplitude_m=0.002");
-        let modes = modes_hz(&synth::perturbed(
-            &truth,
-            &DEFAULT_KEYS,
-            &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5],
-        ));
+        let modes = modes_hz(
+            &crate::model::Model::from_rig(&synth::perturbed(
+                &truth,
+                &DEFAULT_KEYS,
+                &[2.0, 0.5, 3.0, 1.0 / 3.0, 1.5],
+            ))
+            .expect("model"),
+        );
         assert_eq!(without.judge(&quiet.result, &[quiet_window], &modes), None);
         assert!((bl / 2.8 - 1.0).abs() > 0.5, "bl_tm {bl}");
         assert!(
@@ -609,7 +608,7 @@ mod tests {
         let d = window("random:from_hz=1,to_hz=40,rms_m=0.001,seed=5");
         let mut r = fitter.fit(std::slice::from_ref(&d)).expect("fit").result;
         let limits = PublishLimits::default();
-        let modes = modes_hz(&truth());
+        let modes = modes_hz(&crate::model::Model::from_rig(&truth()).expect("model"));
         assert_eq!(limits.judge(&r, std::slice::from_ref(&d), &modes), None);
         let bl = r
             .parameters

@@ -22,10 +22,11 @@
 //! Owns the threads and the hand-over; the policy is `identify::live`'s.
 
 use super::Sink;
-use super::view::{Canvas, SharedCanvas};
+use super::view::Canvas;
+use super::view::SharedCanvas;
 use crate::identify::{
-    Dataset, FitChannels, HeldBack, Identification, IdentifyError, LiveFit, LiveFitStats,
-    LiveFitter, LiveOptions, LiveWindow, WhenBusy,
+    DEFAULT_KEYS, Dataset, FitChannels, HeldBack, Identification, IdentifyError, LiveFit,
+    LiveFitStats, LiveFitter, LiveOptions, LiveWindow, PublishLimits, WhenBusy,
 };
 use crate::recording::{ChannelGroup, Event, SampleBlock};
 use crate::rig::Rig;
@@ -89,6 +90,9 @@ const MAX_HISTORY: usize = 10_000;
 pub struct LiveFitShared {
     state: Mutex<LiveFitState>,
     finished: Condvar,
+    /// A road test's corners, each fitted on its own: (corner name, its
+    /// record), in harvester order; empty for a whole-rig fit.
+    corners: Mutex<Vec<(String, Arc<LiveFitShared>)>>,
 }
 
 impl LiveFitShared {
@@ -107,6 +111,23 @@ impl LiveFitShared {
         guard.done
     }
 
+    /// The records of a road test's corners (empty for a whole-rig fit).
+    pub fn corners(&self) -> Vec<(String, Arc<LiveFitShared>)> {
+        self.corners
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    fn add_corner(&self, name: &str) -> Arc<LiveFitShared> {
+        let corner = Arc::new(LiveFitShared::default());
+        self.corners
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((name.to_string(), corner.clone()));
+        corner
+    }
+
     fn mark_done(&self) {
         self.state().done = true;
         self.finished.notify_all();
@@ -114,8 +135,27 @@ impl LiveFitShared {
 
     /// The metadata record for the recording: the final estimate as the
     /// JSON of `rigscope identify --format json`, its window, the counts
-    /// and the history of every window.
+    /// and the history of every window; on a road test, each corner's
+    /// under its name (`front/final`, `front/stats`, ...) and the names
+    /// in `corners`.
     pub fn metadata(&self) -> BTreeMap<String, String> {
+        let corners = self.corners();
+        if !corners.is_empty() {
+            let names: Vec<&str> = corners.iter().map(|(n, _)| n.as_str()).collect();
+            let mut m = BTreeMap::new();
+            m.insert(
+                "corners".into(),
+                serde_json::to_string(&names).unwrap_or_default(),
+            );
+            for (name, c) in &corners {
+                m.extend(
+                    c.metadata()
+                        .into_iter()
+                        .map(|(k, v)| (format!("{name}/{k}"), v)),
+                );
+            }
+            return m;
+        }
         let s = self.state();
         let mut m = BTreeMap::new();
         let json = |v: serde_json::Result<String>| v.unwrap_or_else(|e| format!("\"{e}\""));
@@ -143,15 +183,129 @@ struct Job {
     window_s: (f64, f64),
 }
 
-pub struct LiveFitSink {
+/// What one fit of a [`LiveFitSink`] runs on: the whole rig driven by
+/// the base motion, or (a road test, no base motion recorded) one
+/// corner's suspension stage driven by its wheel motion, with the
+/// stage's keys.
+#[derive(Clone, Debug)]
+pub struct LaneFit {
+    pub plan: FitChannels,
+    pub options: LiveOptions,
+    /// The corner's name ("front", "fl", ...) of a stage fit; none for
+    /// the whole rig.
+    pub corner: Option<String>,
+}
+
+impl LaneFit {
+    /// The fits `options` asks of `groups`: the whole rig when a base
+    /// motion is recorded, else one per corner with wheel motion. On a
+    /// road test the default keys (`identify::DEFAULT_KEYS`, the whole
+    /// rig's) become each stage's (`identify::stage::default_keys`);
+    /// keys named with `--fit` are kept.
+    pub fn plan(
+        rig: &Rig,
+        groups: &[ChannelGroup],
+        options: &LiveOptions,
+    ) -> Result<Vec<LaneFit>, IdentifyError> {
+        match FitChannels::find(rig, groups) {
+            Err(IdentifyError::NoBaseMotion) => {}
+            other => {
+                return other.map(|plan| {
+                    vec![LaneFit {
+                        plan,
+                        options: options.clone(),
+                        corner: None,
+                    }]
+                });
+            }
+        }
+        let corners = FitChannels::find_corners(rig, groups)?;
+        if corners.is_empty() {
+            return Err(IdentifyError::NoBaseMotion);
+        }
+        let corners_len = crate::identify::stage::corners(rig);
+        let names = crate::model::Model::from_rig(rig)
+            .map_err(|e| IdentifyError::Model(e.to_string()))?
+            .ss
+            .corner_names;
+        let keys_given = options
+            .fit
+            .keys
+            .iter()
+            .map(String::as_str)
+            .ne(DEFAULT_KEYS.iter().copied());
+        Ok(corners
+            .into_iter()
+            .map(|plan| {
+                let h = plan.stage.unwrap_or(0);
+                let fit = plan.options(rig, &options.fit, keys_given);
+                let mut publish = options.publish.clone();
+                if publish.min_band_share == PublishLimits::default().min_band_share {
+                    publish.min_band_share = STAGE_MIN_BAND_SHARE;
+                }
+                LaneFit {
+                    // A quarter car's one corner has no name: its estimates
+                    // are the rig's, as a shaker fit's.
+                    corner: names
+                        .get(h)
+                        .filter(|n| !n.is_empty() && corners_len > 1)
+                        .map(|n| n.to_string()),
+                    options: LiveOptions {
+                        fit,
+                        publish,
+                        ..options.clone()
+                    },
+                    plan,
+                }
+            })
+            .collect())
+    }
+
+    /// The name the view and the records give parameter `key`:
+    /// `front/bl_tm` for a corner (its own entity path), `bl_tm` for the
+    /// whole rig.
+    pub fn name(&self, key: &str) -> String {
+        let name = crate::identify::parameter_name(key, self.plan.stage);
+        match &self.corner {
+            Some(c) => format!("{c}/{name}"),
+            None => name,
+        }
+    }
+
+    /// The names of every fitted parameter (the view's panels).
+    pub fn names(&self) -> Vec<String> {
+        self.options.fit.keys.iter().map(|k| self.name(k)).collect()
+    }
+}
+
+/// The excitation limit of a stage fit (`PublishLimits::min_band_share`)
+/// unless one is given: a road's wheel motion is broadband, its
+/// displacement power falling about as f^-2 (ISO 8608), so a stage's one
+/// mode band (mode / 1.5 to x 1.5) holds 3-6 % of it on the simulated
+/// class C road at 40 km/h (`replay recordings/road-quarter-car.mcap
+/// --identify`), never the shaker's 10 %. 1 % still refuses a car
+/// standing still, whose wheel "motion" is sensor noise (white in
+/// acceleration: about 0.1 % in the band), and a slow sine.
+pub const STAGE_MIN_BAND_SHARE: f64 = 0.01;
+
+/// One fit's window, its fitting thread and its record.
+struct Lane {
     window: LiveWindow,
     jobs: Option<SyncSender<Job>>,
     worker: Option<std::thread::JoinHandle<()>>,
+    /// The sink's record for the whole rig; a corner's own record (listed
+    /// in the sink's, `LiveFitShared::corners`) on a road test.
+    shared: Arc<LiveFitShared>,
+    /// Reference values for the view.
+    marks: Arc<Mutex<Marks>>,
+    corner: Option<String>,
+}
+
+pub struct LiveFitSink {
+    lanes: Vec<Lane>,
     shared: Arc<LiveFitShared>,
     /// Source time of the first sample seen (the windows' zero).
     t0_ns: Option<i64>,
-    /// Reference values for the view.
-    marks: Arc<Mutex<Marks>>,
     /// Wait for a running fit instead of skipping a due window (see
     /// `identify::WhenBusy`): asked for, or a saved view.
     wait_for_fits: bool,
@@ -165,10 +319,36 @@ struct Marks {
     truth: BTreeMap<String, f64>,
 }
 
+impl Marks {
+    /// The truth of `name`, by the name itself or (a corner's
+    /// `front/bl_tm`) by the parameter's.
+    fn truth(&self, name: &str) -> Option<f64> {
+        let bare = name.rsplit_once('/').map_or(name, |(_, n)| n);
+        self.truth
+            .get(name)
+            .or_else(|| self.truth.get(bare))
+            .copied()
+    }
+}
+
+/// What a fitting thread needs besides its jobs.
+struct Worker {
+    fitter: LiveFitter,
+    shared: Arc<LiveFitShared>,
+    view: Option<(SharedCanvas, Arc<Mutex<Marks>>)>,
+    lane: LaneFit,
+    ss: crate::model::StateSpace,
+    /// A stage fit draws its model over the measured channels (there is
+    /// no streaming overlay without base motion): up to here so far.
+    drawn_to_ns: Option<i64>,
+}
+
 impl LiveFitSink {
     /// A live fit of `options.fit.keys` starting from `rig`'s values, on
-    /// the group of `groups` that holds the base motion, publishing into
-    /// `shared`. `view`, when given, gets the estimates.
+    /// the group of `groups` that holds the base motion, or on a road
+    /// test one per corner ([`LaneFit::plan`]), publishing into `shared`
+    /// (a corner's into its own record, listed in `shared`). `view`, when
+    /// given, gets the estimates.
     pub fn new(
         rig: &Rig,
         groups: &[ChannelGroup],
@@ -176,61 +356,101 @@ impl LiveFitSink {
         view: Option<SharedCanvas>,
         shared: Arc<LiveFitShared>,
     ) -> Result<LiveFitSink, IdentifyError> {
-        let plan = FitChannels::find(rig, groups)?;
-        // Checks the keys now, so a bad --fit fails at start-up.
-        crate::identify::check_keys(rig, &options.fit.keys)?;
-        let stride = groups[plan.group].channels.len();
-        let window = LiveWindow::new(plan, stride, &options);
-        let (tx, rx) = sync_channel::<Job>(1);
-        let fitter = LiveFitter::new(rig.clone(), options.clone());
+        let fits = LaneFit::plan(rig, groups, &options)?;
         let ss = crate::model::Model::from_rig(rig)
             .map_err(|e| IdentifyError::Model(e.to_string()))?
             .ss;
-        let plan = window.plan.clone();
         let wait_for_fits =
             options.when_busy == WhenBusy::Wait || view.as_ref().is_some_and(|v| v.is_lossless());
-        let worker_shared = shared.clone();
-        let start = options
-            .fit
-            .keys
-            .iter()
-            .filter_map(|k| Some((crate::identify::display_name(k), rig.value(k)?)))
-            .collect();
-        let marks = Arc::new(Mutex::new(Marks {
-            start,
-            truth: BTreeMap::new(),
-        }));
-        let view = view.map(|v| (v, marks.clone()));
-        let worker = std::thread::Builder::new()
-            .name("live identification".into())
-            .spawn(move || work(rx, fitter, worker_shared, view, (plan, ss)))
-            .map_err(|e| IdentifyError::Model(format!("cannot start the fitting thread: {e}")))?;
+        let mut lanes = Vec::new();
+        for fit in fits {
+            // Checks the keys now, so a bad --fit fails at start-up.
+            crate::identify::check_keys(rig, &fit.options.fit.keys)?;
+            let lane_shared = match &fit.corner {
+                Some(c) => shared.add_corner(c),
+                None => shared.clone(),
+            };
+            lanes.push(Lane::start(
+                rig,
+                groups,
+                fit,
+                &ss,
+                view.clone(),
+                lane_shared,
+            )?);
+        }
         Ok(LiveFitSink {
-            window,
-            jobs: Some(tx),
-            worker: Some(worker),
+            lanes,
             shared,
             t0_ns: None,
-            marks,
             wait_for_fits,
         })
     }
 
     /// Draw these true values (by parameter name) beside the estimates.
     pub fn with_truth(self, truth: impl IntoIterator<Item = (String, f64)>) -> LiveFitSink {
-        self.marks
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .truth
-            .extend(truth);
+        let truth: Vec<(String, f64)> = truth.into_iter().collect();
+        for lane in &self.lanes {
+            lane.marks
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .truth
+                .extend(truth.iter().cloned());
+        }
         self
     }
+}
 
-    fn job(&self) -> Option<Job> {
+impl Lane {
+    fn start(
+        rig: &Rig,
+        groups: &[ChannelGroup],
+        fit: LaneFit,
+        ss: &crate::model::StateSpace,
+        view: Option<SharedCanvas>,
+        shared: Arc<LiveFitShared>,
+    ) -> Result<Lane, IdentifyError> {
+        let stride = groups[fit.plan.group].channels.len();
+        let window = LiveWindow::new(fit.plan.clone(), stride, &fit.options);
+        let (tx, rx) = sync_channel::<Job>(1);
+        let start = fit
+            .options
+            .fit
+            .keys
+            .iter()
+            .filter_map(|k| Some((fit.name(k), rig.value(k)?)))
+            .collect();
+        let marks = Arc::new(Mutex::new(Marks {
+            start,
+            truth: BTreeMap::new(),
+        }));
+        let worker = Worker {
+            fitter: LiveFitter::new(rig.clone(), fit.options.clone()),
+            shared: shared.clone(),
+            view: view.map(|v| (v, marks.clone())),
+            ss: ss.clone(),
+            drawn_to_ns: None,
+            lane: fit.clone(),
+        };
+        let worker = std::thread::Builder::new()
+            .name("live identification".into())
+            .spawn(move || worker.run(rx))
+            .map_err(|e| IdentifyError::Model(format!("cannot start the fitting thread: {e}")))?;
+        Ok(Lane {
+            window,
+            jobs: Some(tx),
+            worker: Some(worker),
+            shared,
+            marks,
+            corner: fit.corner,
+        })
+    }
+
+    fn job(&self, t0_ns: Option<i64>) -> Option<Job> {
         let segments = self.window.segments();
         let from_ns = segments.first()?.t0_ns;
         let end_ns = self.window.end_ns()?;
-        let t0 = self.t0_ns.unwrap_or(0);
+        let t0 = t0_ns.unwrap_or(0);
         Some(Job {
             segments,
             end_ns,
@@ -239,26 +459,50 @@ impl LiveFitSink {
     }
 }
 
-fn work(
-    rx: Receiver<Job>,
-    mut fitter: LiveFitter,
-    shared: Arc<LiveFitShared>,
-    view: Option<(SharedCanvas, Arc<Mutex<Marks>>)>,
-    (plan, ss): (FitChannels, crate::model::StateSpace),
-) {
-    for job in rx {
+impl Worker {
+    fn run(mut self, rx: Receiver<Job>) {
+        for job in rx {
+            self.fit(job);
+        }
+    }
+
+    fn fit(&mut self, job: Job) {
         let started = std::time::Instant::now();
-        let result = fitter.fit(&job.segments).map(|mut f| {
-            plan.name_results(&ss, &mut f.result);
+        let (plan, ss) = (&self.lane.plan, &self.ss);
+        let result = self.fitter.fit(&job.segments).map(|mut f| {
+            plan.name_results(ss, &mut f.result);
             if let Some(h) = &mut f.held_back {
-                plan.name_held_back(&ss, h);
+                plan.name_held_back(ss, h);
             }
             f
         });
         let (t_end, window) = (job.end_ns, job.window_s);
         let ms = started.elapsed().as_secs_f64() * 1e3;
+        let label = self
+            .lane
+            .corner
+            .as_ref()
+            .map_or(String::new(), |c| format!("corner {c}: "));
+        if let (
+            Ok(LiveFit {
+                result: r,
+                held_back: None,
+            }),
+            Some((v, _)),
+        ) = (&result, &self.view)
+            && self.lane.plan.stage.is_some()
+        {
+            let names: Vec<&str> = plan.outputs.iter().map(|o| o.name.as_str()).collect();
+            self.drawn_to_ns = draw_fit(
+                v.as_ref(),
+                (self.fitter.rig(), &job.segments, r),
+                &names,
+                self.drawn_to_ns,
+            );
+        }
+        let shared = self.shared.clone();
         let mut s = shared.state();
-        s.stats = fitter.stats.clone();
+        s.stats = self.fitter.stats.clone();
         s.fit_ms_total += ms;
         s.fit_ms_max = s.fit_ms_max.max(ms);
         match result {
@@ -266,8 +510,12 @@ fn work(
                 result: r,
                 held_back: Some(why),
             }) => {
-                if let Some((v, _)) = &view {
-                    v.log_note(t_end, true, held_back_note(window, &why));
+                if let Some((v, _)) = &self.view {
+                    v.log_note(
+                        t_end,
+                        true,
+                        format!("{label}{}", held_back_note(window, &why)),
+                    );
                 }
                 push_history(&mut s, estimate(window, &r, Some(why.to_string())));
                 s.last_held_back = Some((window, why.to_string()));
@@ -276,9 +524,9 @@ fn work(
                 result: r,
                 held_back: None,
             }) => {
-                if let Some((v, marks)) = &view {
+                if let Some((v, marks)) = &self.view {
                     let marks = marks.lock().unwrap_or_else(|e| e.into_inner()).clone();
-                    publish(v.as_ref(), t_end, window, &r, &marks);
+                    publish(v.as_ref(), (t_end, window), &r, &marks, &self.lane);
                 }
                 s.version += 1;
                 s.fitted = r.overrides();
@@ -288,10 +536,10 @@ fn work(
             }
             Err(e) => {
                 let text = format!(
-                    "live identification, window {:.1}-{:.1} s: {e}",
+                    "{label}live identification, window {:.1}-{:.1} s: {e}",
                     window.0, window.1
                 );
-                if let Some((v, _)) = &view {
+                if let Some((v, _)) = &self.view {
                     v.log_note(t_end, true, text);
                 }
                 let e = e.to_string();
@@ -303,6 +551,40 @@ fn work(
     }
 }
 
+/// A stage fit's model over the measured channels of its window
+/// (`model/<channel>`, with the residual), from where the last drawn fit
+/// ended, so each stretch of data is drawn once, by the estimate shown
+/// when it arrived (the first, over its whole window). The new end.
+fn draw_fit(
+    view: &dyn Canvas,
+    (rig, segments, r): (&Rig, &[Dataset], &Identification),
+    names: &[&str],
+    drawn_to_ns: Option<i64>,
+) -> Option<i64> {
+    let Ok(predicted) = crate::identify::predict(rig, segments, &r.warm) else {
+        return drawn_to_ns;
+    };
+    let mut end = drawn_to_ns;
+    for (d, p) in segments.iter().zip(&predicted) {
+        let t: Vec<i64> = (0..d.samples()).map(|k| d.time_ns(k)).collect();
+        let from = t.partition_point(|t| drawn_to_ns.is_some_and(|e| *t <= e));
+        if from == t.len() {
+            continue;
+        }
+        // A segment's outputs (and their predictions) are the plan's, in order.
+        for ((ch, measured), name) in p.channels.iter().zip(&d.outputs).zip(names) {
+            // The view may be gone; the drawing is best effort.
+            let _ = view.log_overlay(
+                name,
+                &t[from..],
+                &ch.values[from..],
+                &measured.values[from..],
+            );
+        }
+        end = t.last().copied().max(end);
+    }
+    end
+}
 fn push_history(s: &mut LiveFitState, e: WindowEstimate) {
     if s.history.len() >= MAX_HISTORY {
         s.history.remove(0);
@@ -335,26 +617,38 @@ fn estimate(window: (f64, f64), r: &Identification, held_back: Option<String>) -
 }
 
 /// Each parameter with its band, where it started and (when known) the
-/// truth, and one line in the events log.
-fn publish(view: &dyn Canvas, t_ns: i64, window: (f64, f64), r: &Identification, marks: &Marks) {
+/// truth, and one line in the events log; a corner's under its own
+/// entity path (`params/front/bl_tm`).
+fn publish(
+    view: &dyn Canvas,
+    (t_ns, window): (i64, (f64, f64)),
+    r: &Identification,
+    marks: &Marks,
+    lane: &LaneFit,
+) {
     let mut parts = Vec::new();
-    for (key, p) in &r.parameters {
+    for ((name, p), key) in r.parameters.iter().zip(&r.warm.keys) {
         let (lo, hi) = if p.identifiable {
             (p.ci95[0], p.ci95[1])
         } else {
             (f64::NAN, f64::NAN)
         };
-        view.log_parameter(key, t_ns, p.value, lo, hi);
-        let start = marks.start.get(key).copied().unwrap_or(f64::NAN);
-        view.log_parameter_marks(key, t_ns, start, marks.truth.get(key).copied());
+        let path = lane.name(key);
+        view.log_parameter(&path, t_ns, p.value, lo, hi);
+        let start = marks.start.get(&path).copied().unwrap_or(f64::NAN);
+        view.log_parameter_marks(&path, t_ns, start, marks.truth(&path));
         parts.push(if p.identifiable {
-            format!("{key} {}", crate::format::sig(p.value, 4))
+            format!("{name} {}", crate::format::sig(p.value, 4))
         } else {
-            format!("{key} not identifiable")
+            format!("{name} not identifiable")
         });
     }
+    let corner = lane
+        .corner
+        .as_ref()
+        .map_or(String::new(), |c| format!("corner {c}: "));
     let text = format!(
-        "fit {:.1}-{:.1} s ({} iterations{}): {}",
+        "{corner}fit {:.1}-{:.1} s ({} iterations{}): {}",
         window.0,
         window.1,
         r.fit.iterations,
@@ -372,24 +666,29 @@ impl Sink for LiveFitSink {
     type Error = Infallible;
 
     fn write_block(&mut self, block: &SampleBlock) -> Result<(), Infallible> {
-        if self.t0_ns.is_none() && usize::from(block.group) == self.window.plan.group {
+        let group = usize::from(block.group);
+        if self.t0_ns.is_none() && self.lanes.iter().any(|l| l.window.plan.group == group) {
             self.t0_ns = block.t_source_ns.first().copied();
         }
-        self.window.push(block);
-        if !self.window.take_due() {
-            return Ok(());
-        }
-        let Some(job) = self.job() else { return Ok(()) };
-        if let Some(tx) = &self.jobs {
-            let sent = if self.wait_for_fits {
-                tx.send(job).map_err(|e| TrySendError::Disconnected(e.0))
-            } else {
-                tx.try_send(job)
+        for lane in &mut self.lanes {
+            lane.window.push(block);
+            if !lane.window.take_due() {
+                continue;
+            }
+            let Some(job) = lane.job(self.t0_ns) else {
+                continue;
             };
-            match sent {
-                Ok(()) => self.shared.state().submitted += 1,
-                Err(TrySendError::Full(_)) => self.shared.state().skipped += 1,
-                Err(TrySendError::Disconnected(_)) => {}
+            if let Some(tx) = &lane.jobs {
+                let sent = if self.wait_for_fits {
+                    tx.send(job).map_err(|e| TrySendError::Disconnected(e.0))
+                } else {
+                    tx.try_send(job)
+                };
+                match sent {
+                    Ok(()) => lane.shared.state().submitted += 1,
+                    Err(TrySendError::Full(_)) => lane.shared.state().skipped += 1,
+                    Err(TrySendError::Disconnected(_)) => {}
+                }
             }
         }
         Ok(())
@@ -402,32 +701,46 @@ impl Sink for LiveFitSink {
 
     fn finish(mut self: Box<Self>) -> Result<String, Infallible> {
         // The newest data gets a last fit (waiting for a free slot).
-        if self.window.has_new_data()
-            && let (Some(tx), Some(job)) = (&self.jobs, self.job())
-            && tx.send(job).is_ok()
-        {
-            self.shared.state().submitted += 1;
+        for lane in &mut self.lanes {
+            if lane.window.has_new_data()
+                && let (Some(tx), Some(job)) = (&lane.jobs, lane.job(self.t0_ns))
+                && tx.send(job).is_ok()
+            {
+                lane.shared.state().submitted += 1;
+            }
+            lane.jobs = None;
         }
-        self.jobs = None;
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
+        let mut lines = Vec::new();
+        for lane in &mut self.lanes {
+            if let Some(w) = lane.worker.take() {
+                let _ = w.join();
+            }
+            lane.shared.mark_done();
+            let s = lane.shared.state();
+            let tried = (s.stats.fits + s.stats.failures).max(1) as f64;
+            let corner = lane
+                .corner
+                .as_ref()
+                .map_or(String::new(), |c| format!(" of corner {c}"));
+            lines.push(format!(
+                "live identification{corner}: {}; {} windows skipped while busy; {:.0} ms a fit on average, {:.0} ms the longest",
+                s.stats.describe(),
+                s.skipped,
+                s.fit_ms_total / tried,
+                s.fit_ms_max
+            ));
         }
         self.shared.mark_done();
-        let s = self.shared.state();
-        let tried = (s.stats.fits + s.stats.failures).max(1) as f64;
-        Ok(format!(
-            "live identification: {}; {} windows skipped while busy; {:.0} ms a fit on average, {:.0} ms the longest",
-            s.stats.describe(),
-            s.skipped,
-            s.fit_ms_total / tried,
-            s.fit_ms_max
-        ))
+        Ok(lines.join("\n"))
     }
 }
 
 impl Drop for LiveFitSink {
     fn drop(&mut self) {
         // Readers must never wait for a sink that is gone.
+        for lane in &self.lanes {
+            lane.shared.mark_done();
+        }
         self.shared.mark_done();
     }
 }

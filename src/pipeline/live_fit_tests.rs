@@ -201,3 +201,184 @@ fn a_rig_without_base_motion_or_with_an_unknown_key_fails_at_start() {
         e.err()
     );
 }
+
+/// 20 s of the half car of `rigs/half-car-road.toml` (rear spring
+/// 24 kN/m: the corners differ) on a class C road at 40 km/h, no road
+/// channel: per corner its wheel and body accelerometers, travel and
+/// voltage, in one group of blocks of 50 rows, 1 % noise.
+fn half_car_road(truth: &Rig) -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
+    let quantities = ["top_acceleration", "relative_displacement", "voltage"];
+    let recipe = Recipe {
+        excitation: "road:class=C,speed_kmh=40,seed=4",
+        duration_s: 20.0,
+        skip_s: 2.0,
+        rate_hz: FS,
+        input_kind: BaseInput::Acceleration,
+        quantities: &[],
+        noise: 0.01,
+        seed: 4,
+    };
+    let records: Vec<_> = [0, 1]
+        .iter()
+        .map(|&h| {
+            let outputs: Vec<(&str, usize)> = quantities.iter().map(|q| (*q, h)).collect();
+            synth::record(
+                truth,
+                &recipe,
+                &synth::Channels {
+                    input: ("bottom_acceleration", h),
+                    outputs: &outputs,
+                    pattern: crate::model::InputPattern::Road {
+                        speed_m_per_s: 40.0 / 3.6,
+                    },
+                    input_noise: 0.0,
+                },
+            )
+        })
+        .collect();
+    let names = ["a_wheel", "a_body", "travel", "v_load"];
+    let units = ["m/s^2", "m/s^2", "m", "V"];
+    let channels = ["front", "rear"]
+        .iter()
+        .zip(&records)
+        .flat_map(|(corner, d)| {
+            let quantities = std::iter::once("bottom_acceleration")
+                .chain(d.outputs.iter().map(|o| o.quantity.as_str()));
+            names
+                .iter()
+                .zip(quantities)
+                .zip(units)
+                .map(|((n, q), u)| ChannelInfo::new(&format!("{n}_{corner}"), q, u))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let groups = vec![ChannelGroup {
+        name: "car".into(),
+        channels,
+    }];
+    let n = records[0].samples();
+    let blocks = (0..n)
+        .step_by(50)
+        .map(|start| {
+            let mut b = SampleBlock::new(0, start as u64, 0);
+            for k in start..(start + 50).min(n) {
+                let row: Vec<f64> = records
+                    .iter()
+                    .flat_map(|d| {
+                        std::iter::once(d.input[k]).chain(d.outputs.iter().map(|o| o.values[k]))
+                    })
+                    .collect();
+                b.push_row(records[0].time_ns(k), &row);
+            }
+            b
+        })
+        .collect();
+    (groups, blocks)
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
+fn each_corner_of_a_road_test_is_fitted_live_and_drawn_over_its_body_response() {
+    let text = include_str!("../../rigs/half-car-road.toml");
+    let truth = Rig::parse(text, "half-car-road", &[])
+        .expect("rig")
+        .with_value("model.rear.k2_n_per_m", 24000.0)
+        .expect("rear spring");
+    let keys = [
+        "harvester.bl_tm",
+        "model.front.c2_ns_per_m",
+        "model.front.k2_n_per_m",
+        "model.rear.c2_ns_per_m",
+        "model.rear.k2_n_per_m",
+    ];
+    let wrong = synth::perturbed(&truth, &keys, &[1.3, 0.7, 1.25, 1.4, 1.3]);
+    let (groups, blocks) = half_car_road(&truth);
+    let live = LiveOptions::default();
+    let lanes = LaneFit::plan(&wrong, &groups, &live).expect("corners");
+    let names: Vec<String> = lanes.iter().flat_map(LaneFit::names).collect();
+    assert_eq!(
+        names,
+        [
+            "front/bl_tm",
+            "front/c2_ns_per_m",
+            "front/k2_n_per_m",
+            "rear/bl_tm",
+            "rear/c2_ns_per_m",
+            "rear/k2_n_per_m"
+        ]
+    );
+    let options = ViewerOptions {
+        max_points_per_s: None,
+        params: names.clone(),
+        ..ViewerOptions::default()
+    };
+    let mut view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).expect("view");
+    let storage = view.memory().expect("memory sink");
+    let shared = Arc::new(LiveFitShared::default());
+    let mut fit = LiveFitSink::new(
+        &wrong,
+        &groups,
+        live,
+        Some(Arc::new(view.handle())),
+        shared.clone(),
+    )
+    .expect("a fit per corner");
+    for b in &blocks {
+        fit.write_block(b).expect("fit");
+        view.write_block(b).expect("view");
+    }
+    let summary = Box::new(fit).finish().expect("finish");
+    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
+    view.finish_view().expect("view finish");
+    let r = Readback::from_msgs(storage.take());
+    let corners = shared.corners();
+    assert_eq!(corners.len(), 2, "{summary}");
+    for ((corner, c), h) in corners.iter().zip(0..) {
+        let s = c.state().clone();
+        assert_eq!(
+            s.stats.failures + s.stats.fits,
+            s.submitted as usize,
+            "{summary}"
+        );
+        let last = s.last.as_ref().expect("an estimate shown");
+        for key in crate::identify::stage::default_keys(&truth, h) {
+            let name = crate::identify::parameter_name(&key, Some(h));
+            let t = truth.value(&key).expect("key");
+            let p = last.parameter(&name).expect("estimated");
+            assert!(
+                (p.value / t - 1.0).abs() < 0.02,
+                "{corner} {name}: {} vs {t}",
+                p.value
+            );
+            // The corner's own entity path, one point per estimate shown.
+            let values = &r.series[&format!("/params/{corner}/{name}/value")];
+            assert_eq!(values.len(), s.stats.shown(), "{corner} {name}");
+            assert_eq!(values.last().map(|p| p.1), Some(p.value));
+        }
+        // The fitted stage drawn over the corner's body response: by the
+        // end the residual is the 1 % noise.
+        let body = format!("a_body_{corner}");
+        let signal = rms(&r.series[&format!("/signals/{body}")]);
+        let late: Vec<_> = r.series[&format!("/residual/{body}")]
+            .iter()
+            .filter(|p| p.0 > 15_000_000_000)
+            .copied()
+            .collect();
+        assert!(!late.is_empty(), "{corner}: the model is drawn to the end");
+        assert!(rms(&late) < 0.03 * signal, "{} vs {signal}", rms(&late));
+        assert!(
+            r.texts
+                .iter()
+                .any(|(_, t)| t.starts_with(&format!("corner {corner}: fit "))),
+            "{:?}",
+            r.texts
+        );
+    }
+    let meta = shared.metadata();
+    assert_eq!(meta["corners"], r#"["front","rear"]"#);
+    let rear: serde_json::Value = serde_json::from_str(&meta["rear/final"]).expect("json");
+    let k2 = rear["parameters"]["k2_n_per_m"]["value"]
+        .as_f64()
+        .expect("k2");
+    assert!((k2 / 24000.0 - 1.0).abs() < 0.02, "{k2}");
+}

@@ -7,7 +7,7 @@
 
 use super::SessionError;
 use crate::identify::{LiveOptions, display_name};
-use crate::pipeline::live_fit::{LiveFitShared, LiveFitSink};
+use crate::pipeline::live_fit::{LaneFit, LiveFitShared, LiveFitSink};
 use crate::pipeline::overlay::OverlaySink;
 use crate::pipeline::{SinkPolicy, SinkSpec};
 use crate::recording::ChannelGroup;
@@ -72,6 +72,15 @@ impl LivePlan {
             .collect()
     }
 
+    /// The view's parameter panels on `groups`: [`LivePlan::names`], or on
+    /// a road test each corner's (`front/bl_tm`, ...: `LaneFit`).
+    pub fn panel_names(&self, groups: &[ChannelGroup]) -> Vec<String> {
+        match LaneFit::plan(&self.start, groups, &self.options) {
+            Ok(lanes) => lanes.iter().flat_map(LaneFit::names).collect(),
+            Err(_) => self.names(),
+        }
+    }
+
     /// The sink that fits, sending estimates to `view` when there is one.
     pub fn sink(
         &self,
@@ -100,20 +109,32 @@ impl LivePlan {
     pub fn status_note(&self) -> super::Note {
         let shared = self.shared.clone();
         Arc::new(move || {
-            let s = shared.state();
-            let last = s.last.as_ref()?;
-            let values: Vec<String> = last
-                .parameters
+            let corners = shared.corners();
+            if corners.is_empty() {
+                return fit_note(&shared.state());
+            }
+            let notes: Vec<String> = corners
                 .iter()
-                // The key's stem (bl, c2, k1, ...) keeps the line short.
-                .map(|(name, p)| {
-                    let stem = name.split('_').next().unwrap_or(name);
-                    format!("{stem} {}", crate::format::sig(p.value, 4))
-                })
+                .filter_map(|(name, c)| Some(format!("{name} {}", fit_note(&c.state())?)))
                 .collect();
-            Some(format!("fit {}: {}", s.stats.shown(), values.join(" ")))
+            (!notes.is_empty()).then(|| notes.join("; "))
         })
     }
+}
+
+/// "fit 3: bl 2.8 c2 ...": the number of estimates shown and the newest.
+fn fit_note(s: &crate::pipeline::live_fit::LiveFitState) -> Option<String> {
+    let last = s.last.as_ref()?;
+    let values: Vec<String> = last
+        .parameters
+        .iter()
+        // The key's stem (bl, c2, k1, ...) keeps the line short.
+        .map(|(name, p)| {
+            let stem = name.split('_').next().unwrap_or(name);
+            format!("{stem} {}", crate::format::sig(p.value, 4))
+        })
+        .collect();
+    Some(format!("fit {}: {}", s.stats.shown(), values.join(" ")))
 }
 
 /// `--viewer` parsed (`none`: `None`). A viewer needs a display: without
@@ -206,7 +227,7 @@ pub fn view_sinks(
             rig.origin
         );
     }
-    let params = live.map(|l| l.names()).unwrap_or_default();
+    let params = live.map(|l| l.panel_names(groups)).unwrap_or_default();
     let options = viewer_options(groups, rig, fallback_rrd, params, request);
     let view = live_view(groups, &target, &options).map_err(|source| SessionError::Viewer {
         text: text.to_string(),

@@ -218,12 +218,13 @@ pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
     ])
 }
 
+/// `params/<key>/<part>`; a corner's key `front/bl_tm` is a path of its
+/// own (`params/front/bl_tm/<part>`).
 pub fn param_path(key: &str, part: &str) -> EntityPath {
-    EntityPath::new(vec![
-        EntityPathPart::new("params"),
-        EntityPathPart::new(key),
-        EntityPathPart::new(part),
-    ])
+    let parts = std::iter::once("params")
+        .chain(key.split('/'))
+        .chain(std::iter::once(part));
+    EntityPath::new(parts.map(EntityPathPart::new).collect())
 }
 
 pub const EVENTS_PATH: &str = "events";
