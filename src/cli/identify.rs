@@ -104,7 +104,8 @@ pub struct IdentifyArgs {
     /// Write the rig file with the fitted values (intervals in comments).
     #[arg(long, value_name = "OUT.toml")]
     pub write_rig: Option<PathBuf>,
-    /// Overwrite an existing --write-rig file (and the view's .rrd).
+    /// Overwrite an existing --write-rig file (and the view's .rrd, and
+    /// the --plot figure).
     #[arg(long)]
     pub force: bool,
     /// Show the recording with the fitted model, residuals and parameter
@@ -175,6 +176,11 @@ pub struct IdentifyArgs {
     /// --batch: recordings fitted at once (default: the cores).
     #[arg(long, value_name = "N", requires = "batch")]
     pub jobs: Option<usize>,
+    /// --batch: draw Bl's drift across the fleet from the whole table
+    /// (resumed rows too), .png or .svg: against start time and mean
+    /// temperature, one series per rig (car) and corner.
+    #[arg(long, value_name = "DRIFT.png", requires = "batch")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Samples times output channels one fit takes by default. Measured: the

@@ -67,6 +67,7 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     }
     let params = parameter_columns(options, !args.fit.is_empty());
     let columns = batch::columns(&params);
+    let plot = super::identify_drift::check(args)?;
     let (mut table, done) = Table::open(out, format, &columns)?;
     let job = Job {
         rig,
@@ -83,6 +84,9 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
         table.write(&outcome_rows(outcome), &params)
     })?;
     table.finish(&columns)?;
+    if let Some(plot) = plot {
+        super::identify_drift::draw(&plot, out, format, &columns, args.force)?;
+    }
     eprintln!(
         "{} recording(s): {} fitted ({} rows), {} already in {}, {} failed",
         files.len(),

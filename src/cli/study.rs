@@ -341,7 +341,7 @@ fn laws(params: &[&Param]) -> Vec<&'static str> {
 
 /// The figure format a `--plot` file name asks for by its ending; any
 /// other ending is refused before the study runs, naming what is drawn.
-fn plot_format(path: &std::path::Path) -> Result<plot::Format> {
+pub(super) fn plot_format(path: &std::path::Path) -> Result<plot::Format> {
     let ext = path.extension().and_then(|e| e.to_str());
     match ext.and_then(plot::Format::from_extension) {
         Some(format) => Ok(format),

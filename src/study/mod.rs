@@ -14,6 +14,7 @@
 //! the same whichever runner computes it.
 
 pub mod comfort;
+pub mod drift;
 pub mod metrics;
 pub mod montecarlo;
 pub mod optimize;
