@@ -94,17 +94,21 @@ fn bl_drift_is_drawn_from_the_batch_table_per_corner() {
     let glob = format!("{}/run-*.mcap", dir.display());
     let table = dir.join("fits.csv");
     let png = dir.join("drift.png");
-    let o = ok(&[
-        "identify",
-        "--batch",
-        &glob,
-        "--rig",
-        RIG,
-        "--out",
-        s(&table),
-        "--plot",
-        s(&png),
-    ]);
+    let batch = |plot: &Path| {
+        rigscope(&[
+            "identify",
+            "--batch",
+            &glob,
+            "--rig",
+            RIG,
+            "--out",
+            s(&table),
+            "--plot",
+            s(plot),
+        ])
+    };
+    let o = batch(&png);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("Bl of 6 row(s)") && err.contains("2 series (rig and corner)"),
@@ -116,32 +120,12 @@ fn bl_drift_is_drawn_from_the_batch_table_per_corner() {
     assert_eq!((info.width, info.height), (1200, 560));
     // An existing figure is kept without --force; the SVG names what it
     // draws, from the same (now resumed) table.
-    let o = rigscope(&[
-        "identify",
-        "--batch",
-        &glob,
-        "--rig",
-        RIG,
-        "--out",
-        s(&table),
-        "--plot",
-        s(&png),
-    ]);
+    let o = batch(&png);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("already exists; pass --force"), "{err}");
     let svg = dir.join("drift.svg");
-    ok(&[
-        "identify",
-        "--batch",
-        &glob,
-        "--rig",
-        RIG,
-        "--out",
-        s(&table),
-        "--plot",
-        s(&svg),
-    ]);
+    assert!(batch(&svg).status.success());
     let text = std::fs::read_to_string(&svg).unwrap();
     for label in [
         "half-car-road front",
