@@ -11,6 +11,7 @@ pub mod identify;
 pub mod identify_batch;
 mod identify_batch_table;
 pub mod identify_corners;
+mod identify_drift;
 pub mod identify_joint;
 mod identify_load;
 pub mod identify_view;
