@@ -24,6 +24,7 @@ pub mod html;
 pub mod loops;
 pub mod quality;
 pub mod report;
+pub mod road;
 pub mod segments;
 pub mod stepped;
 

@@ -175,6 +175,10 @@ pub struct IdentifyArgs {
     /// --batch: recordings fitted at once (default: the cores).
     #[arg(long, value_name = "N", requires = "batch")]
     pub jobs: Option<usize>,
+    /// A road test with a vehicle_speed channel: the length of road each
+    /// ISO 8608 class is estimated over, m.
+    #[arg(long, value_name = "M", default_value_t = 100.0)]
+    pub road_segment_m: f64,
 }
 
 /// Samples times output channels one fit takes by default. Measured: the
@@ -267,15 +271,32 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     if let Some(warning) = poor_fit_warning(&result) {
         eprintln!("{warning}");
     }
+    let road = match plan.stage {
+        Some(_) => {
+            let data = (groups.as_slice(), blocks.as_slice());
+            let slice = (args.from_s, args.to_s);
+            let fits = [(&plan, &result)];
+            super::identify_road::report(&rig, &fits, data, slice, t0, args.road_segment_m)?
+        }
+        None => None,
+    };
     match args.format {
         Format::Json => {
             let mut v = serde_json::to_value(&result)?;
+            if let Some(road) = &road {
+                v["road"] = serde_json::to_value(road)?;
+            }
             let fits = [(&plan, &result, segments.as_slice())];
             let data = (groups.as_slice(), blocks.as_slice());
             v["batch_table"] = super::identify_batch::file_table(args, &rig, &fits, data)?;
             println!("{}", serde_json::to_string_pretty(&v)?)
         }
-        Format::Table | Format::Csv => print!("{}", table(&rig, &result, &segments)?),
+        Format::Table | Format::Csv => {
+            print!("{}", table(&rig, &result, &segments)?);
+            if let Some(road) = &road {
+                print!("{}", super::identify_road::table(road));
+            }
+        }
     }
     if let Some(out) = &args.write_rig {
         write_rig(&rig, &result, out, args.force)?;

@@ -102,9 +102,20 @@ pub(super) fn run(
             eprintln!("corner {}: {w}", f.corner);
         }
     }
+    let road = {
+        let pairs: Vec<_> = corners
+            .iter()
+            .zip(&fits)
+            .map(|(p, f)| (p, &f.result))
+            .collect();
+        super::identify_road::report(rig, &pairs, data, slice, t0, args.road_segment_m)?
+    };
     match args.format {
         Format::Json => {
             let mut v = corners_json(&fits)?;
+            if let Some(road) = &road {
+                v["road"] = serde_json::to_value(road)?;
+            }
             let fits: Vec<_> = corners
                 .iter()
                 .zip(&fits)
@@ -121,6 +132,9 @@ pub(super) fn run(
                 );
                 print!("{}", table(rig, &f.result, &f.segments)?);
                 println!();
+            }
+            if let Some(road) = &road {
+                print!("{}", super::identify_road::table(road));
             }
         }
     }

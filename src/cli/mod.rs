@@ -11,6 +11,7 @@ pub mod identify;
 pub mod identify_batch;
 mod identify_batch_table;
 pub mod identify_corners;
+mod identify_road;
 pub mod identify_view;
 pub mod identify_windows;
 pub mod inspect;

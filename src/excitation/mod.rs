@@ -18,6 +18,7 @@ mod spec;
 mod spectral;
 mod stream;
 
+pub use spectral::{ISO_BAND_CYCLES_PER_M, ISO_N0_CYCLES_PER_M};
 pub use stream::MotionStream;
 
 use std::str::FromStr;
@@ -73,6 +74,32 @@ pub enum RoadClass {
     F,
     G,
     H,
+}
+
+impl RoadClass {
+    /// The classes from the smoothest (A) to the roughest (H).
+    pub const ALL: [RoadClass; 8] = [
+        RoadClass::A,
+        RoadClass::B,
+        RoadClass::C,
+        RoadClass::D,
+        RoadClass::E,
+        RoadClass::F,
+        RoadClass::G,
+        RoadClass::H,
+    ];
+
+    /// ISO 8608's G_d(n0) of the class at n0 = 0.1 cycles/m (m^3): the
+    /// geometric mean of the class's range, as the synthesis uses it.
+    pub fn gd_n0_m3(self) -> f64 {
+        spectral::iso_gd_n0_m3(self)
+    }
+
+    /// The class letter, `A` to `H`.
+    pub fn letter(self) -> &'static str {
+        ["A", "B", "C", "D", "E", "F", "G", "H"]
+            [RoadClass::ALL.iter().position(|c| *c == self).unwrap_or(0)]
+    }
 }
 
 /// How a road profile is synthesised.

@@ -15,9 +15,9 @@ use super::{ExcitationSpec, RoadClass, RoadModel};
 use std::f64::consts::PI;
 
 /// ISO 8608 reference spatial frequency n0 (cycles/m), thesis eq 2.3.
-const ISO_N0_CYCLES_PER_M: f64 = 0.1;
+pub const ISO_N0_CYCLES_PER_M: f64 = 0.1;
 /// ISO 8608 spatial band (cycles/m) synthesised by default.
-const ISO_BAND_CYCLES_PER_M: (f64, f64) = (0.011, 2.83);
+pub const ISO_BAND_CYCLES_PER_M: (f64, f64) = (0.011, 2.83);
 /// Shaping filter's road-roughness constant alpha (1/m), thesis Table 5.8.
 const SHAPING_ALPHA_PER_M: f64 = 0.127;
 

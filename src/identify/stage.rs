@@ -142,6 +142,20 @@ fn corner_quarter_car(model: &RigModel, harvester: usize) -> Option<RigModel> {
     })
 }
 
+/// The quarter car of corner `harvester` of `rig` (the body's static
+/// share on it, module docs), assembled: coordinates `[x1, x2]`, wheel and
+/// body side, for the road estimate's tyre force.
+pub fn corner_mechanics(rig: &Rig, harvester: usize) -> Result<Mechanics, IdentifyError> {
+    let full = rig
+        .model_for("identify")
+        .map_err(|e| IdentifyError::Model(e.to_string()))?;
+    let quarter = corner_quarter_car(full, harvester).ok_or(IdentifyError::NoCorner {
+        harvester,
+        corners: corners(rig),
+    })?;
+    Ok(mechanics::assemble(&quarter))
+}
+
 /// The stage model of corner `harvester` of `rig`: its mechanics (one
 /// coordinate, the strut extension) and a realisation whose input is the
 /// wheel acceleration, with the outputs of [`STAGE_OUTPUTS`] named as the

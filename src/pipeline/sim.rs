@@ -20,6 +20,9 @@ pub struct SimChannel {
     pub column: Option<Column>,
     pub noise_rms: f64,
     pub resolution: f64,
+    /// A value the run holds constant instead of a model column: the
+    /// excitation's speed for a `vehicle_speed` channel on a road run.
+    pub constant: Option<f64>,
 }
 
 /// Map a rig's channels onto model columns; with no channels, every column.
@@ -38,6 +41,7 @@ pub fn sim_channels(ss: &StateSpace, channels: &[Channel]) -> Vec<SimChannel> {
                     column: Some(c),
                     noise_rms: 0.0,
                     resolution: 0.0,
+                    constant: None,
                 }
             })
             .collect();
@@ -55,6 +59,7 @@ pub fn sim_channels(ss: &StateSpace, channels: &[Channel]) -> Vec<SimChannel> {
                 column,
                 noise_rms: ch.noise_rms,
                 resolution: ch.resolution,
+                constant: None,
             }
         })
         .collect()
@@ -65,6 +70,25 @@ fn matches_channel(ss: &StateSpace, c: &Column, ch: &Channel) -> bool {
         ColumnKind::Output(i) => ss.outputs[i].measures(&ch.quantity, ch.harvester),
         ColumnKind::Power(h) => ch.quantity == "power" && h == ch.harvester,
         ColumnKind::TotalPower => false,
+    }
+}
+
+/// A road run's `vehicle_speed` channels hold the excitation's speed, in
+/// the channel's unit (m/s, km/h, kph or mph; another unit stays NaN, and
+/// the road analysis names it). Other runs do not travel: NaN, as for any
+/// quantity the model does not know.
+pub fn set_vehicle_speed(channels: &mut [SimChannel], run: &Run) {
+    let Some(speed_kmh) = run.excitation.speed_kmh() else {
+        return;
+    };
+    for c in channels
+        .iter_mut()
+        .filter(|c| c.info.quantity == "vehicle_speed")
+    {
+        if let Ok(to_m_per_s) = crate::analysis::road::speed_to_m_per_s(&c.info.name, &c.info.unit)
+        {
+            c.constant = Some(speed_kmh / 3.6 / to_m_per_s);
+        }
     }
 }
 
@@ -98,7 +122,8 @@ impl SimSource {
         pacing: Pacing,
         start_ns: i64,
     ) -> SimSource {
-        let channels = sim_channels(&ss, &rig.channels);
+        let mut channels = sim_channels(&ss, &rig.channels);
+        set_vehicle_speed(&mut channels, &run);
         let block_rows = ((run.rate_hz / 20.0).round() as usize).clamp(1, 4096);
         let seed = rig
             .sources
@@ -197,8 +222,11 @@ impl Source for SimSource {
 
 /// A channel's reading: the model value with sensor noise, quantised.
 fn measure(c: &SimChannel, index: Option<usize>, values: &[f64], rng: &mut impl RngExt) -> f64 {
-    let Some(i) = index else { return f64::NAN };
-    let mut v = values[i];
+    let mut v = match (c.constant, index) {
+        (Some(v), _) => v,
+        (None, Some(i)) => values[i],
+        (None, None) => return f64::NAN,
+    };
     if c.noise_rms > 0.0 {
         v += c.noise_rms * gaussian(rng);
     }
