@@ -55,6 +55,11 @@ corner is fitted from its own channels (one table per corner; JSON {\"corners\":
 body-side mass the body's static share on it (exact when the pitch inertia is m a b, the corners
 then independent; an approximation otherwise).
 
+With a vehicle_speed channel (m/s or km/h) a road test also gets the road under each corner,
+estimated from the wheel and body accelerations and the tyre: its ISO 8608 G_d(n0) and class A-H
+per --road-segment-m of road, the energy harvested per km, the mean power per speed band and the
+ISO 2631-1 W_k comfort (JSON: \"road\"); without one it says so in one line.
+
 --batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
 and --window-s window to --out (.csv, .jsonl or .parquet): file, content hash, start time, rig,
 each parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits

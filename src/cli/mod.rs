@@ -67,6 +67,10 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         include_str!("../../rigs/half-car-road.toml"),
     ),
     (
+        "full-car-road",
+        include_str!("../../rigs/full-car-road.toml"),
+    ),
+    (
         "thesis-2dof-bench",
         include_str!("../../rigs/thesis-2dof-bench.toml"),
     ),
@@ -95,7 +99,7 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// quarter-car-road, half-car-road, thesis-2dof-bench,
+    /// quarter-car-road, half-car-road, full-car-road, thesis-2dof-bench,
     /// thesis-2dof-shaker, thesis-2dof-wav, thesis-2dof-hammer, can-logger).
     #[arg(long, value_name = "FILE")]
     pub rig: PathBuf,

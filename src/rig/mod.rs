@@ -49,7 +49,10 @@ pub struct Channel {
     /// `relative_displacement`, `relative_velocity`, `voltage`, `current`,
     /// `force`), `impact_force` (an impact hammer's force transducer, N:
     /// the input of `rigscope identify --modal`; not modelled), or any
-    /// other word (e.g. `temperature`), which is recorded but not modelled.
+    /// other word (e.g. `temperature`), which is recorded but not modelled;
+    /// `vehicle_speed` (unit `m/s`, `km/h`, `kph` or `mph`) is a road
+    /// test's speed, which `identify` turns the wheel's motion into a road
+    /// with and `simulate` fills with a road excitation's speed.
     pub quantity: String,
     /// `unit` (required, except with a `dbc_signal`: then empty here and
     /// the DBC's unit where the decoder is built), e.g. `V`, `m/s^2`.
