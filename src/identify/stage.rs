@@ -161,14 +161,7 @@ pub fn corner_mechanics(rig: &Rig, harvester: usize) -> Result<Mechanics, Identi
 /// wheel acceleration, with the outputs of [`STAGE_OUTPUTS`] named as the
 /// whole rig names them.
 pub fn stage_model(rig: &Rig, harvester: usize) -> Result<Model, IdentifyError> {
-    let full = rig
-        .model_for("identify")
-        .map_err(|e| IdentifyError::Model(e.to_string()))?;
-    let quarter = corner_quarter_car(full, harvester).ok_or(IdentifyError::NoCorner {
-        harvester,
-        corners: corners(rig),
-    })?;
-    let mech = stage_mechanics(&mechanics::assemble(&quarter));
+    let mech = stage_mechanics(&corner_mechanics(rig, harvester)?);
     let ss = StateSpace::from_mechanics(&mech).map_err(|e| IdentifyError::Model(e.to_string()))?;
     let whole = Model::from_rig(rig).map_err(|e| IdentifyError::Model(e.to_string()))?;
     Ok(Model {
