@@ -57,6 +57,11 @@ then independent; an approximation otherwise). On a four-poster, with every whee
 base_displacement recorded (`harvester = N`), the whole car is fitted jointly instead: bl_tm and
 c2/k2 per axle (model.front., model.rear.), and the body's heave, pitch and roll modes.
 
+With a vehicle_speed channel (m/s or km/h) a road test also gets the road under each corner,
+estimated from the wheel and body accelerations and the tyre: its ISO 8608 G_d(n0) and class A-H
+per --road-segment-m of road, the energy harvested per km, the mean power per speed band and the
+ISO 2631-1 W_k comfort (JSON: \"road\"); without one it says so in one line.
+
 --batch takes FILE as a glob ('runs/**/*.mcap', quoted) and writes one row per recording, corner
 and --window-s window to --out (.csv, .jsonl or .parquet): file, content hash, start time, rig,
 each parameter with std and 95 % interval, NRMSE per output quantity, mean temperature. It fits
@@ -183,6 +188,10 @@ pub struct IdentifyArgs {
     /// temperature, one series per rig (car) and corner.
     #[arg(long, value_name = "DRIFT.png", requires = "batch")]
     pub plot: Option<PathBuf>,
+    /// A road test with a vehicle_speed channel: the length of road each
+    /// ISO 8608 class is estimated over, m.
+    #[arg(long, value_name = "M", default_value_t = 100.0)]
+    pub road_segment_m: f64,
 }
 
 /// Samples times output channels one fit takes by default. Measured: the
@@ -282,15 +291,32 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     if let Some(warning) = poor_fit_warning(&result) {
         eprintln!("{warning}");
     }
+    let road = match plan.stage {
+        Some(_) => {
+            let data = (groups.as_slice(), blocks.as_slice());
+            let slice = (args.from_s, args.to_s);
+            let fits = [(&plan, &result)];
+            super::identify_road::report(&rig, &fits, data, slice, t0, args.road_segment_m)?
+        }
+        None => None,
+    };
     match args.format {
         Format::Json => {
             let mut v = serde_json::to_value(&result)?;
+            if let Some(road) = &road {
+                v["road"] = serde_json::to_value(road)?;
+            }
             let fits = [(&plan, &result, segments.as_slice())];
             let data = (groups.as_slice(), blocks.as_slice());
             v["batch_table"] = super::identify_batch::file_table(args, &rig, &fits, data)?;
             println!("{}", serde_json::to_string_pretty(&v)?)
         }
-        Format::Table | Format::Csv => print!("{}", table(&rig, &result, &segments)?),
+        Format::Table | Format::Csv => {
+            print!("{}", table(&rig, &result, &segments)?);
+            if let Some(road) = &road {
+                print!("{}", super::identify_road::table(road));
+            }
+        }
     }
     if let Some(out) = &args.write_rig {
         write_rig(&rig, &result, out, args.force)?;

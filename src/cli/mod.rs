@@ -14,6 +14,7 @@ pub mod identify_corners;
 mod identify_drift;
 pub mod identify_joint;
 mod identify_load;
+mod identify_road;
 pub mod identify_view;
 pub mod identify_windows;
 pub mod inspect;
@@ -73,6 +74,10 @@ pub const BUILTIN_RIGS: &[(&str, &str)] = &[
         include_str!("../../rigs/full-car-four-poster.toml"),
     ),
     (
+        "full-car-road",
+        include_str!("../../rigs/full-car-road.toml"),
+    ),
+    (
         "thesis-2dof-bench",
         include_str!("../../rigs/thesis-2dof-bench.toml"),
     ),
@@ -101,7 +106,7 @@ pub struct RigArgs {
     /// Rig description file (TOML), or the name of a built-in rig
     /// (thesis-2dof-halbach, quarter-car-direct, quarter-car-double-speed,
     /// quarter-car-indirect, half-car-indirect, full-car-indirect,
-    /// quarter-car-road, half-car-road, full-car-four-poster,
+    /// quarter-car-road, half-car-road, full-car-road, full-car-four-poster,
     /// thesis-2dof-bench,
     /// thesis-2dof-shaker, thesis-2dof-wav, thesis-2dof-hammer, can-logger).
     #[arg(long, value_name = "FILE")]

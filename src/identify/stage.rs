@@ -142,11 +142,10 @@ fn corner_quarter_car(model: &RigModel, harvester: usize) -> Option<RigModel> {
     })
 }
 
-/// The stage model of corner `harvester` of `rig`: its mechanics (one
-/// coordinate, the strut extension) and a realisation whose input is the
-/// wheel acceleration, with the outputs of [`STAGE_OUTPUTS`] named as the
-/// whole rig names them.
-pub fn stage_model(rig: &Rig, harvester: usize) -> Result<Model, IdentifyError> {
+/// The quarter car of corner `harvester` of `rig` (the body's static
+/// share on it, module docs), assembled: coordinates `[x1, x2]`, wheel and
+/// body side, for the road estimate's tyre force.
+pub fn corner_mechanics(rig: &Rig, harvester: usize) -> Result<Mechanics, IdentifyError> {
     let full = rig
         .model_for("identify")
         .map_err(|e| IdentifyError::Model(e.to_string()))?;
@@ -154,7 +153,15 @@ pub fn stage_model(rig: &Rig, harvester: usize) -> Result<Model, IdentifyError> 
         harvester,
         corners: corners(rig),
     })?;
-    let mech = stage_mechanics(&mechanics::assemble(&quarter));
+    Ok(mechanics::assemble(&quarter))
+}
+
+/// The stage model of corner `harvester` of `rig`: its mechanics (one
+/// coordinate, the strut extension) and a realisation whose input is the
+/// wheel acceleration, with the outputs of [`STAGE_OUTPUTS`] named as the
+/// whole rig names them.
+pub fn stage_model(rig: &Rig, harvester: usize) -> Result<Model, IdentifyError> {
+    let mech = stage_mechanics(&corner_mechanics(rig, harvester)?);
     let ss = StateSpace::from_mechanics(&mech).map_err(|e| IdentifyError::Model(e.to_string()))?;
     let whole = Model::from_rig(rig).map_err(|e| IdentifyError::Model(e.to_string()))?;
     Ok(Model {
