@@ -6,6 +6,7 @@
 
 use super::report::{Report, SegmentReport};
 use super::segments::SegmentKind;
+mod impact;
 mod numbers;
 
 use crate::format::{interval, sig};
@@ -28,8 +29,10 @@ pub fn render(r: &Report) -> String {
     recordings(&mut h, r);
     quality(&mut h, r);
     segments(&mut h, r);
+    impact::tables(&mut h, r);
     h.push_str("<h2>Figures</h2>\n<div class=\"figs\">\n");
     frf_figures(&mut h, r);
+    impact::figures(&mut h, r);
     loop_figures(&mut h, r);
     harvest_figures(&mut h, r);
     h.push_str("</div>\n");
@@ -647,6 +650,10 @@ fn scatter(
 
 fn fit(h: &mut String, r: &Report) {
     let Some(fit) = &r.fit else {
+        if let Some(note) = &r.fit_note {
+            let _ = writeln!(h, "<h2>Identification</h2><p>{}</p>", esc(note));
+            return;
+        }
         h.push_str("<h2>Identification</h2><p>Not run (pass <code>--fit KEYS</code>).</p>\n");
         return;
     };

@@ -5,7 +5,8 @@
 //! (`harvest`), fit diagnostics on top of `identify` (`diagnostics`) and
 //! data quality per channel (`quality`), H1 with coherence of the
 //! broadband segments (`broadband`, on `identify`'s Welch estimator) and
-//! the fitted model's FRF with its 95 % band (`band`).
+//! the fitted model's FRF with its 95 % band (`band`), and impact
+//! (hammer) tests as report segments (`impact`, on `identify::modal`).
 //!
 //! `report` assembles them into the numbers of a test report and `html`
 //! lays that out as one self-contained page (a string).
@@ -21,6 +22,7 @@ pub mod diagnostics;
 pub mod harmonic;
 pub mod harvest;
 pub mod html;
+pub mod impact;
 pub mod loops;
 pub mod quality;
 pub mod report;

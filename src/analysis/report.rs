@@ -10,6 +10,7 @@ use super::band::BandPoint;
 use super::broadband::{H1Curve, h1_over_base};
 use super::diagnostics::{ChannelDiagnostics, diagnose, parameter_warnings};
 use super::harvest::{LoadCurve, LoadPoint, PowerLaw, cumulative_energy_j, efficiency};
+use super::impact::ImpactSegment;
 use super::loops::{DamperLoop, damper_loop, differentiate};
 use super::quality::ChannelQuality;
 use super::segments::{Segment, SegmentKind, detect};
@@ -73,6 +74,10 @@ pub struct SegmentReport {
     /// Sweeps, random and road segments: H1 with coherence of each
     /// channel over the base displacement (`broadband`).
     pub h1: BTreeMap<String, H1Curve>,
+    /// Impact segments: H1 of each response over the hammer force (per
+    /// newton), the resonances and the model's FRF (`impact`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub impact: Option<ImpactSegment>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -98,6 +103,9 @@ pub struct Report {
     pub load_curves: Vec<LoadSeries>,
     pub power_against_amplitude: Vec<AmplitudeSeries>,
     pub fit: Option<serde_json::Value>,
+    /// Why there is no fit where one cannot be run (an impact test).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit_note: Option<String>,
     /// Model FRF magnitude per channel of the rig the report was given
     /// (and, with a fit, of the fitted rig), (Hz, magnitude) pairs.
     pub model_frf: BTreeMap<String, Vec<[f64; 2]>>,
@@ -120,6 +128,7 @@ pub fn build(inputs: &[RecordingInput], fit: Option<FitInput>) -> Result<Report,
         load_curves: Vec::new(),
         power_against_amplitude: Vec::new(),
         fit: None,
+        fit_note: None,
         model_frf: BTreeMap::new(),
         fitted_frf: BTreeMap::new(),
         fitted_frf_band: BTreeMap::new(),
@@ -228,6 +237,7 @@ fn segment(
         mechanical_power_w: None,
         efficiency: None,
         h1: BTreeMap::new(),
+        impact: None,
     };
     if let Some(band) = broadband_band(s, d.rate_hz) {
         let (a, b) = (

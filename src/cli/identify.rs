@@ -425,7 +425,7 @@ fn rig_differences(stored: &Rig, given: &Rig) -> Vec<String> {
 
 /// The source that decodes `path`, a CSV, WAV or CAN log, by its
 /// extension.
-fn file_source(path: &Path, rig: &Rig) -> Result<Box<dyn Source>> {
+pub(super) fn file_source(path: &Path, rig: &Rig) -> Result<Box<dyn Source>> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     let format = match ext {
         "csv" | "txt" => FileFormat::Csv,

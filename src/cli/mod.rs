@@ -21,6 +21,7 @@ pub mod ports;
 pub mod record;
 pub mod recordings;
 pub mod report;
+mod report_impact;
 pub mod simulate;
 pub mod sources;
 pub mod study;

@@ -33,6 +33,8 @@ Examples:
   rigscope report recordings/load-10ohm.mcap \\
       --rig recordings/thesis-2dof-lab.toml --fit bl_tm,c2_ns_per_m \\
       --out fit-report.html
+  rigscope report recordings/hammer.csv \\
+      --rig rigs/thesis-2dof-hammer.toml --out hammer-report.html
 
 Each recording's test segments (sine dwells and stepped-sine steps, sweeps, random, road,
 impacts) are found from its base channel. Every dwell is reduced over its second half (past
@@ -46,7 +48,10 @@ uses the --rig with that recording's stored load. --fit identifies the rig from 
 recording (at its own load) and adds the residual diagnostics (Ljung-Box p, correlograms with
 99 % bands) and the fitted model's FRF with its 95 % band from the parameter covariance. JSON
 quality and segment keys name the channel, prefixed by the file when there are several
-recordings.")]
+recordings. A recording with a hammer force (quantity impact_force, or a lone force) and no
+base motion is an impact test: one segment of kind impact with H1 of each response over the
+hammer force (per newton, key frf_over), averaged over the hits, its resonances and loss factors
+(as identify --modal) and the model FRF of a hit on the top mass; it has no base-driven fit.")]
 pub struct ReportArgs {
     /// Recordings (.mcap, or .csv, .wav, .log through the rig's mapping).
     #[arg(required = true)]
@@ -102,6 +107,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let rig = args.rig.load()?;
     rig.model_for("report")?;
     Model::from_rig_finite(&rig)?;
+    if super::report_impact::applies(&args.files[0], &rig)
+        .with_context(|| format!("{}", args.files[0].display()))?
+    {
+        let report = super::report_impact::build(args, &rig)?;
+        return write(&report, args, out);
+    }
     let mut read = Vec::new();
     for f in &args.files {
         read.push(read_recording(f, &rig).with_context(|| format!("{}", f.display()))?);
@@ -148,18 +159,24 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         &read[0].channels,
         fitted.as_ref().map(|f| &f.0),
     )?;
-    if report.segments.is_empty() {
-        bail!(
-            "no test segment found in {} recording(s): nothing to report",
-            inputs.len()
-        );
-    }
+    write(&report, args, out)
+}
+
+/// The report as the format asks, to `out` or standard output; an
+/// error when it holds no segment (nothing to report).
+fn write(report: &report::Report, args: &ReportArgs, out: Option<PathBuf>) -> Result<()> {
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
+    if report.segments.is_empty() {
+        bail!(
+            "no test segment found in {} recording(s): nothing to report",
+            args.files.len()
+        );
+    }
     let text = match args.format {
-        Format::Json => serde_json::to_string_pretty(&report)? + "\n",
-        Format::Html => html::render(&report),
+        Format::Json => serde_json::to_string_pretty(report)? + "\n",
+        Format::Html => html::render(report),
     };
     match out {
         None => print!("{text}"),
