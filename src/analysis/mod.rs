@@ -19,6 +19,7 @@
 pub mod band;
 pub mod broadband;
 pub mod diagnostics;
+pub mod dwell_stream;
 pub mod harmonic;
 pub mod harvest;
 pub mod html;
