@@ -248,20 +248,10 @@ fn recording_frfs(r: &Report, ch: &str) -> Vec<RecordingFrf> {
                     Some((s.freq_hz?, p.magnitude, p.std))
                 })
                 .collect();
-            let mut h1_runs = Vec::new();
-            for c in segs().filter_map(|s| s.h1.get(ch)) {
-                let mut run = Vec::new();
-                for (f, m) in c.freq_hz.iter().zip(&c.magnitude) {
-                    match m {
-                        Some(m) if *m > 0.0 => run.push((*f, *m)),
-                        _ if run.len() > 1 => h1_runs.push(std::mem::take(&mut run)),
-                        _ => run.clear(),
-                    }
-                }
-                if run.len() > 1 {
-                    h1_runs.push(run);
-                }
-            }
+            let h1_runs = segs()
+                .filter_map(|s| s.h1.get(ch))
+                .flat_map(|c| coherent_runs(&c.freq_hz, &c.magnitude))
+                .collect();
             let model = r
                 .recording_model_frf
                 .get(&rec.file)
@@ -282,6 +272,23 @@ fn recording_frfs(r: &Report, ch: &str) -> Vec<RecordingFrf> {
             }
         })
         .collect()
+}
+
+/// The runs of consecutive bins with a magnitude (coherent), two or more
+/// bins long, as (Hz, magnitude) lines.
+fn coherent_runs(freq_hz: &[f64], magnitude: &[Option<f64>]) -> Vec<Vec<(f64, f64)>> {
+    let (mut runs, mut run) = (Vec::new(), Vec::new());
+    for (f, m) in freq_hz.iter().zip(magnitude) {
+        match m {
+            Some(m) if *m > 0.0 => run.push((*f, *m)),
+            _ if run.len() > 1 => runs.push(std::mem::take(&mut run)),
+            _ => run.clear(),
+        }
+    }
+    if run.len() > 1 {
+        runs.push(run);
+    }
+    runs
 }
 
 fn with_label(what: &str, label: &str) -> String {

@@ -97,18 +97,8 @@ pub struct ImpactRecording<'a> {
 /// The report of impact recordings: one `impact` segment each, no fit.
 pub fn build(inputs: &[ImpactRecording]) -> Result<Report, AnalysisError> {
     let mut report = Report {
-        recordings: Vec::new(),
-        segments: Vec::new(),
-        load_curves: Vec::new(),
-        power_against_amplitude: Vec::new(),
-        fit: None,
         fit_note: Some(FIT_NOTE.into()),
-        model_frf: BTreeMap::new(),
-        fitted_frf: BTreeMap::new(),
-        fitted_frf_band: BTreeMap::new(),
-        recording_model_frf: BTreeMap::new(),
-        quality: BTreeMap::new(),
-        warnings: Vec::new(),
+        ..Report::empty()
     };
     let several = inputs.len() > 1;
     for r in inputs {

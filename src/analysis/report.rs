@@ -120,22 +120,29 @@ pub struct Report {
     pub warnings: Vec<String>,
 }
 
+impl Report {
+    /// A report with nothing in it yet.
+    pub fn empty() -> Report {
+        Report {
+            recordings: Vec::new(),
+            segments: Vec::new(),
+            load_curves: Vec::new(),
+            power_against_amplitude: Vec::new(),
+            fit: None,
+            fit_note: None,
+            model_frf: BTreeMap::new(),
+            fitted_frf: BTreeMap::new(),
+            fitted_frf_band: BTreeMap::new(),
+            recording_model_frf: BTreeMap::new(),
+            quality: BTreeMap::new(),
+            warnings: Vec::new(),
+        }
+    }
+}
+
 /// Build the report of `inputs`, with the fit section when `fit` is given.
 pub fn build(inputs: &[RecordingInput], fit: Option<FitInput>) -> Result<Report, AnalysisError> {
-    let mut report = Report {
-        recordings: Vec::new(),
-        segments: Vec::new(),
-        load_curves: Vec::new(),
-        power_against_amplitude: Vec::new(),
-        fit: None,
-        fit_note: None,
-        model_frf: BTreeMap::new(),
-        fitted_frf: BTreeMap::new(),
-        fitted_frf_band: BTreeMap::new(),
-        recording_model_frf: BTreeMap::new(),
-        quality: BTreeMap::new(),
-        warnings: Vec::new(),
-    };
+    let mut report = Report::empty();
     let several = inputs.len() > 1;
     for r in inputs {
         let (summary, segments) = recording(r, &mut report.warnings)?;

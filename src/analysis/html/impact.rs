@@ -5,7 +5,9 @@
 //! come from the report (`analysis::impact`).
 
 use super::numbers::{num, tick};
-use super::{LegendEntry, MEASURED, MODEL, SIZE, bounds, decades, esc, figure_with_legend};
+use super::{
+    LegendEntry, MEASURED, MODEL, SIZE, bounds, coherent_runs, decades, esc, figure_with_legend,
+};
 use crate::analysis::impact::ImpactSegment;
 use crate::analysis::report::{Report, SegmentReport};
 use plotters::prelude::*;
@@ -91,18 +93,7 @@ fn finite(v: f64) -> String {
 pub(super) fn figures(h: &mut String, r: &Report) {
     for (_, i) in impacts(r) {
         for (ch, c) in &i.h1 {
-            let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
-            let mut run = Vec::new();
-            for (f, m) in c.freq_hz.iter().zip(&c.magnitude) {
-                match m {
-                    Some(m) if *m > 0.0 => run.push((*f, *m)),
-                    _ if run.len() > 1 => runs.push(std::mem::take(&mut run)),
-                    _ => run.clear(),
-                }
-            }
-            if run.len() > 1 {
-                runs.push(run);
-            }
+            let runs = coherent_runs(&c.freq_hz, &c.magnitude);
             let model = i.model_frf.get(ch).cloned().unwrap_or_default();
             let peaks: Vec<(f64, f64)> = i
                 .modes
