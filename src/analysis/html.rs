@@ -6,6 +6,7 @@
 
 use super::report::{Report, SegmentReport};
 use super::segments::SegmentKind;
+mod impact;
 mod numbers;
 
 use crate::format::{interval, sig};
@@ -28,8 +29,10 @@ pub fn render(r: &Report) -> String {
     recordings(&mut h, r);
     quality(&mut h, r);
     segments(&mut h, r);
+    impact::tables(&mut h, r);
     h.push_str("<h2>Figures</h2>\n<div class=\"figs\">\n");
     frf_figures(&mut h, r);
+    impact::figures(&mut h, r);
     loop_figures(&mut h, r);
     harvest_figures(&mut h, r);
     h.push_str("</div>\n");
@@ -245,20 +248,10 @@ fn recording_frfs(r: &Report, ch: &str) -> Vec<RecordingFrf> {
                     Some((s.freq_hz?, p.magnitude, p.std))
                 })
                 .collect();
-            let mut h1_runs = Vec::new();
-            for c in segs().filter_map(|s| s.h1.get(ch)) {
-                let mut run = Vec::new();
-                for (f, m) in c.freq_hz.iter().zip(&c.magnitude) {
-                    match m {
-                        Some(m) if *m > 0.0 => run.push((*f, *m)),
-                        _ if run.len() > 1 => h1_runs.push(std::mem::take(&mut run)),
-                        _ => run.clear(),
-                    }
-                }
-                if run.len() > 1 {
-                    h1_runs.push(run);
-                }
-            }
+            let h1_runs = segs()
+                .filter_map(|s| s.h1.get(ch))
+                .flat_map(|c| coherent_runs(&c.freq_hz, &c.magnitude))
+                .collect();
             let model = r
                 .recording_model_frf
                 .get(&rec.file)
@@ -279,6 +272,23 @@ fn recording_frfs(r: &Report, ch: &str) -> Vec<RecordingFrf> {
             }
         })
         .collect()
+}
+
+/// The runs of consecutive bins with a magnitude (coherent), two or more
+/// bins long, as (Hz, magnitude) lines.
+fn coherent_runs(freq_hz: &[f64], magnitude: &[Option<f64>]) -> Vec<Vec<(f64, f64)>> {
+    let (mut runs, mut run) = (Vec::new(), Vec::new());
+    for (f, m) in freq_hz.iter().zip(magnitude) {
+        match m {
+            Some(m) if *m > 0.0 => run.push((*f, *m)),
+            _ if run.len() > 1 => runs.push(std::mem::take(&mut run)),
+            _ => run.clear(),
+        }
+    }
+    if run.len() > 1 {
+        runs.push(run);
+    }
+    runs
 }
 
 fn with_label(what: &str, label: &str) -> String {
@@ -647,6 +657,10 @@ fn scatter(
 
 fn fit(h: &mut String, r: &Report) {
     let Some(fit) = &r.fit else {
+        if let Some(note) = &r.fit_note {
+            let _ = writeln!(h, "<h2>Identification</h2><p>{}</p>", esc(note));
+            return;
+        }
         h.push_str("<h2>Identification</h2><p>Not run (pass <code>--fit KEYS</code>).</p>\n");
         return;
     };
