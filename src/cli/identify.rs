@@ -296,7 +296,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             let data = (groups.as_slice(), blocks.as_slice());
             let slice = (args.from_s, args.to_s);
             let fits = [(&plan, &result)];
-            super::identify_road::report(&rig, &fits, data, slice, t0, args.road_segment_m)?
+            super::identify_road::report(&rig, &fits, data, slice, &starts, args.road_segment_m)?
         }
         None => None,
     };

@@ -111,7 +111,7 @@ pub(super) fn run(
             .zip(&fits)
             .map(|(p, f)| (p, &f.result))
             .collect();
-        super::identify_road::report(rig, &pairs, data, slice, t0, args.road_segment_m)?
+        super::identify_road::report(rig, &pairs, data, slice, starts, args.road_segment_m)?
     };
     match args.format {
         Format::Json => {

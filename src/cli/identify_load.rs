@@ -87,6 +87,12 @@ impl Keep {
         let plans = plans(rig, groups)?;
         let mut kept = vec![wanted.every_group; groups.len()];
         let mut limits: Vec<Option<SampleLimit>> = (0..groups.len()).map(|_| None).collect();
+        // The road report's speed, wherever it is recorded.
+        for (g, grp) in groups.iter().enumerate() {
+            if (grp.channels.iter()).any(|c| c.quantity == super::identify_road::VEHICLE_SPEED) {
+                kept[g] = true;
+            }
+        }
         for plan in &plans {
             kept[plan.group] = true;
             if let Some(TemperatureChannel { group, .. }) =

@@ -95,14 +95,14 @@ struct Owned {
 }
 
 /// The road report of the fitted corners, or None (said on stderr) when
-/// the recording has no `vehicle_speed` channel. `slice` and `t0` cut the
+/// the recording has no `vehicle_speed` channel. `slice` and each group's start in `starts` cut the
 /// data as the fit's were.
 pub fn report(
     rig: &Rig,
     fits: &[(&FitChannels, &Identification)],
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
     slice: (Option<f64>, Option<f64>),
-    t0: Option<i64>,
+    starts: &[Option<i64>],
     segment_m: f64,
 ) -> Result<Option<RoadReport>> {
     let Some((speed_name, speed)) = speed_channel(groups, blocks)? else {
@@ -117,7 +117,7 @@ pub fn report(
     for (plan, result) in fits {
         let h = plan.stage.unwrap_or(0);
         let corner = ss.corner_names.get(h).copied().unwrap_or("").to_string();
-        let data = corner_data(rig, plan, result, (groups, blocks), slice, t0, &speed)
+        let data = corner_data(rig, plan, result, (groups, blocks), slice, starts, &speed)
             .with_context(|| format!("the road under corner {corner} (harvester {h})"))?;
         owned.push(Owned { corner, ..data });
     }
@@ -160,7 +160,7 @@ fn corner_data(
     result: &Identification,
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
     (from_s, to_s): (Option<f64>, Option<f64>),
-    t0: Option<i64>,
+    starts: &[Option<i64>],
     speed: &Column,
 ) -> Result<Owned> {
     let h = plan.stage.unwrap_or(0);
@@ -185,7 +185,9 @@ fn corner_data(
     let mut cols = vec![plan.input, body.column];
     cols.extend(power_ch.map(|o| o.column));
     let (t, mut v) = columns(blocks, groups, plan.group, &cols);
-    let start = t0.or(t.first().copied()).unwrap_or(0);
+    let start = (starts.get(plan.group).copied().flatten())
+        .or(t.first().copied())
+        .unwrap_or(0);
     let lo = from_s.map_or(i64::MIN, |s| start + (s * 1e9) as i64);
     let hi = to_s.map_or(i64::MAX, |s| start + (s * 1e9) as i64);
     let keep: Vec<usize> = (0..t.len()).filter(|&k| (lo..hi).contains(&t[k])).collect();
