@@ -15,7 +15,7 @@ use rigscope::identify::{
     parameter_name,
 };
 use rigscope::model::Model;
-use rigscope::recording::{ChannelGroup, SampleBlock, recording_info, utc};
+use rigscope::recording::{ChannelGroup, SampleBlock, recording_info_from, utc};
 use rigscope::rig::Rig;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -122,6 +122,7 @@ pub(super) fn file_table(
     rig: &Rig,
     fits: &[FileFit],
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+    starts: &[Option<i64>],
 ) -> Result<serde_json::Value> {
     let options = Options {
         keys: args
@@ -133,13 +134,8 @@ pub(super) fn file_table(
     };
     let params = parameter_columns(&options, !args.fit.is_empty());
     let name = args.file.to_string_lossy().to_string();
-    let bytes = std::fs::read(&args.file).with_context(|| format!("reading {name}"))?;
-    let mut hash = ContentHash::default();
-    hash.update(&bytes);
-    let start_time = match recording_info(&bytes) {
-        Ok(info) if name.ends_with(".mcap") => utc(info.start_time_ns),
-        _ => String::new(),
-    };
+    let (content_hash, start_time) =
+        hash_and_start(&args.file).with_context(|| format!("reading {name}"))?;
     let names = Model::from_rig(rig)?.ss.corner_names;
     let slice = (args.from_s, args.to_s);
     let mut rows = Vec::new();
@@ -148,7 +144,7 @@ pub(super) fn file_table(
         let rate_hz = segments.first().map_or(f64::NAN, |d| d.rate_hz);
         let key = RowKey {
             file: name.clone(),
-            content_hash: hash.finish(bytes.len() as u64),
+            content_hash: content_hash.clone(),
             rig: rig.name.clone(),
             start_time: start_time.clone(),
             corner: names
@@ -169,7 +165,7 @@ pub(super) fn file_table(
                 .iter()
                 .map(|o| (o.name.clone(), o.quantity.clone()))
                 .collect(),
-            temperature_mean: temperature_mean(groups, blocks, plan.group, slice),
+            temperature_mean: temperature_mean((groups, blocks), starts, plan.group, slice),
         };
         rows.push(serde_json::Value::Object(row.to_json(&params)));
     }
@@ -340,22 +336,13 @@ fn fit_file(job: &Job, path: &Path) -> Outcome {
             temperature_mean: None,
         }))
     };
-    let bytes = match std::fs::read(path).with_context(|| format!("reading {name}")) {
-        Ok(b) => b,
+    match hash_and_start(path).with_context(|| format!("reading {name}")) {
+        Ok((hash, start)) => (key.content_hash, key.start_time) = (hash, start),
         Err(e) => return broken(key, e),
-    };
-    let mut hash = ContentHash::default();
-    hash.update(&bytes);
-    key.content_hash = hash.finish(bytes.len() as u64);
+    }
     if let Some(&failed) = job.done.get(&(key.file.clone(), key.content_hash.clone())) {
         return Outcome::Skipped { failed };
     }
-    if name.ends_with(".mcap")
-        && let Ok(info) = recording_info(&bytes)
-    {
-        key.start_time = utc(info.start_time_ns);
-    }
-    drop(bytes);
     match fit_recording(job, path, &key) {
         Ok(rows) => Outcome::Fitted(rows),
         Err(e) => broken(key, e),
@@ -452,7 +439,8 @@ fn fit_slice(
         Ok(r)
     };
     let fit = fit().map_err(|e| format!("{e:#}"));
-    let temperature_mean = temperature_mean(groups, blocks, plan.group, slice);
+    // The groups are read whole here: each slice counts from the first block.
+    let temperature_mean = temperature_mean((groups, blocks), &[], plan.group, slice);
     RowData {
         key,
         fit,
@@ -462,17 +450,22 @@ fn fit_slice(
 }
 
 /// Mean of the recording's temperature channel over the slice (seconds
-/// from the channel group's first sample).
+/// from the channel group's first sample: its entry in `starts`, the
+/// reader's, when the blocks were read from the slice on; else the first
+/// block's).
 fn temperature_mean(
-    groups: &[ChannelGroup],
-    blocks: &[SampleBlock],
+    (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+    starts: &[Option<i64>],
     fit_group: usize,
     (from_s, to_s): (Option<f64>, Option<f64>),
 ) -> Option<f64> {
     let tc = TemperatureChannel::find(groups, fit_group)?;
     let width = groups[tc.group].channels.len().max(1);
     let mine = || blocks.iter().filter(|b| usize::from(b.group) == tc.group);
-    let t0 = mine().find_map(|b| b.t_source_ns.first().copied())?;
+    let t0 = match starts.get(tc.group).copied().flatten() {
+        Some(t0) => t0,
+        None => mine().find_map(|b| b.t_source_ns.first().copied())?,
+    };
     let (lo, hi) = (
         from_s.unwrap_or(f64::NEG_INFINITY),
         to_s.unwrap_or(f64::INFINITY),
@@ -505,4 +498,63 @@ fn outcome_rows(outcome: &Outcome) -> Vec<Row<'_>> {
             temperature_mean: r.temperature_mean,
         })
         .collect()
+}
+
+/// A file's content hash, read in 1 MiB pieces (a whole recording is
+/// never held), and an `.mcap`'s start time from its summary ("" when it
+/// has none or is not an `.mcap`).
+fn hash_and_start(path: &Path) -> std::io::Result<(String, String)> {
+    use std::fs::File;
+    use std::io::Read;
+    let mut file = File::open(path)?;
+    let (mut hash, mut len, mut piece) = (ContentHash::default(), 0u64, vec![0u8; 1 << 20]);
+    loop {
+        let n = file.read(&mut piece)?;
+        if n == 0 {
+            break;
+        }
+        hash.update(&piece[..n]);
+        len += n as u64;
+    }
+    let is_mcap = path.extension().and_then(|e| e.to_str()) == Some("mcap");
+    let mut start = String::new();
+    if is_mcap && let Ok(info) = recording_info_from(std::io::BufReader::new(File::open(path)?)) {
+        start = utc(info.start_time_ns);
+    }
+    Ok((hash.finish(len), start))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rigscope::recording::ChannelInfo;
+
+    /// A temperature channel rising 1 degree a second from t = 0, read from
+    /// the 10 s slice start on (as `identify --from-s 10` reads an .mcap).
+    fn from_ten_seconds() -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
+        let groups = vec![ChannelGroup {
+            name: "daq".into(),
+            channels: vec![ChannelInfo::new("coil_temp", "temperature", "degC")],
+        }];
+        let mut block = SampleBlock::new(0, 0, 0);
+        for k in 10_000..40_000i64 {
+            block.t_source_ns.push(k * 1_000_000);
+            block.values.push(k as f64 * 1e-3);
+        }
+        (groups, vec![block])
+    }
+
+    #[test]
+    fn the_temperature_mean_counts_its_slice_from_the_group_s_first_sample() {
+        let (groups, blocks) = from_ten_seconds();
+        let slice = (Some(10.0), Some(20.0));
+        let data = (groups.as_slice(), blocks.as_slice());
+        // The reader's start of the group: 0 s, so the slice is 10-20 s.
+        let mean = temperature_mean(data, &[Some(0)], 0, slice).unwrap();
+        assert!((mean - 15.0).abs() < 1e-3, "{mean}");
+        // Without it, the first block's time is the origin (a file read
+        // whole): 10 s later.
+        let whole = temperature_mean(data, &[], 0, slice).unwrap();
+        assert!((whole - 25.0).abs() < 1e-3, "{whole}");
+    }
 }

@@ -124,7 +124,7 @@ pub(super) fn run(
                 .zip(&fits)
                 .map(|(plan, f)| (plan, &f.result, f.segments.as_slice()))
                 .collect();
-            v["batch_table"] = super::identify_batch::file_table(args, rig, &fits, data)?;
+            v["batch_table"] = super::identify_batch::file_table(args, rig, &fits, data, starts)?;
             println!("{}", serde_json::to_string_pretty(&v)?)
         }
         Format::Table | Format::Csv => {
