@@ -46,9 +46,11 @@ pub struct IdentifyLiveArgs {
 pub struct PublishArgs {
     /// Hold back a live fit when less than this percentage of the base
     /// input's power (as displacement) lies near the rig's modes (lowest /
-    /// 1.5 to highest x 1.5): the window has not excited them yet.
-    #[arg(long, value_name = "PCT", default_value_t = PublishLimits::default().min_band_share * 100.0)]
-    pub identify_min_band_pct: f64,
+    /// 1.5 to highest x 1.5): the window has not excited them yet. Default
+    /// 10, and 1 for a road test's corner fits (driven by the wheel's
+    /// broadband motion); given, it is the limit of both.
+    #[arg(long, value_name = "PCT")]
+    pub identify_min_band_pct: Option<f64>,
     /// Hold back a live fit when a parameter's standard deviation is more
     /// than this percentage of its value, or it is not identifiable.
     #[arg(long, value_name = "PCT", default_value_t = PublishLimits::default().max_relative_std * 100.0)]
@@ -74,8 +76,17 @@ impl PublishArgs {
                 self.identify_max_nrmse
             );
         }
+        let default = PublishLimits::default();
+        let (shaker, stage) = match self.identify_min_band_pct {
+            Some(v) => (
+                pct("identify-min-band-pct", v)?,
+                pct("identify-min-band-pct", v)?,
+            ),
+            None => (default.min_band_share, default.stage_min_band_share),
+        };
         Ok(PublishLimits {
-            min_band_share: pct("identify-min-band-pct", self.identify_min_band_pct)?,
+            min_band_share: shaker,
+            stage_min_band_share: stage,
             max_relative_std: pct("identify-max-std-pct", self.identify_max_std_pct)?,
             max_nrmse: self.identify_max_nrmse,
         })

@@ -27,6 +27,10 @@ use std::fmt;
 pub struct PublishLimits {
     /// Least share of the base input's power near the modes (0..1).
     pub min_band_share: f64,
+    /// The same for a road test's suspension-stage fit, driven by the
+    /// wheel's broadband motion (`pipeline::live_fit::STAGE_MIN_BAND_SHARE`
+    /// says why it is lower).
+    pub stage_min_band_share: f64,
     /// Largest standard deviation of a parameter over its value.
     pub max_relative_std: f64,
     /// Largest NRMSE of any fitted channel (0 perfect, 1 no better than
@@ -46,6 +50,7 @@ impl Default for PublishLimits {
     fn default() -> PublishLimits {
         PublishLimits {
             min_band_share: 0.10,
+            stage_min_band_share: crate::pipeline::live_fit::STAGE_MIN_BAND_SHARE,
             max_relative_std: 0.2,
             max_nrmse: 0.5,
         }

@@ -26,7 +26,7 @@ use super::view::Canvas;
 use super::view::SharedCanvas;
 use crate::identify::{
     DEFAULT_KEYS, Dataset, FitChannels, HeldBack, Identification, IdentifyError, LiveFit,
-    LiveFitStats, LiveFitter, LiveOptions, LiveWindow, PublishLimits, WhenBusy,
+    LiveFitStats, LiveFitter, LiveOptions, LiveWindow, WhenBusy,
 };
 use crate::recording::{ChannelGroup, Event, SampleBlock};
 use crate::rig::Rig;
@@ -240,9 +240,7 @@ impl LaneFit {
                 let h = plan.stage.unwrap_or(0);
                 let fit = plan.options(rig, &options.fit, keys_given);
                 let mut publish = options.publish.clone();
-                if publish.min_band_share == PublishLimits::default().min_band_share {
-                    publish.min_band_share = STAGE_MIN_BAND_SHARE;
-                }
+                publish.min_band_share = publish.stage_min_band_share;
                 LaneFit {
                     // A quarter car's one corner has no name: its estimates
                     // are the rig's, as a shaker fit's.
@@ -278,7 +276,7 @@ impl LaneFit {
     }
 }
 
-/// The excitation limit of a stage fit (`PublishLimits::min_band_share`)
+/// The excitation limit of a stage fit (`PublishLimits::stage_min_band_share`)
 /// unless one is given: a road's wheel motion is broadband, its
 /// displacement power falling about as f^-2 (ISO 8608), so a stage's one
 /// mode band (mode / 1.5 to x 1.5) holds 3-6 % of it on the simulated
