@@ -282,3 +282,136 @@ fn a_speed_that_is_not_a_number_is_an_error_naming_the_channel() {
         "{stderr}"
     );
 }
+
+/// `rigscope identify --batch` over `pattern` into `out` (CSV rows as
+/// column -> field maps) and its stderr.
+fn batch_rows(
+    dir: &Path,
+    pattern: &str,
+    rig: &Path,
+    out: &str,
+) -> (Vec<std::collections::BTreeMap<String, String>>, String) {
+    let args = ["identify", "--batch", pattern, "--rig"];
+    let o = run(
+        &[&args[..], &[rig.to_str().unwrap(), "--out", out]].concat(),
+        dir,
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let csv = std::fs::read_to_string(dir.join(out)).unwrap();
+    let mut lines = csv.lines().map(rigscope::identify::batch::csv_split);
+    let header = lines.next().unwrap();
+    let rows = lines
+        .map(|f| header.iter().cloned().zip(f).collect())
+        .collect();
+    (rows, text(&o.stderr))
+}
+
+#[test]
+fn a_batch_row_carries_the_road_class_and_speed_where_known() {
+    let dir = scratch("batch");
+    let rig = quarter_car_with_speed(&dir);
+    std::fs::create_dir_all(dir.join("runs")).unwrap();
+    std::fs::create_dir_all(dir.join("nospeed")).unwrap();
+    for seed in [21, 22] {
+        let o = run(
+            &[
+                "simulate",
+                "--rig",
+                rig.to_str().unwrap(),
+                "--excitation",
+                &format!("road:class=C,speed_kmh=40,seed={seed}"),
+                "--duration-s",
+                "30",
+                "--rate-hz",
+                "1000",
+                "--out",
+                &format!("runs/c{seed}.mcap"),
+            ],
+            &dir,
+        );
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    }
+    let plain = repo("rigs/quarter-car-road.toml");
+    let o = run(
+        &[
+            "simulate",
+            "--rig",
+            plain.to_str().unwrap(),
+            "--excitation",
+            "road:class=C,speed_kmh=40,seed=23",
+            "--duration-s",
+            "30",
+            "--rate-hz",
+            "1000",
+            "--out",
+            "nospeed/c23.mcap",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+
+    let (rows, _) = batch_rows(&dir, "runs/*.mcap", &rig, "fits.csv");
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for row in &rows {
+        assert_eq!(row["error"], "", "{row:?}");
+        assert_eq!(row["road_class"], "C", "{row:?}");
+        let gd: f64 = row["road_gd_n0_m3"].parse().unwrap();
+        assert!((64e-6..256e-6).contains(&gd), "G_d(n0) {gd}");
+        let speed: f64 = row["speed_mean_kmh"].parse().unwrap();
+        assert!((speed / 40.0 - 1.0).abs() < 1e-3, "{speed} km/h");
+    }
+    // `identify --format json`'s batch row of one file agrees.
+    let (v, _) = identify(&dir, "runs/c21.mcap", &rig);
+    let one = &v["batch_table"]["rows"][0];
+    let row = rows.iter().find(|r| r["file"] == "runs/c21.mcap").unwrap();
+    assert_eq!(one["road_class"], "C", "{one}");
+    for c in ["road_gd_n0_m3", "speed_mean_kmh"] {
+        let batch: f64 = row[c].parse().unwrap();
+        assert_eq!(one[c].as_f64(), Some(batch), "{c}: {one}");
+    }
+    let types = v["batch_table"]["columns"].as_array().unwrap();
+    let speed_type = types
+        .iter()
+        .find(|c| c["name"] == "speed_mean_kmh")
+        .unwrap();
+    assert_eq!(speed_type["type"], "double");
+    // The road columns come last, after every older one.
+    let csv = std::fs::read_to_string(dir.join("fits.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.ends_with(",error,road_class,road_gd_n0_m3,speed_mean_kmh"),
+        "{header}"
+    );
+
+    let (rows, _) = batch_rows(&dir, "nospeed/*.mcap", &plain, "nospeed.csv");
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    let row = &rows[0];
+    assert_eq!(row["error"], "", "{row:?}");
+    assert!(!row["bl_tm"].is_empty(), "{row:?}");
+    for c in ["road_class", "road_gd_n0_m3", "speed_mean_kmh"] {
+        assert_eq!(row[c], "", "{c}: {row:?}");
+    }
+
+    // A table written before the road columns resumes: its rows are kept
+    // (road columns empty) and not refitted.
+    let old: String = csv
+        .lines()
+        .map(|l| {
+            let f = rigscope::identify::batch::csv_split(l);
+            let n = f.len() - 3;
+            let line = f[..n]
+                .iter()
+                .map(|s| rigscope::format::csv_field(s).into_owned())
+                .collect::<Vec<_>>();
+            line.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(dir.join("old.csv"), old).unwrap();
+    let (rows, stderr) = batch_rows(&dir, "runs/*.mcap", &rig, "old.csv");
+    assert!(stderr.contains("2 already in old.csv"), "{stderr}");
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    assert!(
+        rows.iter()
+            .all(|r| r["road_class"].is_empty() && r.len() == header.split(',').count())
+    );
+}

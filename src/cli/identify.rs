@@ -308,7 +308,8 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             }
             let fits = [(&plan, &result, segments.as_slice())];
             let data = (groups.as_slice(), blocks.as_slice());
-            v["batch_table"] = super::identify_batch::file_table(args, &rig, &fits, data, &starts)?;
+            v["batch_table"] =
+                super::identify_batch::file_table(args, &rig, &fits, data, &starts, road.as_ref())?;
             println!("{}", serde_json::to_string_pretty(&v)?)
         }
         Format::Table | Format::Csv => {

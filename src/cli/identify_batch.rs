@@ -9,7 +9,10 @@ use super::identify::{IdentifyArgs, MAX_FIT_VALUES, plan_segments};
 use super::identify_batch_table::Table;
 use super::identify_load::{FitData, Wanted};
 use anyhow::{Context, Result, bail};
-use rigscope::identify::batch::{self, ColumnType, ContentHash, Glob, Row, RowKey, TableFormat};
+use rigscope::analysis::road::{RoadReport, RoadSummary};
+use rigscope::identify::batch::{
+    self, ColumnType, ContentHash, Glob, RoadCells, Row, RowKey, TableFormat,
+};
 use rigscope::identify::{
     self, DEFAULT_KEYS, Dataset, FitChannels, Identification, Options, TemperatureChannel,
     parameter_name,
@@ -26,6 +29,10 @@ struct RowData {
     fit: Result<Identification, String>,
     quantities: Vec<(String, String)>,
     temperature_mean: Option<f64>,
+    road: RoadCells,
+    /// Why the road estimate failed (the fit did not: the row is kept,
+    /// its road columns null).
+    road_error: Option<String>,
 }
 
 /// What became of one file.
@@ -49,6 +56,7 @@ struct Job<'a> {
     /// (file, content hash) already in the table: whether it failed.
     done: &'a BTreeMap<(String, String), bool>,
     max_fit_samples: Option<usize>,
+    road_segment_m: f64,
 }
 
 pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<()> {
@@ -77,6 +85,7 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
         window: args.window_s.map(|w| (w, args.step_s.unwrap_or(w))),
         done: &done,
         max_fit_samples: args.max_fit_samples,
+        road_segment_m: args.road_segment_m,
     };
     let jobs = args
         .jobs
@@ -97,6 +106,13 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
         out.display(),
         tally.failed.len()
     );
+    if tally.road_failed > 0 {
+        eprintln!(
+            "{} row(s) fitted without their road (road_class, road_gd_n0_m3, speed_mean_kmh \
+             left empty: the road estimate failed)",
+            tally.road_failed
+        );
+    }
     if !tally.failed.is_empty() {
         bail!(
             "{} of {} recording(s) or fits failed (rows with an error in {}): {}",
@@ -116,13 +132,15 @@ pub(super) type FileFit<'a> = (&'a FitChannels, &'a Identification, &'a [Dataset
 /// `identify --format json` reports them under `batch_table`: `columns`
 /// (each `{name, type}`: string, long, double or boolean, the Parquet
 /// table's) and `rows` (objects over them). `examples/spark_identify.py`
-/// builds the batch table from these.
+/// builds the batch table from these. `road` is the road report of
+/// `fits` (its corners in their order), when the recording has one.
 pub(super) fn file_table(
     args: &IdentifyArgs,
     rig: &Rig,
     fits: &[FileFit],
     (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
     starts: &[Option<i64>],
+    road: Option<&RoadReport>,
 ) -> Result<serde_json::Value> {
     let options = Options {
         keys: args
@@ -139,7 +157,7 @@ pub(super) fn file_table(
     let names = Model::from_rig(rig)?.ss.corner_names;
     let slice = (args.from_s, args.to_s);
     let mut rows = Vec::new();
-    for (plan, result, segments) in fits {
+    for (i, (plan, result, segments)) in fits.iter().enumerate() {
         let samples: usize = segments.iter().map(|d| d.samples()).sum();
         let rate_hz = segments.first().map_or(f64::NAN, |d| d.rate_hz);
         let key = RowKey {
@@ -166,6 +184,9 @@ pub(super) fn file_table(
                 .map(|o| (o.name.clone(), o.quantity.clone()))
                 .collect(),
             temperature_mean: temperature_mean((groups, blocks), starts, plan.group, slice),
+            road: road
+                .and_then(|r| r.corners.get(i))
+                .map_or_else(RoadCells::default, road_cells),
         };
         rows.push(serde_json::Value::Object(row.to_json(&params)));
     }
@@ -174,6 +195,43 @@ pub(super) fn file_table(
         .map(|c| serde_json::json!({"name": c, "type": ColumnType::of(&c).name()}))
         .collect();
     Ok(serde_json::json!({ "columns": columns, "rows": rows }))
+}
+
+/// A corner's road columns from its summary in the road report.
+fn road_cells(c: &RoadSummary) -> RoadCells {
+    RoadCells {
+        class: c.class.clone(),
+        gd_n0_m3: c.gd_n0_m3,
+        speed_mean_kmh: (c.duration_s > 0.0).then_some(c.mean_speed_kmh),
+    }
+}
+
+/// The road columns of one fitted slice: null without a `vehicle_speed`
+/// channel or off a road-test corner (a fit of no suspension stage); the
+/// road report of `identify` over the slice else.
+fn slice_road(
+    job: &Job,
+    plan: &FitChannels,
+    result: &Identification,
+    data: (&[ChannelGroup], &[SampleBlock]),
+    slice: (Option<f64>, Option<f64>),
+) -> Result<RoadCells> {
+    if plan.stage.is_none() || !super::identify_road::has_speed(data.0) {
+        return Ok(RoadCells::default());
+    }
+    // The groups are read whole here: the slice counts from the first block.
+    let report = super::identify_road::report(
+        job.rig,
+        &[(plan, result)],
+        data,
+        slice,
+        &[],
+        job.road_segment_m,
+    )?;
+    Ok(report
+        .as_ref()
+        .and_then(|r| r.corners.first())
+        .map_or_else(RoadCells::default, road_cells))
 }
 
 fn table_format(out: &Path) -> Result<TableFormat> {
@@ -234,6 +292,8 @@ struct Tally {
     rows: usize,
     skipped: usize,
     failed: Vec<String>,
+    /// Fitted rows whose road estimate failed.
+    road_failed: usize,
 }
 
 /// Fit `files` on `jobs` threads; `write` takes each outcome on this
@@ -310,6 +370,15 @@ fn note(tally: &mut Tally, k: usize, n: usize, path: &Path, outcome: &Outcome) {
                 );
                 tally.failed.push(format!("{at}: {why}"));
             }
+            for r in rows {
+                if let Some(why) = &r.road_error {
+                    tally.road_failed += 1;
+                    eprintln!(
+                        "[{k}/{n}] {shown} corner {:?} {}-{} s: no road: {why}",
+                        r.key.corner, r.key.from_s, r.key.to_s
+                    );
+                }
+            }
         }
     }
 }
@@ -334,6 +403,8 @@ fn fit_file(job: &Job, path: &Path) -> Outcome {
             fit: Err(format!("{e:#}")),
             quantities: Vec::new(),
             temperature_mean: None,
+            road: RoadCells::default(),
+            road_error: None,
         }))
     };
     match hash_and_start(path).with_context(|| format!("reading {name}")) {
@@ -441,11 +512,20 @@ fn fit_slice(
     let fit = fit().map_err(|e| format!("{e:#}"));
     // The groups are read whole here: each slice counts from the first block.
     let temperature_mean = temperature_mean((groups, blocks), &[], plan.group, slice);
+    let (road, road_error) = match &fit {
+        Ok(r) => match slice_road(job, plan, r, (groups, blocks), slice) {
+            Ok(road) => (road, None),
+            Err(e) => (RoadCells::default(), Some(format!("{e:#}"))),
+        },
+        Err(_) => (RoadCells::default(), None),
+    };
     RowData {
         key,
         fit,
         quantities,
         temperature_mean,
+        road,
+        road_error,
     }
 }
 
@@ -496,6 +576,7 @@ fn outcome_rows(outcome: &Outcome) -> Vec<Row<'_>> {
             fit: r.fit.as_ref().map_err(Clone::clone),
             quantities: r.quantities.clone(),
             temperature_mean: r.temperature_mean,
+            road: r.road.clone(),
         })
         .collect()
 }

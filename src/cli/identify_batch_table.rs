@@ -73,6 +73,24 @@ fn read_text(path: &Path) -> Result<String> {
     }
 }
 
+/// A CSV table (or journal) written before the road columns, rewritten in
+/// place with them (null), so it resumes; its text either way.
+fn upgraded(path: &Path, text: String, columns: &[String]) -> Result<String> {
+    let Some(new) = batch::upgrade_csv(&text, columns) else {
+        return Ok(text);
+    };
+    let tmp = path.with_extension("upgrade-tmp");
+    std::fs::write(&tmp, &new).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    eprintln!(
+        "{}: written before the road columns ({}): added them, empty",
+        path.display(),
+        batch::ROAD_COLUMNS.join(", ")
+    );
+    Ok(new)
+}
+
 /// The hidden CSV beside a Parquet table that holds its rows until the
 /// batch finishes.
 #[cfg(feature = "parquet")]
@@ -103,7 +121,10 @@ impl Table {
         if format == TableFormat::Parquet {
             return Self::open_parquet(out, columns, &header);
         }
-        let existing = read_text(out)?;
+        let mut existing = read_text(out)?;
+        if format == TableFormat::Csv {
+            existing = upgraded(out, existing, columns)?;
+        }
         let done = batch::done(&existing, format, columns, &origin)?;
         let fresh = existing.trim().is_empty() && format == TableFormat::Csv;
         let table = Table {
@@ -135,7 +156,7 @@ impl Table {
         };
         let mut done = batch::done_cells(&old, columns, &origin)?;
         let journal = journal_path(out);
-        let text = read_text(&journal)?;
+        let text = upgraded(&journal, read_text(&journal)?, columns)?;
         let journal_origin = journal.display().to_string();
         let rows = batch::csv_cells(&text, columns, &journal_origin)?;
         merge(

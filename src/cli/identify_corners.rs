@@ -124,7 +124,8 @@ pub(super) fn run(
                 .zip(&fits)
                 .map(|(plan, f)| (plan, &f.result, f.segments.as_slice()))
                 .collect();
-            v["batch_table"] = super::identify_batch::file_table(args, rig, &fits, data, starts)?;
+            v["batch_table"] =
+                super::identify_batch::file_table(args, rig, &fits, data, starts, road.as_ref())?;
             println!("{}", serde_json::to_string_pretty(&v)?)
         }
         Format::Table | Format::Csv => {

@@ -40,6 +40,14 @@ fn columns(
     (t, out)
 }
 
+/// Whether the recording has a `vehicle_speed` channel (its road can be
+/// estimated).
+pub fn has_speed(groups: &[ChannelGroup]) -> bool {
+    groups
+        .iter()
+        .any(|g| g.channels.iter().any(|c| c.quantity == VEHICLE_SPEED))
+}
+
 /// The speed channel (m/s) with its name, or None when the recording has
 /// none.
 fn speed_channel(

@@ -192,6 +192,52 @@ pub struct Row<'a> {
     /// Per fitted channel: its quantity (the NRMSE column it fills).
     pub quantities: Vec<(String, String)>,
     pub temperature_mean: Option<f64>,
+    /// A road test's corner with a `vehicle_speed` channel: its road.
+    pub road: RoadCells,
+}
+
+/// The road columns of a row (all null where the recording has no
+/// `vehicle_speed` channel, the row is not a road-test corner, or the
+/// road estimate failed).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RoadCells {
+    /// The corner's overall ISO 8608 class, A-H.
+    pub class: Option<String>,
+    /// Its length-weighted G_d(n0) at n0 = 0.1 cycles/m, m^3.
+    pub gd_n0_m3: Option<f64>,
+    /// The mean vehicle speed over the row's slice, km/h.
+    pub speed_mean_kmh: Option<f64>,
+}
+
+/// The columns added after `error` (tables written before them lack
+/// them, and still resume: [`upgrade_csv`], `parquet::read`).
+pub const ROAD_COLUMNS: [&str; 3] = ["road_class", "road_gd_n0_m3", "speed_mean_kmh"];
+
+/// `columns` as a table written before [`ROAD_COLUMNS`] had them, when
+/// they end with them.
+pub fn legacy_columns(columns: &[String]) -> Option<&[String]> {
+    let n = columns.len().checked_sub(ROAD_COLUMNS.len())?;
+    (columns[n..].iter().map(String::as_str).eq(ROAD_COLUMNS)).then(|| &columns[..n])
+}
+
+/// A CSV table (or journal) written before the road columns, rewritten
+/// with them (empty: null) under the header `columns`; None when its
+/// header is not that older one (then [`done`] checks it as it is).
+pub fn upgrade_csv(text: &str, columns: &[String]) -> Option<String> {
+    let legacy = legacy_columns(columns)?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    if csv_split(lines.next()?) != legacy {
+        return None;
+    }
+    let pad = ",".repeat(ROAD_COLUMNS.len());
+    let mut out = columns.join(",");
+    out.push('\n');
+    for line in lines {
+        out.push_str(line);
+        out.push_str(&pad);
+        out.push('\n');
+    }
+    Some(out)
 }
 
 /// The table's columns for `parameters` (result names).
@@ -216,6 +262,7 @@ pub fn columns(parameters: &[String]) -> Vec<String> {
     }
     c.extend(OUTPUT_QUANTITIES.iter().map(|q| format!("nrmse_{q}")));
     c.extend(["temperature_mean", "converged", "error"].map(String::from));
+    c.extend(ROAD_COLUMNS.map(String::from));
     c
 }
 
@@ -264,6 +311,16 @@ impl Row<'_> {
         m.insert(
             "error".into(),
             self.fit.as_ref().err().map_or(Value::Null, |e| json!(e)),
+        );
+        let road = &self.road;
+        m.insert("road_class".into(), json!(road.class));
+        m.insert(
+            "road_gd_n0_m3".into(),
+            road.gd_n0_m3.map_or(Value::Null, num),
+        );
+        m.insert(
+            "speed_mean_kmh".into(),
+            road.speed_mean_kmh.map_or(Value::Null, num),
         );
         m
     }
@@ -321,7 +378,9 @@ impl ColumnType {
     /// The type of the column `name` of [`columns`].
     pub fn of(name: &str) -> ColumnType {
         match name {
-            "file" | "content_hash" | "rig" | "start_time" | "corner" | "error" => ColumnType::Text,
+            "file" | "content_hash" | "rig" | "start_time" | "corner" | "error" | "road_class" => {
+                ColumnType::Text
+            }
             "harvester" | "samples" => ColumnType::Integer,
             "converged" => ColumnType::Flag,
             _ => ColumnType::Float,
@@ -415,8 +474,9 @@ pub fn csv_cells(
 }
 
 fn parse_cell(field: &str, t: ColumnType, column: &str) -> Option<Cell> {
-    // `error` is the one text column a row leaves null (when it fitted).
-    if field.is_empty() && (t != ColumnType::Text || column == "error") {
+    // `error` and `road_class` are the text columns a row leaves null
+    // (when it fitted; when its road is unknown).
+    if field.is_empty() && (t != ColumnType::Text || column == "error" || column == "road_class") {
         return Some(Cell::Null);
     }
     match t {
@@ -590,6 +650,7 @@ mod tests {
             fit: Err("not an mcap, \"truncated\"".into()),
             quantities: Vec::new(),
             temperature_mean: None,
+            road: RoadCells::default(),
         }
     }
 

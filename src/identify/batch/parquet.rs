@@ -164,7 +164,12 @@ pub fn read(
     origin: &str,
 ) -> Result<Vec<Vec<Cell>>, BatchError> {
     let builder = ParquetRecordBatchReaderBuilder::try_new(bytes).map_err(|e| failed(origin, e))?;
-    check_schema(builder.schema(), columns, origin)?;
+    // A table written before the road columns: its rows get them, null.
+    let legacy = super::legacy_columns(columns).filter(|old| {
+        let names = builder.schema().fields().iter().map(|f| f.name());
+        names.eq(old.iter())
+    });
+    check_schema(builder.schema(), legacy.unwrap_or(columns), origin)?;
     let reader = builder.build().map_err(|e| failed(origin, e))?;
     let mut rows = Vec::new();
     for batch in reader {
@@ -175,6 +180,11 @@ pub fn read(
             for (k, row) in rows[start..].iter_mut().enumerate() {
                 row.push(cell(array.as_ref(), k));
             }
+        }
+    }
+    if legacy.is_some() {
+        for row in &mut rows {
+            row.resize(columns.len(), Cell::Null);
         }
     }
     Ok(rows)
@@ -257,6 +267,23 @@ mod tests {
         assert_eq!(&bytes[..4], b"PAR1");
         let back = read(bytes.into(), &cols, "t.parquet").unwrap();
         assert_eq!(back, rows);
+    }
+
+    #[test]
+    fn a_table_written_before_the_road_columns_reads_back_with_them_null() {
+        let cols = columns();
+        let old = super::super::legacy_columns(&cols).unwrap().to_vec();
+        let rows = sample_rows(&old);
+        let mut w = TableWriter::new(Vec::new(), &old, "t.parquet").unwrap();
+        w.write(&rows).unwrap();
+        let back = read(w.finish().unwrap().into(), &cols, "t.parquet").unwrap();
+        assert_eq!(back.len(), rows.len());
+        for (b, r) in back.iter().zip(&rows) {
+            assert_eq!(&b[..old.len()], &r[..]);
+            assert!(b[old.len()..].iter().all(|c| *c == Cell::Null) && b.len() == cols.len());
+        }
+        assert_eq!(ColumnType::of("road_class"), ColumnType::Text);
+        assert_eq!(ColumnType::of("speed_mean_kmh"), ColumnType::Float);
     }
 
     #[test]
