@@ -213,24 +213,10 @@ fn segment(r: &ImpactRecording) -> Result<Option<SegmentReport>, AnalysisError> 
         model_frf,
         model_modes,
     };
+    let range = (first.from_s, to_s.clamp(first.to_s, duration_s));
     Ok(Some(SegmentReport {
-        recording: r.file.clone(),
-        kind: SegmentKind::Impact,
-        from_s: first.from_s,
-        to_s: to_s.clamp(first.to_s, duration_s),
-        freq_hz: None,
-        sweep_hz: None,
-        amplitude_m: None,
-        frf: BTreeMap::new(),
-        base_thd: None,
-        c_eq_ns_per_m: None,
-        damper_loop: None,
-        loop_points: Vec::new(),
-        mean_power_w: None,
-        mechanical_power_w: None,
-        efficiency: None,
-        h1: BTreeMap::new(),
         impact: Some(impact),
+        ..SegmentReport::empty(r.file.clone(), SegmentKind::Impact, range)
     }))
 }
 

@@ -80,6 +80,31 @@ pub struct SegmentReport {
     pub impact: Option<ImpactSegment>,
 }
 
+impl SegmentReport {
+    /// A segment of `kind` over `from_s..to_s` with no analysis yet.
+    pub fn empty(recording: String, kind: SegmentKind, (from_s, to_s): (f64, f64)) -> Self {
+        SegmentReport {
+            recording,
+            kind,
+            from_s,
+            to_s,
+            freq_hz: None,
+            sweep_hz: None,
+            amplitude_m: None,
+            frf: BTreeMap::new(),
+            base_thd: None,
+            c_eq_ns_per_m: None,
+            damper_loop: None,
+            loop_points: Vec::new(),
+            mean_power_w: None,
+            mechanical_power_w: None,
+            efficiency: None,
+            h1: BTreeMap::new(),
+            impact: None,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct LoadSeries {
     pub freq_hz: f64,
@@ -228,23 +253,10 @@ fn segment(
 ) -> Result<SegmentReport, AnalysisError> {
     let d = r.data;
     let mut rep = SegmentReport {
-        recording: r.file.clone(),
-        kind: s.kind,
-        from_s: s.from_s,
-        to_s: s.to_s,
         freq_hz: s.freq_hz,
         sweep_hz: s.sweep_hz,
         amplitude_m: (d.input_kind == BaseInput::Displacement).then_some(s.amplitude),
-        frf: BTreeMap::new(),
-        base_thd: None,
-        c_eq_ns_per_m: None,
-        damper_loop: None,
-        loop_points: Vec::new(),
-        mean_power_w: None,
-        mechanical_power_w: None,
-        efficiency: None,
-        h1: BTreeMap::new(),
-        impact: None,
+        ..SegmentReport::empty(r.file.clone(), s.kind, (s.from_s, s.to_s))
     };
     if let Some(band) = broadband_band(s, d.rate_hz) {
         let (a, b) = (
