@@ -88,10 +88,8 @@ impl Keep {
         let mut kept = vec![wanted.every_group; groups.len()];
         let mut limits: Vec<Option<SampleLimit>> = (0..groups.len()).map(|_| None).collect();
         // The road report's speed, wherever it is recorded.
-        for (g, grp) in groups.iter().enumerate() {
-            if (grp.channels.iter()).any(|c| c.quantity == super::identify_road::VEHICLE_SPEED) {
-                kept[g] = true;
-            }
+        if let Some((g, _)) = super::identify_road::find_speed(groups) {
+            kept[g] = true;
         }
         for plan in &plans {
             kept[plan.group] = true;

@@ -40,12 +40,20 @@ fn columns(
     (t, out)
 }
 
+/// The group and column of the recording's (first) `vehicle_speed`
+/// channel, the one the road report reads.
+pub fn find_speed(groups: &[ChannelGroup]) -> Option<(usize, usize)> {
+    groups.iter().enumerate().find_map(|(g, grp)| {
+        (grp.channels.iter())
+            .position(|c| c.quantity == VEHICLE_SPEED)
+            .map(|c| (g, c))
+    })
+}
+
 /// Whether the recording has a `vehicle_speed` channel (its road can be
 /// estimated).
 pub fn has_speed(groups: &[ChannelGroup]) -> bool {
-    groups
-        .iter()
-        .any(|g| g.channels.iter().any(|c| c.quantity == VEHICLE_SPEED))
+    find_speed(groups).is_some()
 }
 
 /// The speed channel (m/s) with its name, or None when the recording has
@@ -54,12 +62,7 @@ fn speed_channel(
     groups: &[ChannelGroup],
     blocks: &[SampleBlock],
 ) -> Result<Option<(String, Column)>> {
-    let Some((g, c)) = groups.iter().enumerate().find_map(|(g, grp)| {
-        grp.channels
-            .iter()
-            .position(|c| c.quantity == VEHICLE_SPEED)
-            .map(|c| (g, c))
-    }) else {
+    let Some((g, c)) = find_speed(groups) else {
         return Ok(None);
     };
     let info = &groups[g].channels[c];
