@@ -421,24 +421,12 @@ fn frf_figures(h: &mut String, r: &Report) {
             );
             let root = SVGBackend::with_string(svg, SIZE).into_drawing_area();
             root.fill(&WHITE).map_err(|e| e.to_string())?;
-            let mut c = ChartBuilder::on(&root)
-                .caption(
-                    format!("FRF of {ch} over base displacement"),
-                    ("sans-serif", 16),
-                )
-                .margin(8)
-                .x_label_area_size(40)
-                .y_label_area_size(70)
-                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-                .map_err(|e| e.to_string())?;
-            c.configure_mesh()
-                .x_desc("frequency, Hz")
-                .y_desc(format!("|{ch}| per m of base"))
-                .x_label_formatter(&|v| tick(*v, x1 - x0))
-                .y_label_formatter(&|v| tick(*v, y1 - y0))
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(|e| e.to_string())?;
+            let mut c = frf_chart(
+                &root,
+                format!("FRF of {ch} over base displacement"),
+                ((x0, x1), (y0, y1)),
+                format!("|{ch}| per m of base"),
+            )?;
             let err = |e: DrawingAreaErrorKind<_>| e.to_string();
             if !band.is_empty() {
                 let mut poly: Vec<(f64, f64)> = band.iter().map(|b| (b.freq_hz, b.hi_95)).collect();
@@ -773,4 +761,36 @@ fn correlogram(h: &mut String, title: &str, pts: &[(f64, f64)], band: f64) {
         .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())
     });
+}
+
+/// A chart with both axes logarithmic.
+pub(super) type LogLogChart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A log-log FRF chart on `root` over `x` (frequency, Hz) and `y`, with
+/// its caption, axis labels and mesh drawn: the report's FRF figures and
+/// the impact test's share it.
+pub(super) fn frf_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: String,
+    ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64)),
+    y_desc: String,
+) -> Result<LogLogChart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency, Hz")
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| tick(*v, x1 - x0))
+        .y_label_formatter(&|v| tick(*v, y1 - y0))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
 }

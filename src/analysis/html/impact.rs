@@ -4,7 +4,7 @@
 //! the model FRF of a hit on the top mass. Owns that layout; the numbers
 //! come from the report (`analysis::impact`).
 
-use super::numbers::{num, tick};
+use super::numbers::num;
 use super::{
     LegendEntry, MEASURED, MODEL, SIZE, bounds, coherent_runs, decades, esc, figure_with_legend,
 };
@@ -131,25 +131,12 @@ pub(super) fn figures(h: &mut String, r: &Report) {
                 );
                 let root = SVGBackend::with_string(svg, SIZE).into_drawing_area();
                 root.fill(&WHITE).map_err(|e| e.to_string())?;
-                let mut chart = ChartBuilder::on(&root)
-                    .caption(
-                        format!("FRF of {ch} over the hammer force {}", i.input),
-                        ("sans-serif", 16),
-                    )
-                    .margin(8)
-                    .x_label_area_size(40)
-                    .y_label_area_size(70)
-                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .configure_mesh()
-                    .x_desc("frequency, Hz")
-                    .y_desc(format!("|H|, {}", c.unit))
-                    .x_label_formatter(&|v| tick(*v, x1 - x0))
-                    .y_label_formatter(&|v| tick(*v, y1 - y0))
-                    .label_style(("sans-serif", 12))
-                    .draw()
-                    .map_err(|e| e.to_string())?;
+                let mut chart = super::frf_chart(
+                    &root,
+                    format!("FRF of {ch} over the hammer force {}", i.input),
+                    ((x0, x1), (y0, y1)),
+                    format!("|H|, {}", c.unit),
+                )?;
                 let err = |e: DrawingAreaErrorKind<_>| e.to_string();
                 let inside = |p: &[f64; 2]| p[0] >= x0 && p[0] <= x1;
                 if !model.is_empty() {
