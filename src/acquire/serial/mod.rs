@@ -11,6 +11,7 @@
 pub mod bench;
 pub mod clock;
 pub mod fields;
+mod lemire;
 pub mod lines;
 pub mod number;
 pub mod source;

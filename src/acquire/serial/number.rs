@@ -7,11 +7,14 @@
 //! integer-to-float conversion and one correctly rounded multiplication or
 //! division by an exact power of ten: W. D. Clinger, "How to read floating
 //! point numbers accurately", PLDI 1990, section 5), which is the value
-//! `str::parse` gives, since both round correctly. Everything else (more
-//! digits, larger exponents, `nan`, `inf`, malformed text) goes to
+//! `str::parse` gives, since both round correctly. Other exact mantissas
+//! of at most 19 digits (larger `w` or `q`: on the simulated 13-channel
+//! rig's CSV, the other half of the fields) go to the Eisel-Lemire
+//! algorithm in [`lemire`](super::lemire), again correctly rounded, from
+//! the digits already read. Everything else (more digits, a halfway case
+//! Eisel-Lemire cannot decide, `nan`, `inf`, malformed text) goes to
 //! `str::parse::<f64>` itself, so what is accepted or refused, and every
-//! other value, is unchanged. On the simulated 13-channel rig's CSV half of
-//! the fields take the fast path (`str::parse` was half of `convert`'s CPU).
+//! other value, is unchanged.
 
 /// Exact powers of ten as `f64` (10^22 is the largest).
 const POW10: [f64; 23] = [
@@ -76,7 +79,8 @@ fn fast_path(b: &[u8]) -> Option<f64> {
     let magnitude = if w == 0 {
         0.0
     } else if w > MAX_EXACT_INT || !(-22..=22).contains(&q) {
-        return None;
+        // Exact digits all the same (at most 19 were read).
+        super::lemire::to_f64(w, i64::from(q))?
     } else if q >= 0 {
         w as f64 * POW10[q as usize]
     } else {
