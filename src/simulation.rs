@@ -264,9 +264,8 @@ impl<'a> Inputs<'a> {
             })
             .collect();
         let rate = run.rate_hz;
-        let streams = delays
-            .iter()
-            .map(|d| d.and_then(|d| run.excitation.stream(rate, -d - 1.0 / rate)))
+        let streams = (delays.iter().enumerate())
+            .map(|(i, d)| d.and_then(|d| run.excitation.for_wheel(i).stream(rate, -d - 1.0 / rate)))
             .collect();
         Inputs {
             run,

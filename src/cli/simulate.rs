@@ -38,19 +38,26 @@ Examples:
   rigscope simulate --rig rigs/half-car-indirect.toml \\
       --excitation chirp:from_hz=1,to_hz=30,amplitude_m=0.002 \\
       --duration-s 30 --rate-hz 1000 --out chirp.csv
+  rigscope simulate --rig rigs/full-car-four-poster.toml --excitation \\
+      random:from_hz=0.5,to_hz=20,rms_m=0.005,posters=independent \\
+      --duration-s 40 --rate-hz 500 --oversample 10 --out four-poster.mcap
 
 SPEC is one of:
   sine:freq_hz=F,amplitude_m=A
   chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T]
   step:height_m=H[,at_s=T]
-  random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S]
+  random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S][,posters=shared|independent]
   road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]
+      [,posters=shared|independent]
 
 An .mcap recording holds the rig's [[channel]]s (every model output when it declares
 none), the rig file, and the command line; see `rigscope info`. A CSV has time_s and then
 the columns of `rigscope frf` as instantaneous values
 (power_w = voltage^2 / load). Vehicles: rear wheels see the road delayed by
-wheelbase / speed (the road SPEC's speed_kmh, else --speed-kmh).")]
+wheelbase / speed (the road SPEC's speed_kmh, else --speed-kmh). With posters=independent
+each wheel gets its own random or road signal, seed S + wheel index (0 front left, 1 front
+right, 2 rear left, 3 rear right), as a four-poster rig drives them: what the joint fit of
+`rigscope identify` needs (the default, shared, is one signal for every wheel).")]
 pub struct SimulateArgs {
     #[command(flatten)]
     pub rig: RigArgs,

@@ -41,18 +41,21 @@ pub enum ExcitationSpec {
     },
     /// `step:height_m=H[,at_s=T]`: 0 before T (default 0), H from T on.
     Step { height_m: f64, at_s: f64 },
-    /// `random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S]`: flat displacement PSD
-    /// between F0 and F1, RMS R. `seed` defaults to 0.
+    /// `random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S][,posters=P]`: flat
+    /// displacement PSD between F0 and F1, RMS R. `seed` defaults to 0,
+    /// `posters` to `shared` (see [`Posters`]).
     Random {
         from_hz: f64,
         to_hz: f64,
         rms_m: f64,
         seed: u64,
+        posters: Posters,
     },
     /// `road:class=C,speed_kmh=V[,seed=S][,model=iso8608|shaping]
-    /// [,from_hz=F0][,to_hz=F1]`. `seed` defaults to 0, `model` to
-    /// `iso8608`. `from_hz` / `to_hz` override the synthesised band (see
-    /// [`ExcitationSpec::band_hz`]); `None` means the model's default.
+    /// [,from_hz=F0][,to_hz=F1][,posters=P]`. `seed` defaults to 0, `model`
+    /// to `iso8608`, `posters` to `shared`. `from_hz` / `to_hz` override the
+    /// synthesised band (see [`ExcitationSpec::band_hz`]); `None` means the
+    /// model's default.
     Road {
         class: RoadClass,
         speed_kmh: f64,
@@ -60,7 +63,22 @@ pub enum ExcitationSpec {
         model: RoadModel,
         from_hz: Option<f64>,
         to_hz: Option<f64>,
+        posters: Posters,
     },
+}
+
+/// Whether the wheels of a vehicle share one random or road signal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Posters {
+    /// `posters=shared` (the default): every wheel sees one signal, the
+    /// rear wheels delayed by wheelbase / speed (one road under the car).
+    Shared,
+    /// `posters=independent`: wheel `i` (the model's input order) sees the
+    /// signal of seed `S + i`, statistically independent of the others (a
+    /// four-poster rig driving each poster on its own; the rear wheels'
+    /// delay stays, and is then immaterial). Wheel 0 keeps seed `S`, so a
+    /// quarter car is unchanged.
+    Independent,
 }
 
 /// ISO 8608 road classes A to H (thesis Table 2.6).
@@ -210,6 +228,28 @@ impl ExcitationSpec {
         Some(MotionStream::new(&plan, rate_hz, offset_s))
     }
 
+    /// The excitation under wheel `wheel` (the model's input order): this
+    /// one, or with [`Posters::Independent`] the same SPEC with seed `S +
+    /// wheel` (wrapping). The analytic excitations are the same under
+    /// every wheel.
+    pub fn for_wheel(&self, wheel: usize) -> ExcitationSpec {
+        let mut out = self.clone();
+        if let ExcitationSpec::Random {
+            seed,
+            posters: Posters::Independent,
+            ..
+        }
+        | ExcitationSpec::Road {
+            seed,
+            posters: Posters::Independent,
+            ..
+        } = &mut out
+        {
+            *seed = seed.wrapping_add(wheel as u64);
+        }
+        out
+    }
+
     /// The vehicle speed of a road excitation (km/h); `None` for the
     /// shaker excitations, which do not travel.
     pub fn speed_kmh(&self) -> Option<f64> {
@@ -334,6 +374,38 @@ mod tests {
             spec("random:from_hz=1,to_hz=5,rms_m=0.01").band_hz(100.0),
             Some((1.0, 5.0))
         );
+    }
+
+    #[test]
+    fn independent_posters_give_each_wheel_its_own_seed() {
+        for (shared, independent) in [
+            (
+                "random:from_hz=1,to_hz=20,rms_m=0.003,seed=5",
+                "random:from_hz=1,to_hz=20,rms_m=0.003,seed=5,posters=independent",
+            ),
+            (
+                "road:class=C,speed_kmh=40,seed=5",
+                "road:class=C,speed_kmh=40,seed=5,posters=independent",
+            ),
+        ] {
+            let (shared, independent) = (spec(shared), spec(independent));
+            let wheel = |x: &ExcitationSpec, i: usize| x.for_wheel(i).sample(0.0, 200.0, 400, 2.0);
+            // Shared: every wheel the same samples as before the key existed.
+            assert_eq!(wheel(&shared, 3), shared.sample(0.0, 200.0, 400, 2.0));
+            // Independent: wheel 0 unchanged, wheel i the samples of seed 5 + i.
+            assert_eq!(wheel(&independent, 0), wheel(&shared, 0));
+            let seed_7 = spec(&shared.to_string().replace("seed=5", "seed=7"));
+            assert_eq!(wheel(&independent, 2), seed_7.sample(0.0, 200.0, 400, 2.0));
+            let (a, b) = (wheel(&independent, 0), wheel(&independent, 1));
+            let dot: f64 = (a.displacement_m.iter().zip(&b.displacement_m))
+                .map(|(x, y)| x * y)
+                .sum();
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let r = dot / (norm(&a.displacement_m) * norm(&b.displacement_m));
+            assert!(r.abs() < 0.5, "wheels 0 and 1 correlate {r}");
+        }
+        let sine = spec("sine:freq_hz=2,amplitude_m=0.01");
+        assert_eq!(sine.for_wheel(3), sine);
     }
 
     #[test]

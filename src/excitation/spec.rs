@@ -6,25 +6,34 @@
 //! classes and models. It must not synthesise signals.
 
 use super::spectral::road_psd;
-use super::{ExcitationSpec, RoadClass, RoadModel, SpecError};
+use super::{ExcitationSpec, Posters, RoadClass, RoadModel, SpecError};
 use std::fmt;
 
 /// The grammar, quoted in every error message.
 pub(super) const ACCEPTED: &str = "sine:freq_hz=F,amplitude_m=A \
     | chirp:from_hz=F0,to_hz=F1,amplitude_m=A[,sweep_s=T] \
     | step:height_m=H[,at_s=T] \
-    | random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S] \
-    | road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]";
+    | random:from_hz=F0,to_hz=F1,rms_m=R[,seed=S][,posters=shared|independent] \
+    | road:class=A..H,speed_kmh=V[,seed=S][,model=iso8608|shaping][,from_hz=F0][,to_hz=F1]\
+    [,posters=shared|independent]";
 
 /// Each kind with its keys (required and optional).
 const KINDS: [(&str, &[&str]); 5] = [
     ("sine", &["freq_hz", "amplitude_m"]),
     ("chirp", &["from_hz", "to_hz", "amplitude_m", "sweep_s"]),
     ("step", &["height_m", "at_s"]),
-    ("random", &["from_hz", "to_hz", "rms_m", "seed"]),
+    ("random", &["from_hz", "to_hz", "rms_m", "seed", "posters"]),
     (
         "road",
-        &["class", "speed_kmh", "seed", "model", "from_hz", "to_hz"],
+        &[
+            "class",
+            "speed_kmh",
+            "seed",
+            "model",
+            "from_hz",
+            "to_hz",
+            "posters",
+        ],
     ),
 ];
 
@@ -37,6 +46,11 @@ const CLASSES: [(&str, RoadClass); 8] = [
     ("F", RoadClass::F),
     ("G", RoadClass::G),
     ("H", RoadClass::H),
+];
+
+const POSTERS: [(&str, Posters); 2] = [
+    ("shared", Posters::Shared),
+    ("independent", Posters::Independent),
 ];
 
 const MODELS: [(&str, RoadModel); 2] = [
@@ -89,6 +103,7 @@ fn parse_inner(spec: &str) -> Result<ExcitationSpec, String> {
                 to_hz,
                 rms_m: fields.positive("rms_m")?,
                 seed: fields.seed()?,
+                posters: fields.posters()?,
             })
         }
         _ => parse_road(&fields),
@@ -127,6 +142,7 @@ fn parse_road(fields: &Fields) -> Result<ExcitationSpec, String> {
         model,
         from_hz,
         to_hz,
+        posters: fields.posters()?,
     })
 }
 
@@ -231,6 +247,12 @@ impl<'a> Fields<'a> {
             .map_err(|_| format!("seed=\"{text}\" is not a non-negative integer"))
     }
 
+    /// `posters=shared|independent`, default shared.
+    fn posters(&self) -> Result<Posters, String> {
+        let posters = self.choice("posters", "posters", &POSTERS, |s| s.to_ascii_lowercase())?;
+        Ok(posters.unwrap_or(Posters::Shared))
+    }
+
     /// One of named `choices`, matched after `normalise`.
     fn choice<T: Copy>(
         &self,
@@ -330,10 +352,14 @@ impl fmt::Display for ExcitationSpec {
                 to_hz,
                 rms_m,
                 seed,
-            } => write!(
-                f,
-                "random:from_hz={from_hz},to_hz={to_hz},rms_m={rms_m},seed={seed}"
-            ),
+                posters,
+            } => {
+                write!(
+                    f,
+                    "random:from_hz={from_hz},to_hz={to_hz},rms_m={rms_m},seed={seed}"
+                )?;
+                independent(f, *posters)
+            }
             ExcitationSpec::Road {
                 class,
                 speed_kmh,
@@ -341,15 +367,26 @@ impl fmt::Display for ExcitationSpec {
                 model,
                 from_hz,
                 to_hz,
+                posters,
             } => {
                 write!(
                     f,
                     "road:class={class},speed_kmh={speed_kmh},seed={seed},model={model}"
                 )?;
                 optional(f, "from_hz", *from_hz)?;
-                optional(f, "to_hz", *to_hz)
+                optional(f, "to_hz", *to_hz)?;
+                independent(f, *posters)
             }
         }
+    }
+}
+
+/// `,posters=independent` when so; the default `shared` is left out, so
+/// the canonical SPEC of every run made before the key existed is kept.
+fn independent(f: &mut fmt::Formatter<'_>, posters: Posters) -> fmt::Result {
+    match posters {
+        Posters::Independent => f.write_str(",posters=independent"),
+        Posters::Shared => Ok(()),
     }
 }
 
@@ -436,7 +473,8 @@ mod tests {
                 from_hz: 1.0,
                 to_hz: 30.0,
                 rms_m: 0.002,
-                seed: 7
+                seed: 7,
+                posters: Posters::Shared
             }
         );
         assert_eq!(
@@ -447,7 +485,8 @@ mod tests {
                 seed: 7,
                 model: RoadModel::Iso8608,
                 from_hz: None,
-                to_hz: None
+                to_hz: None,
+                posters: Posters::Shared
             }
         );
         assert_eq!(
@@ -458,7 +497,8 @@ mod tests {
                 seed: 0,
                 model: RoadModel::Shaping,
                 from_hz: Some(0.5),
-                to_hz: Some(40.0)
+                to_hz: Some(40.0),
+                posters: Posters::Shared
             }
         );
     }
@@ -472,7 +512,8 @@ mod tests {
                 from_hz: 1.0,
                 to_hz: 30.0,
                 rms_m: 0.002,
-                seed: 0
+                seed: 0,
+                posters: Posters::Shared
             }
         );
     }
@@ -620,6 +661,42 @@ mod tests {
         assert_error(
             "road:class=A,speed_kmh=36,to_hz=0.1",
             "from_hz=0.11 must be below to_hz=0.1",
+        );
+    }
+
+    #[test]
+    fn posters_are_shared_unless_told_and_only_random_and_road_take_them() {
+        let x = parsed("random:from_hz=1,to_hz=30,rms_m=0.002,seed=4,posters=Independent");
+        assert!(matches!(
+            x,
+            ExcitationSpec::Random {
+                seed: 4,
+                posters: Posters::Independent,
+                ..
+            }
+        ));
+        assert_eq!(
+            x.to_string(),
+            "random:from_hz=1,to_hz=30,rms_m=0.002,seed=4,posters=independent"
+        );
+        let road = parsed("road:class=C,speed_kmh=40,posters=independent");
+        assert_eq!(
+            road.to_string(),
+            "road:class=C,speed_kmh=40,seed=0,model=iso8608,posters=independent"
+        );
+        assert_eq!(parsed(&road.to_string()), road);
+        // The default is left out of the canonical text.
+        assert_eq!(
+            parsed("road:class=C,speed_kmh=40,posters=shared").to_string(),
+            "road:class=C,speed_kmh=40,seed=0,model=iso8608"
+        );
+        assert_error(
+            "random:from_hz=1,to_hz=30,rms_m=0.002,posters=own",
+            "unknown posters \"own\" (one of shared, independent)",
+        );
+        assert_error(
+            "sine:freq_hz=1,amplitude_m=1,posters=independent",
+            "unknown key \"posters\" for sine",
         );
     }
 

@@ -90,6 +90,7 @@ impl ExcitationSpec {
                 to_hz,
                 rms_m,
                 seed,
+                ..
             } => Plan {
                 psd: Psd::Flat {
                     level_m2_per_hz: rms_m * rms_m / (to_hz - from_hz),
@@ -105,6 +106,7 @@ impl ExcitationSpec {
                 model,
                 from_hz,
                 to_hz,
+                ..
             } => {
                 let (psd, default_band) = road_psd(class, model, speed_kmh / 3.6);
                 let from = from_hz.unwrap_or(default_band.0);
