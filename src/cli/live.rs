@@ -205,8 +205,12 @@ fn print_state(s: &LiveFitState, corner: &str, truth: Option<&Rig>) {
     } else {
         ""
     };
+    // A joint fit's keys (`model.front.c2_ns_per_m`) are longer than 16.
+    let width = (last.parameters.iter().map(|(n, _)| n.len()))
+        .max()
+        .map_or(16, |w| w.max(16));
     println!(
-        "  {:<16} {:>12} {:>29} {:>12}{header_truth}",
+        "  {:<width$} {:>12} {:>29} {:>12}{header_truth}",
         "parameter", "value", "95 % interval", "started at"
     );
     for ((name, p), key) in last.parameters.iter().zip(&last.warm.keys) {
@@ -220,7 +224,7 @@ fn print_state(s: &LiveFitState, corner: &str, truth: Option<&Rig>) {
             format!(" {:>9} {:>+6.2} %", sig(t), (p.value / t - 1.0) * 100.0)
         });
         println!(
-            "  {name:<16} {:>12} {ci:>29} {:>12}{vs_truth}",
+            "  {name:<width$} {:>12} {ci:>29} {:>12}{vs_truth}",
             sig(p.value),
             sig(p.initial)
         );

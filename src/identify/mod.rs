@@ -227,6 +227,10 @@ pub enum IdentifyError {
     Model(String),
     #[error("the fit failed: the simulation is not finite at the start values")]
     NotFinite,
+    /// A four-poster's joint plan refused (`FitChannels::find_joint`: a
+    /// wheel without its base, bases in several groups, accelerations).
+    #[error("{0}")]
+    JointPlan(String),
 }
 
 /// Identify `options.keys` of `rig` from `segments` (sharing the

@@ -24,6 +24,7 @@
 use super::Sink;
 use super::view::Canvas;
 use super::view::SharedCanvas;
+use crate::identify::joint::is_input;
 use crate::identify::{
     DEFAULT_KEYS, Dataset, FitChannels, HeldBack, Identification, IdentifyError, LiveFit,
     LiveFitStats, LiveFitter, LiveOptions, LiveWindow, WhenBusy,
@@ -184,9 +185,10 @@ struct Job {
 }
 
 /// What one fit of a [`LiveFitSink`] runs on: the whole rig driven by
-/// the base motion, or (a road test, no base motion recorded) one
-/// corner's suspension stage driven by its wheel motion, with the
-/// stage's keys.
+/// the base motion, a four-poster's whole vehicle driven by every
+/// wheel's base (`identify::joint`, its per-axle keys), or (a road test,
+/// no base motion recorded) one corner's suspension stage driven by its
+/// wheel motion, with the stage's keys.
 #[derive(Clone, Debug)]
 pub struct LaneFit {
     pub plan: FitChannels,
@@ -197,16 +199,33 @@ pub struct LaneFit {
 }
 
 impl LaneFit {
-    /// The fits `options` asks of `groups`: the whole rig when a base
-    /// motion is recorded, else one per corner with wheel motion. On a
-    /// road test the default keys (`identify::DEFAULT_KEYS`, the whole
-    /// rig's) become each stage's (`identify::stage::default_keys`);
+    /// The fits `options` asks of `groups`: on a four-poster (every
+    /// wheel's base recorded) one joint fit of the vehicle, else the
+    /// whole rig when a base motion is recorded, else one per corner
+    /// with wheel motion. The default keys (`identify::DEFAULT_KEYS`, a
+    /// quarter car's) become the joint fit's (`identify::joint::
+    /// default_keys`) or each stage's (`identify::stage::default_keys`);
     /// keys named with `--fit` are kept.
     pub fn plan(
         rig: &Rig,
         groups: &[ChannelGroup],
         options: &LiveOptions,
     ) -> Result<Vec<LaneFit>, IdentifyError> {
+        let keys_given =
+            (options.fit.keys.iter().map(String::as_str)).ne(DEFAULT_KEYS.iter().copied());
+        if let Some(plan) =
+            FitChannels::find_joint(rig, groups).map_err(IdentifyError::JointPlan)?
+        {
+            let mut options = options.clone();
+            if !keys_given {
+                options.fit.keys = crate::identify::joint::default_keys();
+            }
+            return Ok(vec![LaneFit {
+                plan,
+                options,
+                corner: None,
+            }]);
+        }
         match FitChannels::find(rig, groups) {
             Err(IdentifyError::NoBaseMotion) => {}
             other => {
@@ -228,12 +247,6 @@ impl LaneFit {
             .map_err(|e| IdentifyError::Model(e.to_string()))?
             .ss
             .corner_names;
-        let keys_given = options
-            .fit
-            .keys
-            .iter()
-            .map(String::as_str)
-            .ne(DEFAULT_KEYS.iter().copied());
         Ok(corners
             .into_iter()
             .map(|plan| {
@@ -273,6 +286,14 @@ impl LaneFit {
     /// The names of every fitted parameter (the view's panels).
     pub fn names(&self) -> Vec<String> {
         self.options.fit.keys.iter().map(|k| self.name(k)).collect()
+    }
+
+    /// Whether this fit draws its model over the measured channels: a
+    /// stage (no base motion to drive the streaming overlay) and a joint
+    /// fit (the overlay runs one base input, a four-poster has one per
+    /// wheel) do; a whole-rig fit leaves that to the overlay.
+    fn draws_model(&self) -> bool {
+        self.plan.stage.is_some() || self.plan.outputs.iter().any(|o| is_input(&o.quantity))
     }
 }
 
@@ -488,7 +509,7 @@ impl Worker {
             }),
             Some((v, _)),
         ) = (&result, &self.view)
-            && self.lane.plan.stage.is_some()
+            && self.lane.draws_model()
         {
             let names: Vec<&str> = plan.outputs.iter().map(|o| o.name.as_str()).collect();
             self.drawn_to_ns = draw_fit(
@@ -549,10 +570,12 @@ impl Worker {
     }
 }
 
-/// A stage fit's model over the measured channels of its window
+/// A stage or joint fit's model over the measured channels of its window
 /// (`model/<channel>`, with the residual), from where the last drawn fit
 /// ended, so each stretch of data is drawn once, by the estimate shown
-/// when it arrived (the first, over its whole window). The new end.
+/// when it arrived (the first, over its whole window). A joint fit's
+/// other wheels' bases ride among the outputs but are inputs, with no
+/// prediction: they are passed over. The new end.
 fn draw_fit(
     view: &dyn Canvas,
     (rig, segments, r): (&Rig, &[Dataset], &Identification),
@@ -569,8 +592,10 @@ fn draw_fit(
         if from == t.len() {
             continue;
         }
-        // A segment's outputs (and their predictions) are the plan's, in order.
-        for ((ch, measured), name) in p.channels.iter().zip(&d.outputs).zip(names) {
+        // A segment's outputs (and their predictions) are the plan's, in
+        // order, but for the bases of a joint fit.
+        let measured = (d.outputs.iter().zip(names)).filter(|(m, _)| !is_input(&m.quantity));
+        for (ch, (measured, name)) in p.channels.iter().zip(measured) {
             // The view may be gone; the drawing is best effort.
             let _ = view.log_overlay(
                 name,

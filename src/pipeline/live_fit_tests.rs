@@ -382,3 +382,149 @@ fn each_corner_of_a_road_test_is_fitted_live_and_drawn_over_its_body_response() 
         .expect("k2");
     assert!((k2 / 24000.0 - 1.0).abs() < 0.02, "{k2}");
 }
+
+/// 40 s of `rigs/full-car-four-poster.toml` with every poster on its own
+/// random signal (`synth::four_poster`, 1 % noise on the outputs) at
+/// 500 Hz, as the rig's channels in one group, in blocks of 50 rows.
+fn four_poster(truth: &Rig) -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
+    let outputs: Vec<(&str, usize)> = (0..4)
+        .flat_map(|h| {
+            ["top_acceleration", "relative_displacement", "voltage"]
+                .into_iter()
+                .map(move |q| (q, h))
+        })
+        .collect();
+    let recipe = Recipe {
+        excitation: "",
+        duration_s: 40.0,
+        skip_s: 2.0,
+        rate_hz: 500.0,
+        input_kind: BaseInput::Displacement,
+        quantities: &[],
+        noise: 0.01,
+        seed: 5,
+    };
+    let d = synth::four_poster(
+        truth,
+        &recipe,
+        "random:from_hz=0.5,to_hz=20,rms_m=0.005",
+        &outputs,
+    );
+    // The rig's channel of each column: the input is wheel 0's base.
+    let channel = |q: &str, h: usize| {
+        let c = (truth.channels.iter())
+            .find(|c| c.quantity == q && c.harvester == h)
+            .expect("a rig channel");
+        ChannelInfo::new(&c.name, &c.quantity, &c.unit)
+    };
+    let channels = std::iter::once(channel("base_displacement", 0))
+        .chain(d.outputs.iter().map(|o| channel(&o.quantity, o.harvester)))
+        .collect();
+    let groups = vec![ChannelGroup {
+        name: "posters".into(),
+        channels,
+    }];
+    (groups, synth::blocks(&d, 50))
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "numeric: run with cargo test --release")]
+fn a_four_poster_is_fitted_live_jointly_and_drawn_over_every_body_channel() {
+    let text = include_str!("../../rigs/full-car-four-poster.toml");
+    let truth = Rig::parse(text, "full-car-four-poster", &[]).expect("rig");
+    let keys = crate::identify::joint::default_keys();
+    let names: Vec<&str> = keys.iter().map(String::as_str).collect();
+    let wrong = synth::perturbed(&truth, &names, &[1.15, 0.85, 1.2, 1.1, 0.9]);
+    let (groups, blocks) = four_poster(&truth);
+    let live = LiveOptions::default();
+    let lanes = LaneFit::plan(&wrong, &groups, &live).expect("a joint fit");
+    assert_eq!(lanes.len(), 1);
+    let panels: Vec<String> = lanes.iter().flat_map(LaneFit::names).collect();
+    assert_eq!(
+        panels,
+        [
+            "bl_tm",
+            "model.front.c2_ns_per_m",
+            "model.front.k2_n_per_m",
+            "model.rear.c2_ns_per_m",
+            "model.rear.k2_n_per_m"
+        ]
+    );
+    let options = ViewerOptions {
+        max_points_per_s: None,
+        params: panels.clone(),
+        ..ViewerOptions::default()
+    };
+    let mut view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).expect("view");
+    let storage = view.memory().expect("memory sink");
+    let shared = Arc::new(LiveFitShared::default());
+    let mut fit = LiveFitSink::new(
+        &wrong,
+        &groups,
+        LiveOptions {
+            when_busy: WhenBusy::Wait,
+            ..live
+        },
+        Some(Arc::new(view.handle())),
+        shared.clone(),
+    )
+    .expect("a joint fit");
+    for b in &blocks {
+        fit.write_block(b).expect("fit");
+        view.write_block(b).expect("view");
+    }
+    let summary = Box::new(fit).finish().expect("finish");
+    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
+    view.finish_view().expect("view finish");
+    let r = Readback::from_msgs(storage.take());
+    assert!(shared.corners().is_empty(), "one lane, no corners");
+    let s = shared.state().clone();
+    assert_eq!(
+        s.stats.failures + s.stats.fits,
+        s.submitted as usize,
+        "{summary}"
+    );
+    assert_eq!(s.skipped, 0, "{summary}");
+    let last = s.last.as_ref().expect("an estimate shown");
+    for (key, name) in keys.iter().zip(&panels) {
+        let t = truth.value(key).expect("key");
+        let p = last.parameter(name).expect("estimated");
+        assert!(
+            (p.value / t - 1.0).abs() < 0.01,
+            "{name}: {} vs {t}",
+            p.value
+        );
+        let values = &r.series[&format!("/params/{name}/value")];
+        assert_eq!(values.len(), s.stats.shown(), "{name}");
+    }
+    // The fitted vehicle drawn over every body-side channel (none over the
+    // posters, which are its inputs): by the end the residual is the noise.
+    for c in &groups[0].channels {
+        let residual = r.series.get(&format!("/residual/{}", c.name));
+        if c.quantity == "base_displacement" {
+            assert!(residual.is_none(), "{} is an input", c.name);
+            continue;
+        }
+        let signal = rms(&r.series[&format!("/signals/{}", c.name)]);
+        let late: Vec<_> = (residual.expect("drawn").iter())
+            .filter(|p| p.0 > 30_000_000_000)
+            .copied()
+            .collect();
+        assert!(
+            !late.is_empty(),
+            "{}: the model is drawn to the end",
+            c.name
+        );
+        assert!(
+            rms(&late) < 0.03 * signal,
+            "{}: {} vs {signal}",
+            c.name,
+            rms(&late)
+        );
+    }
+    assert!(
+        r.texts.iter().any(|(_, t)| t.starts_with("fit ")),
+        "{:?}",
+        r.texts
+    );
+}
