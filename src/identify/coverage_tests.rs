@@ -52,6 +52,19 @@ fn road_with(truth: &Rig, seed: u64, (noise, input_noise): (f64, f64), rate_hz: 
     synth::record(truth, &recipe, &channels)
 }
 
+/// The quarter-car road rig, its stage's default keys and the options
+/// that fit them.
+fn stage_fit() -> (Rig, Vec<String>, Options) {
+    let truth = rig("rigs/quarter-car-road.toml");
+    let keys = stage::default_keys(&truth, 0);
+    let options = Options {
+        keys: keys.clone(),
+        stage: Some(0),
+        ..Options::default()
+    };
+    (truth, keys, options)
+}
+
 /// Normalised autocorrelation of `x` at `lag`.
 fn autocorrelation(x: &[f64], lag: usize) -> f64 {
     let n = x.len();
@@ -66,13 +79,7 @@ fn autocorrelation(x: &[f64], lag: usize) -> f64 {
 #[test]
 #[ignore = "slow: 40 fits of 60 s at 1 kHz; cargo test --release -- --ignored"]
 fn road_stage_intervals_cover_the_truth_about_95_percent_of_the_time() {
-    let truth = rig("rigs/quarter-car-road.toml");
-    let keys = stage::default_keys(&truth, 0);
-    let options = Options {
-        keys: keys.clone(),
-        stage: Some(0),
-        ..Options::default()
-    };
+    let (truth, keys, options) = stage_fit();
     let seeds = 1..=40u64;
     let mut covered = vec![0usize; keys.len()];
     let mut z: Vec<Vec<f64>> = vec![Vec::new(); keys.len()];
@@ -138,13 +145,7 @@ fn road_stage_intervals_cover_the_truth_about_95_percent_of_the_time() {
 #[test]
 #[ignore = "slow: 32 fits of 60 s; cargo test --release -- --ignored --nocapture"]
 fn where_the_stage_errors_come_from() {
-    let truth = rig("rigs/quarter-car-road.toml");
-    let keys = stage::default_keys(&truth, 0);
-    let options = Options {
-        keys: keys.clone(),
-        stage: Some(0),
-        ..Options::default()
-    };
+    let (truth, keys, options) = stage_fit();
     let cases = [
         ("no noise, 1 kHz", (0.0, 0.0), 1000.0),
         ("no noise, 2 kHz", (0.0, 0.0), 2000.0),

@@ -5,7 +5,7 @@
 //! model against the truth's, computed here by another path.
 
 use super::joint::{self, BodyMode};
-use super::synth::{self, Recipe};
+use super::synth;
 use super::*;
 use crate::model::Model;
 use nalgebra::{Complex, DMatrix};
@@ -17,24 +17,8 @@ fn rig(path: &str) -> Rig {
 }
 
 const FOUR_POSTER: &str = "rigs/full-car-four-poster.toml";
-const OUTPUTS: [&str; 3] = ["top_acceleration", "relative_displacement", "voltage"];
-const RANDOM: &str = "random:from_hz=0.5,to_hz=20,rms_m=0.005";
-
 fn record(truth: &Rig, seed: u64) -> Dataset {
-    let outputs: Vec<(&str, usize)> = (0..joint::wheels(truth))
-        .flat_map(|h| OUTPUTS.iter().map(move |q| (*q, h)))
-        .collect();
-    let recipe = Recipe {
-        excitation: "",
-        duration_s: 40.0,
-        skip_s: 2.0,
-        rate_hz: 500.0,
-        input_kind: BaseInput::Displacement,
-        quantities: &[],
-        noise: 0.01,
-        seed,
-    };
-    synth::four_poster(truth, &recipe, RANDOM, &outputs)
+    synth::four_poster_random(truth, seed)
 }
 
 /// The body modes by another path than `joint::body_modes`: each

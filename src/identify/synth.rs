@@ -163,6 +163,34 @@ pub fn perturbed(rig: &Rig, keys: &[&str], factors: &[f64]) -> Rig {
     out
 }
 
+/// The four-poster tests' record of `rig`: [`four_poster`] of 40 s at
+/// 500 Hz (2 s dropped), `random:from_hz=0.5,to_hz=20,rms_m=0.005` under
+/// each wheel, 1 % noise on every corner's body acceleration, travel and
+/// voltage (in that order per corner).
+#[cfg(test)]
+pub fn four_poster_random(rig: &Rig, seed: u64) -> Dataset {
+    let quantities = ["top_acceleration", "relative_displacement", "voltage"];
+    let outputs: Vec<(&str, usize)> = (0..super::joint::wheels(rig))
+        .flat_map(|h| quantities.iter().map(move |q| (*q, h)))
+        .collect();
+    let recipe = Recipe {
+        excitation: "",
+        duration_s: 40.0,
+        skip_s: 2.0,
+        rate_hz: 500.0,
+        input_kind: BaseInput::Displacement,
+        quantities: &[],
+        noise: 0.01,
+        seed,
+    };
+    four_poster(
+        rig,
+        &recipe,
+        "random:from_hz=0.5,to_hz=20,rms_m=0.005",
+        &outputs,
+    )
+}
+
 /// A four-poster record of `rig` (a half or full car): each wheel driven
 /// by its own band-limited random displacement (`random:from_hz=..,
 /// to_hz=..,rms_m=..` with seed `recipe.seed * 16 + wheel`, so the wheels

@@ -202,6 +202,54 @@ fn a_rig_without_base_motion_or_with_an_unknown_key_fails_at_start() {
     );
 }
 
+/// The last estimate shown of parameter `name` within `tolerance` of
+/// `truth`, and drawn at `params/<path>`, one point per estimate shown.
+fn assert_estimated(
+    (r, s): (&Readback, &LiveFitState),
+    (name, path): (&str, &str),
+    (truth, tolerance): (f64, f64),
+) {
+    let last = s.last.as_ref().expect("an estimate shown");
+    let p = last.parameter(name).expect("estimated");
+    assert!(
+        (p.value / truth - 1.0).abs() < tolerance,
+        "{path}: {} vs {truth}",
+        p.value
+    );
+    let values = &r.series[&format!("/params/{path}/value")];
+    assert_eq!(values.len(), s.stats.shown(), "{path}");
+    assert_eq!(values.last().map(|p| p.1), Some(p.value), "{path}");
+}
+
+/// Feed `blocks` through a live fit of `wrong` (panels `panels`) and a
+/// memory view: the closing summary, the shared record and what the view
+/// holds.
+fn run_live(
+    (wrong, live): (&Rig, LiveOptions),
+    (groups, blocks): (&[ChannelGroup], &[SampleBlock]),
+    panels: &[String],
+) -> (String, Arc<LiveFitShared>, Readback) {
+    let options = ViewerOptions {
+        max_points_per_s: None,
+        params: panels.to_vec(),
+        ..ViewerOptions::default()
+    };
+    let mut view = RerunSink::new(groups, &ViewerTarget::Memory, &options).expect("view");
+    let storage = view.memory().expect("memory sink");
+    let shared = Arc::new(LiveFitShared::default());
+    let handle: SharedCanvas = Arc::new(view.handle());
+    let mut fit =
+        LiveFitSink::new(wrong, groups, live, Some(handle), shared.clone()).expect("a live fit");
+    for b in blocks {
+        fit.write_block(b).expect("fit");
+        view.write_block(b).expect("view");
+    }
+    let summary = Box::new(fit).finish().expect("finish");
+    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
+    view.finish_view().expect("view finish");
+    (summary, shared, Readback::from_msgs(storage.take()))
+}
+
 /// 20 s of the half car of `rigs/half-car-road.toml` (rear spring
 /// 24 kN/m: the corners differ) on a class C road at 40 km/h, no road
 /// channel: per corner its wheel and body accelerometers, travel and
@@ -307,30 +355,7 @@ fn each_corner_of_a_road_test_is_fitted_live_and_drawn_over_its_body_response() 
             "rear/k2_n_per_m"
         ]
     );
-    let options = ViewerOptions {
-        max_points_per_s: None,
-        params: names.clone(),
-        ..ViewerOptions::default()
-    };
-    let mut view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).expect("view");
-    let storage = view.memory().expect("memory sink");
-    let shared = Arc::new(LiveFitShared::default());
-    let mut fit = LiveFitSink::new(
-        &wrong,
-        &groups,
-        live,
-        Some(Arc::new(view.handle())),
-        shared.clone(),
-    )
-    .expect("a fit per corner");
-    for b in &blocks {
-        fit.write_block(b).expect("fit");
-        view.write_block(b).expect("view");
-    }
-    let summary = Box::new(fit).finish().expect("finish");
-    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
-    view.finish_view().expect("view finish");
-    let r = Readback::from_msgs(storage.take());
+    let (summary, shared, r) = run_live((&wrong, live), (&groups, &blocks), &names);
     let corners = shared.corners();
     assert_eq!(corners.len(), 2, "{summary}");
     for ((corner, c), h) in corners.iter().zip(0..) {
@@ -340,20 +365,12 @@ fn each_corner_of_a_road_test_is_fitted_live_and_drawn_over_its_body_response() 
             s.submitted as usize,
             "{summary}"
         );
-        let last = s.last.as_ref().expect("an estimate shown");
         for key in crate::identify::stage::default_keys(&truth, h) {
             let name = crate::identify::parameter_name(&key, Some(h));
             let t = truth.value(&key).expect("key");
-            let p = last.parameter(&name).expect("estimated");
-            assert!(
-                (p.value / t - 1.0).abs() < 0.02,
-                "{corner} {name}: {} vs {t}",
-                p.value
-            );
-            // The corner's own entity path, one point per estimate shown.
-            let values = &r.series[&format!("/params/{corner}/{name}/value")];
-            assert_eq!(values.len(), s.stats.shown(), "{corner} {name}");
-            assert_eq!(values.last().map(|p| p.1), Some(p.value));
+            // The corner's own entity path.
+            let path = format!("{corner}/{name}");
+            assert_estimated((&r, &s), (&name, &path), (t, 0.02));
         }
         // The fitted stage drawn over the corner's body response: by the
         // end the residual is the 1 % noise.
@@ -384,32 +401,10 @@ fn each_corner_of_a_road_test_is_fitted_live_and_drawn_over_its_body_response() 
 }
 
 /// 40 s of `rigs/full-car-four-poster.toml` with every poster on its own
-/// random signal (`synth::four_poster`, 1 % noise on the outputs) at
-/// 500 Hz, as the rig's channels in one group, in blocks of 50 rows.
+/// random signal (`synth::four_poster_random`, 1 % noise on the outputs)
+/// at 500 Hz, as the rig's channels in one group, in blocks of 50 rows.
 fn four_poster(truth: &Rig) -> (Vec<ChannelGroup>, Vec<SampleBlock>) {
-    let outputs: Vec<(&str, usize)> = (0..4)
-        .flat_map(|h| {
-            ["top_acceleration", "relative_displacement", "voltage"]
-                .into_iter()
-                .map(move |q| (q, h))
-        })
-        .collect();
-    let recipe = Recipe {
-        excitation: "",
-        duration_s: 40.0,
-        skip_s: 2.0,
-        rate_hz: 500.0,
-        input_kind: BaseInput::Displacement,
-        quantities: &[],
-        noise: 0.01,
-        seed: 5,
-    };
-    let d = synth::four_poster(
-        truth,
-        &recipe,
-        "random:from_hz=0.5,to_hz=20,rms_m=0.005",
-        &outputs,
-    );
+    let d = synth::four_poster_random(truth, 5);
     // The rig's channel of each column: the input is wheel 0's base.
     let channel = |q: &str, h: usize| {
         let c = (truth.channels.iter())
@@ -450,33 +445,11 @@ fn a_four_poster_is_fitted_live_jointly_and_drawn_over_every_body_channel() {
             "model.rear.k2_n_per_m"
         ]
     );
-    let options = ViewerOptions {
-        max_points_per_s: None,
-        params: panels.clone(),
-        ..ViewerOptions::default()
+    let wait = LiveOptions {
+        when_busy: WhenBusy::Wait,
+        ..live
     };
-    let mut view = RerunSink::new(&groups, &ViewerTarget::Memory, &options).expect("view");
-    let storage = view.memory().expect("memory sink");
-    let shared = Arc::new(LiveFitShared::default());
-    let mut fit = LiveFitSink::new(
-        &wrong,
-        &groups,
-        LiveOptions {
-            when_busy: WhenBusy::Wait,
-            ..live
-        },
-        Some(Arc::new(view.handle())),
-        shared.clone(),
-    )
-    .expect("a joint fit");
-    for b in &blocks {
-        fit.write_block(b).expect("fit");
-        view.write_block(b).expect("view");
-    }
-    let summary = Box::new(fit).finish().expect("finish");
-    assert!(shared.wait_done(std::time::Duration::from_secs(1)));
-    view.finish_view().expect("view finish");
-    let r = Readback::from_msgs(storage.take());
+    let (summary, shared, r) = run_live((&wrong, wait), (&groups, &blocks), &panels);
     assert!(shared.corners().is_empty(), "one lane, no corners");
     let s = shared.state().clone();
     assert_eq!(
@@ -485,17 +458,9 @@ fn a_four_poster_is_fitted_live_jointly_and_drawn_over_every_body_channel() {
         "{summary}"
     );
     assert_eq!(s.skipped, 0, "{summary}");
-    let last = s.last.as_ref().expect("an estimate shown");
     for (key, name) in keys.iter().zip(&panels) {
         let t = truth.value(key).expect("key");
-        let p = last.parameter(name).expect("estimated");
-        assert!(
-            (p.value / t - 1.0).abs() < 0.01,
-            "{name}: {} vs {t}",
-            p.value
-        );
-        let values = &r.series[&format!("/params/{name}/value")];
-        assert_eq!(values.len(), s.stats.shown(), "{name}");
+        assert_estimated((&r, &s), (name, name), (t, 0.01));
     }
     // The fitted vehicle drawn over every body-side channel (none over the
     // posters, which are its inputs): by the end the residual is the noise.
