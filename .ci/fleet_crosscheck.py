@@ -22,6 +22,12 @@ the same, the CSV's empty field standing for an empty string or a null;
 `error` the same text between rigscope's two tables and present in the
 same rows of Spark's (its text is the single-file command's message).
 
+Then the windowed table: `identify --batch --window-s` to CSV and to
+Parquet, and the Spark job with `--window-s` (`rigscope identify FILE
+--window-s S --cold-starts --format json` on each), over two of the
+recordings and the truncated copy: the same rows, one per window (keyed
+by file, corner and from_s), checked the same way.
+
 Spark needs a Java runtime: without one that part is skipped, saying so,
 and the CSV and rigscope's Parquet are still compared. Exits 0 when all
 agree, 1 when a check fails, 2 when it could not be made.
@@ -81,7 +87,9 @@ def schema(con, source):
 def compare(name, cols, types, a, b, float_rel, error_text):
     """Differences between two row lists keyed by (file, corner)."""
     problems = []
-    key = lambda r: (r[cols.index("file")], r[cols.index("corner")] or "")
+    at = cols.index("from_s")
+    key = lambda r: (r[cols.index("file")], r[cols.index("corner")] or "",
+                     -1.0 if r[at] is None else r[at])
     a, b = sorted(a, key=key), sorted(b, key=key)
     if [key(r) for r in a] != [key(r) for r in b]:
         return [f"{name}: rows differ: {[key(r) for r in a]} vs {[key(r) for r in b]}"], 0.0
@@ -110,11 +118,65 @@ def java_found():
     return shutil.which("java") or (home and os.path.exists(os.path.join(home, "bin", "java")))
 
 
+def three_ways(bin_, work, files, runs, extra, label):
+    """The batch to CSV and Parquet (resumed once) and the Spark job over
+    `files` in `runs/`, compared under DuckDB: the problems found."""
+    import duckdb
+    name = label.replace(" ", "-")
+    batch = [bin_, "identify", "--batch", f"{runs}/*.mcap", "--rig", RIG, *extra, "--out"]
+    t_csv, _ = run(batch + [f"{name}fits.csv"], work, 1)
+    t_pq, p = run(batch + [f"{name}fits.parquet"], work, 1)
+    print(f"fleet: {label}{len(files)} recordings (one truncated): batch to CSV "
+          f"{t_csv:.2f} s, to Parquet {t_pq:.2f} s")
+    # Resumed from the Parquet table: nothing refitted, the error still counts.
+    _, p = run(batch + [f"{name}fits.parquet"], work, 1)
+    if f"0 fitted (0 rows), {len(files)} already in {name}fits.parquet" not in p.stderr:
+        print(p.stderr, file=sys.stderr)
+        return [f"{label}a rerun on {name}fits.parquet refitted files"]
+    con = duckdb.connect()
+    pq = f"read_parquet('{work}/{name}fits.parquet')"
+    pq_schema = schema(con, pq)
+    types = {n: t for n, t in pq_schema}
+    cols = [n for n, _ in pq_schema]
+    csv = (f"read_csv('{work}/{name}fits.csv', header=true, auto_detect=false, "
+           f"columns={{{', '.join(repr(n) + ': ' + repr(t) for n, t in pq_schema)}}})")
+    _, csv_rows = table(con, f"SELECT * FROM {csv}")
+    _, pq_rows = table(con, f"SELECT * FROM {pq}")
+    tcols = [types[c] for c in cols]
+    problems, _ = compare(f"{label}csv vs parquet", cols, tcols, csv_rows, pq_rows, 0.0, True)
+    print(f"fleet: {label}rigscope CSV = rigscope Parquet: {len(pq_rows)} rows x {len(cols)} "
+          f"columns ({', '.join(sorted(set(tcols)))}), numbers exactly equal: "
+          f"{'yes' if not problems else 'NO'}")
+    spark = os.path.join(work, f"{name}spark.parquet")
+    if not java_found():
+        print(f"fleet: {label}Spark skipped (no Java runtime found: java not on PATH, no JAVA_HOME)")
+        return problems
+    with open(os.path.join(work, f"{name}runs.txt"), "w") as f:
+        f.write("# the fleet\n" + "\n".join(files) + "\n")
+    t_spark, p = run([sys.executable, JOB, "--rig", RIG, "--rigscope", bin_, *extra,
+                      "--list", f"{name}runs.txt", "--out", spark], work, 1)
+    said = [l for l in p.stderr.splitlines() if "recording(s):" in l]
+    print(f"fleet: {label}Spark local job {t_spark:.1f} s: {said[-1] if said else '?'}")
+    sp = f"read_parquet('{spark}/*.parquet')"
+    sp_schema = schema(con, sp)
+    if sp_schema != pq_schema:
+        problems.append(f"{label}schemas differ: rigscope {pq_schema} vs Spark {sp_schema}")
+    _, sp_rows = table(con, f"SELECT * FROM {sp}")
+    more, worst = compare(f"{label}parquet vs spark", cols, tcols, pq_rows, sp_rows, 1e-12, False)
+    problems += more
+    print(f"fleet: {label}rigscope Parquet = Spark Parquet: {len(sp_rows)} rows, same schema: "
+          f"{'yes' if sp_schema == pq_schema else 'NO'}, largest relative difference "
+          f"{worst:.1e} (limit 1e-12)")
+    return problems
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bin", required=True, help="the rigscope binary")
     ap.add_argument("--recordings", type=int, default=4)
     ap.add_argument("--duration-s", type=float, default=10.0)
+    ap.add_argument("--window-s", type=float, default=4.0,
+                    help="the windowed check's windows (0: skip it)")
     args = ap.parse_args()
     try:
         import duckdb
@@ -125,51 +187,17 @@ def main():
     work = tempfile.mkdtemp(prefix="rigscope-fleet-")
     try:
         files = make_runs(bin_, work, args.recordings, args.duration_s)
-        batch = [bin_, "identify", "--batch", "runs/*.mcap", "--rig", RIG, "--out"]
-        t_csv, _ = run(batch + ["fits.csv"], work, 1)
-        t_pq, p = run(batch + ["fits.parquet"], work, 1)
-        print(f"fleet: {len(files)} recordings ({args.recordings} of {args.duration_s:g} s "
-              f"at 1 kHz, one truncated): batch to CSV {t_csv:.2f} s, to Parquet {t_pq:.2f} s")
-        # Resumed from the Parquet table: nothing refitted, the error still counts.
-        _, p = run(batch + ["fits.parquet"], work, 1)
-        if f"0 fitted (0 rows), {len(files)} already in fits.parquet" not in p.stderr:
-            print(p.stderr, file=sys.stderr)
-            print("fleet: FAILED: a rerun on fits.parquet refitted files")
-            return 1
-        con = duckdb.connect()
-        pq = f"read_parquet('{work}/fits.parquet')"
-        pq_schema = schema(con, pq)
-        types = {n: t for n, t in pq_schema}
-        cols = [n for n, _ in pq_schema]
-        csv = (f"read_csv('{work}/fits.csv', header=true, auto_detect=false, "
-               f"columns={{{', '.join(repr(n) + ': ' + repr(t) for n, t in pq_schema)}}})")
-        _, csv_rows = table(con, f"SELECT * FROM {csv}")
-        _, pq_rows = table(con, f"SELECT * FROM {pq}")
-        tcols = [types[c] for c in cols]
-        problems, _ = compare("csv vs parquet", cols, tcols, csv_rows, pq_rows, 0.0, True)
-        print(f"fleet: rigscope CSV = rigscope Parquet: {len(pq_rows)} rows x {len(cols)} "
-              f"columns ({', '.join(sorted(set(tcols)))}), numbers exactly equal: "
-              f"{'yes' if not problems else 'NO'}")
-        spark = os.path.join(work, "spark.parquet")
-        if not java_found():
-            print("fleet: Spark skipped (no Java runtime found: java not on PATH, no JAVA_HOME)")
-        else:
-            with open(os.path.join(work, "runs.txt"), "w") as f:
-                f.write("# the fleet\n" + "\n".join(files) + "\n")
-            t_spark, p = run([sys.executable, JOB, "--rig", RIG, "--rigscope", bin_,
-                              "--list", "runs.txt", "--out", spark], work, 1)
-            said = [l for l in p.stderr.splitlines() if "recording(s):" in l]
-            print(f"fleet: Spark local job {t_spark:.1f} s: {said[-1] if said else '?'}")
-            sp = f"read_parquet('{spark}/*.parquet')"
-            sp_schema = schema(con, sp)
-            if sp_schema != pq_schema:
-                problems.append(f"schemas differ: rigscope {pq_schema} vs Spark {sp_schema}")
-            _, sp_rows = table(con, f"SELECT * FROM {sp}")
-            more, worst = compare("parquet vs spark", cols, tcols, pq_rows, sp_rows, 1e-12, False)
-            problems += more
-            print(f"fleet: rigscope Parquet = Spark Parquet: {len(sp_rows)} rows, same schema: "
-                  f"{'yes' if sp_schema == pq_schema else 'NO'}, largest relative difference "
-                  f"{worst:.1e} (limit 1e-12)")
+        problems = three_ways(bin_, work, files, "runs", [], "")
+        if args.window_s > 0:
+            wruns = os.path.join(work, "wruns")
+            os.makedirs(wruns)
+            wfiles = [f for f in files if os.path.basename(f) in
+                      ("car-1.mcap", "car-2.mcap", "truncated.mcap")]
+            for f in wfiles:
+                os.symlink(os.path.join(work, f), os.path.join(wruns, os.path.basename(f)))
+            wfiles = [os.path.join("wruns", os.path.basename(f)) for f in wfiles]
+            problems += three_ways(bin_, work, wfiles, "wruns",
+                                   ["--window-s", repr(args.window_s)], "windowed ")
         for pr in problems[:40]:
             print("  " + pr)
         if problems:

@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
 """Fit a fleet of recordings on a Spark cluster: the table of
 `rigscope identify --batch ... --out fits.parquet`, one row per recording
-and corner, made by mapping `rigscope identify FILE --rig RIG --format json`
-over the recordings on Spark's workers.
+and corner (and window, with `--window-s`), made by mapping
+`rigscope identify FILE --rig RIG --format json` over the recordings on
+Spark's workers.
 
     spark-submit examples/spark_identify.py --rig rigs/quarter-car-road.toml \\
         --list runs.txt --out fits.parquet
     python examples/spark_identify.py --rig rigs/quarter-car-road.toml \\
         --out fits.parquet runs/day1/a.mcap runs/day1/b.mcap   # local[*]
+    python examples/spark_identify.py --rig rigs/quarter-car-road.toml \\
+        --window-s 60 --out windows.parquet --list runs.txt
 
 Recordings are paths every worker can read, or URLs: http(s):// and file://
 through urllib, any other scheme (s3://, gs://, abfs://, ...) through
@@ -27,7 +30,12 @@ content hash (FNV-1a 64, computed here as rigscope does) and, for an MCAP
 whose header is readable, its start time (`rigscope info --json`), the
 other columns null; the job then exits 1 after writing the table, as the batch does. If
 no recording can be fitted, the columns are unknown: the job writes nothing
-and exits 1. Windows (`--window-s`) are not mapped: use the batch for them.
+and exits 1. With `--window-s S` (and `--step-s`) each recording is fitted
+window by window, streamed (`rigscope identify FILE --window-s S
+--cold-starts --format json`: every window from the rig's values, as the
+batch fits them), and its rows are the batch's window rows, failed windows
+and the windows a damaged chunk cost (an error row) included; the job
+then exits 1, as the batch does.
 
 Needs pyspark (tested with 4.1.1 on Java 17).
 """
@@ -90,8 +98,9 @@ def identify_one(name, rig, rigscope, extra):
             local = tmp
         cmd = [rigscope, "identify", local, "--rig", rig, "--format", "json", *extra]
         p = subprocess.run(cmd, capture_output=True, text=True)
-        if p.returncode == 0:
-            table = json.loads(p.stdout)["batch_table"]
+        # A windowed fit prints its rows even when some failed (exit 1).
+        table = batch_table(p.stdout) if p.returncode in (0, 1) else None
+        if table is not None:
             for row in table["rows"]:
                 row["file"] = name
             return [("ok", table["columns"], table["rows"])]
@@ -110,6 +119,14 @@ def identify_one(name, rig, rigscope, extra):
         if tmp:
             os.unlink(tmp)
     return [("failed", row)]
+
+
+def batch_table(stdout):
+    """The `batch_table` of rigscope's JSON, or None."""
+    try:
+        return json.loads(stdout)["batch_table"]
+    except (ValueError, KeyError, TypeError):
+        return None
 
 
 def start_time(path, rigscope):
@@ -164,9 +181,17 @@ def main():
     ap.add_argument("--rig", required=True, help="a rig file or shipped rig name")
     ap.add_argument("--out", required=True, help="the Parquet table (a directory)")
     ap.add_argument("--rigscope", default="rigscope", help="the rigscope binary")
+    ap.add_argument("--window-s", type=float, help="fit each window of this many seconds")
+    ap.add_argument("--step-s", type=float, help="--window-s: from one window's start to the next")
     ap.add_argument("--partitions", type=int, help="Spark tasks (default: one per recording)")
     ap.add_argument("--master", default=None, help="Spark master (default: spark-submit's, else local[*])")
     args = ap.parse_args(argv)
+    if args.step_s is not None and args.window_s is None:
+        sys.exit("spark_identify: --step-s needs --window-s")
+    if args.window_s is not None:
+        extra = ["--window-s", repr(args.window_s), "--cold-starts", *extra]
+        if args.step_s is not None:
+            extra = ["--step-s", repr(args.step_s), *extra]
     names = recordings(args)
     if not names:
         sys.exit("spark_identify: no recordings (give them as arguments or --list)")
@@ -210,6 +235,12 @@ def main():
     table.write.mode("overwrite").parquet(args.out)
     failed = results.filter(lambda r: r[0] == "failed").map(lambda r: r[1]).collect()
     fitted = results.filter(lambda r: r[0] == "ok").map(lambda r: len(r[2])).collect()
+    # Rows with an error (failed windows) fail the job too, as the batch.
+    bad_rows = (
+        results.filter(lambda r: r[0] == "ok")
+        .flatMap(lambda r: [(row["file"], row["from_s"], row["error"]) for row in r[2] if row.get("error")])
+        .collect()
+    )
     spark.stop()
     print(
         f"{len(names)} recording(s): {len(fitted)} fitted ({sum(fitted)} rows), "
@@ -218,7 +249,9 @@ def main():
     )
     for row in failed:
         print(f"{row['file']}: FAILED: {row['error']}", file=sys.stderr)
-    sys.exit(1 if failed else 0)
+    for file, from_s, why in bad_rows:
+        print(f"{file} from {from_s} s: FAILED: {why}", file=sys.stderr)
+    sys.exit(1 if failed or bad_rows else 0)
 
 
 if __name__ == "__main__":

@@ -69,8 +69,11 @@ each parameter with std and 95 % interval, NRMSE per output quantity, mean tempe
 and goes on (the exit code is then 1), and resumes: a file already in --out with the same
 content hash is not refitted. A .parquet table is written when the batch ends (its rows wait in
 a hidden .NAME.partial.csv beside it, which a stopped batch leaves and the next run resumes
-from). With --format json a single-file identify adds `batch_table`: the rows and typed columns
---batch writes for that file (examples/spark_identify.py maps it over a fleet with PySpark).
+from). With --window-s each recording is streamed window by window as a single-file
+--window-s is (an .mcap in bounded memory), every window fitted cold (--cold-starts). With
+--format json a single-file identify adds `batch_table`: the rows and typed columns --batch
+writes for that file (with --window-s --cold-starts, its window rows; examples/spark_identify.py
+maps it over a fleet with PySpark).
 
 --modal is the impact-hammer test instead (thesis Fig 3.6-3.7): no fit, no model; the hammer
 force (quantity impact_force, else force, or --input) in, every acceleration channel of its
@@ -80,7 +83,9 @@ frequency, half-power loss factor (eq 3.9) and damping ratio.
 --window-s W fits each W-second window in turn (every --step-s, default W): one row per window
 as a table, --format csv, or --format json ({\"windows\":[{\"from_s\",\"to_s\",\"parameters\",\"fit\",...}]}),
 progress on stderr. Each window starts from the previous window's estimate unless that one failed
-or did not converge. An .mcap is streamed chunk by chunk, so memory is bounded by one window
+or did not converge (--cold-starts: from the rig's values). A read error (a damaged chunk) keeps
+the windows fitted before it: they are printed, and the JSON's batch_table gets an error row for
+the rest. An .mcap is streamed chunk by chunk, so memory is bounded by one window
 whatever the recording's length; .csv, .wav and .log files are decoded whole first. A window that
 cannot be fitted (too few samples, a flat channel, a gap over all of it) is a row with its reason,
 and the exit code is 1 when any window failed. A temperature channel gets its window mean in each
@@ -161,6 +166,11 @@ pub struct IdentifyArgs {
     /// the window length, windows side by side).
     #[arg(long, value_name = "SECONDS", requires = "window_s")]
     pub step_s: Option<f64>,
+    /// --window-s: fit every window from the rig's values, as --batch
+    /// does, not from the previous window's estimate (slower; each row
+    /// then depends on its window alone).
+    #[arg(long, requires = "window_s")]
+    pub cold_starts: bool,
     /// Most samples one fit (without --window-s) takes; a longer recording
     /// or slice is refused. Default: 1000000 / the number of output
     /// channels (100000 samples with 10 outputs, 333333 with 3), about

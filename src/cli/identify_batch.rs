@@ -15,7 +15,7 @@ use rigscope::identify::batch::{
 };
 use rigscope::identify::{
     self, DEFAULT_KEYS, Dataset, FitChannels, Identification, Options, TemperatureChannel,
-    parameter_name,
+    WindowSpan, parameter_name,
 };
 use rigscope::model::Model;
 use rigscope::recording::{ChannelGroup, SampleBlock, recording_info_from, utc};
@@ -24,15 +24,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// One fitted (or failed) row, owned, as a worker hands it back.
-struct RowData {
-    key: RowKey,
-    fit: Result<Identification, String>,
-    quantities: Vec<(String, String)>,
-    temperature_mean: Option<f64>,
-    road: RoadCells,
+pub(super) struct RowData {
+    pub key: RowKey,
+    pub fit: Result<Identification, String>,
+    pub quantities: Vec<(String, String)>,
+    pub temperature_mean: Option<f64>,
+    pub road: RoadCells,
     /// Why the road estimate failed (the fit did not: the row is kept,
     /// its road columns null).
-    road_error: Option<String>,
+    pub road_error: Option<String>,
 }
 
 /// What became of one file.
@@ -48,15 +48,16 @@ enum Outcome {
 }
 
 /// What every worker shares.
-struct Job<'a> {
-    rig: &'a Rig,
-    options: &'a Options,
-    keys_given: bool,
-    window: Option<(f64, f64)>,
+pub(super) struct Job<'a> {
+    pub rig: &'a Rig,
+    pub options: &'a Options,
+    pub keys_given: bool,
+    /// `--window-s`: each file's windows, streamed.
+    pub span: Option<WindowSpan>,
     /// (file, content hash) already in the table: whether it failed.
     done: &'a BTreeMap<(String, String), bool>,
     max_fit_samples: Option<usize>,
-    road_segment_m: f64,
+    pub road_segment_m: f64,
 }
 
 pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<()> {
@@ -82,7 +83,9 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
         rig,
         options,
         keys_given: !args.fit.is_empty(),
-        window: args.window_s.map(|w| (w, args.step_s.unwrap_or(w))),
+        span: (args.window_s)
+            .map(|w| super::identify_windows::window_span(args, w))
+            .transpose()?,
         done: &done,
         max_fit_samples: args.max_fit_samples,
         road_segment_m: args.road_segment_m,
@@ -190,11 +193,37 @@ pub(super) fn file_table(
         };
         rows.push(serde_json::Value::Object(row.to_json(&params)));
     }
-    let columns: Vec<serde_json::Value> = batch::columns(&params)
+    Ok(typed_table(&params, rows))
+}
+
+/// `{"columns": [{name, type}], "rows": rows}` over `params`' columns.
+fn typed_table(params: &[String], rows: Vec<serde_json::Value>) -> serde_json::Value {
+    let columns: Vec<serde_json::Value> = batch::columns(params)
         .into_iter()
         .map(|c| serde_json::json!({"name": c, "type": ColumnType::of(&c).name()}))
         .collect();
-    Ok(serde_json::json!({ "columns": columns, "rows": rows }))
+    serde_json::json!({ "columns": columns, "rows": rows })
+}
+
+/// The `batch_table` of a single-file `identify --window-s --format
+/// json`: its window rows as `--batch --window-s` writes them.
+pub(super) fn rows_table(
+    args: &IdentifyArgs,
+    rig: &Rig,
+    rows: &[RowData],
+) -> Result<serde_json::Value> {
+    let keys: Vec<String> = (args.fit.iter())
+        .map(|k| super::identify::dotted_key(rig, k))
+        .collect::<Result<_>>()?;
+    let options = Options {
+        keys,
+        ..Options::default()
+    };
+    let params = parameter_columns(&options, !args.fit.is_empty());
+    let rows = (rows.iter())
+        .map(|r| serde_json::Value::Object(as_row(r).to_json(&params)))
+        .collect();
+    Ok(typed_table(&params, rows))
 }
 
 /// A corner's road columns from its summary in the road report.
@@ -208,26 +237,22 @@ fn road_cells(c: &RoadSummary) -> RoadCells {
 
 /// The road columns of one fitted slice: null without a `vehicle_speed`
 /// channel or off a road-test corner (a fit of no suspension stage); the
-/// road report of `identify` over the slice else.
-fn slice_road(
-    job: &Job,
+/// road report of `identify` over the slice else (counted from the fit
+/// group's entry of `starts`, else its first block's first sample).
+pub(super) fn slice_road(
+    rig: &Rig,
     plan: &FitChannels,
     result: &Identification,
     data: (&[ChannelGroup], &[SampleBlock]),
     slice: (Option<f64>, Option<f64>),
+    starts: &[Option<i64>],
+    segment_m: f64,
 ) -> Result<RoadCells> {
     if plan.stage.is_none() || !super::identify_road::has_speed(data.0) {
         return Ok(RoadCells::default());
     }
-    // The groups are read whole here: the slice counts from the first block.
-    let report = super::identify_road::report(
-        job.rig,
-        &[(plan, result)],
-        data,
-        slice,
-        &[],
-        job.road_segment_m,
-    )?;
+    let fits = [(plan, result)];
+    let report = super::identify_road::report(rig, &fits, data, slice, starts, segment_m)?;
     Ok(report
         .as_ref()
         .and_then(|r| r.corners.first())
@@ -364,22 +389,29 @@ fn note(tally: &mut Tally, k: usize, n: usize, path: &Path, outcome: &Outcome) {
             );
             for r in bad {
                 let why = r.fit.as_ref().err().cloned().unwrap_or_default();
-                let at = format!(
-                    "{shown} corner {:?} {}-{} s",
-                    r.key.corner, r.key.from_s, r.key.to_s
-                );
+                let at = format!("{shown} corner {:?} {}", r.key.corner, span(&r.key));
                 tally.failed.push(format!("{at}: {why}"));
             }
             for r in rows {
                 if let Some(why) = &r.road_error {
                     tally.road_failed += 1;
                     eprintln!(
-                        "[{k}/{n}] {shown} corner {:?} {}-{} s: no road: {why}",
-                        r.key.corner, r.key.from_s, r.key.to_s
+                        "[{k}/{n}] {shown} corner {:?} {}: no road: {why}",
+                        r.key.corner,
+                        span(&r.key)
                     );
                 }
             }
         }
+    }
+}
+
+/// A row's slice as the progress says it: `from-to s`, or `from s on`.
+fn span(key: &RowKey) -> String {
+    if key.to_s.is_finite() {
+        format!("{}-{} s", key.from_s, key.to_s)
+    } else {
+        format!("{} s on", key.from_s)
     }
 }
 
@@ -422,8 +454,11 @@ fn fit_file(job: &Job, path: &Path) -> Outcome {
 
 /// Every corner's (or the whole rig's) rows of one readable file.
 fn fit_recording(job: &Job, path: &Path, key: &RowKey) -> Result<Vec<RowData>> {
-    // Only the fitted groups (and the temperature's), whole: each row's
-    // fit refuses more samples than it takes (`fit_slice`).
+    if let Some(span) = job.span {
+        return super::identify_batch_windows::fit_windows(job, path, key, span);
+    }
+    // Only the fitted groups (and the temperature's), whole: the fit
+    // refuses more samples than it takes (`fit_slice`).
     let wanted = Wanted {
         slice: Default::default(),
         limit: None,
@@ -444,40 +479,9 @@ fn fit_recording(job: &Job, path: &Path, key: &RowKey) -> Result<Vec<RowData>> {
             .copied()
             .unwrap_or("")
             .to_string();
-        for slice in windows(job.window, &blocks, plan.group) {
-            rows.push(fit_slice(job, plan, (&groups, &blocks), slice, key.clone()));
-        }
+        rows.push(fit_slice(job, plan, (&groups, &blocks), (None, None), key));
     }
     Ok(rows)
-}
-
-/// The `(from_s, to_s)` slices of the fit: the whole record, or each
-/// window over the group's span.
-fn windows(
-    window: Option<(f64, f64)>,
-    blocks: &[SampleBlock],
-    group: usize,
-) -> Vec<(Option<f64>, Option<f64>)> {
-    let Some((len_s, step_s)) = window else {
-        return vec![(None, None)];
-    };
-    let t = || {
-        blocks
-            .iter()
-            .filter(|b| usize::from(b.group) == group)
-            .flat_map(|b| b.t_source_ns.iter().copied())
-    };
-    let (Some(first), Some(last)) = (t().min(), t().max()) else {
-        return vec![(None, None)];
-    };
-    let span_s = (last - first) as f64 * 1e-9;
-    let mut out = Vec::new();
-    let mut from = 0.0;
-    while from + len_s <= span_s + 1e-9 || out.is_empty() {
-        out.push((Some(from), Some(from + len_s)));
-        from += step_s.max(1e-9);
-    }
-    out
 }
 
 fn fit_slice(
@@ -513,7 +517,15 @@ fn fit_slice(
     // The groups are read whole here: each slice counts from the first block.
     let temperature_mean = temperature_mean((groups, blocks), &[], plan.group, slice);
     let (road, road_error) = match &fit {
-        Ok(r) => match slice_road(job, plan, r, (groups, blocks), slice) {
+        Ok(r) => match slice_road(
+            job.rig,
+            plan,
+            r,
+            (groups, blocks),
+            slice,
+            &[],
+            job.road_segment_m,
+        ) {
             Ok(road) => (road, None),
             Err(e) => (RoadCells::default(), Some(format!("{e:#}"))),
         },
@@ -570,21 +582,23 @@ fn outcome_rows(outcome: &Outcome) -> Vec<Row<'_>> {
         Outcome::Broken(r) => vec![r.as_ref()],
         Outcome::Fitted(rows) => rows.iter().collect(),
     };
-    rows.into_iter()
-        .map(|r| Row {
-            key: r.key.clone(),
-            fit: r.fit.as_ref().map_err(Clone::clone),
-            quantities: r.quantities.clone(),
-            temperature_mean: r.temperature_mean,
-            road: r.road.clone(),
-        })
-        .collect()
+    rows.into_iter().map(as_row).collect()
+}
+
+fn as_row(r: &RowData) -> Row<'_> {
+    Row {
+        key: r.key.clone(),
+        fit: r.fit.as_ref().map_err(Clone::clone),
+        quantities: r.quantities.clone(),
+        temperature_mean: r.temperature_mean,
+        road: r.road.clone(),
+    }
 }
 
 /// A file's content hash, read in 1 MiB pieces (a whole recording is
 /// never held), and an `.mcap`'s start time from its summary ("" when it
 /// has none or is not an `.mcap`).
-fn hash_and_start(path: &Path) -> std::io::Result<(String, String)> {
+pub(super) fn hash_and_start(path: &Path) -> std::io::Result<(String, String)> {
     use std::fs::File;
     use std::io::Read;
     let mut file = File::open(path)?;

@@ -7,6 +7,7 @@
 
 use super::frf::sig;
 use super::identify::{Format, IdentifyArgs, load};
+use super::identify_batch_windows::WindowRows;
 use anyhow::{Context, Result, bail};
 use rigscope::identify::windows::{csv_header, csv_row};
 use rigscope::identify::{FitChannels, Options, WindowFit, WindowSpan, Windows, parameter_name};
@@ -30,7 +31,7 @@ fn span_ns(flag: &str, s: f64, zero_ok: bool) -> Result<i64> {
 }
 
 /// The span from the flags.
-fn window_span(args: &IdentifyArgs, window_s: f64) -> Result<WindowSpan> {
+pub(super) fn window_span(args: &IdentifyArgs, window_s: f64) -> Result<WindowSpan> {
     let window_ns = span_ns("--window-s", window_s, false)?;
     let step_ns = match args.step_s {
         Some(s) => span_ns("--step-s", s, false)?,
@@ -121,75 +122,79 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
     let span = window_span(args, window_s)?;
     let file = &args.file;
     let ss = Model::from_rig(rig)?.ss;
-    let mcap = file.extension().and_then(|e| e.to_str()) == Some("mcap");
-    let (groups, decoded) = if mcap {
-        (
-            super::recordings::open_recording(file)?.groups().to_vec(),
-            None,
-        )
-    } else {
-        let (groups, blocks) = load(file, rig)?;
-        (groups, Some(blocks))
-    };
+    let (groups, decoded) = open(file, rig)?;
     let plan =
         FitChannels::find_input(rig, &groups).with_context(|| format!("{}", file.display()))?;
     let options = &plan.options(rig, options, !args.fit.is_empty());
     if plan.stage.is_some() {
         eprintln!("{}", plan.describe());
     }
-    let t0 = match &decoded {
-        None => super::recordings::open_recording(file)?
-            .first_sample_ns(Some(plan.group as u16))
-            .with_context(|| format!("reading {}", file.display()))?,
-        Some(blocks) => first_sample(blocks, plan.group),
-    };
-    let Some(t0) = t0 else {
+    let Some(t0) = first_sample(file, decoded.as_deref(), plan.group)? else {
         bail!(
             "{}: group {} holds no samples",
             file.display(),
             groups[plan.group].name
         );
     };
+    let json = args.format == Format::Json;
     let mut windows = Windows::new(rig, &ss, &plan, options, &groups, span, t0);
+    if args.cold_starts {
+        windows = windows.cold_starts();
+    }
+    let mut plans = [PlanWindows::new(windows, t0, span)];
     let mut printer = Printer {
         format: args.format,
         names: (options.keys.iter())
             .map(|k| parameter_name(k, options.stage))
             .collect(),
-        temperature: windows.temperature_channel().map(|t| t.unit.clone()),
+        temperature: plans[0]
+            .windows
+            .temperature_channel()
+            .map(|t| t.unit.clone()),
         json: Vec::new(),
     };
-    describe(file, &groups, &plan, &windows, span);
+    describe(file, &groups, &plan, &plans[0].windows, span);
     let mut out = std::io::stdout().lock();
-    if args.format != Format::Json {
+    if !json {
         writeln!(out, "{}", printer.header())?;
     }
+    // The rows `--batch` writes, for `batch_table` (JSON only: the road's
+    // blocks are kept for them).
+    let mut table = match json {
+        true => {
+            let key = super::identify_batch_windows::file_key(args, rig)?;
+            let segment_m = args.road_segment_m;
+            Some(WindowRows::new(
+                rig,
+                &groups,
+                vec![&plan],
+                &plans,
+                &key,
+                segment_m,
+            )?)
+        }
+        false => None,
+    };
+    let mut recent = Recent::new(table.as_ref().map_or(&[][..], |t| t.road_groups()));
     let mut tally = Tally::default();
-    let mut drain = |windows: &mut Windows, out: &mut dyn std::io::Write| -> Result<()> {
-        loop {
-            let started = Instant::now();
-            let Some(w) = windows.next_window() else {
-                return Ok(());
-            };
+    let read = feed(
+        file,
+        decoded.as_deref(),
+        &mut plans,
+        &mut recent,
+        &mut |i, w, started, blocks| {
             tally.note(&w, started);
+            if let Some(t) = &mut table {
+                t.window(i, &w, blocks);
+            }
             if let Some(line) = printer.row(w) {
                 writeln!(out, "{line}")?;
                 out.flush()?;
             }
-        }
-    };
-    match decoded {
-        Some(blocks) => {
-            for b in &blocks {
-                windows.push(b);
-                drain(&mut windows, &mut out)?;
-            }
-        }
-        None => stream(file, t0, span, &mut windows, &mut |w| drain(w, &mut out))?,
-    }
-    windows.end();
-    drain(&mut windows, &mut out)?;
-    if let Some(left) = windows.left_out() {
+            Ok(())
+        },
+    );
+    if let Some(left) = plans[0].windows.left_out() {
         eprintln!(
             "the data end {} s into the window from {} s ({} samples): under half a window, left out",
             sig(left.duration_s),
@@ -197,50 +202,206 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options, window_s: f
             left.samples
         );
     }
-    if args.format == Format::Json {
+    // A read that failed before any window: no table, the error alone
+    // (as the batch's error row of an unreadable file).
+    let table = table.filter(|t| read.is_ok() || !t.rows.is_empty());
+    if let Some(mut t) = table {
+        if let Err(e) = &read {
+            t.unread(&plans, e);
+        }
+        let batch_table = super::identify_batch::rows_table(args, rig, &t.rows)?;
         // A struct, not `json!`: keys keep their order (from_s, to_s,
         // parameters in fit order, fit, ...).
         #[derive(serde::Serialize)]
         struct Report<'a> {
             windows: &'a [WindowFit],
+            batch_table: serde_json::Value,
         }
         let report = Report {
             windows: &printer.json,
+            batch_table,
         };
         writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
     }
+    read?;
     tally.conclude(file)
 }
 
-/// Streams the fit's span of an `.mcap` into `windows`, draining after
-/// each block.
-fn stream(
+/// A file's groups, and its blocks unless it is an `.mcap` (streamed).
+pub(super) fn open(
     file: &Path,
-    t0: i64,
-    span: WindowSpan,
-    windows: &mut Windows,
-    drain: &mut dyn FnMut(&mut Windows) -> Result<()>,
-) -> Result<()> {
-    let rec = super::recordings::open_recording(file)?;
-    let window = Window {
-        from_ns: Some(t0.saturating_add(span.from_ns)),
-        to_ns: span.to_ns.map(|to| t0.saturating_add(to)),
-    };
-    for item in rec.read(window) {
-        if let Item::Block(b) = item.with_context(|| format!("reading {}", file.display()))? {
-            windows.push(&b);
-            drain(windows)?;
-        }
+    rig: &Rig,
+) -> Result<(Vec<ChannelGroup>, Option<Vec<SampleBlock>>)> {
+    if file.extension().and_then(|e| e.to_str()) == Some("mcap") {
+        let groups = super::recordings::open_recording(file)?.groups().to_vec();
+        return Ok((groups, None));
     }
-    Ok(())
+    let (groups, blocks) = load(file, rig)?;
+    Ok((groups, Some(blocks)))
 }
 
-fn first_sample(blocks: &[SampleBlock], group: usize) -> Option<i64> {
-    blocks
-        .iter()
-        .filter(|b| usize::from(b.group) == group)
-        .filter_map(|b| b.t_source_ns.first().copied())
-        .min()
+/// The first sample of `group`: of an `.mcap` by its chunk index, else
+/// of the decoded blocks.
+pub(super) fn first_sample(
+    file: &Path,
+    decoded: Option<&[SampleBlock]>,
+    group: usize,
+) -> Result<Option<i64>> {
+    match decoded {
+        Some(blocks) => Ok(blocks
+            .iter()
+            .filter(|b| usize::from(b.group) == group)
+            .filter_map(|b| b.t_source_ns.first().copied())
+            .min()),
+        None => super::recordings::open_recording(file)?
+            .first_sample_ns(Some(group as u16))
+            .with_context(|| format!("reading {}", file.display())),
+    }
+}
+
+/// One plan's windows over a recording, the fit group's first sample its
+/// span counts from, and where its next window starts.
+pub(super) struct PlanWindows<'a> {
+    pub windows: Windows<'a>,
+    pub t0: i64,
+    span: WindowSpan,
+    /// The next window's start, ns from `t0`.
+    pub next_from_ns: i64,
+}
+
+impl<'a> PlanWindows<'a> {
+    pub fn new(windows: Windows<'a>, t0: i64, span: WindowSpan) -> PlanWindows<'a> {
+        PlanWindows {
+            windows,
+            t0,
+            span,
+            next_from_ns: span.from_ns,
+        }
+    }
+}
+
+/// The blocks of some groups (the road's: its corner and speed groups)
+/// that a window still open can need: those ending at or after the
+/// earliest open window's start, and the one before that of each group
+/// (a slower speed channel is interpolated from its neighbours). Bounded
+/// by a window and a step of those groups, never by the recording.
+pub(super) struct Recent {
+    kept: Vec<usize>,
+    pub blocks: Vec<SampleBlock>,
+}
+
+impl Recent {
+    pub fn new(groups: &[usize]) -> Recent {
+        Recent {
+            kept: groups.to_vec(),
+            blocks: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, b: &SampleBlock) {
+        if self.kept.contains(&usize::from(b.group)) {
+            self.blocks.push(b.clone());
+        }
+    }
+
+    /// Drops what no window from `from_ns` (absolute) on needs.
+    fn trim(&mut self, from_ns: i64) {
+        let ends_before = |b: &SampleBlock| b.t_source_ns.last().is_none_or(|&t| t < from_ns);
+        let mut last_before = std::collections::BTreeMap::new();
+        for (i, b) in self.blocks.iter().enumerate() {
+            if ends_before(b) {
+                last_before.insert(b.group, i);
+            }
+        }
+        let mut i = 0;
+        self.blocks.retain(|b| {
+            i += 1;
+            !ends_before(b) || last_before.get(&b.group) == Some(&(i - 1))
+        });
+    }
+}
+
+/// Takes each finished window: its plan's index, the fit, when its fit
+/// started and the recent road blocks.
+pub(super) type Done<'f> = dyn FnMut(usize, WindowFit, Instant, &[SampleBlock]) -> Result<()> + 'f;
+
+/// Streams `file` into every plan's windows in one pass (an `.mcap`
+/// chunk by chunk from the earliest window on; another format from its
+/// `decoded` blocks), handing each window to `done` (the plan's index,
+/// the fit, when its fit started, and `recent`'s blocks) as it completes,
+/// then the windows left open when the data end. A read error stops it:
+/// the windows handed out so far stand, and `next_from_ns` says where
+/// each plan stopped.
+pub(super) fn feed(
+    file: &Path,
+    decoded: Option<&[SampleBlock]>,
+    plans: &mut [PlanWindows],
+    recent: &mut Recent,
+    done: &mut Done,
+) -> Result<()> {
+    let mut push = |b: &SampleBlock, plans: &mut [PlanWindows]| -> Result<()> {
+        for p in plans.iter_mut() {
+            p.windows.push(b);
+        }
+        recent.push(b);
+        drain(plans, recent, done)
+    };
+    match decoded {
+        Some(blocks) => {
+            for b in blocks {
+                push(b, plans)?;
+            }
+        }
+        None => {
+            let rec = super::recordings::open_recording(file)?;
+            for item in rec.read(read_window(plans)) {
+                if let Item::Block(b) =
+                    item.with_context(|| format!("reading {}", file.display()))?
+                {
+                    push(&b, plans)?;
+                }
+            }
+        }
+    }
+    for p in plans.iter_mut() {
+        p.windows.end();
+    }
+    drain(plans, recent, done)
+}
+
+/// What the plans' windows span, absolute: from the earliest start to
+/// the latest end (open when one has none).
+fn read_window(plans: &[PlanWindows]) -> Window {
+    let start = |p: &PlanWindows| p.t0.saturating_add(p.span.from_ns);
+    let end = |p: &PlanWindows| p.span.to_ns.map(|to| p.t0.saturating_add(to));
+    Window {
+        from_ns: plans.iter().map(start).min(),
+        to_ns: plans
+            .iter()
+            .map(end)
+            .try_fold(i64::MIN, |a, e| e.map(|e| a.max(e))),
+    }
+}
+
+/// Hands out every window complete now, then trims `recent`.
+fn drain(plans: &mut [PlanWindows], recent: &mut Recent, done: &mut Done) -> Result<()> {
+    let mut any = false;
+    for (i, p) in plans.iter_mut().enumerate() {
+        loop {
+            let started = Instant::now();
+            let Some(w) = p.windows.next_window() else {
+                break;
+            };
+            p.next_from_ns = p.next_from_ns.saturating_add(p.span.step_ns);
+            done(i, w, started, &recent.blocks)?;
+            any = true;
+        }
+    }
+    if any && !recent.kept.is_empty() {
+        let open = plans.iter().map(|p| p.t0.saturating_add(p.next_from_ns));
+        recent.trim(open.min().unwrap_or(i64::MAX));
+    }
+    Ok(())
 }
 
 /// What is fitted, on stderr.

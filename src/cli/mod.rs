@@ -10,6 +10,7 @@ pub mod frf;
 pub mod identify;
 pub mod identify_batch;
 mod identify_batch_table;
+mod identify_batch_windows;
 pub mod identify_corners;
 mod identify_drift;
 pub mod identify_joint;

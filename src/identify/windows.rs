@@ -176,6 +176,8 @@ pub struct Windows<'a> {
     /// Latest fit-group sample seen, ns (absolute).
     latest_ns: Option<i64>,
     ended: bool,
+    /// Whether a window starts from the previous window's estimate.
+    warm_starts: bool,
     warm: Option<super::WarmStart>,
     left_out: Option<LeftOut>,
 }
@@ -224,9 +226,18 @@ impl<'a> Windows<'a> {
             next_from_ns: span.from_ns,
             latest_ns: None,
             ended: false,
+            warm_starts: true,
             warm: None,
             left_out: None,
         }
+    }
+
+    /// Every window fitted from the rig's values, as a single fit is, not
+    /// from the previous window's estimate: each row then depends on its
+    /// window alone (`identify --batch`).
+    pub fn cold_starts(mut self) -> Windows<'a> {
+        self.warm_starts = false;
+        self
     }
 
     /// The temperature channel found, if any.
@@ -346,7 +357,7 @@ impl<'a> Windows<'a> {
         } else {
             Vec::new()
         };
-        let warm = self.warm.take();
+        let warm = self.warm.take().filter(|_| self.warm_starts);
         let (result, warm_start) = if samples == 0 {
             (Err(WindowError::NoSamples), false)
         } else if samples < MIN_WINDOW_SAMPLES {

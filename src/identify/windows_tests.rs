@@ -107,6 +107,22 @@ fn each_window_recovers_its_half_of_a_bl_step() {
     }
     assert!(intervals[0][1] < intervals[1][0], "{intervals:?}");
     assert_eq!((fits[1].from_s, fits[1].to_s), (10.0, 20.0));
+    // Cold starts: the second window's fit is the one it gets alone (a
+    // span from 10 s), not the warm refit.
+    let mut cold = Windows::new(&rig, &ss, &plan, &options, &groups, span, 0).cold_starts();
+    let cold = run_all(&mut cold, &blocks);
+    assert!(cold.iter().all(|w| !w.warm_start), "{cold:?}");
+    let alone = WindowSpan {
+        from_ns: 10_000_000_000,
+        ..span
+    };
+    let mut alone = Windows::new(&rig, &ss, &plan, &options, &groups, alone, 0);
+    let alone = run_all(&mut alone, &blocks);
+    assert_eq!(cold[1].result, alone[0].result);
+    assert_ne!(
+        cold[1].result, fits[1].result,
+        "the warm refit is another fit"
+    );
 }
 
 /// 1 kHz rows of (base, voltage, temperature = row time in ms).
