@@ -93,6 +93,7 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    reuse_freed_memory();
     let tally = run_workers(&job, &files, jobs.max(1), |outcome| {
         table.write(&outcome_rows(outcome), &params)
     })?;
@@ -127,6 +128,29 @@ pub(super) fn run(args: &IdentifyArgs, rig: &Rig, options: &Options) -> Result<(
     }
     Ok(())
 }
+
+/// Keeps freed memory in the process for the next fit. Each fit allocates
+/// and frees the same buffers of a few MB (a 60 s, 1 kHz recording's
+/// columns, residuals and Jacobian); by default glibc hands those back to
+/// the kernel at each free (mmap above its threshold, and trimming the
+/// heap top), so the next fit faults every page in again. Measured on 20
+/// recordings of 60 s with --jobs 2 (`.ci/bench-batch`): 156,000 page
+/// faults and 2.3-2.5 CPU s before, 21,000 and 1.9-2.1 CPU s with this, the
+/// same table. Allocations over 32 MiB (glibc's largest threshold) are
+/// still mapped and unmapped.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn reuse_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters, before the worker
+    // threads start. A refusal (0) leaves glibc's defaults: slower, no
+    // other change.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn reuse_freed_memory() {}
 
 /// One fit of a single-file `identify`: its plan, result and data.
 pub(super) type FileFit<'a> = (&'a FitChannels, &'a Identification, &'a [Dataset]);
