@@ -484,3 +484,49 @@ impl Tally {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn block(group: u16, times_ms: &[i64]) -> SampleBlock {
+        let mut b = SampleBlock::new(group, 0, 0);
+        for &t in times_ms {
+            b.push_row(t * 1_000_000, &[t as f64]);
+        }
+        b
+    }
+
+    fn held(r: &Recent) -> Vec<(u16, i64)> {
+        let first_ms = |b: &SampleBlock| b.t_source_ns[0] / 1_000_000;
+        r.blocks.iter().map(|b| (b.group, first_ms(b))).collect()
+    }
+
+    #[test]
+    fn recent_keeps_its_groups_open_blocks_and_the_one_before_each() {
+        // Groups 0 (the corner, 1 kHz) and 1 (a slower speed) are kept,
+        // group 2 is not.
+        let mut r = Recent::new(&[0, 1]);
+        let blocks = [
+            block(0, &[0, 1]),
+            block(1, &[0]),
+            block(0, &[2, 3]),
+            block(2, &[2]),
+            block(1, &[3]),
+            block(0, &[4, 5]),
+            block(1, &[6]),
+        ];
+        for b in &blocks {
+            r.push(b);
+        }
+        assert_eq!(held(&r).len(), 6);
+        // The next window opens at 4 ms: group 0's block ending at 3 ms
+        // and group 1's at 3 ms stay (the speed's neighbours before it),
+        // the earlier ones go.
+        r.trim(4_000_000);
+        assert_eq!(held(&r), [(0, 2), (1, 3), (0, 4), (1, 6)]);
+        // Trimming again at the same start drops nothing more.
+        r.trim(4_000_000);
+        assert_eq!(held(&r).len(), 4);
+    }
+}
