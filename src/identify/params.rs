@@ -128,7 +128,15 @@ impl ParamSpace {
     /// The rig with the keys set to `values`.
     pub fn rig(&self, values: &[f64]) -> Result<Rig, IdentifyError> {
         let mut rig = self.base.clone();
-        for (j, (key, &v)) in self.keys.iter().zip(values).enumerate() {
+        // The keys without a shortcut first: each re-parses the rig from
+        // its text, which would undo a field set in place before it.
+        let parsed = |j: &usize| !self.direct[*j];
+        let direct = |j: &usize| self.direct[*j];
+        for j in (0..self.keys.len())
+            .filter(parsed)
+            .chain((0..self.keys.len()).filter(direct))
+        {
+            let (key, v) = (&self.keys[j], values[j]);
             if !(self.direct[j] && set_field(&mut rig, key, v)) {
                 rig = rig
                     .with_value(key, v)
@@ -213,6 +221,25 @@ mod tests {
 
     fn keys() -> Vec<String> {
         DEFAULT_KEYS.iter().map(|k| k.to_string()).collect()
+    }
+
+    #[test]
+    fn a_key_set_in_place_survives_a_parsed_key_after_it() {
+        // `--fit k2_n_per_m,bl_tm` on the indirect drive: bl_tm is parsed
+        // (the loss damping follows from it), k2 set in place.
+        let keys = ["model.k2_n_per_m", "harvester.bl_tm"].map(String::from);
+        let space = ParamSpace::new(&rig("rigs/quarter-car-indirect.toml"), &keys, None).unwrap();
+        assert_eq!(space.direct, vec![true, false]);
+        let values = [31000.0, 5.0];
+        let fast = space.model(&values).unwrap();
+        let mut slow = space.base.clone();
+        for (k, v) in keys.iter().zip(values) {
+            slow = slow.with_value(k, v).unwrap();
+        }
+        assert!(same_realisation(
+            &fast.ss,
+            &Model::from_rig(&slow).unwrap().ss
+        ));
     }
 
     #[test]
