@@ -192,3 +192,182 @@ fn the_demo_view_draws_no_live_estimate_from_an_unexcited_window() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Every text line (`TextLog`) of a saved view: (entity, time, text).
+fn read_rrd_texts(path: &Path) -> Vec<(String, i64, String)> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::fs::File::open(path).expect("open rrd");
+    let text = rerun::archetypes::TextLog::descriptor_text().component;
+    let mut out = Vec::new();
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decode") else {
+            continue;
+        };
+        if store.kind() != rerun::StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+        let times: Vec<i64> = (chunk.timelines().get(&rerun::TimelineName::from("time")))
+            .map(|t| t.times_raw().to_vec())
+            .unwrap_or_default();
+        let entity = chunk.entity_path().to_string();
+        for (row, lines) in chunk.iter_slices::<String>(text).enumerate() {
+            let t = times.get(row).copied().unwrap_or(i64::MIN);
+            out.extend(lines.iter().map(|s| (entity.clone(), t, s.to_string())));
+        }
+    }
+    out
+}
+
+/// The live road panel of a full-car road test (`rigs/full-car-road.toml`
+/// on a class C road at 40 km/h, 30 s: 333 m, segments 0-100, 100-200 and
+/// 200-333 m, the last 33 m joined as the report joins them) in a saved
+/// view: the speed, each corner's class per segment with its G_d(n0) and
+/// its power are the report's (`identify --format json`) within the
+/// rounding they are printed with. Before the panel, the view had no
+/// `road/` entity at all.
+#[test]
+fn a_road_tests_saved_view_holds_speed_class_and_power_per_corner_as_the_report() {
+    use rigscope::format::sig;
+    let dir = scratch("road");
+    let rig = concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/full-car-road.toml");
+    let (mcap, rrd) = (dir.join("full.mcap"), dir.join("full.rrd"));
+    let o = rigscope(&[
+        "simulate",
+        "--rig",
+        rig,
+        "--excitation",
+        "road:class=C,speed_kmh=40,seed=7",
+        "--duration-s",
+        "30",
+        "--rate-hz",
+        "1000",
+        "--out",
+        mcap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = rigscope(&[
+        "identify",
+        mcap.to_str().unwrap(),
+        "--rig",
+        rig,
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let target = format!("save={}", rrd.display());
+    let o = rigscope(&[
+        "replay",
+        mcap.to_str().unwrap(),
+        "--rig",
+        rig,
+        "--max-speed",
+        "--viewer",
+        &target,
+    ]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{said}");
+    let (series, _) = read_rrd(&rrd);
+    let texts = read_rrd_texts(&rrd);
+    let road = &report["road"];
+    let rec = read_recording(&std::fs::read(&mcap).unwrap()).unwrap();
+    let mut voltage: BTreeMap<String, Vec<(i64, f64)>> = BTreeMap::new();
+    let channels = &rec.groups[0].channels;
+    for b in &rec.blocks {
+        for (c, ch) in channels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.quantity == "voltage")
+        {
+            let column = b
+                .t_source_ns
+                .iter()
+                .copied()
+                .zip(b.column(c, channels.len()));
+            voltage.entry(ch.name.clone()).or_default().extend(column);
+        }
+    }
+    // The speed: about 40 km/h (0.1 km/h of noise), its mean the report's.
+    let speed = series.get("/road/speed").expect("road/speed");
+    assert!(speed.len() > 100, "{}", speed.len());
+    let mean = speed.iter().map(|p| p.1).sum::<f64>() / speed.len() as f64;
+    let want = road["car"]["mean_speed_kmh"].as_f64().unwrap();
+    assert!((mean - want).abs() < 0.05, "{mean} km/h against {want}");
+    let labels = [
+        ("fl", "front left"),
+        ("fr", "front right"),
+        ("rl", "rear left"),
+        ("rr", "rear right"),
+    ];
+    let corners = road["corners"].as_array().unwrap();
+    assert_eq!(corners.len(), 4);
+    for (c, (leaf, label)) in corners.iter().zip(labels) {
+        assert_eq!(c["corner"], leaf);
+        let log: Vec<&str> = (texts.iter())
+            .filter(|(e, _, t)| e == "/road/segments" && t.starts_with(label))
+            .map(|(_, _, t)| t.as_str())
+            .collect();
+        let class = &series[&format!("/road/class/{leaf}")];
+        let segments = c["segments"].as_array().unwrap();
+        assert_eq!(segments.len(), 3, "{c}");
+        for s in segments {
+            let letter = s["class"].as_str().unwrap();
+            let line = format!(
+                "{label} {:.0}-{:.0} m: class {letter}, G_d(n0) {} m^3",
+                s["from_m"].as_f64().unwrap(),
+                s["to_m"].as_f64().unwrap(),
+                sig(s["gd_n0_m3"].as_f64().unwrap(), 2)
+            );
+            assert!(
+                log.iter().any(|l| l.starts_with(&line)),
+                "{line} in {log:#?}"
+            );
+            let index = ("ABCDEFGH".find(letter).unwrap() + 1) as f64;
+            assert!(class.iter().any(|p| p.1 == index), "{leaf}: {class:?}");
+        }
+        // The whole drive's power and energy per km, as the report's.
+        let total = format!(
+            "{label}: {:.0} m, 30001 samples, mean power {} W, {} J/km",
+            c["distance_m"].as_f64().unwrap(),
+            sig(c["mean_power_w"].as_f64().unwrap(), 3),
+            sig(c["energy_j_per_km"].as_f64().unwrap(), 3)
+        );
+        assert!(log.contains(&total.as_str()), "{total} in {log:#?}");
+        // The power once a block: the mean of u^2 / R (113 ohm) over the
+        // last second of the recorded voltage.
+        let power = &series[&format!("/road/power/{leaf}")];
+        assert!(power.len() > 500, "{}", power.len());
+        let volts = &voltage[&format!("v_load_{leaf}")];
+        for &(t, p) in power.iter().filter(|p| p.0 >= 1_000_000_000) {
+            let end = volts.partition_point(|v| v.0 <= t);
+            let want = volts[end - 1000..end]
+                .iter()
+                .map(|v| v.1 * v.1 / 113.0)
+                .sum::<f64>()
+                / 1000.0;
+            assert!(
+                (p / want - 1.0).abs() < 1e-9,
+                "{leaf} at {t} ns: {p} W against {want}"
+            );
+        }
+    }
+    // The car's: the corners' sum.
+    let car = &series["/road/power/car"];
+    assert_eq!(car.len(), series["/road/power/fl"].len());
+    for (k, &(t, p)) in car.iter().enumerate() {
+        let sum: f64 = labels
+            .iter()
+            .map(|(l, _)| series[&format!("/road/power/{l}")][k].1)
+            .sum();
+        assert!(
+            (p / sum - 1.0).abs() < 1e-12,
+            "car at {t} ns: {p} against {sum}"
+        );
+    }
+    // Per corner 0-100, 100-200, 200-300 m, and 200-333 m again with the
+    // last 33 m joined.
+    assert!(said.contains("road panel: 16 segments"), "{said}");
+    std::fs::remove_dir_all(&dir).ok();
+}

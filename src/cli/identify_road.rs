@@ -7,6 +7,7 @@
 
 use super::frf::sig;
 use anyhow::{Context, Result, bail};
+use rigscope::analysis::road::stream::Electrical;
 use rigscope::analysis::road::{self, CornerData, RoadReport, Settings, Signal, Tyre};
 use rigscope::identify::{FitChannels, Identification};
 use rigscope::model::Model;
@@ -14,8 +15,7 @@ use rigscope::recording::{ChannelGroup, SampleBlock};
 use rigscope::rig::Rig;
 use std::fmt::Write as _;
 
-/// The quantity of a vehicle speed channel (from CAN: m/s or km/h).
-pub const VEHICLE_SPEED: &str = "vehicle_speed";
+pub use rigscope::pipeline::road::{VEHICLE_SPEED, find_speed};
 
 /// One channel's times and values.
 type Column = (Vec<i64>, Vec<f64>);
@@ -38,16 +38,6 @@ fn columns(
         }
     }
     (t, out)
-}
-
-/// The group and column of the recording's (first) `vehicle_speed`
-/// channel, the one the road report reads.
-pub fn find_speed(groups: &[ChannelGroup]) -> Option<(usize, usize)> {
-    groups.iter().enumerate().find_map(|(g, grp)| {
-        (grp.channels.iter())
-            .position(|c| c.quantity == VEHICLE_SPEED)
-            .map(|c| (g, c))
-    })
 }
 
 /// Whether the recording has a `vehicle_speed` channel (its road can be
@@ -215,12 +205,15 @@ fn corner_data(
     }
     let load_ohm = Model::from_rig(&fitted)?.ss.load_resistance_ohm[h];
     let power = power_ch.map(|o| {
-        let x = pick(&v[2]);
-        let p = if o.quantity == "voltage" {
-            x.iter().map(|u| u * u / load_ohm).collect()
+        let kind = if o.quantity == "voltage" {
+            Electrical::Voltage
         } else {
-            x.iter().map(|i| i * i * load_ohm).collect()
+            Electrical::Current
         };
+        let p = pick(&v[2])
+            .iter()
+            .map(|x| kind.power_w(*x, load_ohm))
+            .collect();
         (o.name.clone(), p)
     });
     let body_values = pick(&v.swap_remove(1));

@@ -19,6 +19,7 @@ pub mod live_fit;
 pub mod overlay;
 pub mod pace;
 pub mod replay;
+pub mod road;
 pub mod sim;
 #[cfg(test)]
 pub(crate) mod tests;

@@ -44,6 +44,19 @@ pub trait Canvas: Send + Sync {
     fn is_lossless(&self) -> bool;
     /// A line in the events log (a warning when `warn`).
     fn log_note(&self, t_ns: i64, warn: bool, text: String);
+
+    // The live road panel (issue 15, `pipeline::road`): speed, road class
+    // and power per corner.
+    /// The vehicle speed, km/h, at source time `t_ns`.
+    fn log_road_speed(&self, t_ns: i64, speed_kmh: f64);
+    /// Corner `corner`'s ISO 8608 class over a segment from `t_from_ns`
+    /// to `t_to_ns`, as its index (A = 1 .. H = 8).
+    fn log_road_class(&self, corner: &str, t_from_ns: i64, t_to_ns: i64, class_index: f64);
+    /// Corner `corner`'s mean electrical power over the last second, W
+    /// (`car`: the corners' sum).
+    fn log_road_power(&self, corner: &str, t_ns: i64, power_w: f64);
+    /// A line of the road panel's segment log.
+    fn log_road_note(&self, t_ns: i64, text: String);
 }
 
 /// A shared live view.

@@ -184,6 +184,7 @@ pub fn viewer_options(
         batch_s: 0.25,
         params,
         frf_channels: crate::pipeline::overlay::frf_channels(rig, groups),
+        road_corners: crate::pipeline::road::road_corners(rig, groups),
         max_points_per_s: request.decimate.or(defaults.max_points_per_s),
         saved_max_points_per_s: request.decimate,
         ..defaults
@@ -241,6 +242,7 @@ pub fn view_sinks(
     if let Some(l) = live {
         sinks.push(l.sink(groups, Some(view.handle.clone()))?);
     }
+    sinks.extend(road_sink(rig, groups, &view.handle, overlay_policy));
     if let Some(overlay) = OverlaySink::new(rig, groups, Arc::new(view.handle)) {
         let overlay = match live {
             Some(l) => overlay.follow(l.shared.clone()),
@@ -253,4 +255,27 @@ pub fn view_sinks(
         });
     }
     Ok(sinks)
+}
+
+/// The live road panel beside the view (`pipeline::road`), with the
+/// view's policy; none without a `vehicle_speed` channel. A speed in a
+/// unit it does not know leaves the panel out, and says so.
+fn road_sink(
+    rig: &Rig,
+    groups: &[ChannelGroup],
+    view: &ViewerHandle,
+    policy: SinkPolicy,
+) -> Option<SinkSpec> {
+    let canvas = Arc::new(view.clone()) as crate::pipeline::view::SharedCanvas;
+    match crate::pipeline::road::RoadSink::new(rig, groups, canvas) {
+        Ok(sink) => sink.map(|sink| SinkSpec {
+            name: "road panel".into(),
+            policy,
+            sink: Box::new(sink),
+        }),
+        Err(e) => {
+            eprintln!("warning: the live view's road panel is left out: {e}");
+            None
+        }
+    }
 }

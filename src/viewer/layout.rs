@@ -18,6 +18,10 @@
 //! - `events`: drops, gaps, parse errors, reconnects, notes, and the value
 //!   labels of DBC channels (`labels/<channel>`) as they change (`TextLog`)
 //! - `about`: the channel table (static `TextDocument`)
+//! - `road/{speed,class/<corner>,power/<corner>,segments}`: the live road
+//!   panel of a road test (`pipeline::road`): speed in km/h, the ISO 8608
+//!   class per segment (A = 1 .. H = 8), the power per corner and `car`,
+//!   and a line per segment
 
 use super::derived::DerivedChannel;
 use crate::recording::{ChannelGroup, ChannelInfo};
@@ -227,6 +231,12 @@ pub fn param_path(key: &str, part: &str) -> EntityPath {
     EntityPath::new(parts.map(EntityPathPart::new).collect())
 }
 
+/// `road/<part>` or `road/<part>/<corner>`: the live road panel.
+pub fn road_path(part: &str, corner: Option<&str>) -> EntityPath {
+    let parts = ["road", part].into_iter().chain(corner);
+    EntityPath::new(parts.map(EntityPathPart::new).collect())
+}
+
 pub const EVENTS_PATH: &str = "events";
 pub const ABOUT_PATH: &str = "about";
 /// The timeline every sample is on: source time, as a duration.
@@ -249,6 +259,8 @@ pub struct Layout {
     pub show_spectra: bool,
     /// Length of the spectra's window, s (for their titles).
     pub spectrum_window_s: f64,
+    /// The corners of the live road panel (none: no Road tab).
+    pub road_corners: Vec<String>,
 }
 
 impl Layout {
@@ -305,6 +317,7 @@ impl Layout {
             show_events: true,
             show_spectra: true,
             spectrum_window_s: 4.0,
+            road_corners: Vec::new(),
         }
     }
 
@@ -467,10 +480,44 @@ fn side_tabs(layout: &Layout) -> Vec<ContainerLike> {
     tabs
 }
 
+/// The Road tab of a road test with a `vehicle_speed` channel (see
+/// `pipeline::road`): the speed, the class per corner and segment, the
+/// power per corner and for the car, and the segment log.
+fn road_tab(layout: &Layout) -> Option<ContainerLike> {
+    if layout.road_corners.is_empty() {
+        return None;
+    }
+    let view = |title: &str, part: &str| -> ContainerLike {
+        TimeSeriesView::new(title)
+            .with_contents([format!("{}/**", road_path(part, None))])
+            .into()
+    };
+    Some(
+        Vertical::new([
+            view("speed, km/h", "speed"),
+            view(
+                "ISO 8608 road class per corner and segment (A = 1 ... H = 8)",
+                "class",
+            ),
+            view(
+                "power per corner and car, W (mean of the last second)",
+                "power",
+            ),
+            TextLogView::new("road segments")
+                .with_contents([road_path("segments", None).to_string()])
+                .into(),
+        ])
+        .with_row_shares([1.0, 1.3, 1.3, 1.0])
+        .with_name("Road")
+        .into(),
+    )
+}
+
 /// The plots against frequency: a spectrum per measured channel, an FRF
-/// per channel the overlay estimates one for (none for the input itself).
+/// per channel the overlay estimates one for (none for the input itself);
+/// first, on a road test, the Road tab.
 fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
-    let mut tabs: Vec<ContainerLike> = Vec::new();
+    let mut tabs: Vec<ContainerLike> = road_tab(layout).into_iter().collect();
     for leaf in &layout.frf_channels {
         let Some(t) = layout.signal(leaf) else {
             continue;

@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 
 mod handle;
 mod pipeline_sink;
+mod road;
 pub use pipeline_sink::RerunSinkError;
 
 /// How the live view behaves. `Default` is what `--viewer` uses.
@@ -90,6 +91,9 @@ pub struct ViewerOptions {
     pub show_events: bool,
     /// Parameters a live fit will stream (`params/<key>`), one panel each.
     pub params: Vec<String>,
+    /// The corners of the live road panel (`pipeline::road::road_corners`;
+    /// none: no Road tab).
+    pub road_corners: Vec<String>,
 }
 
 impl Default for ViewerOptions {
@@ -118,6 +122,7 @@ impl Default for ViewerOptions {
             frf_channels: Vec::new(),
             show_events: true,
             params: Vec::new(),
+            road_corners: Vec::new(),
         }
     }
 }
@@ -315,6 +320,7 @@ impl RerunSink {
         layout.show_events = options.show_events;
         layout.show_spectra = options.spectrum_window_s > 0.0;
         layout.spectrum_window_s = options.spectrum_window_s;
+        layout.road_corners = options.road_corners.clone();
         let layout = Arc::new(layout);
         let opened = worker::open(target, options)?;
         worker::send_preamble(
@@ -483,6 +489,7 @@ impl RerunSink {
         for t in self.layout.derived.iter().flatten() {
             style(t.path.clone(), t.label(), t.color, 1.5);
         }
+        self.handle.send_road_styles();
     }
 
     /// A `labels/<channel>` text line whenever a labelled channel's label

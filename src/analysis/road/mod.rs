@@ -40,6 +40,7 @@
 //! Non-finite inputs are errors naming the channel.
 
 pub mod profile;
+pub mod stream;
 
 use crate::model::mechanics::Mechanics;
 use crate::study::comfort::WkFilter;
@@ -285,21 +286,18 @@ fn corner(c: &CornerData<'_>, s: &Settings) -> Result<RoadSummary, RoadError> {
     let mut psd: Vec<(f64, Vec<BandLevel>)> = Vec::new();
     for w in cuts.windows(2) {
         let (a, b) = (w[0], w[1]);
-        let speed = v[a..b].iter().sum::<f64>() / (b - a).max(1) as f64;
-        let stretch = profile::estimate(&wheel[a..b], &body[a..b], c.rate_hz, speed, &c.tyre);
-        if let Some(st) = &stretch {
-            psd.push((distance[b - 1] - distance[a], st.bands.clone()));
-        }
-        segments.push(Segment {
+        let stretch = Stretch {
             from_m: distance[a],
             to_m: distance[b - 1],
-            speed_kmh: speed * 3.6,
-            gd_n0_m3: stretch.as_ref().map(|st| st.gd_n0_m3),
-            class: stretch
-                .as_ref()
-                .map(|st| class_of(st.gd_n0_m3).letter().to_string()),
-            band_cycles_per_m: stretch.map(|st| st.band_cycles_per_m),
-        });
+            speed: &v[a..b],
+            wheel: &wheel[a..b],
+            body: &body[a..b],
+        };
+        let (segment, estimate) = segment_of(&stretch, c.rate_hz, &c.tyre);
+        if let Some(st) = estimate {
+            psd.push((distance[b - 1] - distance[a], st.bands));
+        }
+        segments.push(segment);
     }
     let gd = weighted_gd(&segments);
     let power = c.power_w.map(|p| p.values);
@@ -323,17 +321,94 @@ fn corner(c: &CornerData<'_>, s: &Settings) -> Result<RoadSummary, RoadError> {
     })
 }
 
+/// One segment's samples, on its corner's clock.
+pub(crate) struct Stretch<'a> {
+    /// The distance at its first and its last sample, m.
+    pub from_m: f64,
+    pub to_m: f64,
+    /// Speed (m/s), wheel and body accelerations (m/s^2) per sample.
+    pub speed: &'a [f64],
+    pub wheel: &'a [f64],
+    pub body: &'a [f64],
+}
+
+/// A segment's road: its mean speed, and its G_d(n0) and class where the
+/// segment allows an estimate (`profile::estimate`). The report's and
+/// the live panel's (`stream`) segments are both made here.
+pub(crate) fn segment_of(
+    s: &Stretch<'_>,
+    rate_hz: f64,
+    tyre: &Tyre,
+) -> (Segment, Option<profile::Stretch>) {
+    let speed = s.speed.iter().sum::<f64>() / s.speed.len().max(1) as f64;
+    let estimate = profile::estimate(s.wheel, s.body, rate_hz, speed, tyre);
+    let segment = Segment {
+        from_m: s.from_m,
+        to_m: s.to_m,
+        speed_kmh: speed * 3.6,
+        gd_n0_m3: estimate.as_ref().map(|st| st.gd_n0_m3),
+        class: estimate
+            .as_ref()
+            .map(|st| class_of(st.gd_n0_m3).letter().to_string()),
+        band_cycles_per_m: estimate.as_ref().map(|st| st.band_cycles_per_m),
+    };
+    (segment, estimate)
+}
+
+/// The distance travelled, sample by sample (trapezoids), m.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Odometer {
+    x_m: f64,
+    last_m_per_s: Option<f64>,
+}
+
+impl Odometer {
+    /// The distance at a sample of speed `v` (m/s), `dt_s` after the last.
+    pub fn step(&mut self, v: f64, dt_s: f64) -> f64 {
+        if let Some(last) = self.last_m_per_s {
+            self.x_m += 0.5 * (last + v) * dt_s;
+        }
+        self.last_m_per_s = Some(v);
+        self.x_m
+    }
+}
+
+/// Where segments of `segment_m` start: at the first sample at or past
+/// each multiple of the length.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cutter {
+    next_m: f64,
+    segment_m: f64,
+}
+
+impl Cutter {
+    pub fn new(segment_m: f64) -> Cutter {
+        Cutter {
+            next_m: segment_m,
+            segment_m,
+        }
+    }
+
+    /// Whether sample `k` at distance `x_m` starts a new segment.
+    pub fn cuts(&mut self, k: usize, x_m: f64) -> bool {
+        if x_m >= self.next_m && k > 0 {
+            self.next_m += self.segment_m;
+            return true;
+        }
+        false
+    }
+}
+
+/// Whether a last stretch from `from_m` to `to_m` is short enough to join
+/// the segment before it (under half a segment).
+pub(crate) fn joins_previous(from_m: f64, to_m: f64, segment_m: f64) -> bool {
+    to_m - from_m < 0.5 * segment_m
+}
+
 /// Distance travelled at each sample (trapezoids), m.
 fn distance_m(speed: &[f64], dt: f64) -> Vec<f64> {
-    let mut x = 0.0;
-    let mut out = Vec::with_capacity(speed.len());
-    for (k, v) in speed.iter().enumerate() {
-        if k > 0 {
-            x += 0.5 * (speed[k - 1] + v) * dt;
-        }
-        out.push(x);
-    }
-    out
+    let mut odometer = Odometer::default();
+    speed.iter().map(|v| odometer.step(*v, dt)).collect()
 }
 
 /// Sample indices where each segment of `segment_m` starts, and the end:
@@ -342,17 +417,16 @@ fn distance_m(speed: &[f64], dt: f64) -> Vec<f64> {
 fn segment_cuts(distance: &[f64], segment_m: f64) -> Vec<usize> {
     let n = distance.len();
     let mut cuts = vec![0];
-    let mut next = segment_m;
+    let mut cutter = Cutter::new(segment_m);
     for (k, x) in distance.iter().enumerate() {
-        if *x >= next && k > 0 {
+        if cutter.cuts(k, *x) {
             cuts.push(k);
-            next += segment_m;
         }
     }
     let total = distance.last().copied().unwrap_or(0.0);
     if cuts.len() > 1 {
         let last = *cuts.last().unwrap_or(&0);
-        if total - distance[last] < 0.5 * segment_m {
+        if joins_previous(distance[last], total, segment_m) {
             cuts.pop();
         }
     }

@@ -236,4 +236,18 @@ impl crate::pipeline::view::Canvas for ViewerHandle {
     fn log_note(&self, t_ns: i64, warn: bool, text: String) {
         ViewerHandle::log_note(self, t_ns, warn, text);
     }
+
+    // The live road panel (`sink/road.rs`).
+    fn log_road_speed(&self, t_ns: i64, speed_kmh: f64) {
+        ViewerHandle::log_road_speed(self, t_ns, speed_kmh);
+    }
+    fn log_road_class(&self, corner: &str, t_from_ns: i64, t_to_ns: i64, class_index: f64) {
+        ViewerHandle::log_road_class(self, corner, t_from_ns, t_to_ns, class_index);
+    }
+    fn log_road_power(&self, corner: &str, t_ns: i64, power_w: f64) {
+        ViewerHandle::log_road_power(self, corner, t_ns, power_w);
+    }
+    fn log_road_note(&self, t_ns: i64, text: String) {
+        ViewerHandle::log_road_note(self, t_ns, text);
+    }
 }
