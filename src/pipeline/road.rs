@@ -157,27 +157,6 @@ fn plans(rig: &Rig, groups: &[ChannelGroup]) -> Result<Option<Plans>, RoadError>
     Ok((!out.is_empty()).then_some((speed, out)))
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn corners_are_named_as_people_say_them() {
-        let names = ["fl", "fr", "rl", "rr", "front", "rear", "", "x1"].map(super::corner_label);
-        assert_eq!(
-            names,
-            [
-                "front left",
-                "front right",
-                "rear left",
-                "rear right",
-                "front",
-                "rear",
-                "corner",
-                "x1"
-            ]
-        );
-    }
-}
-
 /// The panel's sink.
 pub struct RoadSink {
     stream: RoadStream,
@@ -394,5 +373,26 @@ impl Sink for RoadSink {
             self.segments,
             lines.join("; ")
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn corners_are_named_as_people_say_them() {
+        let names = ["fl", "fr", "rl", "rr", "front", "rear", "", "x1"].map(super::corner_label);
+        assert_eq!(
+            names,
+            [
+                "front left",
+                "front right",
+                "rear left",
+                "rear right",
+                "front",
+                "rear",
+                "corner",
+                "x1"
+            ]
+        );
     }
 }

@@ -507,7 +507,7 @@ fn road_tab(layout: &Layout) -> Option<ContainerLike> {
                 .with_contents([road_path("segments", None).to_string()])
                 .into(),
         ])
-        .with_row_shares([1.0, 1.3, 1.3, 1.0])
+        .with_row_shares([1.0, 1.3, 1.3, 1.6])
         .with_name("Road")
         .into(),
     )
