@@ -15,7 +15,10 @@ viewer's own start-up counts; --baseline measures that start-up alone
 (an almost empty .rrd over the same range, opened the same way first)
 and reports this file's share over it. Each figure is printed with the
 load average. Screenshots go to --screens: up to three while loading,
-one when loaded (the baseline's in --screens/baseline).
+one when loaded (the baseline's in --screens/baseline). --blueprint
+FILE.rbl is served with the view and replaces its layout (to look at
+views the default layout keeps in a tab: the viewer draws on a canvas,
+so a tab cannot be clicked by name).
 
 Exit 0: all targets met; 1: a target missed (says which); 2: the check
 could not run (says why).
@@ -277,6 +280,7 @@ def open_in_viewer(args, rrd, screens):
             str(grpc_port),
             rrd,
         ]
+        + ([args.blueprint] if args.blueprint and rrd == args.rrd else [])
     )
     try:
         wait_http(f"http://127.0.0.1:{web_port}/", 30)
@@ -315,6 +319,11 @@ def main():
         action="store_true",
         help="first open an almost empty .rrd the same way and report the "
         "viewer's own start-up, and this file's share over it",
+    )
+    p.add_argument(
+        "--blueprint",
+        metavar="FILE.rbl",
+        help="a blueprint (application id rigscope) to open the view with",
     )
     args = p.parse_args()
     os.makedirs(args.screens, exist_ok=True)

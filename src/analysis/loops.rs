@@ -107,6 +107,71 @@ pub fn damper_loop(
     })
 }
 
+/// Where a step's loop comes from among a record's outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoopChannels {
+    pub force: usize,
+    pub displacement: usize,
+    pub velocity: Option<usize>,
+}
+
+/// The outputs, given as (quantity, harvester), a loop takes: the force
+/// and the relative displacement of harvester 0, and its relative
+/// velocity when recorded; None without either of the first two.
+pub fn loop_channels(outputs: &[(&str, usize)]) -> Option<LoopChannels> {
+    let find = |q: &str| outputs.iter().position(|o| *o == (q, 0));
+    Some(LoopChannels {
+        force: find("force")?,
+        displacement: find("relative_displacement")?,
+        velocity: find("relative_velocity"),
+    })
+}
+
+/// Points drawn per loop.
+pub const LOOP_POINTS: usize = 200;
+
+/// One step's loop as the report gives it: its numbers and the points of
+/// its last whole cycle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepLoop {
+    pub numbers: DamperLoop,
+    /// The last whole cycle, at most `LOOP_POINTS` points of (relative
+    /// displacement m, relative velocity m/s, force N), closed.
+    pub points: Vec<[f64; 3]>,
+}
+
+/// The loop of one step's steady part, as the report and the live view
+/// both draw it: [`damper_loop`] and the last whole cycle of (x, v, F),
+/// `v` measured or differentiated as `damper_loop` does.
+pub fn step_loop(
+    force: &[f64],
+    displacement: &[f64],
+    velocity: Option<&[f64]>,
+    rate_hz: f64,
+    freq_hz: f64,
+) -> Result<StepLoop, AnalysisError> {
+    let numbers = damper_loop(force, displacement, velocity, rate_hz, freq_hz)?;
+    let v = velocity.map_or_else(|| differentiate(displacement, rate_hz), <[f64]>::to_vec);
+    let points = last_cycle(displacement, &v, force, rate_hz, freq_hz);
+    Ok(StepLoop { numbers, points })
+}
+
+/// The last whole cycle of (x, v, F), decimated to at most `LOOP_POINTS`
+/// points and closed.
+fn last_cycle(x: &[f64], v: &[f64], f: &[f64], rate_hz: f64, freq_hz: f64) -> Vec<[f64; 3]> {
+    let n = ((rate_hz / freq_hz).round() as usize).min(x.len());
+    let start = x.len() - n;
+    let step = n.div_ceil(LOOP_POINTS).max(1);
+    let mut out: Vec<[f64; 3]> = (start..x.len())
+        .step_by(step)
+        .map(|i| [x[i], v[i], f[i]])
+        .collect();
+    if let Some(first) = out.first().copied() {
+        out.push(first);
+    }
+    out
+}
+
 /// Central differences inside, one-sided at the ends.
 pub fn differentiate(x: &[f64], rate_hz: f64) -> Vec<f64> {
     let n = x.len();

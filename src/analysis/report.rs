@@ -11,7 +11,7 @@ use super::broadband::{H1Curve, h1_over_base};
 use super::diagnostics::{ChannelDiagnostics, diagnose, parameter_warnings};
 use super::harvest::{LoadCurve, LoadPoint, PowerLaw, cumulative_energy_j, efficiency};
 use super::impact::ImpactSegment;
-use super::loops::{DamperLoop, damper_loop, differentiate};
+use super::loops::{DamperLoop, differentiate, loop_channels, step_loop};
 use super::quality::ChannelQuality;
 use super::segments::{Segment, SegmentKind, detect};
 use super::stepped::{FrfPoint, StepReduction, reduce_step};
@@ -288,13 +288,23 @@ fn segment(
     rep.base_thd = Some(step.base_thd);
     rep.frf = step.frf;
     let slice = |q: &str| find(r, q).map(|v| &v[a..b]);
-    if let (Some(force), Some(x)) = (slice("force"), slice("relative_displacement")) {
-        let l = damper_loop(force, x, slice("relative_velocity"), d.rate_hz, f)?;
-        let v =
-            slice("relative_velocity").map_or_else(|| differentiate(x, d.rate_hz), |v| v.to_vec());
-        rep.loop_points = last_cycle(x, &v, force, d.rate_hz, f);
-        rep.c_eq_ns_per_m = Some(l.c_eq_ns_per_m);
-        rep.damper_loop = Some(l);
+    let quantities: Vec<(&str, usize)> = d
+        .outputs
+        .iter()
+        .map(|o| (o.quantity.as_str(), o.harvester))
+        .collect();
+    if let Some(c) = loop_channels(&quantities) {
+        let out = |k: usize| &d.outputs[k].values[a..b];
+        let l = step_loop(
+            out(c.force),
+            out(c.displacement),
+            c.velocity.map(out),
+            d.rate_hz,
+            f,
+        )?;
+        rep.loop_points = l.points;
+        rep.c_eq_ns_per_m = Some(l.numbers.c_eq_ns_per_m);
+        rep.damper_loop = Some(l.numbers);
     }
     if let (Some(v), Some(load)) = (slice("voltage"), r.load_ohm) {
         rep.mean_power_w = Some(harvest::mean_power_w(v, load)?);
@@ -337,23 +347,7 @@ fn broadband_band(s: &Segment, rate_hz: f64) -> Option<(f64, f64)> {
 }
 
 /// Points drawn per loop.
-pub const LOOP_POINTS: usize = 200;
-
-/// The last whole cycle of (x, v, F), decimated to at most `LOOP_POINTS`
-/// points and closed.
-fn last_cycle(x: &[f64], v: &[f64], f: &[f64], rate_hz: f64, freq_hz: f64) -> Vec<[f64; 3]> {
-    let n = ((rate_hz / freq_hz).round() as usize).min(x.len());
-    let start = x.len() - n;
-    let step = n.div_ceil(LOOP_POINTS).max(1);
-    let mut out: Vec<[f64; 3]> = (start..x.len())
-        .step_by(step)
-        .map(|i| [x[i], v[i], f[i]])
-        .collect();
-    if let Some(first) = out.first().copied() {
-        out.push(first);
-    }
-    out
-}
+pub use super::loops::LOOP_POINTS;
 
 /// The model FRF magnitude of each named output on `freqs_hz` (single
 /// input 0), for drawing against the measured points.

@@ -114,6 +114,18 @@ pub fn detect(base: &[f64], rate_hz: f64) -> Result<Vec<Segment>, AnalysisError>
     Ok(segments)
 }
 
+/// Whether one window holds one tone, as [`detect`] judges a window that
+/// moves: a record none of whose windows does holds no dwell (the
+/// streaming tracker runs `detect` only then).
+pub fn window_is_tone(x: &[f64], rate_hz: f64) -> Result<bool, AnalysisError> {
+    check_finite("base", x)?;
+    let r = rms_about_mean(x);
+    if r <= 0.0 {
+        return Ok(false);
+    }
+    Ok(matches!(classify(x, r, rate_hz)?, Window::Tone { .. }))
+}
+
 fn rms_about_mean(x: &[f64]) -> f64 {
     let m = super::mean(x);
     (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt()

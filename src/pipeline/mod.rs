@@ -13,6 +13,7 @@
 pub mod can;
 #[cfg(test)]
 mod drift_tests;
+pub mod dwells;
 pub mod feed;
 pub mod files;
 pub mod live_fit;

@@ -20,6 +20,36 @@ pub struct FrfView<'a> {
     pub input_power: &'a [f64],
 }
 
+/// One stepped-sine / sine-dwell step's FRF point of a channel, as the
+/// report reduces it (`analysis::stepped`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepPoint {
+    /// The step's number, from 1.
+    pub step: usize,
+    pub freq_hz: f64,
+    /// |Y / X_base| in the channel's unit per metre, with its one-sigma
+    /// uncertainty.
+    pub magnitude: f64,
+    pub magnitude_std: f64,
+    /// Phase relative to the base displacement, degrees, and its std.
+    pub phase_deg: f64,
+    pub phase_std_deg: f64,
+}
+
+/// One step's damper loop: the last whole cycle as the report draws it.
+pub struct LoopView<'a> {
+    /// The step's number, from 1.
+    pub step: usize,
+    pub freq_hz: f64,
+    /// The base displacement amplitude, m.
+    pub amplitude_m: f64,
+    /// (relative displacement m, relative velocity m/s, force N).
+    pub points: &'a [[f64; 3]],
+    /// The recorded channels the loop is of: force, displacement, and
+    /// velocity (or "d/dt <displacement>" when derived).
+    pub channels: [&'a str; 3],
+}
+
 /// The view's own error, boxed so each view keeps its type.
 pub type ViewError = Box<dyn std::error::Error + Send + Sync>;
 
@@ -44,6 +74,14 @@ pub trait Canvas: Send + Sync {
     fn is_lossless(&self) -> bool;
     /// A line in the events log (a warning when `warn`).
     fn log_note(&self, t_ns: i64, warn: bool, text: String);
+
+    // Stepped-sine steps and damper loops (`pipeline::dwells`). A view
+    // without FRF or loop panels has nothing to draw them in.
+    /// A step's measured FRF point of `channel` at source time `t_ns`,
+    /// over the channel's FRF panel.
+    fn log_frf_step(&self, _channel: &str, _t_ns: i64, _point: &StepPoint) {}
+    /// A step's force-displacement and force-velocity loops at `t_ns`.
+    fn log_loop(&self, _t_ns: i64, _step: &LoopView) {}
 }
 
 /// A shared live view.

@@ -1,12 +1,13 @@
 //! The live view a session adds, and what runs beside it: `--viewer`
 //! resolved (a saved file instead of a viewer when there is no display),
 //! the view's options for a rig (derived power, parameter panels, FRF
-//! tabs), the model overlay, and the live fit ([`LivePlan`]) whose
+//! tabs, damper loops), the model overlay, the step analysis and the live fit ([`LivePlan`]) whose
 //! estimates the view draws. It owns that wiring; the view itself is
 //! `viewer`'s, the overlay and the fit `pipeline`'s.
 
 use super::SessionError;
 use crate::identify::{LiveOptions, display_name};
+use crate::pipeline::dwells::DwellSink;
 use crate::pipeline::live_fit::{LaneFit, LiveFitShared, LiveFitSink};
 use crate::pipeline::overlay::OverlaySink;
 use crate::pipeline::{SinkPolicy, SinkSpec};
@@ -184,6 +185,7 @@ pub fn viewer_options(
         batch_s: 0.25,
         params,
         frf_channels: crate::pipeline::overlay::frf_channels(rig, groups),
+        loops: DwellSink::draws_loops(rig, groups),
         max_points_per_s: request.decimate.or(defaults.max_points_per_s),
         saved_max_points_per_s: request.decimate,
         ..defaults
@@ -240,6 +242,17 @@ pub fn view_sinks(
     let mut sinks = vec![view.spec];
     if let Some(l) = live {
         sinks.push(l.sink(groups, Some(view.handle.clone()))?);
+    }
+    // Stepped-sine steps and damper loops as each dwell ends: on with any
+    // view (a recording without dwells costs a detection a second).
+    if let Some(dwells) = DwellSink::new(rig, groups, Arc::new(view.handle.clone())) {
+        sinks.push(SinkSpec {
+            name: "step analysis".into(),
+            // Taking a block never waits for the analysis beside a viewer
+            // (see `pipeline::dwells`); beside a saved view it does.
+            policy: SinkPolicy::Lossless,
+            sink: Box::new(dwells),
+        });
     }
     if let Some(overlay) = OverlaySink::new(rig, groups, Arc::new(view.handle)) {
         let overlay = match live {

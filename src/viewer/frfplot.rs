@@ -24,7 +24,7 @@ pub const ENERGY_SHARE: f64 = 0.99;
 pub const PHASE_TICKS_DEG: [f64; 5] = [-180.0, -90.0, 0.0, 90.0, 180.0];
 
 /// One FRF estimate (defined beside the pipeline's live-view trait).
-pub use crate::pipeline::view::FrfView;
+pub use crate::pipeline::view::{FrfView, StepPoint};
 
 /// Which bins of an H1 estimate to draw: coherence at least
 /// [`MIN_COHERENCE`] and input power at least [`MIN_INPUT_POWER`] of the
@@ -97,30 +97,68 @@ pub const FRF_PARTS: [&str; 3] = ["magnitude", "phase", "coherence"];
 /// threshold. The axis stops at 1.5 times the highest frequency the input
 /// excited.
 pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str, Drawing)> {
+    frf_drawing_with_steps(colors, e, &[], [0; 3])
+}
+
+/// As [`frf_drawing`], with the stepped-sine points measured so far
+/// drawn over it as markers of `step_color` (their uncertainty as error
+/// bars), the axes widened to hold them.
+pub fn frf_drawing_with_steps(
+    colors: ([u8; 3], [u8; 3]),
+    e: &FrfView,
+    steps: &[StepPoint],
+    step_color: [u8; 3],
+) -> Vec<(&'static str, Drawing)> {
     let keep = trusted_bins(e.coherence, e.input_power);
     let f_max = e.freqs_hz.last().copied().unwrap_or(1.0);
+    let step_top = steps.iter().map(|s| s.freq_hz).fold(0.0, f64::max);
     let top = excited_top_hz(e.freqs_hz, e.input_power)
-        .map_or(f_max, |f| plot::round_up(1.5 * f).min(f_max));
+        .map_or(f_max, |f| plot::round_up(1.5 * f).min(f_max))
+        .max(plot::round_up(1.2 * step_top));
     let shown = |k: usize| e.freqs_hz[k] <= top;
     let mag_db: Vec<f64> = e.magnitude.iter().map(|&m| plot::db(m)).collect();
     let model_db: Vec<f64> = e.model_magnitude.iter().map(|&m| plot::db(m)).collect();
     let visible = (0..e.freqs_hz.len()).filter(|&k| shown(k));
     let (lo, hi) = plot::db_range(
-        visible.flat_map(|k| {
-            let m = if keep[k] { mag_db[k] } else { f64::NAN };
-            [m, model_db[k]]
-        }),
+        visible
+            .flat_map(|k| {
+                let m = if keep[k] { mag_db[k] } else { f64::NAN };
+                [m, model_db[k]]
+            })
+            .chain(steps.iter().map(|s| plot::db(s.magnitude))),
         80.0,
     );
     let (measured, model) = colors;
     let mut p = Plot::new(0.0, top);
-    p.legend_row(&[("measured H1", measured), ("model", model)]);
+    let mut legend = vec![("measured H1", measured), ("model", model)];
+    if !steps.is_empty() {
+        legend.push(("stepped sine", step_color));
+    }
+    p.legend_row(&legend);
     let m = p.panel("", lo, hi, 200.0, plot::fmt_number);
     p.line(m, e.freqs_hz, &model_db, None, model, 1.5);
     p.line(m, e.freqs_hz, &mag_db, Some(&keep), measured, 2.5);
+    for s in steps {
+        let bar = (
+            plot::db((s.magnitude - s.magnitude_std).max(0.0)),
+            plot::db(s.magnitude + s.magnitude_std),
+        );
+        let at = (s.freq_hz, plot::db(s.magnitude));
+        p.marker(m, at, bar, step_color, step_magnitude_text(s));
+    }
     let magnitude = p.finish("");
     let mut p = Plot::new(0.0, top);
     let ph = p.panel_with_ticks("", -180.0, 180.0, 140.0, &PHASE_TICKS_DEG, plot::fmt_number);
+    for s in steps {
+        let bar = (s.phase_deg - s.phase_std_deg, s.phase_deg + s.phase_std_deg);
+        p.marker(
+            ph,
+            (s.freq_hz, s.phase_deg),
+            bar,
+            step_color,
+            step_phase_text(s),
+        );
+    }
     let all = vec![true; e.freqs_hz.len()];
     let model_keep = phase_breaks(e.model_phase_deg, &all);
     p.line(
@@ -151,6 +189,26 @@ pub fn frf_drawing(colors: ([u8; 3], [u8; 3]), e: &FrfView) -> Vec<(&'static str
         ("phase", phase),
         ("coherence", coherence),
     ]
+}
+
+/// A step's magnitude marker's text: "step 3, 9.000 Hz: |H| 4259.2 ±
+/// 1.83 per m" (the channel's unit per metre of base displacement).
+pub fn step_magnitude_text(s: &StepPoint) -> String {
+    format!(
+        "step {}, {:.3} Hz: |H| {} ± {} per m",
+        s.step,
+        s.freq_hz,
+        crate::format::sig(s.magnitude, 5),
+        crate::format::sig(s.magnitude_std, 3)
+    )
+}
+
+/// A step's phase marker's text: "step 3, 9.000 Hz: 1.712 ± 0.030 deg".
+pub fn step_phase_text(s: &StepPoint) -> String {
+    format!(
+        "step {}, {:.3} Hz: {:.3} ± {:.3} deg",
+        s.step, s.freq_hz, s.phase_deg, s.phase_std_deg
+    )
 }
 
 /// The spectrum panel of one channel: amplitude in dB re 1 `unit` up to

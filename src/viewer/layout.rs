@@ -13,6 +13,9 @@
 //!   as plots against frequency (see `plot`)
 //! - `frf/<channel>/{lines,labels}`: H1 estimates from the base input,
 //!   with the model's FRF and the coherence (see `frfplot`)
+//!   and the stepped-sine points measured so far (`.../<part>/steps`)
+//! - `loops/<part>/axes/{lines,labels}`, `loops/<part>/steps/<n>`: damper
+//!   loops (force against relative displacement and velocity) per step
 //! - `params/<key>/{value,lo,hi,start,truth}`: parameter estimates with
 //!   their band, where the fit started and (the demo) the truth
 //! - `events`: drops, gaps, parse errors, reconnects, notes, and the value
@@ -218,6 +221,26 @@ pub fn frf_path(leaf: &str, part: &str) -> EntityPath {
     ])
 }
 
+/// `loops/<part>/<what>`: a Loops panel's axes (`what` "axes").
+pub fn loops_path(part: &str, what: &str) -> EntityPath {
+    EntityPath::new(vec![
+        EntityPathPart::new("loops"),
+        EntityPathPart::new(part),
+        EntityPathPart::new(what),
+    ])
+}
+
+/// `loops/<part>/steps/<n>`: step `n`'s loop (zero-padded, so the
+/// entities sort by step).
+pub fn loop_step_path(part: &str, step: usize) -> EntityPath {
+    EntityPath::new(vec![
+        EntityPathPart::new("loops"),
+        EntityPathPart::new(part),
+        EntityPathPart::new("steps"),
+        EntityPathPart::new(format!("{step:03}")),
+    ])
+}
+
 /// `params/<key>/<part>`; a corner's key `front/bl_tm` is a path of its
 /// own (`params/front/bl_tm/<part>`).
 pub fn param_path(key: &str, part: &str) -> EntityPath {
@@ -247,6 +270,8 @@ pub struct Layout {
     pub frf_channels: Vec<String>,
     pub show_events: bool,
     pub show_spectra: bool,
+    /// Whether damper loops will be drawn (a Loops tab).
+    pub show_loops: bool,
     /// Length of the spectra's window, s (for their titles).
     pub spectrum_window_s: f64,
 }
@@ -304,6 +329,7 @@ impl Layout {
             frf_channels: Vec::new(),
             show_events: true,
             show_spectra: true,
+            show_loops: false,
             spectrum_window_s: 4.0,
         }
     }
@@ -517,6 +543,35 @@ fn frequency_tabs(layout: &Layout) -> Vec<ContainerLike> {
     tabs
 }
 
+/// The Loops tab when damper loops will be drawn: force against relative
+/// displacement beside force against relative velocity, one loop per
+/// stepped-sine step (the axes are drawn with the loops, with their
+/// units; see `loopplot`).
+fn loops_tab(layout: &Layout) -> Option<ContainerLike> {
+    if !layout.show_loops {
+        return None;
+    }
+    let view = |part: &str, title: &str| -> ContainerLike {
+        Spatial2DView::new(title)
+            .with_contents([format!("loops/{part}/**")])
+            .into()
+    };
+    Some(
+        Horizontal::new([
+            view(
+                "force_displacement",
+                "damper loops: force, N, against relative displacement, mm",
+            ),
+            view(
+                "force_velocity",
+                "damper loops: force, N, against relative velocity, m/s",
+            ),
+        ])
+        .with_name("Loops")
+        .into(),
+    )
+}
+
 /// The default blueprint: time series on the left (see [`Layout::panels`]),
 /// FRFs and spectra / parameters / events / channel table on the right,
 /// each only when it will have something to show.
@@ -528,7 +583,15 @@ pub fn blueprint(layout: &Layout) -> Blueprint {
         .collect();
     let mut right: Vec<ContainerLike> = Vec::new();
     let mut shares = Vec::new();
-    let tabs = frequency_tabs(layout);
+    let mut tabs = frequency_tabs(layout);
+    if let Some(loops) = loops_tab(layout) {
+        // After the FRF tabs, before the spectra.
+        let frf = layout
+            .frf_channels
+            .iter()
+            .filter(|c| layout.signal(c).is_some());
+        tabs.insert(frf.count(), loops);
+    }
     if !tabs.is_empty() {
         // The plots against frequency need the height: each FRF tab
         // stacks three of them, and their labels are drawn at a fixed
@@ -682,6 +745,19 @@ mod tests {
         assert_eq!(tabs.len(), 3, "k1, events, channels");
         l.show_events = false;
         assert_eq!(side_tabs(&l).len(), 2, "k1, channels");
+    }
+
+    #[test]
+    fn a_loops_tab_only_where_loops_will_be_drawn() {
+        let g = groups();
+        let mut l = Layout::new(&g, &[vec![], vec![]]);
+        assert!(loops_tab(&l).is_none());
+        l.show_loops = true;
+        assert!(loops_tab(&l).is_some());
+        assert_eq!(
+            loop_step_path("force_velocity", 7).to_string(),
+            "/loops/force_velocity/steps/007"
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //!
 //! It owns the translation from rigscope's sample model to Rerun entities
 //! (`layout`), the pure helpers that make a live view affordable
-//! (`decimate`, `spectrum`, `derived`, `plot`, `frfplot`) and the Rerun
+//! (`decimate`, `spectrum`, `derived`, `plot`, `frfplot`, `loopplot`) and the Rerun
 //! edge (`sink`, `worker`). A viewer (spawn, connect) is a lossy consumer:
 //! it must never hold up the recording, so every send goes through a
 //! bounded queue that drops and counts, and `finish` gives up on a viewer
@@ -18,6 +18,7 @@ pub mod decimate;
 pub mod derived;
 pub mod frfplot;
 pub mod layout;
+pub mod loopplot;
 pub mod plot;
 #[cfg(test)]
 pub(crate) mod readback;
@@ -31,6 +32,7 @@ pub use bench::bench_sink;
 pub use decimate::{Decimation, decimate_min_max};
 pub use sink::{
     Finished, FlushOutcome, RerunSink, RerunSinkError, ViewStats, ViewerHandle, ViewerOptions,
+    step_color,
 };
 
 use crate::pipeline::{SinkPolicy, SinkSpec};

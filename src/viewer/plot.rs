@@ -41,11 +41,22 @@ pub struct Label {
     pub color: [u8; 3],
 }
 
+/// A measured point drawn as a dot (its label shows on hover), e.g. a
+/// stepped-sine step over an FRF.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Marker {
+    pub at: [f32; 2],
+    pub text: String,
+    pub color: [u8; 3],
+}
+
 /// What one plot draws.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Drawing {
     pub strips: Vec<Strip>,
     pub labels: Vec<Label>,
+    /// Drawn as their own entity (`<plot>/steps`) when there are any.
+    pub markers: Vec<Marker>,
 }
 
 struct Panel {
@@ -200,6 +211,39 @@ impl Plot {
                 width,
             });
         }
+    }
+
+    /// `(xs, ys)` in `panel`'s coordinates, clamped to it as [`Plot::line`]
+    /// clamps (points with a non-finite value are left out).
+    pub fn points(&self, panel: usize, xs: &[f64], ys: &[f64]) -> Vec<[f32; 2]> {
+        xs.iter()
+            .zip(ys)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(&x, &y)| [self.x(x.clamp(self.x_lo, self.x_hi)), self.y(panel, y)])
+            .collect()
+    }
+
+    /// A marker at `(x, y)` in `panel` with a vertical error bar from `lo`
+    /// to `hi` (left out when it would not show).
+    pub fn marker(
+        &mut self,
+        panel: usize,
+        (x, y): (f64, f64),
+        (lo, hi): (f64, f64),
+        color: [u8; 3],
+        text: String,
+    ) {
+        if !(x.is_finite() && y.is_finite()) || x < self.x_lo || x > self.x_hi {
+            return;
+        }
+        let at = [self.x(x), self.y(panel, y)];
+        if lo.is_finite() && hi.is_finite() {
+            let (a, b) = (self.y(panel, lo), self.y(panel, hi));
+            if (a - b).abs() > 1.0 {
+                self.segment([at[0], a], [at[0], b], color, 1.5);
+            }
+        }
+        self.drawing.markers.push(Marker { at, text, color });
     }
 
     /// A horizontal reference line at `v` in `panel` (e.g. a threshold).

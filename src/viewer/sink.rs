@@ -28,7 +28,9 @@ use std::time::{Duration, Instant};
 
 mod handle;
 mod pipeline_sink;
+mod steps;
 pub use pipeline_sink::RerunSinkError;
+pub use steps::step_color;
 
 /// How the live view behaves. `Default` is what `--viewer` uses.
 #[derive(Clone, Debug)]
@@ -90,6 +92,8 @@ pub struct ViewerOptions {
     pub show_events: bool,
     /// Parameters a live fit will stream (`params/<key>`), one panel each.
     pub params: Vec<String>,
+    /// Whether damper loops will be drawn (a "Loops" tab).
+    pub loops: bool,
 }
 
 impl Default for ViewerOptions {
@@ -118,6 +122,7 @@ impl Default for ViewerOptions {
             frf_channels: Vec::new(),
             show_events: true,
             params: Vec::new(),
+            loops: false,
         }
     }
 }
@@ -234,6 +239,8 @@ pub struct ViewerHandle {
     styled_params: Arc<Mutex<HashSet<String>>>,
     /// Per thinned overlay entity: the samples of its last, partial bucket.
     envelopes: Arc<Mutex<HashMap<rerun::EntityPath, StreamingEnvelope>>>,
+    /// Stepped-sine points and damper loops so far (see `steps`).
+    steps: Arc<Mutex<steps::StepBook>>,
 }
 
 /// The sample rate of timestamps `t` (NaN for fewer than two).
@@ -313,6 +320,7 @@ impl RerunSink {
         layout.title = options.title.clone();
         layout.frf_channels = options.frf_channels.clone();
         layout.show_events = options.show_events;
+        layout.show_loops = options.loops;
         layout.show_spectra = options.spectrum_window_s > 0.0;
         layout.spectrum_window_s = options.spectrum_window_s;
         let layout = Arc::new(layout);
@@ -373,6 +381,7 @@ impl RerunSink {
             dropped: Arc::new(AtomicU64::new(0)),
             styled_params: Arc::new(Mutex::new(HashSet::new())),
             envelopes: Arc::new(Mutex::new(HashMap::new())),
+            steps: Arc::new(Mutex::new(steps::StepBook::default())),
         };
         let sink = RerunSink {
             groups: groups.to_vec(),

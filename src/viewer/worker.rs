@@ -76,6 +76,17 @@ pub enum Command {
         t_ns: i64,
         drawing: Drawing,
     },
+    /// One polyline of its own (a step's damper loop), its label shown on
+    /// hover.
+    Strip {
+        path: EntityPath,
+        t_ns: i64,
+        points: Vec<[f32; 2]>,
+        color: [u8; 3],
+        label: String,
+    },
+    /// Clear an entity from `t_ns` on (a loop no longer shown).
+    Clear { path: EntityPath, t_ns: i64 },
     /// Flush (until `deadline`), then report; the worker ends after it.
     Finish {
         deadline: Instant,
@@ -437,7 +448,40 @@ fn execute(rec: &RecordingStream, cmd: Command) -> Result<(), rerun::RecordingSt
                     .with_radii([Radius::new_ui_points(0.5)])
                     .with_labels(labels.iter().map(|l| l.text.clone()))
                     .with_show_labels(true),
+            )?;
+            let markers = &drawing.markers;
+            if markers.is_empty() {
+                return Ok(());
+            }
+            rec.log(
+                path.join(&EntityPath::from_single_string("steps")),
+                &Points2D::new(markers.iter().map(|m| m.at))
+                    .with_colors(markers.iter().map(|m| rgb(m.color)))
+                    .with_radii([Radius::new_ui_points(4.5)])
+                    .with_labels(markers.iter().map(|m| m.text.clone()))
+                    .with_show_labels(false),
             )
+        }
+        Command::Strip {
+            path,
+            t_ns,
+            points,
+            color,
+            label,
+        } => {
+            rec.set_time(TIME, TimeCell::from_duration_nanos(t_ns));
+            rec.log(
+                path,
+                &LineStrips2D::new([points])
+                    .with_colors([rgb(color)])
+                    .with_radii([Radius::new_ui_points(1.25)])
+                    .with_labels([label])
+                    .with_show_labels(false),
+            )
+        }
+        Command::Clear { path, t_ns } => {
+            rec.set_time(TIME, TimeCell::from_duration_nanos(t_ns));
+            rec.log(path, &rerun::archetypes::Clear::flat())
         }
         Command::Finish { .. } => Ok(()),
     }

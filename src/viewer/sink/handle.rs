@@ -90,20 +90,8 @@ impl ViewerHandle {
     /// magnitude (dB) and phase where the estimate can be trusted, the
     /// model's, and the coherence.
     pub fn log_frf(&self, channel: &str, t_ns: i64, estimate: &FrfView) {
-        let Some(trace) = self.layout.signal(channel) else {
-            return;
-        };
-        let colors = (trace.color, layout::model_color(trace.color));
-        for (part, drawing) in frfplot::frf_drawing(colors, estimate) {
-            let path = layout::frf_path(&trace.leaf, part);
-            if !self.push(Command::Plot {
-                path,
-                t_ns,
-                drawing,
-            }) {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-            }
-        }
+        // With the stepped-sine points so far (`steps`).
+        self.log_frf_with_steps(channel, t_ns, estimate);
     }
 
     /// A parameter estimate with its band (e.g. a 95 % interval) at source
@@ -235,5 +223,12 @@ impl crate::pipeline::view::Canvas for ViewerHandle {
     }
     fn log_note(&self, t_ns: i64, warn: bool, text: String) {
         ViewerHandle::log_note(self, t_ns, warn, text);
+    }
+    // Stepped-sine steps and damper loops (`steps`).
+    fn log_frf_step(&self, channel: &str, t_ns: i64, point: &crate::pipeline::view::StepPoint) {
+        ViewerHandle::log_frf_step(self, channel, t_ns, point);
+    }
+    fn log_loop(&self, t_ns: i64, step: &crate::pipeline::view::LoopView) {
+        ViewerHandle::log_loop(self, t_ns, step);
     }
 }
