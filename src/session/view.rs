@@ -1,12 +1,13 @@
 //! The live view a session adds, and what runs beside it: `--viewer`
 //! resolved (a saved file instead of a viewer when there is no display),
 //! the view's options for a rig (derived power, parameter panels, FRF
-//! tabs), the model overlay, and the live fit ([`LivePlan`]) whose
+//! tabs, damper loops), the model overlay, the step analysis and the live fit ([`LivePlan`]) whose
 //! estimates the view draws. It owns that wiring; the view itself is
 //! `viewer`'s, the overlay and the fit `pipeline`'s.
 
 use super::SessionError;
 use crate::identify::{LiveOptions, display_name};
+use crate::pipeline::dwells::DwellSink;
 use crate::pipeline::live_fit::{LaneFit, LiveFitShared, LiveFitSink};
 use crate::pipeline::overlay::OverlaySink;
 use crate::pipeline::{SinkPolicy, SinkSpec};
@@ -185,6 +186,7 @@ pub fn viewer_options(
         params,
         frf_channels: crate::pipeline::overlay::frf_channels(rig, groups),
         road_corners: crate::pipeline::road::road_corners(rig, groups),
+        loops: DwellSink::draws_loops(rig, groups),
         max_points_per_s: request.decimate.or(defaults.max_points_per_s),
         saved_max_points_per_s: request.decimate,
         ..defaults
@@ -243,6 +245,17 @@ pub fn view_sinks(
         sinks.push(l.sink(groups, Some(view.handle.clone()))?);
     }
     sinks.extend(road_sink(rig, groups, &view.handle, overlay_policy));
+    // Stepped-sine steps and damper loops as each dwell ends: on with any
+    // view (a recording without dwells costs a detection a second).
+    if let Some(dwells) = DwellSink::new(rig, groups, Arc::new(view.handle.clone())) {
+        sinks.push(SinkSpec {
+            name: "step analysis".into(),
+            // Taking a block never waits for the analysis beside a viewer
+            // (see `pipeline::dwells`); beside a saved view it does.
+            policy: SinkPolicy::Lossless,
+            sink: Box::new(dwells),
+        });
+    }
     if let Some(overlay) = OverlaySink::new(rig, groups, Arc::new(view.handle)) {
         let overlay = match live {
             Some(l) => overlay.follow(l.shared.clone()),
