@@ -4,38 +4,13 @@
 //! rig's sensor noise (about 1 % of each output's RMS, the posters exact),
 //! then `identify --format json` fits the whole car jointly.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-const BIN: &str = env!("CARGO_BIN_EXE_rigscope");
+mod common;
+use common::{identify_json, repo, run, scratch, text};
+
 const RIG: &str = "rigs/full-car-four-poster.toml";
 const SPEC: &str = "random:from_hz=0.5,to_hz=20,rms_m=0.005,seed=2,posters=independent";
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "rigscope-four-poster-{name}-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str], dir: &Path) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run rigscope")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 fn simulate(dir: &Path, spec: &str, out: &str) {
     let rig = repo(RIG);
@@ -58,23 +33,6 @@ fn simulate(dir: &Path, spec: &str, out: &str) {
         dir,
     );
     assert!(o.status.success(), "simulate {spec}: {}", text(&o.stderr));
-}
-
-fn identify_json(dir: &Path, file: &str, extra: &[&str]) -> (serde_json::Value, String) {
-    let rig = repo(RIG);
-    let mut args = vec![
-        "identify",
-        file,
-        "--rig",
-        rig.to_str().unwrap(),
-        "--format",
-        "json",
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args, dir);
-    let err = text(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    (serde_json::from_slice(&o.stdout).expect("JSON"), err)
 }
 
 /// The rig's values of the joint fit's default keys.
@@ -117,9 +75,9 @@ fn check_joint_fit(v: &serde_json::Value, truth_modes: &serde_json::Value) {
 
 #[test]
 fn a_four_poster_recording_with_independent_posters_is_fitted_jointly() {
-    let dir = scratch("joint");
+    let dir = scratch("four-poster", "joint");
     simulate(&dir, SPEC, "four-poster.mcap");
-    let (v, err) = identify_json(&dir, "four-poster.mcap", &[]);
+    let (v, err) = identify_json(&dir, "four-poster.mcap", RIG, &[]);
     assert!(
         err.contains("input: base displacement of every wheel"),
         "{err}"
@@ -150,7 +108,7 @@ fn a_four_poster_recording_with_independent_posters_is_fitted_jointly() {
         "--set",
         "model.rear.k2_n_per_m=23000",
     ];
-    let (v, _) = identify_json(&dir, "four-poster.mcap", &off);
+    let (v, _) = identify_json(&dir, "four-poster.mcap", RIG, &off);
     check_joint_fit(&v, &truth_modes);
     // rig_modes are the starting rig's: its pitch is off by more than 1 %.
     let pitch = |m: &serde_json::Value| m[1]["freq_hz"].as_f64().unwrap();

@@ -3,33 +3,10 @@
 //! `identify --batch` over a directory of small simulated recordings with
 //! one broken file, resumed.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-const BIN: &str = env!("CARGO_BIN_EXE_rigscope");
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rigscope-road-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str], dir: &Path) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run rigscope")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+mod common;
+use common::{identify_json, repo, run, scratch, text};
 
 /// `rigscope simulate` of `rig` on a class C road at 40 km/h into `out`.
 fn simulate(rig: &str, seed: u64, duration_s: f64, out: &Path) {
@@ -66,28 +43,9 @@ fn stage_errors(fit: &serde_json::Value, truth: &[(&str, f64)]) -> Vec<(String, 
         .collect()
 }
 
-/// `rigscope identify FILE --rig RIG --format json EXTRA...` in `dir`:
-/// its JSON and its stderr.
-fn identify_json(dir: &Path, file: &str, rig: &str, extra: &[&str]) -> (serde_json::Value, String) {
-    let rig = repo(rig);
-    let mut args = vec![
-        "identify",
-        file,
-        "--rig",
-        rig.to_str().unwrap(),
-        "--format",
-        "json",
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args, dir);
-    let err = text(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    (serde_json::from_slice(&o.stdout).expect("JSON"), err)
-}
-
 #[test]
 fn a_quarter_car_road_test_fits_the_suspension_stage_and_says_so() {
-    let dir = scratch("quarter");
+    let dir = scratch("road", "quarter");
     let file = dir.join("run.mcap");
     simulate("rigs/quarter-car-road.toml", 3, 20.0, &file);
     let (v, err) = identify_json(&dir, "run.mcap", "rigs/quarter-car-road.toml", &[]);
@@ -114,7 +72,7 @@ fn a_quarter_car_road_test_fits_the_suspension_stage_and_says_so() {
 
 #[test]
 fn a_half_car_road_test_fits_each_corner_from_its_own_channels() {
-    let dir = scratch("half");
+    let dir = scratch("road", "half");
     let file = dir.join("half.mcap");
     simulate("rigs/half-car-road.toml", 4, 20.0, &file);
     let (v, _) = identify_json(&dir, "half.mcap", "rigs/half-car-road.toml", &[]);
@@ -146,7 +104,7 @@ fn rows(path: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn a_batch_skips_a_broken_file_fails_and_resumes_by_content() {
-    let dir = scratch("batch");
+    let dir = scratch("road", "batch");
     std::fs::create_dir_all(dir.join("runs/day1")).unwrap();
     std::fs::create_dir_all(dir.join("runs/day2")).unwrap();
     for (seed, name) in [
@@ -311,7 +269,7 @@ fn parquet_table(path: &Path) -> Printed {
 #[cfg(feature = "parquet")]
 #[test]
 fn a_parquet_batch_holds_the_csv_s_rows_typed_and_resumes_from_itself() {
-    let dir = scratch("parquet");
+    let dir = scratch("road", "parquet");
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     for seed in [5, 6] {
         simulate(
@@ -400,7 +358,7 @@ fn a_parquet_batch_holds_the_csv_s_rows_typed_and_resumes_from_itself() {
 
 #[test]
 fn a_single_file_identify_json_carries_the_batch_row_of_that_file() {
-    let dir = scratch("batch-row");
+    let dir = scratch("road", "batch-row");
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     simulate(
         "rigs/quarter-car-road.toml",
@@ -467,7 +425,7 @@ fn jsonl(path: &Path) -> Vec<serde_json::Value> {
 
 #[test]
 fn a_damaged_chunk_costs_a_windowed_batch_only_the_windows_from_it_on() {
-    let dir = scratch("batch-windows");
+    let dir = scratch("road", "batch-windows");
     damaged(&dir);
     let rig = repo(RIG);
     let rig = rig.to_str().unwrap();

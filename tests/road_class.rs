@@ -7,33 +7,9 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-const BIN: &str = env!("CARGO_BIN_EXE_rigscope");
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("rigscope-road-class-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str], dir: &Path) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run rigscope")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+mod common;
+use common::{repo, run, scratch, text};
 
 /// quarter-car-road.toml with a vehicle speed channel (km/h, 0.1 km/h of
 /// noise), written into `dir`.
@@ -92,7 +68,7 @@ fn identify(dir: &Path, file: &str, rig: &Path) -> (Value, String) {
 
 #[test]
 fn the_road_class_is_right_for_classes_b_to_e_at_40_kmh_on_1_km() {
-    let dir = scratch("classes");
+    let dir = scratch("road-class", "classes");
     let rig = quarter_car_with_speed(&dir);
     for (k, class) in ["B", "C", "D", "E"].into_iter().enumerate() {
         let file = format!("{class}.mcap");
@@ -121,7 +97,7 @@ fn band_edges(class: &str, n: f64) -> (f64, f64) {
 
 #[test]
 fn a_full_car_run_on_class_d_recovers_the_class_and_a_psd_within_its_band() {
-    let dir = scratch("full");
+    let dir = scratch("road-class", "full");
     let rig = repo("rigs/full-car-road.toml");
     simulate(&dir, &rig, "D", 5, "full.mcap");
     let (v, _) = identify(&dir, "full.mcap", &rig);
@@ -185,7 +161,7 @@ fn study(dir: &Path, rig: &Path, seed: u64) -> (f64, f64, f64) {
 
 #[test]
 fn energy_per_km_agrees_with_the_design_study_for_the_same_rig_and_road() {
-    let dir = scratch("energy");
+    let dir = scratch("road-class", "energy");
     // Full car: the four corners' energy per km summed.
     let rig = repo("rigs/full-car-road.toml");
     simulate(&dir, &rig, "C", 7, "full.mcap");
@@ -230,7 +206,7 @@ fn energy_per_km_agrees_with_the_design_study_for_the_same_rig_and_road() {
 
 #[test]
 fn without_a_speed_channel_the_road_is_left_out_in_one_line() {
-    let dir = scratch("nospeed");
+    let dir = scratch("road-class", "nospeed");
     let rig = repo("rigs/quarter-car-road.toml");
     let (v, stderr) = identify(
         &dir,
@@ -252,7 +228,7 @@ fn without_a_speed_channel_the_road_is_left_out_in_one_line() {
 fn a_speed_that_is_not_a_number_is_an_error_naming_the_channel() {
     // A shaker excitation does not travel: the simulated speed channel is
     // NaN, and the road analysis refuses it by name.
-    let dir = scratch("nan");
+    let dir = scratch("road-class", "nan");
     let rig = quarter_car_with_speed(&dir);
     let o = run(
         &[
@@ -308,7 +284,7 @@ fn batch_rows(
 
 #[test]
 fn a_batch_row_carries_the_road_class_and_speed_where_known() {
-    let dir = scratch("batch");
+    let dir = scratch("road-class", "batch");
     let rig = quarter_car_with_speed(&dir);
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     std::fs::create_dir_all(dir.join("nospeed")).unwrap();
