@@ -9,7 +9,7 @@
 //! Owns that step only: it must not estimate spectra (that is `nonparam`)
 //! nor read files (the `report` command does).
 
-use super::report::{RecordingSummary, Report, SegmentReport};
+use super::report::{RecordingSummary, Report, SegmentReport, quality_findings};
 use super::segments::{SegmentKind, detect};
 use super::{AnalysisError, ChannelQuality, check_finite};
 use crate::identify::modal::{ModalAnalysis, Mode};
@@ -104,14 +104,7 @@ pub fn build(inputs: &[ImpactRecording]) -> Result<Report, AnalysisError> {
     for r in inputs {
         let rate_hz = r.analysis.report.rate_hz;
         check_finite("hammer force", r.force)?;
-        let quality_findings = r
-            .quality
-            .iter()
-            .flat_map(|(ch, q)| {
-                let found = q.findings(rate_hz).into_iter();
-                found.map(move |f| format!("{ch}: {f}"))
-            })
-            .collect();
+        let quality_findings = quality_findings(&r.quality, rate_hz);
         report.recordings.push(RecordingSummary {
             file: r.file.clone(),
             rig: r.rig_name.clone(),
@@ -133,14 +126,7 @@ pub fn build(inputs: &[ImpactRecording]) -> Result<Report, AnalysisError> {
                 r.file, r.analysis.input.name
             )),
         }
-        for (ch, q) in &r.quality {
-            let key = if several {
-                format!("{}:{ch}", r.file)
-            } else {
-                ch.clone()
-            };
-            report.quality.insert(key, q.clone());
-        }
+        report.add_quality(&r.file, &r.quality, several);
     }
     Ok(report)
 }

@@ -173,14 +173,7 @@ pub fn build(inputs: &[RecordingInput], fit: Option<FitInput>) -> Result<Report,
         let (summary, segments) = recording(r, &mut report.warnings)?;
         report.recordings.push(summary);
         report.segments.extend(segments);
-        for (ch, q) in &r.quality {
-            let key = if several {
-                format!("{}:{ch}", r.file)
-            } else {
-                ch.clone()
-            };
-            report.quality.insert(key, q.clone());
-        }
+        report.add_quality(&r.file, &r.quality, several);
     }
     report.load_curves = load_curves(inputs, &report.segments);
     report.power_against_amplitude = amplitude_series(&report.segments);
@@ -188,6 +181,41 @@ pub fn build(inputs: &[RecordingInput], fit: Option<FitInput>) -> Result<Report,
         report.fit = Some(fit_section(&f)?);
     }
     Ok(report)
+}
+
+/// Each channel's quality findings as the recordings table lists them
+/// (`channel: finding`), at the recording's nominal rate.
+pub(super) fn quality_findings(
+    quality: &BTreeMap<String, ChannelQuality>,
+    rate_hz: f64,
+) -> Vec<String> {
+    (quality.iter())
+        .flat_map(|(ch, q)| {
+            q.findings(rate_hz)
+                .into_iter()
+                .map(move |f| format!("{ch}: {f}"))
+        })
+        .collect()
+}
+
+impl Report {
+    /// A recording's channel quality, keyed by channel, or by
+    /// `file:channel` when the report covers `several` recordings.
+    pub(super) fn add_quality(
+        &mut self,
+        file: &str,
+        quality: &BTreeMap<String, ChannelQuality>,
+        several: bool,
+    ) {
+        for (ch, q) in quality {
+            let key = if several {
+                format!("{file}:{ch}")
+            } else {
+                ch.clone()
+            };
+            self.quality.insert(key, q.clone());
+        }
+    }
 }
 
 fn recording(
@@ -213,16 +241,7 @@ fn recording(
         }
         _ => None,
     };
-    let nominal = d.rate_hz;
-    let quality_findings = r
-        .quality
-        .iter()
-        .flat_map(|(ch, q)| {
-            q.findings(nominal)
-                .into_iter()
-                .map(move |f| format!("{ch}: {f}"))
-        })
-        .collect();
+    let quality_findings = quality_findings(&r.quality, d.rate_hz);
     let summary = RecordingSummary {
         file: r.file.clone(),
         rig: r.rig_name.clone(),
