@@ -5,29 +5,13 @@
 //! `--force`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+mod common;
+use common::{ok, rigscope};
 
 use rigscope::recording::{
     ChannelGroup, ChannelInfo, RecordingOptions, RecordingWriter, SampleBlock, read_recording,
 };
-
-fn rigscope(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rigscope"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run rigscope")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = rigscope(args);
-    assert!(
-        o.status.success(),
-        "rigscope {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -4,7 +4,9 @@
 //! modes 6.150 Hz with damping ratio 0.035 and 14.61 Hz with 0.241).
 
 use serde_json::Value;
-use std::process::{Command, Output};
+
+mod common;
+use common::rigscope;
 
 const ARGS: [&str; 4] = [
     "recordings/hammer.csv",
@@ -12,14 +14,6 @@ const ARGS: [&str; 4] = [
     "rigs/thesis-2dof-hammer.toml",
     "--format",
 ];
-
-fn rigscope(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rigscope"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run rigscope")
-}
 
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))

@@ -9,7 +9,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{repo, run, scratch, text};
+use common::{identify_json, repo, run, scratch, text};
 
 /// quarter-car-road.toml with a vehicle speed channel (km/h, 0.1 km/h of
 /// noise), written into `dir`.
@@ -47,25 +47,6 @@ fn simulate(dir: &Path, rig: &Path, class: &str, seed: u64, out: &str) {
     assert!(o.status.success(), "{}", text(&o.stderr));
 }
 
-fn identify(dir: &Path, file: &str, rig: &Path) -> (Value, String) {
-    let o = run(
-        &[
-            "identify",
-            file,
-            "--rig",
-            rig.to_str().unwrap(),
-            "--format",
-            "json",
-        ],
-        dir,
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    (
-        serde_json::from_slice(&o.stdout).expect("identify JSON"),
-        text(&o.stderr),
-    )
-}
-
 #[test]
 fn the_road_class_is_right_for_classes_b_to_e_at_40_kmh_on_1_km() {
     let dir = scratch("road-class", "classes");
@@ -73,7 +54,7 @@ fn the_road_class_is_right_for_classes_b_to_e_at_40_kmh_on_1_km() {
     for (k, class) in ["B", "C", "D", "E"].into_iter().enumerate() {
         let file = format!("{class}.mcap");
         simulate(&dir, &rig, class, 11 + k as u64, &file);
-        let (v, _) = identify(&dir, &file, &rig);
+        let (v, _) = identify_json(&dir, &file, rig.to_str().unwrap(), &[]);
         let road = &v["road"];
         let car = &road["car"];
         assert_eq!(car["class"], class, "{road}");
@@ -100,7 +81,7 @@ fn a_full_car_run_on_class_d_recovers_the_class_and_a_psd_within_its_band() {
     let dir = scratch("road-class", "full");
     let rig = repo("rigs/full-car-road.toml");
     simulate(&dir, &rig, "D", 5, "full.mcap");
-    let (v, _) = identify(&dir, "full.mcap", &rig);
+    let (v, _) = identify_json(&dir, "full.mcap", rig.to_str().unwrap(), &[]);
     let road = &v["road"];
     let corners = road["corners"].as_array().unwrap();
     assert_eq!(corners.len(), 4, "{road}");
@@ -165,7 +146,7 @@ fn energy_per_km_agrees_with_the_design_study_for_the_same_rig_and_road() {
     // Full car: the four corners' energy per km summed.
     let rig = repo("rigs/full-car-road.toml");
     simulate(&dir, &rig, "C", 7, "full.mcap");
-    let (v, _) = identify(&dir, "full.mcap", &rig);
+    let (v, _) = identify_json(&dir, "full.mcap", rig.to_str().unwrap(), &[]);
     let car = v["road"]["car"]["energy_j_per_km"].as_f64().unwrap();
     let (drive, expected, _) = study(&dir, &rig, 7);
     // The same road (seed 7): within 3 % (the study leaves out the first
@@ -183,7 +164,7 @@ fn energy_per_km_agrees_with_the_design_study_for_the_same_rig_and_road() {
     // the one body accelerometer here).
     let rig = quarter_car_with_speed(&dir);
     simulate(&dir, &rig, "C", 7, "quarter.mcap");
-    let (v, _) = identify(&dir, "quarter.mcap", &rig);
+    let (v, _) = identify_json(&dir, "quarter.mcap", rig.to_str().unwrap(), &[]);
     let car = &v["road"]["car"];
     let (drive, _, comfort) = study(&dir, &rig, 7);
     let energy = car["energy_j_per_km"].as_f64().unwrap();
@@ -207,11 +188,12 @@ fn energy_per_km_agrees_with_the_design_study_for_the_same_rig_and_road() {
 #[test]
 fn without_a_speed_channel_the_road_is_left_out_in_one_line() {
     let dir = scratch("road-class", "nospeed");
-    let rig = repo("rigs/quarter-car-road.toml");
-    let (v, stderr) = identify(
+    let recording = repo("recordings/road-quarter-car.mcap");
+    let (v, stderr) = identify_json(
         &dir,
-        repo("recordings/road-quarter-car.mcap").to_str().unwrap(),
-        &rig,
+        recording.to_str().unwrap(),
+        "rigs/quarter-car-road.toml",
+        &[],
     );
     assert!(v.get("road").is_none(), "{v}");
     let lines: Vec<&str> = stderr
@@ -337,7 +319,7 @@ fn a_batch_row_carries_the_road_class_and_speed_where_known() {
         assert!((speed / 40.0 - 1.0).abs() < 1e-3, "{speed} km/h");
     }
     // `identify --format json`'s batch row of one file agrees.
-    let (v, _) = identify(&dir, "runs/c21.mcap", &rig);
+    let (v, _) = identify_json(&dir, "runs/c21.mcap", rig.to_str().unwrap(), &[]);
     let one = &v["batch_table"]["rows"][0];
     let row = rows.iter().find(|r| r["file"] == "runs/c21.mcap").unwrap();
     assert_eq!(one["road_class"], "C", "{one}");

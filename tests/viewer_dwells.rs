@@ -5,10 +5,11 @@
 //! cycle), and a note per step; read back with rerun's own decoder.
 
 use rerun::archetypes::{LineStrips2D, Points2D, TextLog};
-use rerun::log::{Chunk, LogMsg};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
+
+mod common;
 
 const RECORDING: &str = "recordings/stepped-sine.mcap";
 const RIG: &str = "recordings/thesis-2dof-lab.toml";
@@ -38,26 +39,12 @@ struct Saved {
 }
 
 fn read(path: &Path) -> Saved {
-    use rerun::external::re_log_encoding::DecoderApp;
     let mut saved = Saved::default();
-    let file = std::fs::File::open(path).expect("open rrd");
     let point_labels = Points2D::descriptor_labels().component;
     let strips = LineStrips2D::descriptor_strips().component;
     let text = TextLog::descriptor_text().component;
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decode") else {
-            continue;
-        };
-        if store.kind() != rerun::StoreKind::Recording {
-            continue;
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+    for (chunk, times) in common::rrd_chunks(path) {
         let entity = chunk.entity_path().to_string();
-        let times: Vec<i64> = chunk
-            .timelines()
-            .get(&rerun::TimelineName::from("time"))
-            .map(|t| t.times_raw().to_vec())
-            .unwrap_or_default();
         let time = |row: usize| times.get(row).copied().unwrap_or(i64::MIN);
         for (row, l) in chunk.iter_slices::<String>(point_labels).enumerate() {
             let newest = saved

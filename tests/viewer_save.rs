@@ -9,6 +9,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
 const RECORDING: &str = "recordings/shaker-table-3-1.mcap";
 
 fn rigscope(args: &[&str]) -> std::process::Output {
@@ -32,25 +34,13 @@ fn scratch(name: &str) -> PathBuf {
 /// Per entity: (time, value) of every scalar on `time`; and the number of
 /// data chunks.
 fn read_rrd(path: &Path) -> (BTreeMap<String, Vec<(i64, f64)>>, usize) {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::fs::File::open(path).expect("open rrd");
     let mut series: BTreeMap<String, Vec<(i64, f64)>> = BTreeMap::new();
-    let mut chunks = 0;
     let scalars = rerun::archetypes::Scalars::descriptor_scalars().component;
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decode") else {
-            continue;
-        };
-        if store.kind() != rerun::StoreKind::Recording {
+    let chunks = common::rrd_chunks(path);
+    for (chunk, times) in &chunks {
+        if times.is_empty() {
             continue;
         }
-        chunks += 1;
-        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
-        let Some(time) = chunk.timelines().get(&rerun::TimelineName::from("time")) else {
-            continue;
-        };
-        let times = time.times_raw().to_vec();
         let entity = chunk.entity_path().to_string();
         for (row, values) in chunk.iter_slices::<f64>(scalars).enumerate() {
             let s = series.entry(entity.clone()).or_default();
@@ -60,7 +50,7 @@ fn read_rrd(path: &Path) -> (BTreeMap<String, Vec<(i64, f64)>>, usize) {
     for s in series.values_mut() {
         s.sort_by_key(|p| p.0);
     }
-    (series, chunks)
+    (series, chunks.len())
 }
 
 #[test]
@@ -195,22 +185,9 @@ fn the_demo_view_draws_no_live_estimate_from_an_unexcited_window() {
 
 /// Every text line (`TextLog`) of a saved view: (entity, time, text).
 fn read_rrd_texts(path: &Path) -> Vec<(String, i64, String)> {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::fs::File::open(path).expect("open rrd");
     let text = rerun::archetypes::TextLog::descriptor_text().component;
     let mut out = Vec::new();
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decode") else {
-            continue;
-        };
-        if store.kind() != rerun::StoreKind::Recording {
-            continue;
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
-        let times: Vec<i64> = (chunk.timelines().get(&rerun::TimelineName::from("time")))
-            .map(|t| t.times_raw().to_vec())
-            .unwrap_or_default();
+    for (chunk, times) in common::rrd_chunks(path) {
         let entity = chunk.entity_path().to_string();
         for (row, lines) in chunk.iter_slices::<String>(text).enumerate() {
             let t = times.get(row).copied().unwrap_or(i64::MIN);

@@ -30,6 +30,45 @@ pub fn run(args: &[&str], dir: &Path) -> Output {
         .expect("run rigscope")
 }
 
+/// `rigscope ARGS` run in the repository.
+pub fn rigscope(args: &[&str]) -> Output {
+    run(args, Path::new(env!("CARGO_MANIFEST_DIR")))
+}
+
+/// `rigscope ARGS` in the repository, which must succeed.
+pub fn ok(args: &[&str]) -> Output {
+    let o = rigscope(args);
+    assert!(
+        o.status.success(),
+        "rigscope {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// Every recording chunk of a saved view (`.rrd`, decoded with rerun's
+/// own decoder) with its rows' times on the `time` timeline.
+pub fn rrd_chunks(path: &Path) -> Vec<(rerun::log::Chunk, Vec<i64>)> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::fs::File::open(path).expect("open rrd");
+    let mut out = Vec::new();
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decode") else {
+            continue;
+        };
+        if store.kind() != rerun::StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+        let times: Vec<i64> = (chunk.timelines().get(&rerun::TimelineName::from("time")))
+            .map(|t| t.times_raw().to_vec())
+            .unwrap_or_default();
+        out.push((chunk, times));
+    }
+    out
+}
+
 /// Output bytes as text.
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
